@@ -22,9 +22,9 @@ pub enum ClassSize {
     RadiusFactor(f64),
 }
 
-/// Default class size of the checked-in nonfragile gains: 1.2 × the regular design's stability
-/// radius, so the class holds gain errors that destabilise the regular design.
-pub const DEFAULT_RADIUS_FACTOR: f64 = 1.2;
+/// Default class size of the checked-in nonfragile gains: 0.2 × the regular design's stability
+/// radius: the regular design loses its γ in it, the nonfragile one keeps it (docs/gains.md).
+pub const DEFAULT_RADIUS_FACTOR: f64 = 0.2;
 
 /// Everything `gains design` needs.
 #[derive(Debug, Clone)]

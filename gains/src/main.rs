@@ -42,7 +42,7 @@ enum Command {
         /// Fraction by which gamma is backed off before the gain is minimised.
         #[arg(long, default_value_t = SynthesisSettings::default().backoff)]
         backoff: f64,
-        /// Nonfragile class size h in newtons (default: 1.2 x the regular design's stability radius).
+        /// Nonfragile class size h in newtons (default: 0.2 x the regular design's stability radius).
         #[arg(long, conflicts_with = "h_radius")]
         h: Option<f64>,
         /// Nonfragile class size as a multiple of the regular design's stability radius.
@@ -73,7 +73,7 @@ enum Command {
         /// Random seed.
         #[arg(long, default_value_t = 1)]
         seed: u64,
-        /// Class size h in newtons (default: the file's class, or 1.2 x its stability radius).
+        /// Class size h in newtons (default: the file's class, or 0.2 x its stability radius).
         #[arg(long)]
         h: Option<f64>,
     },

@@ -54,13 +54,13 @@ impl Subsystem {
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Weights {
     /// ρ: weight on the control force, (m/s²) per N. The paper's literal 1 makes the design
-    /// inert (docs/gains.md); 2e-4 trades ~30 % of γ for gains of tens of kN per (m/s).
+    /// inert (docs/gains.md); 5e-4 is the best semi-active point of the sweep there.
     pub rho: f64,
 }
 
 impl Default for Weights {
     fn default() -> Self {
-        Self { rho: 2e-4 }
+        Self { rho: 5e-4 }
     }
 }
 

@@ -16,7 +16,8 @@ pub struct DesignParams {
     pub jcz: f64,
     /// K2y: secondary lateral stiffness of one bogie (both springs), N/m.
     pub k2y: f64,
-    /// C2y: secondary lateral damping of one bogie, N·s/m.
+    /// C2y: secondary lateral damping of one bogie kept in the design model, N·s/m (the vehicle
+    /// file's `design_lat_damping_per_bogie_ns_per_m`, else its passive damper).
     pub c2y: f64,
     /// K2z: secondary vertical stiffness of one bogie (both springs), N/m.
     pub k2z: f64,
@@ -52,6 +53,7 @@ struct Secondary {
     vert_stiffness_per_spring_n_per_m: f64,
     vert_damping_per_damper_ns_per_m: f64,
     lat_damping_per_bogie_ns_per_m: f64,
+    design_lat_damping_per_bogie_ns_per_m: Option<f64>,
 }
 #[derive(Deserialize)]
 struct Geometry {
@@ -72,7 +74,12 @@ impl DesignParams {
             jcx: f.car_body.roll_inertia_kgm2,
             jcz: f.car_body.yaw_inertia_kgm2,
             k2y: 2.0 * f.secondary.lat_stiffness_per_spring_n_per_m,
-            c2y: f.secondary.lat_damping_per_bogie_ns_per_m,
+            // The semi-active damper replaces the passive one: the design keeps only what it
+            // gives at minimum current, the controller supplies the rest (docs/gains.md).
+            c2y: f
+                .secondary
+                .design_lat_damping_per_bogie_ns_per_m
+                .unwrap_or(f.secondary.lat_damping_per_bogie_ns_per_m),
             k2z: 2.0 * f.secondary.vert_stiffness_per_spring_n_per_m,
             c2z: 2.0 * f.secondary.vert_damping_per_damper_ns_per_m,
             l: f.geometry.half_bogie_distance_m,

@@ -90,10 +90,16 @@ fn checked_in_gain_files_are_valid_and_reproducible() {
         assert!(rel < 1e-4, "{name}: regenerated K differs by {rel:e}; run `gains regenerate`");
         assert!((fresh.gamma - checked_in.gamma).abs() < 1e-6 * checked_in.gamma, "{name}");
         let report = run_check(&path, Some(&vehicle), 100).unwrap();
-        assert!(
-            report.contains("valid") && report.contains("stable 100.0 %") == (kind == ControllerKind::NonfragileHInf),
-            "{report}"
-        );
+        // The class is 0.2 x the regular design's stability radius (docs/gains.md): both stay
+        // stable in it, but only the nonfragile design keeps its certified gamma.
+        let worst: f64 = report
+            .split("worst H-inf norm ")
+            .nth(1)
+            .and_then(|t| t.split_whitespace().next())
+            .and_then(|t| t.parse().ok())
+            .unwrap_or_else(|| panic!("no worst norm in {report}"));
+        assert!(report.contains("valid") && report.contains("stable 100.0 %"), "{report}");
+        assert_eq!(worst <= checked_in.gamma, kind == ControllerKind::NonfragileHInf, "{name}: {report}");
     }
 }
 

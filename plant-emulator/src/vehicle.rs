@@ -115,6 +115,10 @@ pub struct Secondary {
     pub vert_stiffness_per_spring_n_per_m: f64,
     pub vert_damping_per_damper_ns_per_m: f64,
     pub lat_damping_per_bogie_ns_per_m: f64,
+    /// C2y of the controller design models (the semi-active damper at minimum current); read by
+    /// the gains crate, absent means `lat_damping_per_bogie_ns_per_m`.
+    #[serde(default)]
+    pub design_lat_damping_per_bogie_ns_per_m: Option<f64>,
 }
 
 #[derive(Debug, Clone, PartialEq, Deserialize)]

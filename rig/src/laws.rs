@@ -5,8 +5,9 @@
 //! realisation ([`crate::semiactive`]) decides what of it a damper can make.
 //!
 //! The H∞ laws come from gain files: u_Y = K_Y x_Y, u_L = K_L x_L, u1 = u_L + u_Y,
-//! u2 = u_L − u_Y. The design models keep the passive lateral damping C2y in the plant (the paper's
-//! actuator force acts *in addition* to it), so the damper's desired force is −C2y·v + u.
+//! u2 = u_L − u_Y. The design models keep a lateral damping C2y in the plant (the paper's actuator
+//! force acts *in addition* to it; for the semi-active damper, C2y is what it gives at minimum
+//! current, docs/gains.md), so the damper's desired force is −C2y·v + u.
 
 use gains::ControllerKind as GainKind;
 use gains::gainfile::LoadedGains;
@@ -79,11 +80,23 @@ pub enum LawError {
         /// Law of the lateral file.
         lateral: &'static str,
     },
+    /// The two designs kept different passive damping in their models.
+    #[error(
+        "the yaw design kept C2y = {yaw} N·s/m, the lateral one {lateral} N·s/m: design both from one vehicle file"
+    )]
+    Damping {
+        /// C2y of the yaw model.
+        yaw: f64,
+        /// C2y of the lateral model.
+        lateral: f64,
+    },
 }
 
 impl Law {
-    /// The H∞ law of a yaw and a lateral gain file (validated by their loader).
-    pub fn from_gains(yaw: &LoadedGains, lateral: &LoadedGains, c2y: f64) -> Result<Self, LawError> {
+    /// The H∞ law of a yaw and a lateral gain file (validated by their loader). The damping
+    /// C2y the design kept in its plant comes from the files' models (B1 = C2y·B in the first
+    /// row of both), so the law always adds the controller force to the damping it was designed on.
+    pub fn from_gains(yaw: &LoadedGains, lateral: &LoadedGains) -> Result<Self, LawError> {
         for (g, want) in [(yaw, Subsystem::Yaw), (lateral, Subsystem::Lateral)] {
             if g.model.subsystem != want {
                 return Err(LawError::Subsystem { expected: want.name(), got: g.model.subsystem.name() });
@@ -91,6 +104,11 @@ impl Law {
         }
         if yaw.kind != lateral.kind {
             return Err(LawError::Mixed { yaw: yaw.kind.name(), lateral: lateral.kind.name() });
+        }
+        let c2y_of = |g: &LoadedGains| g.model.B1[(0, 0)] / g.model.B[(0, 0)];
+        let (c2y, c2y_yaw) = (c2y_of(lateral), c2y_of(yaw));
+        if !(c2y.is_finite() && c2y >= 0.0 && (c2y - c2y_yaw).abs() <= 1e-6 * c2y.max(1.0)) {
+            return Err(LawError::Damping { yaw: c2y_yaw, lateral: c2y });
         }
         let mut k_yaw = [0.0; 2];
         let mut k_lateral = [0.0; 4];

@@ -65,17 +65,16 @@ fn control_chain_reduces_body_acceleration() {
             .unwrap();
     let root = Path::new(env!("CARGO_MANIFEST_DIR")).parent().unwrap();
     let load = |n: &str| GainFile::load(&root.join("gains/default").join(n), None).unwrap();
-    let c2y = v.secondary.lat_damping_per_bogie_ns_per_m;
     let h2 = v.geometry.body_cg_above_secondary_lat_damper_m;
     let laws = [
         ("passive C2y", None),
         ("MR at 0.6 A", Some(Law::Passive { current_a: 0.6 })),
         ("skyhook on-off", Some(Law::SkyhookOnOff { c_on: 60_000.0, c_off: 2_000.0, h2_m: h2 })),
         ("skyhook continuous", Some(Law::SkyhookContinuous { c_sky: 60_000.0, h2_m: h2 })),
-        ("H-inf", Some(Law::from_gains(&load("hinf_yaw.toml"), &load("hinf_lateral.toml"), c2y).unwrap())),
+        ("H-inf", Some(Law::from_gains(&load("hinf_yaw.toml"), &load("hinf_lateral.toml")).unwrap())),
         (
             "nonfragile H-inf",
-            Some(Law::from_gains(&load("nonfragile_yaw.toml"), &load("nonfragile_lateral.toml"), c2y).unwrap()),
+            Some(Law::from_gains(&load("nonfragile_yaw.toml"), &load("nonfragile_lateral.toml")).unwrap()),
         ),
     ];
     let mut out = Vec::new();
@@ -88,6 +87,7 @@ fn control_chain_reduces_body_acceleration() {
     // force_scale), and continuous skyhook through the whole chain beats the passive car.
     assert!((out[1] / out[0] - 1.0).abs() < 0.1, "MR at 0.6 A {} vs passive {}", out[1], out[0]);
     assert!(out[3] < 0.9 * out[0], "skyhook {} vs passive {}", out[3], out[0]);
-    // The H∞ laws through clipped-optimal realisation are not yet ahead of passive (printed
-    // above); tuning the weights and the class for the semi-active damper is the daemon's work.
+    // Both H∞ laws, designed on the damper's minimum-current damping, beat the passive car.
+    assert!(out[4] < 0.97 * out[0], "H-inf {} vs passive {}", out[4], out[0]);
+    assert!(out[5] < 0.97 * out[0], "nonfragile H-inf {} vs passive {}", out[5], out[0]);
 }

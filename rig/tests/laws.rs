@@ -19,8 +19,11 @@ fn checked_in_gain_files_make_both_hinf_laws() {
         ("nonfragile_yaw.toml", "nonfragile_lateral.toml", dbc::ControllerKind::NonfragileHInf),
     ] {
         let (gy, gl) = (load(y), load(l));
-        let law = Law::from_gains(&gy, &gl, 26_000.0).unwrap();
+        let law = Law::from_gains(&gy, &gl).unwrap();
         assert_eq!(law.bus_kind(), kind);
+        // The damping the designs kept: the vehicle file's design C2y, 8 kN·s/m.
+        let Law::HInf { c2y, .. } = law else { panic!() };
+        assert!((c2y - 8.0e3).abs() < 1e-6, "{c2y}");
         // A pure yaw state moves the two dampers in opposite directions by K_Y x_Y.
         let e = Estimate { x_y: [0.01, 0.0], x_l: [0.0; 4], stroke_velocity_mps: [0.0; 2] };
         let Demand::Force(f) = law.demand(&e) else { panic!() };
@@ -31,8 +34,8 @@ fn checked_in_gain_files_make_both_hinf_laws() {
 
 #[test]
 fn mismatched_gain_files_are_refused() {
-    let e = Law::from_gains(&load("hinf_lateral.toml"), &load("hinf_lateral.toml"), 26_000.0).unwrap_err();
+    let e = Law::from_gains(&load("hinf_lateral.toml"), &load("hinf_lateral.toml")).unwrap_err();
     assert_eq!(e, LawError::Subsystem { expected: "yaw", got: "lateral" });
-    let e = Law::from_gains(&load("hinf_yaw.toml"), &load("nonfragile_lateral.toml"), 26_000.0).unwrap_err();
+    let e = Law::from_gains(&load("hinf_yaw.toml"), &load("nonfragile_lateral.toml")).unwrap_err();
     assert!(matches!(e, LawError::Mixed { .. }), "{e}");
 }

@@ -35,8 +35,9 @@ def test_clarabel_via_cvxpy_matches(fresh, name):
 def test_scs_via_cvxpy_agrees_or_is_infeasible(fresh, name):
     """SCS, a first-order solver with no code in common with Clarabel. Where it reports an
     accurate optimum, it must match ours; where the optimum is approached only with unbounded
-    gains (the yaw designs) it stops "inaccurate" below our gamma, at a point that violates the
-    LMI -- so it is no counterexample to our minimum, and the test checks exactly that."""
+    gains (the yaw designs) it stops "inaccurate" at a point that violates the LMI -- so it is no
+    counterexample to our minimum (a feasible point with a smaller gamma), and the test checks
+    exactly that."""
     g = gains_cvxpy.load(fresh / name)
     status, gamma, lmi_max = gains_cvxpy.solve(g, "SCS", with_lmi=True)
     rel = abs(gamma - g["gamma_min"]) / g["gamma_min"]
@@ -45,4 +46,5 @@ def test_scs_via_cvxpy_agrees_or_is_infeasible(fresh, name):
         assert rel < 1e-4
     else:
         assert status == "optimal_inaccurate"
-        assert gamma < g["gamma_min"] and lmi_max > -g["synthesis"]["margin"]
+        counterexample = gamma < g["gamma_min"] * (1 - 1e-4) and lmi_max <= -g["synthesis"]["margin"]
+        assert not counterexample and lmi_max > -g["synthesis"]["margin"]
