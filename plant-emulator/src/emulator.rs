@@ -44,13 +44,27 @@ pub struct EmulatorConfig {
     pub lockstep_wait: Duration,
     /// Stop after this many ticks (the plant's duration by default).
     pub ticks: u64,
+    /// Keep the car-body accelerations and applied currents of every tick (for in-process
+    /// studies and tests; off for the emulator process).
+    pub record: bool,
+}
+
+/// One tick as recorded with [`EmulatorConfig::record`].
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct TickRecord {
+    /// Car-body accelerations after the tick.
+    pub body: crate::plant::BodyAccel,
+    /// Currents the drivers applied during the tick, A.
+    pub currents_a: [f64; 2],
+    /// The drivers were in fail-safe.
+    pub failsafe: bool,
 }
 
 impl EmulatorConfig {
     /// Defaults: ticks from the plant's duration, 1 s lockstep wait.
     pub fn new(plant: PlantConfig, clock: Clock) -> Self {
         let ticks = (plant.duration_s * plant.rate_hz).round() as u64;
-        Self { plant, clock, lockstep_wait: Duration::from_secs(1), ticks }
+        Self { plant, clock, lockstep_wait: Duration::from_secs(1), ticks, record: false }
     }
 }
 
@@ -131,6 +145,7 @@ pub struct Emulator {
     tx_status: E2eTx,
     drivers: Drivers,
     summary: Summary,
+    records: Vec<TickRecord>,
 }
 
 fn tx<M: TypedMessage>() -> E2eTx {
@@ -163,6 +178,7 @@ impl Emulator {
             tx_status: tx::<EmulatorStatus>(),
             drivers,
             summary: Summary::default(),
+            records: Vec::with_capacity(if cfg.record { cfg.ticks as usize } else { 0 }),
             cfg,
         }
     }
@@ -175,6 +191,11 @@ impl Emulator {
     /// The sensor model (fault injection).
     pub fn sensors_mut(&mut self) -> &mut SensorModel {
         &mut self.sensors
+    }
+
+    /// The recorded ticks (empty unless [`EmulatorConfig::record`]).
+    pub fn records(&self) -> &[TickRecord] {
+        &self.records
     }
 
     /// Summary so far.
@@ -263,6 +284,13 @@ impl Emulator {
         self.plant.set_currents(currents);
         self.plant.step();
         self.summary.ticks += 1;
+        if self.cfg.record {
+            self.records.push(TickRecord {
+                body: self.plant.body_accelerations(),
+                currents_a: currents,
+                failsafe: self.drivers.failsafe,
+            });
+        }
     }
 
     /// Runs on a bus until the configured ticks are done or `shutdown` resolves.

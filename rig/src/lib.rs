@@ -1,12 +1,15 @@
 //! The railrig controller daemon and its tools.
 //!
-//! Today this crate holds the bus tools that need no plant or controller: the bus-load table
-//! and a guided tour of the bus contract. The daemon (`rig run`), logging and simulation grow
-//! here in later work.
+//! The daemon (`rig run`: [`daemon`]), its parts (estimation, laws, semi-active realisation),
+//! the `RigState` stream ([`state`], [`publish`]) and the bus tools (`rig busload`, `rig tour`).
 #![deny(missing_docs)]
 
+pub mod daemon;
 pub mod decode;
 pub mod estimate;
 pub mod laws;
+pub mod publish;
 pub mod semiactive;
+pub mod state;
 pub mod tour;
+pub mod watch;

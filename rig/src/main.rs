@@ -32,14 +32,60 @@ enum Command {
         #[arg(long)]
         bus: Option<String>,
     },
+    /// Run the controller daemon: sensor frames in, damper commands out, RigState published.
+    ///
+    /// The config is validated with every file it names before the bus is opened; on SIGINT or
+    /// SIGTERM the daemon commands fail-safe and exits. Logs go to stderr (RUST_LOG filters).
+    ///
+    /// Example: rig run --config rig/config/vcan.toml
+    Run {
+        /// Config file (TOML; see rig/config/example.toml).
+        #[arg(long)]
+        config: std::path::PathBuf,
+        /// Override the config's bus spec.
+        #[arg(long)]
+        bus: Option<String>,
+        /// Validate the config and exit.
+        #[arg(long)]
+        check: bool,
+    },
+    /// Watch the daemon's RigState stream: mode, faults, currents and latency, twice a second.
+    ///
+    /// Example: rig watch --for 10
+    Watch {
+        /// iceoryx2 service.
+        #[arg(long, default_value = rig::state::STATE_SERVICE)]
+        service: String,
+        /// Stop after this many seconds (default: until SIGINT).
+        #[arg(long = "for")]
+        duration_s: Option<f64>,
+        /// Print every sample as one line instead of a summary twice a second.
+        #[arg(long)]
+        every: bool,
+        /// Testing: sleep this long per sample received (a slow subscriber).
+        #[arg(long, hide = true, default_value_t = 0)]
+        slow_us: u64,
+    },
 }
 
 fn main() -> ExitCode {
+    tracing_subscriber::fmt()
+        .with_writer(std::io::stderr)
+        .with_env_filter(
+            tracing_subscriber::EnvFilter::try_from_default_env()
+                .unwrap_or_else(|_| tracing_subscriber::EnvFilter::new("info")),
+        )
+        .init();
     match run(Cli::parse()) {
         Ok(()) => ExitCode::SUCCESS,
         Err(e) => {
             eprintln!("rig: error: {e:#}");
-            ExitCode::FAILURE
+            // Bad input (config, gain file, damper table) is exit 2, everything else 1.
+            if e.downcast_ref::<rig::daemon::config::ConfigError>().is_some() {
+                ExitCode::from(2)
+            } else {
+                ExitCode::FAILURE
+            }
         }
     }
 }
@@ -67,5 +113,27 @@ fn run(cli: Cli) -> anyhow::Result<()> {
             print!("{out}");
             Ok(())
         }
+        Command::Run { config, bus, check } => {
+            let mut cfg = rig::daemon::config::DaemonConfig::load(&config)?;
+            if let Some(b) = bus {
+                dbc::transport::parse_spec(&b).map_err(|r| anyhow::anyhow!("--bus {b}: {r}"))?;
+                cfg.bus = b;
+            }
+            if check {
+                println!(
+                    "{}: valid ({} on {}, {} Hz)",
+                    config.display(),
+                    cfg.law.bus_kind().name(),
+                    cfg.bus,
+                    cfg.rate_hz
+                );
+                return Ok(());
+            }
+            let rt = tokio::runtime::Builder::new_current_thread().enable_all().build()?;
+            let summary = rt.block_on(rig::daemon::serve(&cfg))?;
+            eprint!("{summary}");
+            Ok(())
+        }
+        Command::Watch { service, duration_s, every, slow_us } => rig::watch::run(&service, duration_s, every, slow_us),
     }
 }

@@ -178,6 +178,17 @@ impl Realiser {
         Self { limits, last_a: initial_a.clamp(limits.min_a, limits.max_a) }
     }
 
+    /// The current last commanded, A.
+    pub fn last_a(&self) -> f64 {
+        self.last_a
+    }
+
+    /// Records a current commanded outside the realiser (passive or fail-safe), so the rate
+    /// limit starts from what the damper really has.
+    pub fn hold(&mut self, current_a: f64) {
+        self.last_a = current_a.clamp(self.limits.min_a, self.limits.max_a);
+    }
+
     /// `force_on_body_n`: desired lateral force of the damper on the car body (+y);
     /// `stroke_velocity_mps`: body minus bogie at the damper.
     pub fn realise(&mut self, table: &DamperTable, force_on_body_n: f64, stroke_velocity_mps: f64) -> Realised {

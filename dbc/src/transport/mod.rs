@@ -112,23 +112,39 @@ pub enum AnyBus {
     Mem(MemBus),
 }
 
-/// Opens a bus from a spec string (`socketcan:IFACE` or `mem:NAME`).
-pub fn open(spec: &str) -> Result<AnyBus, BusError> {
-    let bad = |reason| BusError::InvalidSpec { spec: spec.to_string(), reason };
-    let (kind, name) = spec.split_once(':').ok_or_else(|| bad("missing ':'"))?;
+/// A parsed bus spec.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Spec<'a> {
+    /// `socketcan:IFACE`.
+    SocketCan(&'a str),
+    /// `mem:NAME`.
+    Mem(&'a str),
+}
+
+/// Checks a spec string without opening anything (for config validation).
+pub fn parse_spec(spec: &str) -> Result<Spec<'_>, &'static str> {
+    let (kind, name) = spec.split_once(':').ok_or("missing ':' (expected socketcan:IFACE or mem:NAME)")?;
     if name.is_empty() {
-        return Err(bad("empty name"));
+        return Err("empty name");
     }
     match kind {
         "socketcan" => {
             // IFNAMSIZ is 16 including the NUL.
             if name.len() > 15 || name.contains(['/', ' ', ':']) {
-                return Err(bad("not a valid interface name"));
+                return Err("not a valid interface name");
             }
-            SocketCanBus::open(name).map(AnyBus::SocketCan)
+            Ok(Spec::SocketCan(name))
         }
-        "mem" => Ok(AnyBus::Mem(MemBus::open(name))),
-        _ => Err(bad("unknown backend")),
+        "mem" => Ok(Spec::Mem(name)),
+        _ => Err("unknown backend (expected socketcan or mem)"),
+    }
+}
+
+/// Opens a bus from a spec string (`socketcan:IFACE` or `mem:NAME`).
+pub fn open(spec: &str) -> Result<AnyBus, BusError> {
+    match parse_spec(spec).map_err(|reason| BusError::InvalidSpec { spec: spec.to_string(), reason })? {
+        Spec::SocketCan(name) => SocketCanBus::open(name).map(AnyBus::SocketCan),
+        Spec::Mem(name) => Ok(AnyBus::Mem(MemBus::open(name))),
     }
 }
 

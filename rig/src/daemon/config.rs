@@ -1,0 +1,476 @@
+//! `rig run` configuration: one TOML file, validated completely before the bus is opened, so
+//! that no command frame is ever sent from unvalidated data. Relative paths are relative to the
+//! folder of the config file.
+
+use std::path::{Path, PathBuf};
+
+use serde::Deserialize;
+
+use crate::laws::Law;
+use crate::semiactive::{CurrentLimits, DamperTable};
+
+/// Why a configuration was refused. Every message names the file and the field.
+#[derive(Debug, thiserror::Error)]
+pub enum ConfigError {
+    /// The config file cannot be read.
+    #[error("config {path}: {error}")]
+    Read {
+        /// File.
+        path: PathBuf,
+        /// OS error.
+        error: std::io::Error,
+    },
+    /// Not valid TOML, or unknown / missing / mistyped fields.
+    #[error("config {path}: {message}")]
+    Parse {
+        /// File.
+        path: PathBuf,
+        /// What toml said (with line and column).
+        message: String,
+    },
+    /// A value out of its range.
+    #[error("config {path}: {field} = {value}: {reason}")]
+    Value {
+        /// File.
+        path: PathBuf,
+        /// Dotted field name.
+        field: &'static str,
+        /// The value.
+        value: String,
+        /// The rule.
+        reason: &'static str,
+    },
+    /// A file the config points to is missing or invalid.
+    #[error("config {path}: {field} = {file}: {message}")]
+    File {
+        /// Config file.
+        path: PathBuf,
+        /// Dotted field name.
+        field: &'static str,
+        /// The file.
+        file: PathBuf,
+        /// What is wrong with it.
+        message: String,
+    },
+}
+
+/// The law chosen for active mode.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum ControllerChoice {
+    /// Fixed passive-equivalent current.
+    Passive,
+    /// On–off skyhook.
+    SkyhookOnOff,
+    /// Continuous skyhook.
+    SkyhookContinuous,
+    /// Conventional H∞ from gain files.
+    Hinf,
+    /// Nonfragile H∞ from gain files.
+    NonfragileHinf,
+}
+
+/// The file as written.
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct File {
+    bus: BusSection,
+    control: ControlSection,
+    #[serde(default)]
+    skyhook: SkyhookSection,
+    #[serde(default)]
+    limits: LimitsSection,
+    #[serde(default)]
+    supervision: Supervision,
+    #[serde(default)]
+    publish: PublishSection,
+    #[serde(default)]
+    realtime: Realtime,
+}
+
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct BusSection {
+    spec: String,
+}
+
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct ControlSection {
+    #[serde(default = "default_rate")]
+    rate_hz: f64,
+    controller: ControllerChoice,
+    vehicle: PathBuf,
+    damper_table: PathBuf,
+    gains_yaw: Option<PathBuf>,
+    gains_lateral: Option<PathBuf>,
+    #[serde(default = "default_deadline")]
+    deadline_fraction: f64,
+}
+fn default_rate() -> f64 {
+    1000.0
+}
+fn default_deadline() -> f64 {
+    0.5
+}
+
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+struct SkyhookSection {
+    c_on_ns_per_m: f64,
+    c_off_ns_per_m: f64,
+    c_sky_ns_per_m: f64,
+}
+impl Default for SkyhookSection {
+    fn default() -> Self {
+        Self { c_on_ns_per_m: 60_000.0, c_off_ns_per_m: 2_000.0, c_sky_ns_per_m: 60_000.0 }
+    }
+}
+
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+struct LimitsSection {
+    min_current_a: f64,
+    max_current_a: f64,
+    max_current_step_a: f64,
+    passive_current_a: f64,
+    max_force_n: f64,
+}
+impl Default for LimitsSection {
+    fn default() -> Self {
+        Self {
+            min_current_a: 0.0,
+            max_current_a: 2.0,
+            max_current_step_a: 0.2,
+            passive_current_a: 0.6,
+            max_force_n: 50_000.0,
+        }
+    }
+}
+
+/// Supervision thresholds (see [`crate::daemon::supervisor`]).
+#[derive(Debug, Clone, Copy, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct Supervision {
+    /// A sensor stream silent for this many cycle periods: fail-safe.
+    pub sensor_timeout_cycles: u32,
+    /// This many invalid cycles in a row (E2E failure, implausible value, missing frame): fail-safe.
+    pub invalid_cycles_to_failsafe: u32,
+    /// This many invalid cycles within the last 100: fail-safe.
+    pub invalid_per_100_to_failsafe: u32,
+    /// This many overruns within the last 100 cycles: fail-safe.
+    pub overruns_per_100_to_failsafe: u32,
+    /// Valid cycles in a row before fail-safe is left.
+    pub recovery_cycles: u32,
+    /// Valid cycles in passive after start before active control (estimator settling).
+    pub warmup_cycles: u32,
+    /// Plausible range of the body accelerometers, m/s².
+    pub max_body_accel_mps2: f64,
+    /// Plausible range of the bogie accelerometers, m/s².
+    pub max_bogie_accel_mps2: f64,
+    /// Plausible range of the stroke sensors, m.
+    pub max_stroke_m: f64,
+    /// Plausible range of the roll-rate gyro, rad/s.
+    pub max_roll_rate_radps: f64,
+    /// Largest plausible change of a body acceleration from one cycle to the next, m/s².
+    pub max_body_accel_step_mps2: f64,
+    /// Largest plausible change of a stroke from one cycle to the next, m.
+    pub max_stroke_step_m: f64,
+    /// Estimator divergence: largest plausible |velocity| state, m/s.
+    pub max_state_velocity_mps: f64,
+    /// Estimator divergence: largest plausible |displacement| state, m.
+    pub max_state_displacement_m: f64,
+    /// Estimator divergence: largest plausible |roll angle|, rad.
+    pub max_state_roll_rad: f64,
+}
+impl Default for Supervision {
+    fn default() -> Self {
+        Self {
+            sensor_timeout_cycles: 3,
+            invalid_cycles_to_failsafe: 3,
+            invalid_per_100_to_failsafe: 10,
+            overruns_per_100_to_failsafe: 10,
+            recovery_cycles: 200,
+            warmup_cycles: 1000,
+            max_body_accel_mps2: 4.0,
+            max_bogie_accel_mps2: 16.0,
+            max_stroke_m: 0.08,
+            max_roll_rate_radps: 0.2,
+            max_body_accel_step_mps2: 1.0,
+            max_stroke_step_m: 0.002,
+            max_state_velocity_mps: 1.0,
+            max_state_displacement_m: 0.1,
+            max_state_roll_rad: 0.1,
+        }
+    }
+}
+
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+struct PublishSection {
+    enabled: bool,
+    service: String,
+}
+impl Default for PublishSection {
+    fn default() -> Self {
+        Self { enabled: true, service: crate::state::STATE_SERVICE.to_string() }
+    }
+}
+
+/// Real-time options (both need privileges; a refusal is a warning, not an error).
+#[derive(Debug, Clone, Copy, Default, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct Realtime {
+    /// SCHED_FIFO priority of the loop thread (1–99); 0 leaves the normal scheduler.
+    pub sched_fifo_priority: u8,
+    /// Lock all memory (mlockall) so the loop never page-faults.
+    pub mlockall: bool,
+}
+
+/// A validated configuration with every file it names loaded.
+#[derive(Debug, Clone)]
+pub struct DaemonConfig {
+    /// Where it came from.
+    pub path: PathBuf,
+    /// Bus spec (`socketcan:IFACE` or `mem:NAME`).
+    pub bus: String,
+    /// Control rate, Hz.
+    pub rate_hz: f64,
+    /// Latency above this fraction of the period is an overrun.
+    pub deadline_fraction: f64,
+    /// The law of active mode.
+    pub law: Law,
+    /// Which law was asked for.
+    pub controller: ControllerChoice,
+    /// The inverse damper model.
+    pub table: DamperTable,
+    /// Current limits.
+    pub limits: CurrentLimits,
+    /// Passive-equivalent (fail-safe) current, A.
+    pub passive_current_a: f64,
+    /// Largest force a law may ask of a damper before it counts as a gain problem, N.
+    pub max_force_n: f64,
+    /// Estimator geometry: b2, h2, l in m.
+    pub geometry_m: [f64; 3],
+    /// Supervision thresholds.
+    pub supervision: Supervision,
+    /// iceoryx2 service, if publishing.
+    pub publish: Option<String>,
+    /// Real-time options.
+    pub realtime: Realtime,
+    /// Fingerprints of the gain files in use (for the logger's metadata), empty for other laws.
+    pub gain_fingerprints: Vec<String>,
+    /// The config file's text (for the logger's metadata).
+    pub text: String,
+}
+
+impl DaemonConfig {
+    /// Reads and validates a config file and everything it names.
+    pub fn load(path: &Path) -> Result<Self, ConfigError> {
+        let text = std::fs::read_to_string(path).map_err(|error| ConfigError::Read { path: path.into(), error })?;
+        Self::from_toml(&text, path)
+    }
+
+    /// Validates a config given as text; `path` names it in errors and anchors relative paths.
+    pub fn from_toml(text: &str, path: &Path) -> Result<Self, ConfigError> {
+        let f: File =
+            toml::from_str(text).map_err(|e| ConfigError::Parse { path: path.into(), message: e.to_string() })?;
+        let dir = path.parent().map(Path::to_path_buf).unwrap_or_default();
+        let resolve = |p: &Path| if p.is_absolute() { p.to_path_buf() } else { dir.join(p) };
+        let value = |field: &'static str, v: f64, reason: &'static str| ConfigError::Value {
+            path: path.into(),
+            field,
+            value: v.to_string(),
+            reason,
+        };
+        let file_err = |field: &'static str, file: &Path, message: String| ConfigError::File {
+            path: path.into(),
+            field,
+            file: file.to_path_buf(),
+            message,
+        };
+        let c = &f.control;
+        if !(c.rate_hz.is_finite() && (10.0..=10_000.0).contains(&c.rate_hz)) {
+            return Err(value("control.rate_hz", c.rate_hz, "must be 10 … 10000 Hz"));
+        }
+        if !(c.deadline_fraction > 0.0 && c.deadline_fraction <= 1.0) {
+            return Err(value("control.deadline_fraction", c.deadline_fraction, "must be in (0, 1]"));
+        }
+        if let Err(e) = dbc::transport::parse_spec(&f.bus.spec) {
+            return Err(ConfigError::Value {
+                path: path.into(),
+                field: "bus.spec",
+                value: f.bus.spec.clone(),
+                reason: e,
+            });
+        }
+        let l = &f.limits;
+        for (field, v) in [
+            ("limits.min_current_a", l.min_current_a),
+            ("limits.max_current_a", l.max_current_a),
+            ("limits.max_current_step_a", l.max_current_step_a),
+            ("limits.passive_current_a", l.passive_current_a),
+            ("limits.max_force_n", l.max_force_n),
+        ] {
+            if !(v.is_finite() && v >= 0.0) {
+                return Err(value(field, v, "must be finite and >= 0"));
+            }
+        }
+        if l.max_current_a > 2.0 || l.min_current_a >= l.max_current_a {
+            return Err(value(
+                "limits.max_current_a",
+                l.max_current_a,
+                "must be above min_current_a and <= 2 A (the DBC range)",
+            ));
+        }
+        if !(l.min_current_a..=l.max_current_a).contains(&l.passive_current_a) {
+            return Err(value("limits.passive_current_a", l.passive_current_a, "must lie within the current limits"));
+        }
+        if l.max_current_step_a <= 0.0 {
+            return Err(value("limits.max_current_step_a", l.max_current_step_a, "must be > 0"));
+        }
+        let s = f.supervision;
+        for (field, v) in [
+            ("supervision.sensor_timeout_cycles", s.sensor_timeout_cycles),
+            ("supervision.invalid_cycles_to_failsafe", s.invalid_cycles_to_failsafe),
+            ("supervision.invalid_per_100_to_failsafe", s.invalid_per_100_to_failsafe),
+            ("supervision.overruns_per_100_to_failsafe", s.overruns_per_100_to_failsafe),
+            ("supervision.recovery_cycles", s.recovery_cycles),
+        ] {
+            if v == 0 || (field.contains("per_100") && v > 100) {
+                return Err(value(field, f64::from(v), "must be >= 1 (and <= 100 for a per-100 count)"));
+            }
+        }
+        for (field, v) in [
+            ("supervision.max_body_accel_mps2", s.max_body_accel_mps2),
+            ("supervision.max_bogie_accel_mps2", s.max_bogie_accel_mps2),
+            ("supervision.max_stroke_m", s.max_stroke_m),
+            ("supervision.max_roll_rate_radps", s.max_roll_rate_radps),
+            ("supervision.max_body_accel_step_mps2", s.max_body_accel_step_mps2),
+            ("supervision.max_stroke_step_m", s.max_stroke_step_m),
+            ("supervision.max_state_velocity_mps", s.max_state_velocity_mps),
+            ("supervision.max_state_displacement_m", s.max_state_displacement_m),
+            ("supervision.max_state_roll_rad", s.max_state_roll_rad),
+        ] {
+            if !(v.is_finite() && v > 0.0) {
+                return Err(value(field, v, "must be finite and > 0"));
+            }
+        }
+        if f.realtime.sched_fifo_priority > 99 {
+            return Err(value(
+                "realtime.sched_fifo_priority",
+                f64::from(f.realtime.sched_fifo_priority),
+                "must be 0 … 99",
+            ));
+        }
+        if f.publish.enabled {
+            let ok = iceoryx2::prelude::ServiceName::new(&f.publish.service).is_ok();
+            if !ok || f.publish.service.is_empty() {
+                return Err(ConfigError::Value {
+                    path: path.into(),
+                    field: "publish.service",
+                    value: f.publish.service.clone(),
+                    reason: "not a valid iceoryx2 service name",
+                });
+            }
+        }
+
+        // The vehicle: estimator geometry and the fingerprint gain files must carry.
+        let vehicle = resolve(&c.vehicle);
+        let params = gains::params::DesignParams::from_vehicle_file(&vehicle)
+            .map_err(|e| file_err("control.vehicle", &vehicle, e.to_string()))?;
+        let fingerprint = params.fingerprint();
+
+        let table_path = resolve(&c.damper_table);
+        let table_text = std::fs::read_to_string(&table_path)
+            .map_err(|e| file_err("control.damper_table", &table_path, e.to_string()))?;
+        let table = DamperTable::from_csv(&table_text)
+            .map_err(|e| file_err("control.damper_table", &table_path, e.to_string()))?;
+
+        let sky = &f.skyhook;
+        for (field, v) in [
+            ("skyhook.c_on_ns_per_m", sky.c_on_ns_per_m),
+            ("skyhook.c_off_ns_per_m", sky.c_off_ns_per_m),
+            ("skyhook.c_sky_ns_per_m", sky.c_sky_ns_per_m),
+        ] {
+            if !(v.is_finite() && v >= 0.0) {
+                return Err(value(field, v, "must be finite and >= 0"));
+            }
+        }
+        let mut gain_fingerprints = Vec::new();
+        let law = match c.controller {
+            ControllerChoice::Passive => Law::Passive { current_a: l.passive_current_a },
+            ControllerChoice::SkyhookOnOff => {
+                Law::SkyhookOnOff { c_on: sky.c_on_ns_per_m, c_off: sky.c_off_ns_per_m, h2_m: params.h2 }
+            }
+            ControllerChoice::SkyhookContinuous => {
+                Law::SkyhookContinuous { c_sky: sky.c_sky_ns_per_m, h2_m: params.h2 }
+            }
+            ControllerChoice::Hinf | ControllerChoice::NonfragileHinf => {
+                let load = |field: &'static str, p: &Option<PathBuf>| {
+                    let p = p.as_ref().map(|p| resolve(p)).ok_or_else(|| ConfigError::Value {
+                        path: path.into(),
+                        field,
+                        value: "(missing)".into(),
+                        reason: "an H-inf controller needs both gain files",
+                    })?;
+                    gains::GainFile::load(&p, Some(&fingerprint)).map_err(|e| file_err(field, &p, e.to_string()))
+                };
+                let gy = load("control.gains_yaw", &c.gains_yaw)?;
+                let gl = load("control.gains_lateral", &c.gains_lateral)?;
+                let want = match c.controller {
+                    ControllerChoice::Hinf => gains::ControllerKind::HInf,
+                    _ => gains::ControllerKind::NonfragileHInf,
+                };
+                if gy.kind != want {
+                    return Err(file_err(
+                        "control.gains_yaw",
+                        &resolve(c.gains_yaw.as_deref().unwrap_or(Path::new(""))),
+                        format!("is a {} gain file, the controller is {}", gy.kind.name(), want.name()),
+                    ));
+                }
+                for (name, g, p) in [("yaw", &gy, &c.gains_yaw), ("lateral", &gl, &c.gains_lateral)] {
+                    let p = p.as_deref().map(|p| resolve(p).display().to_string()).unwrap_or_default();
+                    gain_fingerprints.push(format!(
+                        "{name}: {p} ({}, gamma {}, vehicle {fingerprint})",
+                        g.kind.name(),
+                        g.gamma
+                    ));
+                }
+                Law::from_gains(&gy, &gl).map_err(|e| {
+                    file_err(
+                        "control.gains_lateral",
+                        &resolve(c.gains_lateral.as_deref().unwrap_or(Path::new(""))),
+                        e.to_string(),
+                    )
+                })?
+            }
+        };
+        let (tmin, tmax) = table.current_range();
+        if l.max_current_a > tmax + 1e-9 || l.min_current_a < tmin - 1e-9 {
+            return Err(value(
+                "limits.max_current_a",
+                l.max_current_a,
+                "current limits must lie within the damper table",
+            ));
+        }
+        Ok(Self {
+            path: path.into(),
+            bus: f.bus.spec.clone(),
+            rate_hz: c.rate_hz,
+            deadline_fraction: c.deadline_fraction,
+            law,
+            controller: c.controller,
+            table,
+            limits: CurrentLimits { min_a: l.min_current_a, max_a: l.max_current_a, max_step_a: l.max_current_step_a },
+            passive_current_a: l.passive_current_a,
+            max_force_n: l.max_force_n,
+            geometry_m: [params.b2, params.h2, params.l],
+            supervision: s,
+            publish: f.publish.enabled.then(|| f.publish.service.clone()),
+            realtime: f.realtime,
+            gain_fingerprints,
+            text: text.to_string(),
+        })
+    }
+}

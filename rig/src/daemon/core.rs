@@ -1,0 +1,599 @@
+//! The control cycle, free of I/O: frames in, frames and a [`RigState`] out.
+//!
+//! A cycle is the pair of sensor frames of one sample (SensorFront, SensorRear). It runs when
+//! both have arrived — valid or not — so the loop is driven by the sensors, not by a timer.
+//! If one stream delivers twice before the other, the cycle runs with the other missing (its
+//! last valid value held). The runtime ([`super::run`]) calls [`Controller::timeout_cycle`]
+//! when nothing at all arrives. Every method here is allocation-free.
+
+use dbc::{
+    ControllerKind, DamperCommand, E2eRx, E2eTx, RigMode, RigStatus, RigTiming, SensorFront, SensorRear, TimedFrame,
+    TypedMessage,
+};
+
+use super::config::{DaemonConfig, Supervision};
+use super::supervisor::{CycleHealth, Supervisor, Transition};
+use super::timing::{Histogram, Window};
+use crate::estimate::{Estimate, Estimator, EstimatorSettings, SensorSample};
+use crate::laws::{Demand, Law};
+use crate::semiactive::{DamperTable, Realiser};
+use crate::state::{RigState, STATE_VERSION, fault};
+
+/// Settings of the core (the part of [`DaemonConfig`] the cycle needs).
+#[derive(Debug, Clone)]
+pub struct CoreSettings {
+    /// Control rate, Hz.
+    pub rate_hz: f64,
+    /// Latency above this is an overrun, ns.
+    pub deadline_ns: u64,
+    /// Passive-equivalent current, A.
+    pub passive_current_a: f64,
+    /// Largest plausible demanded force, N.
+    pub max_force_n: f64,
+    /// Estimator geometry b2, h2, l, m.
+    pub geometry_m: [f64; 3],
+    /// Supervision thresholds.
+    pub supervision: Supervision,
+}
+
+impl CoreSettings {
+    /// From a validated config.
+    pub fn from_config(c: &DaemonConfig) -> Self {
+        Self {
+            rate_hz: c.rate_hz,
+            deadline_ns: (c.deadline_fraction * 1e9 / c.rate_hz) as u64,
+            passive_current_a: c.passive_current_a,
+            max_force_n: c.max_force_n,
+            geometry_m: c.geometry_m,
+            supervision: c.supervision,
+        }
+    }
+
+    /// Cycle period, ns.
+    pub fn period_ns(&self) -> u64 {
+        (1e9 / self.rate_hz) as u64
+    }
+
+    /// Sensor timeout, ns.
+    pub fn sensor_timeout_ns(&self) -> u64 {
+        self.period_ns() * u64::from(self.supervision.sensor_timeout_cycles)
+    }
+}
+
+/// What one stream delivered this cycle.
+#[derive(Debug, Clone, Copy, PartialEq)]
+enum Slot<T> {
+    Empty,
+    Valid(T, u64),
+    Invalid(u16, u64),
+}
+
+/// What a cycle produced: the frames to send (command first) and the state to publish.
+#[derive(Debug, Clone)]
+pub struct CycleOutput {
+    frames: [dbc::CanFrame; 3],
+    n: usize,
+    /// The cycle's state (latency filled in by [`Controller::after_send`]).
+    pub state: RigState,
+    /// The mode change of this cycle, if any.
+    pub transition: Option<Transition>,
+}
+
+impl CycleOutput {
+    /// Frames to send, in order.
+    pub fn frames(&self) -> &[dbc::CanFrame] {
+        &self.frames[..self.n]
+    }
+
+    /// The frames by value (for sending while the core is borrowed again).
+    pub fn copy_frames(&self) -> ([dbc::CanFrame; 3], usize) {
+        (self.frames, self.n)
+    }
+}
+
+/// Counters over the run.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub struct Counters {
+    /// Cycles run.
+    pub cycles: u64,
+    /// Cycles run with a stream missing.
+    pub missing: u64,
+    /// Sensor frames refused by E2E (CRC, repetition, order, length) or undecodable.
+    pub e2e_errors: u64,
+    /// Sensor frames lost according to their counters (deletion).
+    pub lost_by_counter: u64,
+    /// Sensor frames accepted after a silence (delay).
+    pub late: u64,
+    /// Sensor values out of range or rate (including SNA).
+    pub implausible: u64,
+    /// Frames lost by the bus receive path.
+    pub bus_lost: u64,
+    /// Damper commands seen from another sender (masquerade of our ID).
+    pub foreign_commands: u64,
+    /// Frames of other IDs.
+    pub other_frames: u64,
+    /// Cycles over their deadline.
+    pub overruns: u64,
+    /// Cycles computed but not sent because the loop was behind.
+    pub skipped: u64,
+    /// Timeout cycles (nothing arrived).
+    pub timeouts: u64,
+    /// Mode changes.
+    pub transitions: u64,
+}
+
+/// The controller core.
+pub struct Controller {
+    s: CoreSettings,
+    law: Law,
+    table: DamperTable,
+    realisers: [Realiser; 2],
+    estimator: Estimator,
+    sup: Supervisor,
+    rx_front: E2eRx,
+    rx_rear: E2eRx,
+    tx_cmd: E2eTx,
+    tx_status: E2eTx,
+    tx_timing: E2eTx,
+    front: Slot<SensorFront>,
+    rear: Slot<SensorRear>,
+    /// A frame that arrived for a stream whose slot was full: it opens the next cycle.
+    carry: Option<TimedFrame>,
+    held_front: Option<SensorFront>,
+    held_rear: Option<SensorRear>,
+    since_valid: [u32; 2],
+    pending_faults: u16,
+    window_faults: u16,
+    last_overrun: bool,
+    status_every: u64,
+    counters: Counters,
+    latency: Histogram,
+    compute: Histogram,
+    window: Window,
+    out: CycleOutput,
+}
+
+/// Why the core refused to start.
+#[derive(Debug, thiserror::Error)]
+#[error("internal: railrig.dbc lacks E2E protection for {0}")]
+pub struct CoreError(&'static str);
+
+fn rx(spec: &'static dbc::MessageSpec, timeout_ns: u64) -> Result<E2eRx, CoreError> {
+    E2eRx::new(spec, timeout_ns).ok_or(CoreError(spec.name))
+}
+
+fn tx<M: TypedMessage>() -> Result<E2eTx, CoreError> {
+    E2eTx::for_message::<M>().ok_or(CoreError(M::spec().name))
+}
+
+impl Controller {
+    /// A controller in `Startup`, commanding nothing until the first cycle.
+    pub fn new(
+        s: CoreSettings,
+        law: Law,
+        table: DamperTable,
+        limits: crate::semiactive::CurrentLimits,
+    ) -> Result<Self, CoreError> {
+        let [b2, h2, l] = s.geometry_m;
+        let mut es = EstimatorSettings::new(b2, h2, l);
+        es.dt_s = 1.0 / s.rate_hz;
+        let timeout = s.sensor_timeout_ns();
+        let status_every = ((s.rate_hz / 10.0).round() as u64).max(1);
+        let law_is_passive = matches!(law, Law::Passive { .. });
+        let placeholder = DamperCommand::default().encode().map_err(|_| CoreError("DamperCommand"))?;
+        Ok(Self {
+            realisers: [Realiser::new(limits, s.passive_current_a), Realiser::new(limits, s.passive_current_a)],
+            estimator: Estimator::new(es),
+            sup: Supervisor::new(s.supervision, law_is_passive),
+            rx_front: rx(SensorFront::spec(), timeout)?,
+            rx_rear: rx(SensorRear::spec(), timeout)?,
+            tx_cmd: tx::<DamperCommand>()?,
+            tx_status: tx::<RigStatus>()?,
+            tx_timing: tx::<RigTiming>()?,
+            front: Slot::Empty,
+            rear: Slot::Empty,
+            carry: None,
+            held_front: None,
+            held_rear: None,
+            since_valid: [0; 2],
+            pending_faults: 0,
+            window_faults: 0,
+            last_overrun: false,
+            status_every,
+            counters: Counters::default(),
+            latency: Histogram::default(),
+            compute: Histogram::default(),
+            window: Window::new(status_every as usize),
+            out: CycleOutput { frames: [placeholder; 3], n: 0, state: RigState::default(), transition: None },
+            law,
+            table,
+            s,
+        })
+    }
+
+    /// The mode now.
+    pub fn mode(&self) -> RigMode {
+        self.sup.mode()
+    }
+
+    /// Counters so far.
+    pub fn counters(&self) -> Counters {
+        Counters { transitions: self.sup.transitions(), ..self.counters }
+    }
+
+    /// Entries into fail-safe so far.
+    pub fn failsafe_entries(&self) -> u32 {
+        self.sup.failsafe_entries()
+    }
+
+    /// Latency histogram over the run (last sensor frame in → command handed to the bus).
+    pub fn latency(&self) -> &Histogram {
+        &self.latency
+    }
+
+    /// Compute-time histogram over the run.
+    pub fn compute(&self) -> &Histogram {
+        &self.compute
+    }
+
+    /// The frames of the last cycle.
+    pub fn last_frames(&self) -> &[dbc::CanFrame] {
+        self.out.frames()
+    }
+
+    /// The last cycle's output.
+    pub fn last_output(&self) -> &CycleOutput {
+        &self.out
+    }
+
+    /// Sensor timeout, ns.
+    pub fn sensor_timeout_ns(&self) -> u64 {
+        self.s.sensor_timeout_ns()
+    }
+
+    /// The law in use.
+    pub fn law(&self) -> &Law {
+        &self.law
+    }
+
+    /// The E2E counters of the two sensor streams.
+    pub fn e2e_counters(&self) -> [dbc::E2eCounters; 2] {
+        [*self.rx_front.counters(), *self.rx_rear.counters()]
+    }
+
+    /// The bus lost `n` frames (receive overflow): the next cycle is invalid.
+    pub fn note_rx_lost(&mut self, n: u64) {
+        self.counters.bus_lost += n;
+        self.pending_faults |= fault::BUS;
+    }
+
+    /// The bus reported an error (interface down, send refused): the next cycle is invalid.
+    pub fn note_bus_error(&mut self) {
+        self.pending_faults |= fault::BUS;
+    }
+
+    /// Offers a received frame. Returns true when a cycle is ready to run.
+    pub fn offer(&mut self, tf: &TimedFrame) -> bool {
+        let id = tf.frame.id();
+        if id == SensorFront::ID {
+            if !matches!(self.front, Slot::Empty) {
+                self.carry = Some(*tf);
+                return true;
+            }
+            self.front = self.classify_front(tf);
+        } else if id == SensorRear::ID {
+            if !matches!(self.rear, Slot::Empty) {
+                self.carry = Some(*tf);
+                return true;
+            }
+            self.rear = self.classify_rear(tf);
+        } else {
+            if id == DamperCommand::ID {
+                self.counters.foreign_commands += 1;
+            } else {
+                self.counters.other_frames += 1;
+            }
+            return false;
+        }
+        !matches!(self.front, Slot::Empty) && !matches!(self.rear, Slot::Empty)
+    }
+
+    fn e2e_status(&mut self, rear: bool, tf: &TimedFrame) -> Result<(), u16> {
+        let rx = if rear { &mut self.rx_rear } else { &mut self.rx_front };
+        let st = rx.check(tf);
+        match st {
+            dbc::E2eStatus::Lost { missing } => self.counters.lost_by_counter += u64::from(missing),
+            dbc::E2eStatus::Late { .. } => self.counters.late += 1,
+            _ => {}
+        }
+        if st.is_usable() {
+            Ok(())
+        } else {
+            self.counters.e2e_errors += 1;
+            Err(fault::E2E)
+        }
+    }
+
+    fn classify_front(&mut self, tf: &TimedFrame) -> Slot<SensorFront> {
+        if let Err(f) = self.e2e_status(false, tf) {
+            return Slot::Invalid(f, tf.t_ns);
+        }
+        let Ok(m) = SensorFront::decode(&tf.frame) else {
+            self.counters.e2e_errors += 1;
+            return Slot::Invalid(fault::E2E, tf.t_ns);
+        };
+        let s = &self.s.supervision;
+        let prev = self.held_front;
+        let in_range = m.body_accel_front_mps2.abs() <= s.max_body_accel_mps2
+            && m.bogie_accel_front_mps2.abs() <= s.max_bogie_accel_mps2
+            && m.lat_stroke_front_m.abs() <= s.max_stroke_m
+            && m.roll_stroke_front_m.abs() <= s.max_stroke_m;
+        let in_rate = prev.is_none_or(|p| {
+            (m.body_accel_front_mps2 - p.body_accel_front_mps2).abs() <= s.max_body_accel_step_mps2
+                && (m.lat_stroke_front_m - p.lat_stroke_front_m).abs() <= s.max_stroke_step_m
+        });
+        if in_range && in_rate {
+            Slot::Valid(m, tf.t_ns)
+        } else {
+            self.counters.implausible += 1;
+            Slot::Invalid(fault::IMPLAUSIBLE, tf.t_ns)
+        }
+    }
+
+    fn classify_rear(&mut self, tf: &TimedFrame) -> Slot<SensorRear> {
+        if let Err(f) = self.e2e_status(true, tf) {
+            return Slot::Invalid(f, tf.t_ns);
+        }
+        let Ok(m) = SensorRear::decode(&tf.frame) else {
+            self.counters.e2e_errors += 1;
+            return Slot::Invalid(fault::E2E, tf.t_ns);
+        };
+        let s = &self.s.supervision;
+        let prev = self.held_rear;
+        let in_range = m.body_accel_rear_mps2.abs() <= s.max_body_accel_mps2
+            && m.bogie_accel_rear_mps2.abs() <= s.max_bogie_accel_mps2
+            && m.lat_stroke_rear_m.abs() <= s.max_stroke_m
+            && m.body_roll_rate_radps.abs() <= s.max_roll_rate_radps;
+        let in_rate = prev.is_none_or(|p| {
+            (m.body_accel_rear_mps2 - p.body_accel_rear_mps2).abs() <= s.max_body_accel_step_mps2
+                && (m.lat_stroke_rear_m - p.lat_stroke_rear_m).abs() <= s.max_stroke_step_m
+        });
+        if in_range && in_rate {
+            Slot::Valid(m, tf.t_ns)
+        } else {
+            self.counters.implausible += 1;
+            Slot::Invalid(fault::IMPLAUSIBLE, tf.t_ns)
+        }
+    }
+
+    /// Runs the ready cycle. `now_ns`: the time compute starts (for the compute histogram).
+    pub fn run_cycle(&mut self, now_ns: u64) -> &CycleOutput {
+        self.cycle_inner(now_ns, 0)
+    }
+
+    /// Runs a cycle because nothing arrived for the sensor timeout: fail-safe, status frames.
+    pub fn timeout_cycle(&mut self, now_ns: u64) -> &CycleOutput {
+        self.counters.timeouts += 1;
+        self.since_valid = self.since_valid.map(|c| c.max(self.s.supervision.sensor_timeout_cycles));
+        self.cycle_inner(now_ns, fault::SENSOR_TIMEOUT)
+    }
+
+    /// The last cycle before exit: fail-safe current, mode FailSafe, status frames.
+    pub fn shutdown_cycle(&mut self, now_ns: u64) -> &CycleOutput {
+        self.cycle_inner(now_ns, fault::SHUTDOWN)
+    }
+
+    fn cycle_inner(&mut self, now_ns: u64, forced: u16) -> &CycleOutput {
+        let t0 = dbc::monotonic_ns();
+        let sup = self.s.supervision;
+        let mut faults = forced | std::mem::take(&mut self.pending_faults);
+        let mut t_sensor = 0;
+        let (front, rear) =
+            (std::mem::replace(&mut self.front, Slot::Empty), std::mem::replace(&mut self.rear, Slot::Empty));
+        let mut valid = [false; 2];
+        match front {
+            Slot::Valid(m, t) => {
+                self.held_front = Some(m);
+                valid[0] = true;
+                t_sensor = t_sensor.max(t);
+            }
+            Slot::Invalid(f, t) => {
+                faults |= f;
+                t_sensor = t_sensor.max(t);
+            }
+            Slot::Empty => {}
+        }
+        match rear {
+            Slot::Valid(m, t) => {
+                self.held_rear = Some(m);
+                valid[1] = true;
+                t_sensor = t_sensor.max(t);
+            }
+            Slot::Invalid(f, t) => {
+                faults |= f;
+                t_sensor = t_sensor.max(t);
+            }
+            Slot::Empty => {}
+        }
+        if forced == 0 && (matches!(front, Slot::Empty) || matches!(rear, Slot::Empty)) {
+            self.counters.missing += 1;
+        }
+        for (since, ok) in self.since_valid.iter_mut().zip(valid) {
+            *since = if ok { 0 } else { since.saturating_add(1) };
+            if *since >= sup.sensor_timeout_cycles {
+                faults |= fault::SENSOR_TIMEOUT;
+            }
+        }
+
+        // Estimation (on held values for a bad frame: zero-order hold); a sensor outage
+        // restarts the estimator.
+        let mut estimate = Estimate::default();
+        let mut have_estimate = false;
+        if faults & fault::SENSOR_TIMEOUT != 0 {
+            self.estimator.reset();
+        } else if let (Some(f), Some(r)) = (self.held_front, self.held_rear) {
+            estimate = self.estimator.update(&SensorSample::from_frames(&f, &r));
+            have_estimate = true;
+            let finite =
+                estimate.x_y.iter().chain(&estimate.x_l).chain(&estimate.stroke_velocity_mps).all(|x| x.is_finite());
+            let bounded = estimate.x_y[0].abs() <= sup.max_state_velocity_mps
+                && estimate.x_l[0].abs() <= sup.max_state_velocity_mps
+                && estimate.x_y[1].abs() <= sup.max_state_displacement_m
+                && estimate.x_l[1].abs() <= sup.max_state_displacement_m
+                && estimate.x_l[3].abs() <= sup.max_state_roll_rad;
+            if !(finite && bounded) {
+                faults |= fault::ESTIMATOR;
+                self.estimator.reset();
+                have_estimate = false;
+            }
+        }
+
+        // The law runs whenever there is an estimate, so a broken law is seen before it acts.
+        let demand = if have_estimate { Some(self.law.demand(&estimate)) } else { None };
+        let mut force = [0.0; 2];
+        match demand {
+            Some(Demand::Force(f)) => {
+                if f.iter().any(|x| !x.is_finite() || x.abs() > self.s.max_force_n) {
+                    faults |= fault::GAIN;
+                } else {
+                    force = f;
+                }
+            }
+            Some(Demand::Current(c)) if c.iter().any(|x| !x.is_finite()) => faults |= fault::GAIN,
+            Some(Demand::Current(_)) | None => {}
+        }
+
+        let health = CycleHealth { sensors_valid: valid[0] && valid[1], faults, overrun: self.last_overrun };
+        let (faults, transition) = self.sup.step(health);
+        let mode = self.sup.mode();
+        let passive = self.s.passive_current_a;
+        let currents = match (mode, demand) {
+            (RigMode::Active, Some(Demand::Force(_))) => [0, 1]
+                .map(|i| self.realisers[i].realise(&self.table, force[i], estimate.stroke_velocity_mps[i]).current_a),
+            (RigMode::Active, Some(Demand::Current(c))) => {
+                let c = c.map(|x| x.clamp(0.0, 2.0));
+                self.realisers.iter_mut().zip(c).for_each(|(r, x)| r.hold(x));
+                c
+            }
+            _ => {
+                // Passive, start-up and fail-safe: the passive-equivalent current, at once.
+                self.realisers.iter_mut().for_each(|r| r.hold(passive));
+                [passive; 2]
+            }
+        };
+        self.window_faults |= faults;
+
+        // Frames: the command, then at 10 Hz (and on every timeout/shutdown) status and timing.
+        let mut n = 0;
+        let cmd = DamperCommand { rig_mode: mode, current_front_a: currents[0], current_rear_a: currents[1] };
+        if let Ok(f) = self.tx_cmd.encode(&cmd) {
+            self.out.frames[n] = f;
+            n += 1;
+        }
+        let cycle = self.counters.cycles;
+        if forced != 0 || cycle.is_multiple_of(self.status_every) {
+            let (p50, p99, max) = self.window.take();
+            let w = self.window_faults;
+            let status = RigStatus {
+                rig_mode: mode,
+                controller_kind: self.law.bus_kind(),
+                fault_sensor_timeout: w & fault::SENSOR_TIMEOUT != 0,
+                fault_e2e: w & fault::E2E != 0,
+                fault_implausible: w & fault::IMPLAUSIBLE != 0,
+                fault_estimator: w & fault::ESTIMATOR != 0,
+                fault_overrun: w & fault::OVERRUN != 0,
+                fault_gain: w & fault::GAIN != 0,
+                fault_bus: w & fault::BUS != 0,
+                fault_shutdown: w & fault::SHUTDOWN != 0,
+                overrun_count: self.counters.overruns.min(65535) as u16,
+                failsafe_entries: self.sup.failsafe_entries().min(65535) as u16,
+            };
+            let us = |ns: u64| (ns as f64 * 1e-9).min(0.065535);
+            let timing =
+                RigTiming { cycle_latency_p50_s: us(p50), cycle_latency_p99_s: us(p99), cycle_latency_max_s: us(max) };
+            for f in [self.tx_status.encode(&status), self.tx_timing.encode(&timing)].into_iter().flatten() {
+                self.out.frames[n] = f;
+                n += 1;
+            }
+            self.window_faults = 0;
+        }
+        self.out.n = n;
+
+        let (hf, hr) = (self.held_front.unwrap_or_default(), self.held_rear.unwrap_or_default());
+        let e2e_errors = self.counters.e2e_errors;
+        let st = &mut self.out.state;
+        *st = RigState {
+            cycle,
+            t_sensor_ns: if t_sensor == 0 { now_ns } else { t_sensor },
+            t_command_ns: 0,
+            body_accel_front_mps2: hf.body_accel_front_mps2,
+            body_accel_rear_mps2: hr.body_accel_rear_mps2,
+            bogie_accel_front_mps2: hf.bogie_accel_front_mps2,
+            bogie_accel_rear_mps2: hr.bogie_accel_rear_mps2,
+            lat_stroke_front_m: hf.lat_stroke_front_m,
+            lat_stroke_rear_m: hr.lat_stroke_rear_m,
+            roll_stroke_front_m: hf.roll_stroke_front_m,
+            body_roll_rate_radps: hr.body_roll_rate_radps,
+            x_yaw: estimate.x_y,
+            x_lateral: estimate.x_l,
+            stroke_velocity_mps: estimate.stroke_velocity_mps,
+            force_demand_n: force,
+            current_cmd_a: currents,
+            latency_ns: 0,
+            compute_ns: 0,
+            overruns: self.counters.overruns,
+            skipped_cycles: self.counters.skipped,
+            e2e_errors,
+            bus_lost_frames: self.counters.bus_lost,
+            failsafe_entries: self.sup.failsafe_entries(),
+            mode: mode as u8,
+            controller_kind: controller_kind_u8(self.law.bus_kind()),
+            faults,
+            version: STATE_VERSION,
+            reserved: 0,
+        };
+        self.out.transition = transition;
+        self.counters.cycles += 1;
+        let compute = dbc::monotonic_ns().saturating_sub(t0);
+        self.out.state.compute_ns = compute;
+        self.compute.record(compute);
+
+        // A frame that arrived early opens the next cycle.
+        if let Some(tf) = self.carry.take() {
+            if tf.frame.id() == SensorFront::ID {
+                self.front = self.classify_front(&tf);
+            } else {
+                self.rear = self.classify_rear(&tf);
+            }
+        }
+        &self.out
+    }
+
+    /// The cycle's command reached the bus at `t_ns`: records the latency and the overrun.
+    pub fn after_send(&mut self, t_ns: u64) -> &RigState {
+        let st = &mut self.out.state;
+        st.t_command_ns = t_ns;
+        let latency = t_ns.saturating_sub(st.t_sensor_ns);
+        st.latency_ns = latency;
+        self.latency.record(latency);
+        self.window.record(latency);
+        self.last_overrun = latency > self.s.deadline_ns;
+        if self.last_overrun {
+            self.counters.overruns += 1;
+        }
+        st.overruns = self.counters.overruns;
+        st
+    }
+
+    /// The cycle was computed but not sent (the loop was behind): counted, no latency.
+    pub fn skipped(&mut self) -> &RigState {
+        self.counters.skipped += 1;
+        self.last_overrun = true;
+        self.out.state.skipped_cycles = self.counters.skipped;
+        &self.out.state
+    }
+}
+
+fn controller_kind_u8(k: ControllerKind) -> u8 {
+    k as u8
+}

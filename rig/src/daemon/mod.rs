@@ -1,0 +1,190 @@
+//! `rig run`: the controller daemon.
+//!
+//! - [`config`]: the TOML file, validated with every file it names before the bus is opened;
+//! - [`core`]: the allocation-free control cycle (E2E check → estimate → law → semi-active
+//!   realisation → DamperCommand; RigStatus/RigTiming at 10 Hz);
+//! - [`supervisor`]: the mode machine (startup → passive → active ⇄ fail-safe);
+//! - [`run`]: the event loop over a [`dbc::Bus`] and the state publisher;
+//! - [`timing`]: latency histograms.
+
+pub mod config;
+pub mod core;
+pub mod run;
+pub mod supervisor;
+pub mod timing;
+
+use std::fmt::Write as _;
+
+use self::config::DaemonConfig;
+use self::core::{Controller, CoreSettings};
+use crate::publish::{NoSink, StatePublisher, StateSink};
+
+/// Builds the core for a validated config.
+pub fn controller(cfg: &DaemonConfig) -> Result<Controller, core::CoreError> {
+    Controller::new(CoreSettings::from_config(cfg), cfg.law.clone(), cfg.table.clone(), cfg.limits)
+}
+
+/// Applies the real-time options; each refusal is a warning (the loop still runs, with
+/// ordinary scheduling). Returns what was applied, for the start-up log.
+pub fn apply_realtime(rt: &config::Realtime) -> String {
+    let mut applied = String::new();
+    if rt.mlockall {
+        // SAFETY: mlockall has no memory-safety preconditions.
+        let r = unsafe { libc::mlockall(libc::MCL_CURRENT | libc::MCL_FUTURE) };
+        if r == 0 {
+            applied.push_str("mlockall ");
+        } else {
+            tracing::warn!(
+                error = %std::io::Error::last_os_error(),
+                "mlockall refused (needs CAP_IPC_LOCK or LimitMEMLOCK=infinity); memory may page"
+            );
+        }
+    }
+    if rt.sched_fifo_priority > 0 {
+        let param = libc::sched_param { sched_priority: i32::from(rt.sched_fifo_priority) };
+        // SAFETY: pid 0 is this thread; `param` is a valid sched_param.
+        let r = unsafe { libc::sched_setscheduler(0, libc::SCHED_FIFO, &param) };
+        if r == 0 {
+            let _ = write!(applied, "SCHED_FIFO {} ", rt.sched_fifo_priority);
+        } else {
+            tracing::warn!(
+                error = %std::io::Error::last_os_error(),
+                priority = rt.sched_fifo_priority,
+                "SCHED_FIFO refused (needs CAP_SYS_NICE or LimitRTPRIO); running with normal scheduling"
+            );
+        }
+    }
+    if applied.is_empty() { "none".into() } else { applied.trim_end().into() }
+}
+
+/// systemd notification: READY at start, WATCHDOG=1 at 10 Hz from the loop (so a stalled loop
+/// gets the unit restarted), STOPPING at exit. Silent when not run by systemd.
+#[derive(Debug, Default)]
+pub struct Systemd {
+    watchdog: bool,
+}
+
+impl Systemd {
+    /// Reads the environment systemd set.
+    pub fn new() -> Self {
+        let mut usec = 0;
+        Self { watchdog: sd_notify::watchdog_enabled(false, &mut usec) }
+    }
+    /// Tells systemd the daemon is ready.
+    pub fn ready(&self) {
+        let _ = sd_notify::notify(false, &[sd_notify::NotifyState::Ready]);
+    }
+    /// Tells systemd the daemon is stopping.
+    pub fn stopping(&self) {
+        let _ = sd_notify::notify(false, &[sd_notify::NotifyState::Stopping]);
+    }
+}
+
+impl run::Hooks for Systemd {
+    fn alive(&mut self) {
+        if self.watchdog {
+            let _ = sd_notify::notify(false, &[sd_notify::NotifyState::Watchdog]);
+        }
+    }
+}
+
+/// Resolves on SIGINT or SIGTERM.
+pub async fn termination() {
+    use tokio::signal::unix::{SignalKind, signal};
+    match (signal(SignalKind::terminate()), signal(SignalKind::interrupt())) {
+        (Ok(mut term), Ok(mut int)) => {
+            tokio::select! {
+                _ = term.recv() => tracing::info!("SIGTERM: commanding fail-safe and exiting"),
+                _ = int.recv() => tracing::info!("SIGINT: commanding fail-safe and exiting"),
+            }
+        }
+        _ => {
+            tracing::error!("cannot install signal handlers; stopping only on ctrl-c");
+            let _ = tokio::signal::ctrl_c().await;
+        }
+    }
+}
+
+/// The end-of-run summary, as printed.
+pub fn summary(core: &Controller, sink: &dyn StateSink) -> String {
+    let c = core.counters();
+    let (l, k) = (core.latency(), core.compute());
+    let us = |ns: u64| ns as f64 / 1000.0;
+    let (published, failed) = sink.counts();
+    let mut s = String::new();
+    let _ = writeln!(
+        s,
+        "cycles {} (missing a stream {}, skipped {}, timeouts {}), mode {} , fail-safe entries {}, transitions {}",
+        c.cycles,
+        c.missing,
+        c.skipped,
+        c.timeouts,
+        core.mode().name(),
+        core.failsafe_entries(),
+        c.transitions
+    );
+    let _ = writeln!(
+        s,
+        "sensor frames: E2E refused {}, lost by counter {}, late {}, implausible {}; bus lost {}; foreign commands {}",
+        c.e2e_errors, c.lost_by_counter, c.late, c.implausible, c.bus_lost, c.foreign_commands
+    );
+    let _ = writeln!(
+        s,
+        "latency (sensor in -> command out): p50 {:.1} us, p99 {:.1} us, max {:.1} us; overruns {}",
+        us(l.quantile_ns(0.5)),
+        us(l.quantile_ns(0.99)),
+        us(l.max_ns()),
+        c.overruns
+    );
+    let _ = writeln!(
+        s,
+        "compute per cycle: p50 {:.2} us, p99 {:.2} us; RigState published {published}, failed {failed}",
+        us(k.quantile_ns(0.5)),
+        us(k.quantile_ns(0.99)),
+    );
+    s
+}
+
+/// `rig run`: everything after the config was validated. Returns the summary.
+pub async fn serve(cfg: &DaemonConfig) -> anyhow::Result<String> {
+    let rt = apply_realtime(&cfg.realtime);
+    let mut core = controller(cfg)?;
+    let mut bus = dbc::open(&cfg.bus).map_err(|e| anyhow::anyhow!("bus {}: {e}", cfg.bus))?;
+    let mut sink: Box<dyn StateSink> = match &cfg.publish {
+        Some(service) => match StatePublisher::new(service) {
+            Ok(p) => Box::new(p),
+            Err(e) => {
+                // Control goes on without the logger's feed.
+                tracing::error!(error = %e, "cannot publish RigState; running without it");
+                Box::new(NoSink)
+            }
+        },
+        None => Box::new(NoSink),
+    };
+    tracing::info!(
+        config = %cfg.path.display(),
+        bus = %cfg.bus,
+        rate_hz = cfg.rate_hz,
+        law = core.law().bus_kind().name(),
+        gains = ?cfg.gain_fingerprints,
+        realtime = %rt,
+        publish = ?cfg.publish,
+        "rig run started"
+    );
+    let mut sd = Systemd::new();
+    sd.ready();
+    run::run(&mut core, &mut bus, &mut SinkRef(sink.as_mut()), &mut sd, termination()).await;
+    sd.stopping();
+    Ok(summary(&core, sink.as_ref()))
+}
+
+/// A `&mut dyn StateSink` as a sink.
+struct SinkRef<'a>(&'a mut dyn StateSink);
+impl StateSink for SinkRef<'_> {
+    fn publish(&mut self, state: &crate::state::RigState) {
+        self.0.publish(state);
+    }
+    fn counts(&self) -> (u64, u64) {
+        self.0.counts()
+    }
+}

@@ -1,0 +1,228 @@
+//! The loop around the core: bus in, cycle, command out, state published.
+//!
+//! Event-driven: a cycle runs when its sensor frames are in. Before a cycle's command is sent,
+//! the receive queue is peeked: if the next sensor frame is already waiting, the loop is behind
+//! and the cycle is skipped (computed and published, not sent) rather than queued behind.
+//! When nothing arrives for the sensor timeout, a timeout cycle commands fail-safe, then again
+//! at 10 Hz while the silence lasts. Logs (mode changes, throttled overruns and bus errors)
+//! are written after the command is out, off the latency path.
+
+use std::time::Duration;
+
+use dbc::{Bus, BusError, SensorFront, SensorRear, TimedFrame, TypedMessage};
+use tokio::time::Instant;
+
+use super::core::Controller;
+use crate::publish::StateSink;
+use crate::state::fault;
+
+/// Hooks the runtime calls (systemd watchdog, tests).
+pub trait Hooks {
+    /// Called at 10 Hz while the loop is alive (status frames sent).
+    fn alive(&mut self) {}
+}
+
+/// No hooks.
+#[derive(Debug, Default)]
+pub struct NoHooks;
+impl Hooks for NoHooks {}
+
+/// Throttle for repeated log lines: at most one per second.
+#[derive(Debug, Default)]
+struct Throttle {
+    last_ns: u64,
+    suppressed: u64,
+}
+
+impl Throttle {
+    fn allow(&mut self, now_ns: u64) -> Option<u64> {
+        if now_ns.saturating_sub(self.last_ns) >= 1_000_000_000 || self.last_ns == 0 {
+            self.last_ns = now_ns.max(1);
+            Some(std::mem::take(&mut self.suppressed))
+        } else {
+            self.suppressed += 1;
+            None
+        }
+    }
+}
+
+fn is_sensor(tf: &TimedFrame) -> bool {
+    let id = tf.frame.id();
+    id == SensorFront::ID || id == SensorRear::ID
+}
+
+struct Loop<'a, B: Bus, S: StateSink, H: Hooks> {
+    core: &'a mut Controller,
+    bus: &'a mut B,
+    sink: &'a mut S,
+    hooks: &'a mut H,
+    overrun_log: Throttle,
+    bus_log: Throttle,
+    last_overruns: u64,
+    describe: String,
+}
+
+impl<B: Bus, S: StateSink, H: Hooks> Loop<'_, B, S, H> {
+    async fn emit(&mut self, send: bool) {
+        let out_frames = {
+            let out = self.core.run_cycle(dbc::monotonic_ns());
+            (out.frames().len(), out.transition)
+        };
+        self.finish(send, out_frames.0, out_frames.1).await;
+    }
+
+    async fn emit_timeout(&mut self) {
+        let (n, t) = {
+            let out = self.core.timeout_cycle(dbc::monotonic_ns());
+            (out.frames().len(), out.transition)
+        };
+        self.finish(true, n, t).await;
+    }
+
+    async fn finish(&mut self, send: bool, n_frames: usize, transition: Option<super::supervisor::Transition>) {
+        let mut status_sent = false;
+        if send {
+            let (frames, n) = self.core.last_output().copy_frames();
+            let mut t_cmd = 0;
+            for (k, f) in frames.iter().take(n.min(n_frames)).enumerate() {
+                if let Err(e) = self.bus.send(f).await {
+                    self.core.note_bus_error();
+                    if let Some(sup) = self.bus_log.allow(dbc::monotonic_ns()) {
+                        tracing::error!(error = %e, suppressed = sup, "sending a frame failed");
+                    }
+                }
+                if k == 0 {
+                    t_cmd = dbc::monotonic_ns();
+                }
+                status_sent |= k > 0;
+            }
+            let state = *self.core.after_send(t_cmd);
+            self.sink.publish(&state);
+        } else {
+            let state = *self.core.skipped();
+            self.sink.publish(&state);
+        }
+        if status_sent {
+            self.hooks.alive();
+        }
+        // Off the latency path: logs.
+        if let Some(t) = transition {
+            fault::describe(t.cause, &mut self.describe);
+            let cycle = self.core.counters().cycles;
+            if t.to == dbc::RigMode::FailSafe {
+                tracing::warn!(cycle, from = t.from.name(), to = t.to.name(), cause = %self.describe, "mode change");
+            } else {
+                tracing::info!(cycle, from = t.from.name(), to = t.to.name(), "mode change");
+            }
+        }
+        let overruns = self.core.counters().overruns + self.core.counters().skipped;
+        if overruns > self.last_overruns
+            && let Some(sup) = self.overrun_log.allow(dbc::monotonic_ns())
+        {
+            tracing::warn!(
+                total = overruns,
+                new = overruns - self.last_overruns,
+                suppressed = sup,
+                "cycles over their deadline"
+            );
+            self.last_overruns = overruns;
+        }
+    }
+
+    /// Handles one received frame and everything queued behind it.
+    async fn on_frame(&mut self, first: TimedFrame) {
+        let mut pending = Some(first);
+        while let Some(tf) = pending.take() {
+            let ready = self.core.offer(&tf);
+            let next = match self.bus.try_recv() {
+                Ok(n) => n,
+                Err(BusError::RxOverflow { dropped, .. }) => {
+                    self.core.note_rx_lost(dropped);
+                    self.bus.try_recv().ok().flatten()
+                }
+                Err(e) => {
+                    self.core.note_bus_error();
+                    if let Some(sup) = self.bus_log.allow(dbc::monotonic_ns()) {
+                        tracing::error!(error = %e, suppressed = sup, "bus receive failed");
+                    }
+                    None
+                }
+            };
+            if ready {
+                let behind = next.as_ref().is_some_and(is_sensor);
+                self.emit(!behind).await;
+            }
+            pending = next;
+        }
+    }
+}
+
+/// Why the loop ended.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Exit {
+    /// The shutdown future resolved (signal): fail-safe was commanded.
+    Shutdown,
+}
+
+/// Runs the loop until `shutdown` resolves, then commands fail-safe once more and returns.
+pub async fn run<B: Bus, S: StateSink, H: Hooks>(
+    core: &mut Controller,
+    bus: &mut B,
+    sink: &mut S,
+    hooks: &mut H,
+    shutdown: impl Future<Output = ()>,
+) -> Exit {
+    tokio::pin!(shutdown);
+    let timeout = Duration::from_nanos(core.sensor_timeout_ns().max(1));
+    let status_period = Duration::from_millis(100);
+    let mut lp = Loop {
+        core,
+        bus,
+        sink,
+        hooks,
+        overrun_log: Throttle::default(),
+        bus_log: Throttle::default(),
+        last_overruns: 0,
+        describe: String::with_capacity(64),
+    };
+    let mut deadline = Instant::now() + timeout;
+    let mut recv_backoff_until: Option<Instant> = None;
+    loop {
+        let can_recv = recv_backoff_until.is_none_or(|t| Instant::now() >= t);
+        let backoff = recv_backoff_until.unwrap_or_else(Instant::now);
+        tokio::select! {
+            biased;
+            () = &mut shutdown => break,
+            r = lp.bus.recv(), if can_recv => match r {
+                Ok(tf) => {
+                    recv_backoff_until = None;
+                    if is_sensor(&tf) {
+                        deadline = Instant::now() + timeout;
+                    }
+                    lp.on_frame(tf).await;
+                }
+                Err(BusError::RxOverflow { dropped, .. }) => lp.core.note_rx_lost(dropped),
+                Err(e) => {
+                    // Interface down or gone: report, retry in 10 ms; the timeout cycles keep
+                    // commanding fail-safe meanwhile.
+                    lp.core.note_bus_error();
+                    if let Some(sup) = lp.bus_log.allow(dbc::monotonic_ns()) {
+                        tracing::error!(error = %e, suppressed = sup, "bus receive failed");
+                    }
+                    recv_backoff_until = Some(Instant::now() + Duration::from_millis(10));
+                }
+            },
+            () = tokio::time::sleep_until(backoff), if !can_recv => {}
+            () = tokio::time::sleep_until(deadline) => {
+                lp.emit_timeout().await;
+                deadline = Instant::now() + status_period;
+            }
+        }
+    }
+    let (n, t) = {
+        let out = lp.core.shutdown_cycle(dbc::monotonic_ns());
+        (out.frames().len(), out.transition)
+    };
+    lp.finish(true, n, t).await;
+    Exit::Shutdown
+}

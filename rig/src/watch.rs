@@ -1,0 +1,83 @@
+//! `rig watch`: a live view of the RigState stream (and, with a delay, the slow subscriber of
+//! the logger-independence tests).
+
+use std::sync::Arc;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::time::{Duration, Instant};
+
+use crate::publish::StateSubscriber;
+use crate::state::{RigState, fault};
+
+fn mode_name(m: u8) -> &'static str {
+    dbc::RigMode::from_raw(i64::from(m)).map_or("?", |m| m.name())
+}
+
+fn line(s: &RigState, faults: &mut String) -> String {
+    fault::describe(s.faults, faults);
+    format!(
+        "cycle {:>8}  {:<8}  faults {:<14}  current {:.3} {:.3} A  force {:>8.0} {:>8.0} N  latency {:>7.1} us",
+        s.cycle,
+        mode_name(s.mode),
+        faults,
+        s.current_cmd_a[0],
+        s.current_cmd_a[1],
+        s.force_demand_n[0],
+        s.force_demand_n[1],
+        s.latency_ns as f64 / 1000.0
+    )
+}
+
+/// Subscribes and prints until `duration_s` or SIGINT/SIGTERM. Ends with the counts.
+pub fn run(service: &str, duration_s: Option<f64>, every: bool, slow_us: u64) -> anyhow::Result<()> {
+    let stop = Arc::new(AtomicBool::new(false));
+    for sig in [libc::SIGINT, libc::SIGTERM] {
+        signal_flag(sig, &stop)?;
+    }
+    let mut sub = StateSubscriber::new(service, "rig-watch")?;
+    let start = Instant::now();
+    let mut last_print = Instant::now();
+    let mut last: Option<RigState> = None;
+    let mut faults = String::new();
+    while !stop.load(Ordering::Relaxed) && duration_s.is_none_or(|d| start.elapsed().as_secs_f64() < d) {
+        match sub.try_next()? {
+            Some(s) => {
+                if every {
+                    println!("{}", line(&s, &mut faults));
+                }
+                last = Some(s);
+                if slow_us > 0 {
+                    std::thread::sleep(Duration::from_micros(slow_us));
+                }
+            }
+            None => std::thread::sleep(Duration::from_micros(500)),
+        }
+        if !every && last_print.elapsed() >= Duration::from_millis(500) {
+            if let Some(s) = &last {
+                println!("{}", line(s, &mut faults));
+            }
+            last_print = Instant::now();
+        }
+    }
+    let (received, missed, restarts) = sub.counts();
+    println!("received {received}, missed {missed}, daemon restarts {restarts}");
+    Ok(())
+}
+
+/// Sets `flag` on signal `sig` (a plain atomic store: async-signal-safe).
+fn signal_flag(sig: libc::c_int, flag: &Arc<AtomicBool>) -> anyhow::Result<()> {
+    static FLAG: std::sync::OnceLock<Arc<AtomicBool>> = std::sync::OnceLock::new();
+    let f = FLAG.get_or_init(|| flag.clone());
+    extern "C" fn handler(_: libc::c_int) {
+        if let Some(f) = FLAG.get() {
+            f.store(true, Ordering::Relaxed);
+        }
+    }
+    // Same flag for every signal: the first caller's.
+    if !Arc::ptr_eq(f, flag) {
+        anyhow::bail!("signal flag already installed");
+    }
+    // SAFETY: the handler only does an atomic store.
+    let r = unsafe { libc::signal(sig, handler as *const () as libc::sighandler_t) };
+    anyhow::ensure!(r != libc::SIG_ERR, "cannot install the handler for signal {sig}");
+    Ok(())
+}

@@ -1,0 +1,134 @@
+//! Shared by the daemon tests: configs derived from rig/config/default.toml, and the closed
+//! loop of emulator and daemon over the in-process bus in lockstep.
+#![allow(dead_code, clippy::unwrap_used, clippy::expect_used)]
+
+use std::path::{Path, PathBuf};
+
+use dbc::{MemBus, MemClock};
+use plant_emulator::emulator::{Clock, Emulator, EmulatorConfig, TickRecord};
+use plant_emulator::track::TrackKind;
+use plant_emulator::{LateralDampers, PlantConfig, Vehicle};
+use rig::daemon::config::DaemonConfig;
+use rig::daemon::core::Counters;
+use rig::daemon::run::NoHooks;
+use rig::publish::StateSink;
+use rig::state::RigState;
+
+pub fn root() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).parent().unwrap().to_path_buf()
+}
+
+/// The default config with `edits` applied (dotted keys), publishing off, on `mem:`.
+pub fn config(controller: &str, edits: &[(&str, toml::Value)]) -> DaemonConfig {
+    let path = root().join("rig/config/default.toml");
+    let mut t: toml::Table = toml::from_str(&std::fs::read_to_string(&path).unwrap()).unwrap();
+    let mut set = |key: &str, v: toml::Value| {
+        let (sec, field) = key.split_once('.').unwrap();
+        t.entry(sec.to_string()).or_insert_with(|| toml::Value::Table(Default::default()));
+        t[sec].as_table_mut().unwrap().insert(field.to_string(), v);
+    };
+    set("bus.spec", "mem:test".into());
+    set("publish.enabled", false.into());
+    let kind = if controller == "hinf" { "hinf" } else { "nonfragile" };
+    set("control.controller", controller.into());
+    set("control.gains_yaw", format!("../../gains/default/{kind}_yaw.toml").into());
+    set("control.gains_lateral", format!("../../gains/default/{kind}_lateral.toml").into());
+    // Lockstep on a shared machine: a few ms of wall-clock silence between ticks is the
+    // machine, not a fault; the cycle-counted stream timeout stays in force.
+    set("supervision.sensor_timeout_cycles", 100.into());
+    set("supervision.overruns_per_100_to_failsafe", 100.into());
+    for (k, v) in edits {
+        set(k, v.clone());
+    }
+    DaemonConfig::from_toml(&toml::to_string(&t).unwrap(), &path).unwrap()
+}
+
+/// A sink that keeps every state.
+#[derive(Default)]
+pub struct Keep(pub Vec<RigState>);
+impl StateSink for Keep {
+    fn publish(&mut self, s: &RigState) {
+        self.0.push(*s);
+    }
+    fn counts(&self) -> (u64, u64) {
+        (self.0.len() as u64, 0)
+    }
+}
+
+/// A sink that keeps nothing.
+pub struct NoSinkKeep;
+impl StateSink for NoSinkKeep {
+    fn publish(&mut self, _: &RigState) {}
+    fn counts(&self) -> (u64, u64) {
+        (0, 0)
+    }
+}
+
+/// What a closed-loop run gave.
+pub struct LoopRun {
+    pub records: Vec<TickRecord>,
+    pub commands: Vec<(u8, [f64; 2])>,
+    pub counters: Counters,
+    pub failsafe_entries: u32,
+    pub latency_p50_ns: u64,
+    pub latency_p99_ns: u64,
+    pub emulator: plant_emulator::emulator::Summary,
+}
+
+impl LoopRun {
+    /// r.m.s. and max |.| of the car-body lateral acceleration after `skip_s`.
+    pub fn lateral(&self, skip_s: f64) -> (f64, f64) {
+        let a: Vec<f64> = self.records.iter().skip((skip_s * 1000.0) as usize).map(|r| r.body.lateral_mps2).collect();
+        (plant_emulator::comfort::rms(&a), plant_emulator::comfort::max_abs(&a))
+    }
+}
+
+/// Emulator and daemon in one thread over the in-process bus, lockstep, `seconds` at 300 km/h
+/// on German low-interference track.
+pub fn closed_loop<S: StateSink>(cfg: &DaemonConfig, seconds: f64, seed: u64, sink: &mut S) -> LoopRun {
+    let v = Vehicle::default_vehicle();
+    let plant = PlantConfig::new(v, TrackKind::parse("low").unwrap(), seed, seconds, LateralDampers::SemiActive);
+    let mut ecfg = EmulatorConfig::new(plant, Clock::Lockstep);
+    ecfg.record = true;
+    let mut emu = Emulator::new(ecfg);
+    let mut core = rig::daemon::controller(cfg).unwrap();
+    let mut bus_e = MemBus::new(4096, MemClock::Monotonic);
+    let mut bus_d = bus_e.join();
+    let rt = tokio::runtime::Builder::new_current_thread().enable_all().build().unwrap();
+    let done = tokio::sync::Notify::new();
+    let mut commands = Vec::new();
+    let mut keep = CommandTap { inner: sink, commands: &mut commands };
+    let emulator = rt.block_on(async {
+        let e = async {
+            let s = emu.run(&mut bus_e, std::future::pending()).await.unwrap();
+            done.notify_one();
+            s
+        };
+        let mut hooks = NoHooks;
+        let d = rig::daemon::run::run(&mut core, &mut bus_d, &mut keep, &mut hooks, done.notified());
+        tokio::join!(e, d).0
+    });
+    LoopRun {
+        records: emu.records().to_vec(),
+        commands,
+        counters: core.counters(),
+        failsafe_entries: core.failsafe_entries(),
+        latency_p50_ns: core.latency().quantile_ns(0.5),
+        latency_p99_ns: core.latency().quantile_ns(0.99),
+        emulator,
+    }
+}
+
+struct CommandTap<'a, S: StateSink> {
+    inner: &'a mut S,
+    commands: &'a mut Vec<(u8, [f64; 2])>,
+}
+impl<S: StateSink> StateSink for CommandTap<'_, S> {
+    fn publish(&mut self, s: &RigState) {
+        self.commands.push((s.mode, s.current_cmd_a));
+        self.inner.publish(s);
+    }
+    fn counts(&self) -> (u64, u64) {
+        self.inner.counts()
+    }
+}
