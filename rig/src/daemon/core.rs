@@ -318,19 +318,23 @@ impl Controller {
         if let Err(f) = self.e2e_status(false, tf) {
             return Slot::Invalid(f, tf.t_ns);
         }
+        // Intact but undecodable: a raw value outside the DBC range, i.e. SNA or a broken sensor.
         let Ok(m) = SensorFront::decode(&tf.frame) else {
-            self.counters.e2e_errors += 1;
-            return Slot::Invalid(fault::E2E, tf.t_ns);
+            self.counters.implausible += 1;
+            return Slot::Invalid(fault::IMPLAUSIBLE, tf.t_ns);
         };
         let s = &self.s.supervision;
         let prev = self.held_front;
+        // The rate limit is per cycle since the last valid sample, so a stream that comes back
+        // after an outage is judged against the time it was away.
+        let cycles = f64::from(self.since_valid[0].saturating_add(1));
         let in_range = m.body_accel_front_mps2.abs() <= s.max_body_accel_mps2
             && m.bogie_accel_front_mps2.abs() <= s.max_bogie_accel_mps2
             && m.lat_stroke_front_m.abs() <= s.max_stroke_m
             && m.roll_stroke_front_m.abs() <= s.max_stroke_m;
         let in_rate = prev.is_none_or(|p| {
-            (m.body_accel_front_mps2 - p.body_accel_front_mps2).abs() <= s.max_body_accel_step_mps2
-                && (m.lat_stroke_front_m - p.lat_stroke_front_m).abs() <= s.max_stroke_step_m
+            (m.body_accel_front_mps2 - p.body_accel_front_mps2).abs() <= s.max_body_accel_step_mps2 * cycles
+                && (m.lat_stroke_front_m - p.lat_stroke_front_m).abs() <= s.max_stroke_step_m * cycles
         });
         if in_range && in_rate {
             Slot::Valid(m, tf.t_ns)
@@ -344,19 +348,23 @@ impl Controller {
         if let Err(f) = self.e2e_status(true, tf) {
             return Slot::Invalid(f, tf.t_ns);
         }
+        // Intact but undecodable: a raw value outside the DBC range, i.e. SNA or a broken sensor.
         let Ok(m) = SensorRear::decode(&tf.frame) else {
-            self.counters.e2e_errors += 1;
-            return Slot::Invalid(fault::E2E, tf.t_ns);
+            self.counters.implausible += 1;
+            return Slot::Invalid(fault::IMPLAUSIBLE, tf.t_ns);
         };
         let s = &self.s.supervision;
         let prev = self.held_rear;
+        // The rate limit is per cycle since the last valid sample, so a stream that comes back
+        // after an outage is judged against the time it was away.
+        let cycles = f64::from(self.since_valid[1].saturating_add(1));
         let in_range = m.body_accel_rear_mps2.abs() <= s.max_body_accel_mps2
             && m.bogie_accel_rear_mps2.abs() <= s.max_bogie_accel_mps2
             && m.lat_stroke_rear_m.abs() <= s.max_stroke_m
             && m.body_roll_rate_radps.abs() <= s.max_roll_rate_radps;
         let in_rate = prev.is_none_or(|p| {
-            (m.body_accel_rear_mps2 - p.body_accel_rear_mps2).abs() <= s.max_body_accel_step_mps2
-                && (m.lat_stroke_rear_m - p.lat_stroke_rear_m).abs() <= s.max_stroke_step_m
+            (m.body_accel_rear_mps2 - p.body_accel_rear_mps2).abs() <= s.max_body_accel_step_mps2 * cycles
+                && (m.lat_stroke_rear_m - p.lat_stroke_rear_m).abs() <= s.max_stroke_step_m * cycles
         });
         if in_range && in_rate {
             Slot::Valid(m, tf.t_ns)
@@ -431,6 +439,13 @@ impl Controller {
         let mut have_estimate = false;
         if faults & fault::SENSOR_TIMEOUT != 0 {
             self.estimator.reset();
+            // Nothing held across an outage: the first frames after it start afresh.
+            if self.since_valid[0] > 0 {
+                self.held_front = None;
+            }
+            if self.since_valid[1] > 0 {
+                self.held_rear = None;
+            }
         } else if let (Some(f), Some(r)) = (self.held_front, self.held_rear) {
             estimate = self.estimator.update(&SensorSample::from_frames(&f, &r));
             have_estimate = true;

@@ -139,8 +139,9 @@ mod tests {
             h.record(k * 1000); // 1 µs … 1 ms
         }
         assert_eq!(h.count(), 1000);
-        assert_eq!(h.quantile_ns(0.5), 500_000);
-        assert_eq!(h.quantile_ns(0.99), 990_000);
+        // Upper bin edges (1 µs bins above 100 µs): conservative by at most a bin.
+        assert_eq!(h.quantile_ns(0.5), 501_000);
+        assert_eq!(h.quantile_ns(0.99), 991_000);
         assert_eq!(h.max_ns(), 1_000_000);
         h.record(50_000_000);
         assert_eq!(h.quantile_ns(1.0), 50_000_000);

@@ -1,0 +1,356 @@
+//! Supervision: every fail-safe trigger reaches fail-safe within its stated number of cycles,
+//! the daemon commands the passive-equivalent current meanwhile, and recovers after
+//! `recovery_cycles` valid cycles. Faults are injected into the emulator's real frames.
+#![allow(clippy::unwrap_used, clippy::expect_used)] // test code: a panic is a failed check
+
+mod common;
+
+use std::time::Duration;
+
+use dbc::{CanFrame, MemBus, MemClock, RigMode, SensorFront, TimedFrame, TypedMessage};
+use plant_emulator::emulator::{Clock, Emulator, EmulatorConfig};
+use plant_emulator::track::TrackKind;
+use plant_emulator::{LateralDampers, PlantConfig, Vehicle};
+use rig::daemon::config::DaemonConfig;
+use rig::daemon::core::{Controller, CoreSettings};
+use rig::laws::Law;
+use rig::state::fault;
+
+const WARMUP: i64 = 200;
+const RECOVERY: u64 = 200;
+
+fn cfg(edits: &[(&str, toml::Value)]) -> DaemonConfig {
+    let mut e = vec![
+        ("supervision.warmup_cycles", toml::Value::from(WARMUP)),
+        ("supervision.recovery_cycles", toml::Value::from(RECOVERY as i64)),
+        ("supervision.sensor_timeout_cycles", toml::Value::from(3)),
+    ];
+    e.extend_from_slice(edits);
+    common::config("nonfragile_hinf", &e)
+}
+
+fn emulator(seconds: f64) -> Emulator {
+    let v = Vehicle::default_vehicle();
+    let plant = PlantConfig::new(v, TrackKind::parse("low").unwrap(), 5, seconds, LateralDampers::SemiActive);
+    Emulator::new(EmulatorConfig::new(plant, Clock::Lockstep))
+}
+
+/// One cycle as the daemon reported it.
+#[derive(Debug, Clone, Copy)]
+struct Seen {
+    tick: u64,
+    mode: RigMode,
+    faults: u16,
+    currents: [f64; 2],
+}
+
+/// Emulator and core driven tick by tick (the runtime's job done by hand, deterministically).
+/// `mutate` edits the tick's frames before the daemon sees them; after `sensor_timeout_cycles`
+/// silent ticks the driver runs a timeout cycle, as the runtime's timer does.
+fn drive(core: &mut Controller, ticks: u64, mut mutate: impl FnMut(u64, &mut Vec<TimedFrame>)) -> Vec<Seen> {
+    let mut emu = emulator(ticks as f64 / 1000.0 + 1.0);
+    let mut frames: Vec<CanFrame> = Vec::new();
+    let mut seen = Vec::new();
+    let mut silent = 0;
+    for tick in 0..ticks {
+        emu.tick_frames(&mut frames).unwrap();
+        let t = tick * 1_000_000;
+        let mut list: Vec<TimedFrame> = frames.iter().map(|&frame| TimedFrame { t_ns: t, frame }).collect();
+        mutate(tick, &mut list);
+        let mut any = false;
+        for tf in &list {
+            if core.offer(tf) {
+                core.run_cycle(t);
+                any = true;
+                report(core, &mut emu, tick, t, &mut seen);
+            }
+        }
+        silent = if any { 0 } else { silent + 1 };
+        if silent >= 3 {
+            core.timeout_cycle(t);
+            report(core, &mut emu, tick, t, &mut seen);
+            silent = 0;
+        }
+        emu.advance();
+    }
+    seen
+}
+
+fn report(core: &mut Controller, emu: &mut Emulator, tick: u64, t: u64, seen: &mut Vec<Seen>) {
+    let cmd = core.last_frames()[0];
+    let st = *core.after_send(t + 10_000);
+    assert!(emu.offer(&TimedFrame { t_ns: t, frame: cmd }));
+    let d = dbc::DamperCommand::decode(&cmd).unwrap();
+    assert_eq!(d.rig_mode as u8, st.mode);
+    seen.push(Seen {
+        tick,
+        mode: RigMode::from_raw(i64::from(st.mode)).unwrap(),
+        faults: st.faults,
+        currents: [d.current_front_a, d.current_rear_a],
+    });
+}
+
+/// First tick at or after `from` in `mode`.
+fn first(seen: &[Seen], from: u64, mode: RigMode) -> Option<Seen> {
+    seen.iter().find(|s| s.tick >= from && s.mode == mode).copied()
+}
+
+/// Checks fail-safe between `start` and `stop`: reached within `within` cycles of `start`
+/// (with `cause` among the faults), passive current while in it, and recovery exactly
+/// `RECOVERY` valid cycles after `stop`.
+fn check(seen: &[Seen], name: &str, start: u64, stop: u64, within: u64, cause: u16) {
+    // The first clean cycle (tick 0) counts toward the warm-up.
+    assert_eq!(
+        first(seen, 0, RigMode::Active).map(|s| s.tick),
+        Some(WARMUP as u64 - 1),
+        "{name}: active after warm-up"
+    );
+    let fs = first(seen, start, RigMode::FailSafe).unwrap_or_else(|| panic!("{name}: never fail-safe"));
+    let cycles = fs.tick - start + 1;
+    println!("{name}: fail-safe {cycles} cycle(s) after the fault began (cause bits {:#06x})", fs.faults);
+    assert!(cycles <= within, "{name}: fail-safe after {cycles} cycles, stated {within}");
+    assert!(fs.faults & cause != 0, "{name}: cause {:#x} not in {:#x}", cause, fs.faults);
+    assert!(seen.iter().filter(|s| s.tick < start).all(|s| s.mode != RigMode::FailSafe), "{name}: early fail-safe");
+    for s in seen.iter().filter(|s| s.mode == RigMode::FailSafe) {
+        assert_eq!(s.currents, [0.6, 0.6], "{name}: fail-safe current at tick {}", s.tick);
+    }
+    let back = first(seen, stop, RigMode::Active).unwrap_or_else(|| panic!("{name}: no recovery"));
+    let after = back.tick - stop;
+    println!("{name}: active again {after} cycles after the fault ended");
+    assert!(seen.iter().filter(|s| s.tick >= fs.tick && s.tick < back.tick).all(|s| s.mode == RigMode::FailSafe));
+    assert!((RECOVERY - 1..=RECOVERY + 1).contains(&after), "{name}: recovered after {after}");
+}
+
+fn front(list: &mut [TimedFrame]) -> Option<&mut TimedFrame> {
+    list.iter_mut().find(|f| f.frame.id() == SensorFront::ID)
+}
+
+#[test]
+fn corrupt_crc_goes_failsafe_on_the_third_bad_cycle_and_recovers() {
+    let c = cfg(&[]);
+    let mut core = rig::daemon::controller(&c).unwrap();
+    let seen = drive(&mut core, 1200, |tick, list| {
+        if (500..600).contains(&tick)
+            && let Some(f) = front(list)
+        {
+            let mut d = *f.frame.padded();
+            d[5] ^= 0x10;
+            f.frame = CanFrame::from_padded(f.frame.id(), 8, d).unwrap();
+        }
+    });
+    check(&seen, "corrupt CRC", 500, 600, 3, fault::E2E);
+    assert_eq!(core.counters().e2e_errors, 100);
+}
+
+#[test]
+fn a_single_bad_frame_is_held_over_not_failsafe() {
+    let c = cfg(&[]);
+    let mut core = rig::daemon::controller(&c).unwrap();
+    let seen = drive(&mut core, 800, |tick, list| {
+        if (tick == 500 || tick == 600)
+            && let Some(f) = front(list)
+        {
+            let mut d = *f.frame.padded();
+            d[0] ^= 0xFF;
+            f.frame = CanFrame::from_padded(f.frame.id(), 8, d).unwrap();
+        }
+    });
+    assert!(seen.iter().filter(|s| s.tick >= WARMUP as u64).all(|s| s.mode == RigMode::Active));
+    assert_eq!(seen.iter().filter(|s| s.faults & fault::E2E != 0).count(), 2);
+    assert_eq!(core.counters().e2e_errors, 2);
+}
+
+#[test]
+fn repeated_counter_goes_failsafe_on_the_third_repeat() {
+    let c = cfg(&[]);
+    let mut core = rig::daemon::controller(&c).unwrap();
+    let mut last_front: Option<CanFrame> = None;
+    let seen = drive(&mut core, 1200, |tick, list| {
+        if let Some(f) = front(list) {
+            if (500..600).contains(&tick) {
+                // The sender is stuck: the same frame again (same counter, valid CRC).
+                f.frame = last_front.unwrap();
+            } else {
+                last_front = Some(f.frame);
+            }
+        }
+    });
+    check(&seen, "repeated counter", 500, 600, 3, fault::E2E);
+    // Every replay is refused as a repetition, except that after a silence longer than the
+    // timeout the E2E receiver restarts its sequence and takes the next one as "late".
+    let [fr, _] = core.e2e_counters();
+    println!("repeated counter: {} refused as repeated, {} accepted as late", fr.repeated, fr.late);
+    assert_eq!(fr.repeated + fr.late, 100);
+    assert!(fr.repeated >= 70);
+}
+
+#[test]
+fn out_of_range_value_goes_failsafe_on_the_third_sample() {
+    let c = cfg(&[]);
+    let mut core = rig::daemon::controller(&c).unwrap();
+    let spec = SensorFront::spec();
+    let sig = spec.signal("body_accel_front_mps2").unwrap();
+    let seen = drive(&mut core, 1200, |tick, list| {
+        if (500..600).contains(&tick)
+            && let Some(f) = front(list)
+        {
+            // The sensor reports SNA; the frame itself is valid (re-protected, same counter).
+            let mut d = *f.frame.padded();
+            dbc::codec::set_raw(sig, &mut d, -4096).unwrap();
+            let mut nf = CanFrame::from_padded(f.frame.id(), 8, d).unwrap();
+            let counter = (d[1] & 0x0F) as u8;
+            dbc::e2e::protect(spec, spec.e2e.unwrap(), &mut nf, counter);
+            f.frame = nf;
+        }
+    });
+    check(&seen, "SNA value", 500, 600, 3, fault::IMPLAUSIBLE);
+    assert_eq!(core.counters().implausible, 100);
+    assert_eq!(core.counters().e2e_errors, 0);
+}
+
+#[test]
+fn one_stream_stopping_is_a_sensor_timeout_after_three_cycles() {
+    let c = cfg(&[]);
+    let mut core = rig::daemon::controller(&c).unwrap();
+    let seen = drive(&mut core, 1200, |tick, list| {
+        if (500..600).contains(&tick) {
+            list.retain(|f| f.frame.id() != SensorFront::ID);
+        }
+    });
+    check(&seen, "front stream stops", 500, 600, 4, fault::SENSOR_TIMEOUT);
+}
+
+#[test]
+fn all_sensor_frames_stopping_is_a_timeout_cycle() {
+    let c = cfg(&[]);
+    let mut core = rig::daemon::controller(&c).unwrap();
+    let seen = drive(&mut core, 1200, |tick, list| {
+        if (500..600).contains(&tick) {
+            list.retain(|f| f.frame.id() != SensorFront::ID && f.frame.id() != dbc::SensorRear::ID);
+        }
+    });
+    check(&seen, "all sensors stop", 500, 600, 3, fault::SENSOR_TIMEOUT);
+    assert!(core.counters().timeouts >= 30);
+}
+
+#[test]
+fn estimator_divergence_is_immediate() {
+    // Bounds below the ride's real velocities make every estimate "diverged".
+    let c = cfg(&[("supervision.max_state_velocity_mps", toml::Value::from(1e-6))]);
+    let mut core = rig::daemon::controller(&c).unwrap();
+    let seen = drive(&mut core, 300, |_, _| {});
+    assert!(seen.iter().all(|s| s.mode != RigMode::Active));
+    let fs = first(&seen, 0, RigMode::FailSafe).unwrap();
+    assert!(fs.faults & fault::ESTIMATOR != 0 && fs.tick <= 1, "{fs:?}");
+}
+
+#[test]
+fn a_law_with_broken_gains_never_acts() {
+    let c = cfg(&[]);
+    let Law::HInf { kind, k_yaw, mut k_lateral, c2y } = c.law.clone() else { panic!() };
+    k_lateral[0] = f64::NAN;
+    let law = Law::HInf { kind, k_yaw, k_lateral, c2y };
+    let mut core = Controller::new(CoreSettings::from_config(&c), law, c.table.clone(), c.limits).unwrap();
+    let seen = drive(&mut core, 600, |_, _| {});
+    let fs = first(&seen, 0, RigMode::FailSafe).unwrap();
+    println!("NaN gain: fail-safe at cycle {} (cause {:#x})", fs.tick, fs.faults);
+    assert!(fs.tick <= 1 && fs.faults & fault::GAIN != 0);
+    assert!(seen.iter().all(|s| s.mode != RigMode::Active && s.currents == [0.6, 0.6]));
+}
+
+fn with_k(text: &str, k: &str) -> String {
+    text.lines().map(|l| if l.starts_with("K = ") { k } else { l }).collect::<Vec<_>>().join("\n")
+}
+
+#[test]
+fn bad_gain_files_are_refused_at_start() {
+    let dir = std::env::temp_dir().join(format!("railrig-sup-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let good = common::root().join("gains/default/nonfragile_lateral.toml");
+    let text = std::fs::read_to_string(&good).unwrap();
+    let cases = [
+        ("missing", None, "No such file"),
+        ("not toml", Some("K = [[".to_string()), "lateral"),
+        ("unstable", Some(with_k(&text, "K = [[0.0, 5.0e6, 0.0, 0.0]]")), "unstable"),
+        ("other vehicle", Some(text.replace("fnv1a64:", "fnv1a64:0")), "fingerprint"),
+    ];
+    for (name, content, needle) in cases {
+        let p = dir.join(format!("{}.toml", name.replace(' ', "_")));
+        let _ = std::fs::remove_file(&p);
+        if let Some(c) = &content {
+            std::fs::write(&p, c).unwrap();
+        }
+        let path = common::root().join("rig/config/default.toml");
+        let cfg_text = std::fs::read_to_string(&path)
+            .unwrap()
+            .replace("../../gains/default/nonfragile_lateral.toml", &p.display().to_string());
+        let e = DaemonConfig::from_toml(&cfg_text, &path).unwrap_err();
+        let msg = e.to_string();
+        println!("{name}: {msg}");
+        assert!(msg.contains("control.gains_lateral") && msg.contains(needle), "{name}: {msg}");
+    }
+}
+
+/// The runtime itself (not the hand-driven core): emulator and daemon over the in-process bus
+/// with a relay between them that drops every sensor frame for a while. The daemon's timer
+/// must command fail-safe, keep commanding it, and recover.
+#[test]
+fn runtime_timer_commands_failsafe_when_the_bus_goes_silent() {
+    let c = cfg(&[]);
+    let mut core = rig::daemon::controller(&c).unwrap();
+    let v = Vehicle::default_vehicle();
+    let plant = PlantConfig::new(v, TrackKind::parse("low").unwrap(), 5, 1.5, LateralDampers::SemiActive);
+    let mut ecfg = EmulatorConfig::new(plant, Clock::Lockstep);
+    ecfg.lockstep_wait = Duration::from_millis(5);
+    let mut emu = Emulator::new(ecfg);
+    let mut bus_e = MemBus::new(4096, MemClock::Monotonic);
+    let mut relay_e = bus_e.join();
+    let mut bus_d = MemBus::new(4096, MemClock::Monotonic);
+    let mut relay_d = bus_d.join();
+    let mut keep = common::Keep::default();
+    let rt = tokio::runtime::Builder::new_current_thread().enable_all().build().unwrap();
+    let done = tokio::sync::Notify::new();
+    rt.block_on(async {
+        use dbc::Bus;
+        let e = async {
+            emu.run(&mut bus_e, std::future::pending()).await.unwrap();
+            done.notify_waiters();
+        };
+        let relay = async {
+            let mut sensor_frames = 0u64;
+            // Created once, before the emulator can finish: notify_waiters reaches it.
+            let stop = done.notified();
+            tokio::pin!(stop);
+            loop {
+                tokio::select! {
+                    () = &mut stop => break,
+                    r = relay_e.recv() => {
+                        let tf = r.unwrap();
+                        if tf.frame.id() == SensorFront::ID { sensor_frames += 1; }
+                        let tick = sensor_frames;
+                        let sensor = tf.frame.id() == SensorFront::ID || tf.frame.id() == dbc::SensorRear::ID;
+                        if !(sensor && (500..600).contains(&tick)) {
+                            relay_d.send(&tf.frame).await.unwrap();
+                        }
+                    }
+                    r = relay_d.recv() => relay_e.send(&r.unwrap().frame).await.unwrap(),
+                }
+            }
+        };
+        let mut hooks = rig::daemon::run::NoHooks;
+        let d = rig::daemon::run::run(&mut core, &mut bus_d, &mut keep, &mut hooks, done.notified());
+        tokio::join!(e, relay, d);
+    });
+    let modes: Vec<u8> = keep.0.iter().map(|s| s.mode).collect();
+    let fs = keep.0.iter().position(|s| s.mode == RigMode::FailSafe as u8).unwrap();
+    let timeouts = core.counters().timeouts;
+    println!(
+        "silent bus: fail-safe at state {fs} with faults {:#x}; {timeouts} timeout cycles; recovered: {}",
+        keep.0[fs].faults,
+        modes[fs..].contains(&(RigMode::Active as u8))
+    );
+    assert!(keep.0[fs].faults & fault::SENSOR_TIMEOUT != 0);
+    assert!(timeouts >= 1 && core.counters().cycles > 1000);
+    assert!(modes[fs..].contains(&(RigMode::Active as u8)), "recovered after the silence");
+    assert!(keep.0.iter().filter(|s| s.mode == RigMode::FailSafe as u8).all(|s| s.current_cmd_a == [0.6, 0.6]));
+}
