@@ -1,0 +1,97 @@
+//! `cargo bench -p rig --bench cycle`: what a control cycle costs, measured side by side in one
+//! run (timings on shared machines are comparable only within a run).
+//!
+//! - compute per cycle for every controller: offer both sensor frames (E2E check, decode,
+//!   plausibility) + estimate + law + realisation + encode of the command, on 20 000 real
+//!   frames from the emulator; median and p99 over single cycles;
+//! - end-to-end in-process latency: last sensor frame in → command handed to the bus, the
+//!   emulator and the daemon as two tasks on one thread (lockstep, `rig sim`) and on two
+//!   worker threads (the shape of two processes).
+#![allow(clippy::unwrap_used, clippy::expect_used)] // bench code: a panic is a failed run
+
+#[path = "../tests/common/mod.rs"]
+mod common;
+
+use std::time::Instant;
+
+use dbc::{CanFrame, MemBus, MemClock, TimedFrame};
+use plant_emulator::emulator::{Clock, Emulator, EmulatorConfig};
+use plant_emulator::track::TrackKind;
+use plant_emulator::{LateralDampers, PlantConfig, Vehicle};
+
+fn frames(n: usize) -> Vec<Vec<CanFrame>> {
+    let v = Vehicle::default_vehicle();
+    let plant = PlantConfig::new(v, TrackKind::parse("low").unwrap(), 3, n as f64 / 1000.0 + 1.0, LateralDampers::SemiActive);
+    let mut emu = Emulator::new(EmulatorConfig::new(plant, Clock::Lockstep));
+    let mut out = Vec::with_capacity(n);
+    let mut f = Vec::new();
+    for _ in 0..n {
+        emu.tick_frames(&mut f).unwrap();
+        out.push(f.clone());
+        emu.advance();
+    }
+    out
+}
+
+fn q(sorted: &[u64], p: f64) -> f64 {
+    sorted[((sorted.len() - 1) as f64 * p).round() as usize] as f64
+}
+
+fn main() {
+    let ticks = frames(20_000);
+    println!("compute per cycle (offer 2 frames + estimate + law + realise + encode), 20000 cycles each:");
+    for c in ["passive", "skyhook_on_off", "skyhook_continuous", "hinf", "nonfragile_hinf"] {
+        let cfg = common::config(c, &[("supervision.warmup_cycles", toml::Value::from(100))]);
+        let mut core = rig::daemon::controller(&cfg).unwrap();
+        let mut per = Vec::with_capacity(ticks.len());
+        for (k, fs) in ticks.iter().enumerate() {
+            let t = k as u64 * 1_000_000;
+            let t0 = Instant::now();
+            for f in fs {
+                if core.offer(&TimedFrame { t_ns: t, frame: *f }) {
+                    std::hint::black_box(core.run_cycle(t));
+                }
+            }
+            per.push(t0.elapsed().as_nanos() as u64);
+            core.after_send(t + 1000);
+        }
+        per.sort_unstable();
+        println!("  {c:<20} median {:>7.0} ns   p99 {:>7.0} ns   (mode at end: {})", q(&per, 0.5), q(&per, 0.99), core.mode().name());
+    }
+
+    println!("end-to-end in-process latency, last sensor frame in -> command out (20 s lockstep, nonfragile H-inf):");
+    let cfg = common::config("nonfragile_hinf", &[]);
+    let run = common::closed_loop(&cfg, 20.0, 3, &mut common::NoSinkKeep);
+    println!(
+        "  one thread (rig sim)   p50 {:>7.1} us   p99 {:>7.1} us   over {} cycles",
+        run.latency_p50_ns as f64 / 1e3,
+        run.latency_p99_ns as f64 / 1e3,
+        run.counters.cycles
+    );
+    let (p50, p99, n) = two_threads(&cfg, 20.0);
+    println!("  two threads            p50 {:>7.1} us   p99 {:>7.1} us   over {n} cycles", p50 / 1e3, p99 / 1e3);
+}
+
+/// Emulator and daemon on two runtime threads (two processes in shape).
+fn two_threads(cfg: &rig::daemon::config::DaemonConfig, seconds: f64) -> (f64, f64, u64) {
+    let v = Vehicle::default_vehicle();
+    let plant = PlantConfig::new(v, TrackKind::parse("low").unwrap(), 3, seconds, LateralDampers::SemiActive);
+    let mut emu = Emulator::new(EmulatorConfig::new(plant, Clock::Lockstep));
+    let mut bus_e = MemBus::new(4096, MemClock::Monotonic);
+    let mut bus_d = bus_e.join();
+    let mut core = rig::daemon::controller(cfg).unwrap();
+    let (tx, rx) = tokio::sync::oneshot::channel::<()>();
+    let emu_thread = std::thread::spawn(move || {
+        let rt = tokio::runtime::Builder::new_current_thread().enable_all().build().unwrap();
+        rt.block_on(emu.run(&mut bus_e, std::future::pending())).unwrap();
+        let _ = tx.send(());
+    });
+    let rt = tokio::runtime::Builder::new_current_thread().enable_all().build().unwrap();
+    let mut hooks = rig::daemon::run::NoHooks;
+    rt.block_on(rig::daemon::run::run(&mut core, &mut bus_d, &mut common::NoSinkKeep, &mut hooks, async {
+        let _ = rx.await;
+    }));
+    emu_thread.join().unwrap();
+    let l = core.latency();
+    (l.quantile_ns(0.5) as f64, l.quantile_ns(0.99) as f64, l.count())
+}
