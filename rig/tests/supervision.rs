@@ -198,7 +198,7 @@ fn out_of_range_value_goes_failsafe_on_the_third_sample() {
             let mut d = *f.frame.padded();
             dbc::codec::set_raw(sig, &mut d, -4096).unwrap();
             let mut nf = CanFrame::from_padded(f.frame.id(), 8, d).unwrap();
-            let counter = (d[1] & 0x0F) as u8;
+            let counter = d[1] & 0x0F;
             dbc::e2e::protect(spec, spec.e2e.unwrap(), &mut nf, counter);
             f.frame = nf;
         }
