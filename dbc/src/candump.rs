@@ -276,6 +276,12 @@ impl<W: Write> CandumpWriter<W> {
         self.inner.write_all(self.line.as_bytes())
     }
 
+    /// Flushes the inner writer (a recorder does it once a second, so a killed one loses
+    /// at most that).
+    pub fn flush(&mut self) -> io::Result<()> {
+        self.inner.flush()
+    }
+
     /// Flushes and returns the inner writer.
     pub fn into_inner(mut self) -> io::Result<W> {
         self.inner.flush()?;

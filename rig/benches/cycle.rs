@@ -21,7 +21,8 @@ use plant_emulator::{LateralDampers, PlantConfig, Vehicle};
 
 fn frames(n: usize) -> Vec<Vec<CanFrame>> {
     let v = Vehicle::default_vehicle();
-    let plant = PlantConfig::new(v, TrackKind::parse("low").unwrap(), 3, n as f64 / 1000.0 + 1.0, LateralDampers::SemiActive);
+    let plant =
+        PlantConfig::new(v, TrackKind::parse("low").unwrap(), 3, n as f64 / 1000.0 + 1.0, LateralDampers::SemiActive);
     let mut emu = Emulator::new(EmulatorConfig::new(plant, Clock::Lockstep));
     let mut out = Vec::with_capacity(n);
     let mut f = Vec::new();
@@ -56,7 +57,12 @@ fn main() {
             core.after_send(t + 1000);
         }
         per.sort_unstable();
-        println!("  {c:<20} median {:>7.0} ns   p99 {:>7.0} ns   (mode at end: {})", q(&per, 0.5), q(&per, 0.99), core.mode().name());
+        println!(
+            "  {c:<20} median {:>7.0} ns   p99 {:>7.0} ns   (mode at end: {})",
+            q(&per, 0.5),
+            q(&per, 0.99),
+            core.mode().name()
+        );
     }
 
     println!("end-to-end in-process latency, last sensor frame in -> command out (20 s lockstep, nonfragile H-inf):");

@@ -49,6 +49,109 @@ enum Command {
         #[arg(long)]
         check: bool,
     },
+    /// Log the daemon's RigState stream to MCAP (zstd chunks, JSON schema'd channel /rig/state).
+    ///
+    /// Starts before or after the daemon and follows it across restarts; lost samples are
+    /// counted and recorded; SIGINT/SIGTERM finish a valid, indexed file.
+    ///
+    /// Example: rig log --out run.mcap --config rig/config/default.toml
+    Log {
+        /// Output file.
+        #[arg(long)]
+        out: std::path::PathBuf,
+        /// iceoryx2 service.
+        #[arg(long, default_value = rig::state::STATE_SERVICE)]
+        service: String,
+        /// The daemon's config, recorded as metadata with its gain files.
+        #[arg(long)]
+        config: Option<std::path::PathBuf>,
+        /// Stop after this many seconds.
+        #[arg(long = "for")]
+        duration_s: Option<f64>,
+        /// Stop after this many states.
+        #[arg(long)]
+        count: Option<u64>,
+    },
+    /// Record every frame of a bus to MCAP (.mcap) or a candump log (any other extension).
+    ///
+    /// Example: rig record --bus socketcan:vcan0 --out drive.mcap --decoded --rotate-mb 512
+    Record {
+        /// Bus spec.
+        #[arg(long)]
+        bus: String,
+        /// Output file.
+        #[arg(long)]
+        out: std::path::PathBuf,
+        /// Also write physical values per DBC message (MCAP only).
+        #[arg(long)]
+        decoded: bool,
+        /// ID filter: hex IDs, comma-separated, each optionally ID:MASK.
+        #[arg(long)]
+        filter: Option<String>,
+        /// Start a new file every N MiB.
+        #[arg(long)]
+        rotate_mb: Option<u64>,
+        /// Start a new file every N seconds.
+        #[arg(long)]
+        rotate_s: Option<f64>,
+        /// Stop after this many seconds.
+        #[arg(long = "for")]
+        duration_s: Option<f64>,
+        /// Stop after this many frames.
+        #[arg(long)]
+        count: Option<u64>,
+        /// Socket receive buffer in bytes (SocketCAN; default: the kernel's).
+        #[arg(long, default_value_t = 0)]
+        rcvbuf: i32,
+    },
+    /// Replay an MCAP or candump recording onto a bus with its original timing.
+    ///
+    /// Example: rig replay drive.log --bus socketcan:vcan0 --speed 2 --loop 3
+    Replay {
+        /// Recording (.mcap or candump .log).
+        file: std::path::PathBuf,
+        /// Target bus for every interface (unless --map is given).
+        #[arg(long)]
+        bus: Option<String>,
+        /// target=source: frames recorded on `source` go to `target` (interface or bus spec);
+        /// repeatable; with maps, other interfaces are skipped (like canplayer).
+        #[arg(long = "map", value_parser = rig::recording::replay::parse_map)]
+        map: Vec<(String, String)>,
+        /// Time scale (2 = twice as fast).
+        #[arg(long, default_value_t = 1.0)]
+        speed: f64,
+        /// Passes through the file; 0 = until SIGINT.
+        #[arg(long = "loop", default_value_t = 1)]
+        loops: u32,
+        /// ID filter: hex IDs, comma-separated, each optionally ID:MASK.
+        #[arg(long)]
+        filter: Option<String>,
+        /// Ignore the recorded timing; send with --gap-ms between frames.
+        #[arg(long)]
+        ignore_timestamps: bool,
+        /// Gap between frames with --ignore-timestamps, ms.
+        #[arg(long, default_value_t = 1.0)]
+        gap_ms: f64,
+    },
+    /// Convert between candump logs and MCAP (by extension).
+    ///
+    /// Example: rig convert drive.log drive.mcap --decoded
+    Convert {
+        /// Input file.
+        input: std::path::PathBuf,
+        /// Output file.
+        output: std::path::PathBuf,
+        /// Add decoded channels (MCAP output).
+        #[arg(long)]
+        decoded: bool,
+    },
+    /// Print every frame of a recording with its decoded signals (like cantools decode).
+    ///
+    /// Example: candump -L vcan0 | rig decode -
+    Decode {
+        /// Recording (.mcap or candump .log), or - for candump lines on stdin.
+        file: std::path::PathBuf,
+    },
     /// Watch the daemon's RigState stream: mode, faults, currents and latency, twice a second.
     ///
     /// Example: rig watch --for 10
@@ -135,5 +238,79 @@ fn run(cli: Cli) -> anyhow::Result<()> {
             Ok(())
         }
         Command::Watch { service, duration_s, every, slow_us } => rig::watch::run(&service, duration_s, every, slow_us),
+        Command::Log { out, service, config, duration_s, count } => {
+            let o = rig::recording::log::LogOptions {
+                out: &out,
+                service: &service,
+                config: config.as_deref(),
+                duration: duration_s.map(secs).transpose()?,
+                max_states: count,
+            };
+            let s = rig::recording::log::run(&o)?;
+            eprintln!(
+                "rig log: {} states written to {}, {} missed, {} daemon restarts",
+                s.written,
+                out.display(),
+                s.missed,
+                s.restarts
+            );
+            Ok(())
+        }
+        Command::Record { bus, out, decoded, filter, rotate_mb, rotate_s, duration_s, count, rcvbuf } => {
+            dbc::transport::parse_spec(&bus).map_err(|r| anyhow::anyhow!("--bus {bus}: {r}"))?;
+            let o = rig::recording::record::RecordOptions {
+                bus,
+                out,
+                decoded,
+                filter: filter.as_deref().map(rig::recording::parse_filter).transpose()?.unwrap_or_default(),
+                rotate_bytes: rotate_mb.map(|m| m * 1024 * 1024),
+                rotate_every: rotate_s.map(secs).transpose()?,
+                duration: duration_s.map(secs).transpose()?,
+                max_frames: count,
+                rcvbuf,
+            };
+            let rt = tokio::runtime::Builder::new_current_thread().enable_all().build()?;
+            let s = rt.block_on(rig::recording::record::run(&o))?;
+            eprintln!(
+                "rig record: {} frames, {} filtered out, {} lost in the receive path, files: {}",
+                s.frames,
+                s.filtered,
+                s.lost,
+                s.files.iter().map(|p| p.display().to_string()).collect::<Vec<_>>().join(" ")
+            );
+            Ok(())
+        }
+        Command::Replay { file, bus, map, speed, loops, filter, ignore_timestamps, gap_ms } => {
+            let (frames, warn) = rig::recording::read_frames(&file)?;
+            if let Some(w) = warn {
+                eprintln!("rig replay: warning: {w}");
+            }
+            let o = rig::recording::replay::ReplayOptions {
+                bus,
+                map,
+                speed,
+                loops,
+                filter: filter.as_deref().map(rig::recording::parse_filter).transpose()?.unwrap_or_default(),
+                ignore_timestamps,
+                gap: secs(gap_ms / 1000.0)?,
+            };
+            let s = rig::recording::replay::run(&frames, &o)?;
+            eprintln!("rig replay: {s}");
+            Ok(())
+        }
+        Command::Convert { input, output, decoded } => {
+            let (n, warn) = rig::recording::convert::convert(&input, &output, decoded)?;
+            if let Some(w) = warn {
+                eprintln!("rig convert: warning: {w}");
+            }
+            eprintln!("rig convert: {n} frames, {} -> {}", input.display(), output.display());
+            Ok(())
+        }
+        Command::Decode { file } => rig::recording::convert::decode(&file),
     }
+}
+
+fn secs(s: f64) -> anyhow::Result<std::time::Duration> {
+    anyhow::ensure!(s.is_finite() && s >= 0.0, "durations must be finite and >= 0, got {s}");
+    Ok(std::time::Duration::from_secs_f64(s))
 }

@@ -49,7 +49,7 @@ pub mod fault {
 }
 
 /// One control cycle, SI units. Field order is the MCAP schema's order.
-#[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend)]
+#[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend, serde::Serialize, serde::Deserialize)]
 #[repr(C)]
 pub struct RigState {
     /// Cycle number since the daemon started (gaps = cycles a subscriber missed).

@@ -1,8 +1,7 @@
 //! `rig watch`: a live view of the RigState stream (and, with a delay, the slow subscriber of
 //! the logger-independence tests).
 
-use std::sync::Arc;
-use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::atomic::Ordering;
 use std::time::{Duration, Instant};
 
 use crate::publish::StateSubscriber;
@@ -29,10 +28,7 @@ fn line(s: &RigState, faults: &mut String) -> String {
 
 /// Subscribes and prints until `duration_s` or SIGINT/SIGTERM. Ends with the counts.
 pub fn run(service: &str, duration_s: Option<f64>, every: bool, slow_us: u64) -> anyhow::Result<()> {
-    let stop = Arc::new(AtomicBool::new(false));
-    for sig in [libc::SIGINT, libc::SIGTERM] {
-        signal_flag(sig, &stop)?;
-    }
+    let stop = crate::signals::stop_flag()?;
     let mut sub = StateSubscriber::new(service, "rig-watch")?;
     let start = Instant::now();
     let mut last_print = Instant::now();
@@ -60,24 +56,5 @@ pub fn run(service: &str, duration_s: Option<f64>, every: bool, slow_us: u64) ->
     }
     let (received, missed, restarts) = sub.counts();
     println!("received {received}, missed {missed}, daemon restarts {restarts}");
-    Ok(())
-}
-
-/// Sets `flag` on signal `sig` (a plain atomic store: async-signal-safe).
-fn signal_flag(sig: libc::c_int, flag: &Arc<AtomicBool>) -> anyhow::Result<()> {
-    static FLAG: std::sync::OnceLock<Arc<AtomicBool>> = std::sync::OnceLock::new();
-    let f = FLAG.get_or_init(|| flag.clone());
-    extern "C" fn handler(_: libc::c_int) {
-        if let Some(f) = FLAG.get() {
-            f.store(true, Ordering::Relaxed);
-        }
-    }
-    // Same flag for every signal: the first caller's.
-    if !Arc::ptr_eq(f, flag) {
-        anyhow::bail!("signal flag already installed");
-    }
-    // SAFETY: the handler only does an atomic store.
-    let r = unsafe { libc::signal(sig, handler as *const () as libc::sighandler_t) };
-    anyhow::ensure!(r != libc::SIG_ERR, "cannot install the handler for signal {sig}");
     Ok(())
 }

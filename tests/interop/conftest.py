@@ -9,10 +9,10 @@ import pytest
 ROOT = pathlib.Path(__file__).resolve().parents[2]
 
 
-def cargo_example(name, *args, json_lines=False):
-    """Runs a Rust example of the dbc crate (built by scripts/test.sh beforehand)."""
+def cargo_example(name, *args, json_lines=False, package="dbc"):
+    """Runs a Rust example of a workspace crate (dbc by default)."""
     out = subprocess.run(
-        ["cargo", "run", "--quiet", "-p", "dbc", "--example", name, "--", *args],
+        ["cargo", "run", "--quiet", "-p", package, "--example", name, "--", *args],
         cwd=ROOT, check=True, capture_output=True, text=True,
     ).stdout
     if json_lines:

@@ -1,0 +1,92 @@
+//! `rig log`: the `railrig/state` stream into MCAP. Starts before or after the daemon, follows
+//! it across restarts (a cycle number going back), counts lost samples and records the count,
+//! pushes a chunk to disk every second (a killed logger loses at most that), and on SIGINT or
+//! SIGTERM writes the summary and index.
+
+use std::collections::BTreeMap;
+use std::path::Path;
+use std::sync::atomic::Ordering;
+use std::time::{Duration, Instant};
+
+use super::mcapfile::McapOut;
+use crate::publish::StateSubscriber;
+
+/// What a logging run did.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub struct LogSummary {
+    /// States written.
+    pub written: u64,
+    /// Samples lost (gaps in the cycle number).
+    pub missed: u64,
+    /// Daemon restarts seen.
+    pub restarts: u64,
+}
+
+/// Options of `rig log`.
+#[derive(Debug, Clone)]
+pub struct LogOptions<'a> {
+    /// Output file.
+    pub out: &'a Path,
+    /// iceoryx2 service.
+    pub service: &'a str,
+    /// The daemon's config, recorded as metadata (with the gain files it names).
+    pub config: Option<&'a Path>,
+    /// Stop after this long.
+    pub duration: Option<Duration>,
+    /// Stop after this many states.
+    pub max_states: Option<u64>,
+}
+
+/// Runs until SIGINT/SIGTERM, the duration or the count.
+pub fn run(o: &LogOptions<'_>) -> anyhow::Result<LogSummary> {
+    let stop = crate::signals::stop_flag()?;
+    let mut sub = StateSubscriber::new(o.service, "rig-log")?;
+    let mut out = McapOut::create(o.out)?;
+    let mut meta = BTreeMap::from([
+        ("rig_version".to_string(), env!("CARGO_PKG_VERSION").to_string()),
+        ("state_version".to_string(), crate::state::STATE_VERSION.to_string()),
+        ("service".to_string(), o.service.to_string()),
+        ("started_unix_ns".to_string(), dbc::realtime_ns().to_string()),
+    ]);
+    if let Some(c) = o.config {
+        let cfg = crate::daemon::config::DaemonConfig::load(c)?;
+        meta.insert("config_path".into(), c.display().to_string());
+        meta.insert("config".into(), cfg.text.clone());
+        meta.insert("controller".into(), cfg.law.bus_kind().name().to_string());
+        for (k, g) in cfg.gain_fingerprints.iter().enumerate() {
+            meta.insert(format!("gains_{k}"), g.clone());
+        }
+    }
+    out.metadata("railrig.logger", meta)?;
+    let offset = super::wall_offset_ns();
+    let start = Instant::now();
+    let mut written = 0u64;
+    tracing::info!(out = %o.out.display(), service = o.service, "rig log started");
+    'outer: while !stop.load(Ordering::Relaxed) && o.duration.is_none_or(|d| start.elapsed() < d) {
+        let mut got = false;
+        while let Some(s) = sub.try_next()? {
+            out.state(super::to_wall(s.t_sensor_ns, offset), &s)?;
+            written += 1;
+            got = true;
+            if o.max_states.is_some_and(|m| written >= m) {
+                break 'outer;
+            }
+        }
+        out.flush_every(dbc::monotonic_ns(), 1_000_000_000)?;
+        if !got {
+            std::thread::sleep(Duration::from_micros(500));
+        }
+    }
+    let (received, missed, restarts) = sub.counts();
+    out.metadata(
+        "railrig.logger.counts",
+        BTreeMap::from([
+            ("received".to_string(), received.to_string()),
+            ("written".to_string(), written.to_string()),
+            ("missed".to_string(), missed.to_string()),
+            ("daemon_restarts".to_string(), restarts.to_string()),
+        ]),
+    )?;
+    out.finish()?;
+    Ok(LogSummary { written, missed, restarts })
+}

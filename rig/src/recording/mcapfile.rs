@@ -1,0 +1,421 @@
+//! MCAP files of railrig: the channels, their schemas, a writer that survives being killed, and
+//! a reader that recovers what a killed writer left.
+//!
+//! Encoding: **JSON with a JSON Schema** per channel. Foxglove plots JSON channels directly
+//! (`/rig/state.x_lateral[0]`), the official `mcap` tools and Python read them without any
+//! generated code, and zstd chunks take most of JSON's size back (`cargo bench -p rig --bench
+//! recording` prints bytes per minute). Channels:
+//!
+//! | topic | schema | one message per |
+//! |---|---|---|
+//! | `/rig/state` | `railrig.RigState` | control cycle (`rig log`) |
+//! | `/can/raw` | `railrig.CanFrame` | CAN frame: interface, ID, exact bytes (`rig record`, enough to replay bit-exactly) |
+//! | `/can/decoded/<Message>` | `railrig.<Message>` | CAN frame of a DBC message: physical values (`rig record --decoded`) |
+//!
+//! Log and publish times are wall-clock ns (CLOCK_REALTIME, as Foxglove and candump expect);
+//! the bus's monotonic timestamps are moved to it by one offset taken at start.
+
+use std::collections::BTreeMap;
+use std::fs::File;
+use std::io::{BufWriter, Seek, Write};
+use std::path::{Path, PathBuf};
+
+use dbc::{CanFrame, CanId, MessageSpec};
+use serde::{Deserialize, Serialize};
+
+use crate::state::RigState;
+
+/// Topic of the daemon's state.
+pub const STATE_TOPIC: &str = "/rig/state";
+/// Topic of raw CAN frames.
+pub const RAW_TOPIC: &str = "/can/raw";
+/// Prefix of the decoded topics.
+pub const DECODED_PREFIX: &str = "/can/decoded/";
+
+/// Why a file could not be written or read.
+#[derive(Debug, thiserror::Error)]
+pub enum FileError {
+    /// OS error on the file.
+    #[error("{path}: {error}")]
+    Io {
+        /// File.
+        path: PathBuf,
+        /// Error.
+        error: std::io::Error,
+    },
+    /// MCAP error.
+    #[error("{path}: MCAP: {message}")]
+    Mcap {
+        /// File.
+        path: PathBuf,
+        /// What the mcap crate said.
+        message: String,
+    },
+    /// The file ended or broke mid-way; what came before was recovered.
+    #[error("{path}: {message} after {recovered} complete messages (file is {len} bytes); those were recovered")]
+    Truncated {
+        /// File.
+        path: PathBuf,
+        /// What the reader said.
+        message: String,
+        /// Messages read before the fault.
+        recovered: usize,
+        /// File length.
+        len: u64,
+    },
+    /// Not an MCAP file, or no railrig channel in it.
+    #[error("{path}: {message}")]
+    Foreign {
+        /// File.
+        path: PathBuf,
+        /// What is wrong.
+        message: String,
+    },
+}
+
+/// One raw CAN frame as stored on `/can/raw`.
+#[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
+pub struct RawFrame {
+    /// Interface it was received on (`vcan0`, or the bus spec's name).
+    pub iface: String,
+    /// Identifier (11 or 29 bits).
+    pub id: u32,
+    /// 29-bit identifier.
+    pub extended: bool,
+    /// The payload, exactly.
+    pub data: Vec<u8>,
+}
+
+impl RawFrame {
+    /// From a frame.
+    pub fn new(iface: &str, frame: &CanFrame) -> Self {
+        let id = frame.id();
+        Self { iface: iface.to_string(), id: id.raw(), extended: id.is_extended(), data: frame.data().to_vec() }
+    }
+
+    /// Back to a frame; `None` if the stored values are not a classic CAN frame.
+    pub fn frame(&self) -> Option<CanFrame> {
+        let id = if self.extended { CanId::extended(self.id)? } else { CanId::standard(u16::try_from(self.id).ok()?)? };
+        CanFrame::new(id, &self.data)
+    }
+}
+
+/// A frame with its wall-clock time and interface: what recordings hold.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct Recorded {
+    /// Wall-clock receive time, ns since the epoch.
+    pub t_ns: u64,
+    /// Interface.
+    pub iface: String,
+    /// The frame.
+    pub frame: CanFrame,
+}
+
+/// JSON Schema of [`RigState`] (kept in step with the struct by a test).
+pub fn state_schema() -> String {
+    let mut props = serde_json::Map::new();
+    let v = serde_json::to_value(RigState::default()).unwrap_or_default();
+    if let serde_json::Value::Object(fields) = v {
+        for (k, val) in fields {
+            let t = match val {
+                serde_json::Value::Array(a) => {
+                    serde_json::json!({"type": "array", "items": {"type": "number"}, "minItems": a.len(), "maxItems": a.len()})
+                }
+                serde_json::Value::Number(n) if n.is_f64() => serde_json::json!({"type": "number"}),
+                _ => serde_json::json!({"type": "integer"}),
+            };
+            props.insert(k, t);
+        }
+    }
+    let required: Vec<String> = props.keys().cloned().collect();
+    serde_json::json!({
+        "$schema": "https://json-schema.org/draft/2020-12/schema",
+        "title": "railrig.RigState",
+        "description": "One control cycle of the rig daemon, SI units (rig/src/state.rs).",
+        "type": "object",
+        "properties": props,
+        "required": required,
+    })
+    .to_string()
+}
+
+fn raw_schema() -> String {
+    serde_json::json!({
+        "$schema": "https://json-schema.org/draft/2020-12/schema",
+        "title": "railrig.CanFrame",
+        "description": "A classic CAN frame exactly as on the bus.",
+        "type": "object",
+        "properties": {
+            "iface": {"type": "string"},
+            "id": {"type": "integer"},
+            "extended": {"type": "boolean"},
+            "data": {"type": "array", "items": {"type": "integer", "minimum": 0, "maximum": 255}, "maxItems": 8},
+        },
+        "required": ["iface", "id", "extended", "data"],
+    })
+    .to_string()
+}
+
+fn decoded_schema(spec: &MessageSpec) -> String {
+    let mut props = serde_json::Map::new();
+    for s in spec.signals {
+        props.insert(
+            s.name.to_string(),
+            serde_json::json!({"type": "number", "description": format!("{} [{}]", s.comment, s.unit)}),
+        );
+    }
+    serde_json::json!({
+        "$schema": "https://json-schema.org/draft/2020-12/schema",
+        "title": format!("railrig.{}", spec.name),
+        "description": spec.comment,
+        "type": "object",
+        "properties": props,
+    })
+    .to_string()
+}
+
+/// The MCAP writer of railrig's recordings.
+pub struct McapOut {
+    path: PathBuf,
+    w: mcap::Writer<BufWriter<File>>,
+    seq: u32,
+    state_channel: Option<u16>,
+    raw_channel: Option<u16>,
+    decoded: BTreeMap<u32, u16>,
+    last_flush_ns: u64,
+    /// Messages written.
+    pub messages: u64,
+}
+
+fn mcap_err(path: &Path, e: impl std::fmt::Display) -> FileError {
+    FileError::Mcap { path: path.into(), message: e.to_string() }
+}
+
+impl McapOut {
+    /// Creates the file (zstd chunks of 256 KiB).
+    pub fn create(path: &Path) -> Result<Self, FileError> {
+        let f = File::create(path).map_err(|error| FileError::Io { path: path.into(), error })?;
+        let w = mcap::WriteOptions::new()
+            .compression(Some(mcap::Compression::Zstd))
+            .chunk_size(Some(256 * 1024))
+            .profile("")
+            .library(format!("railrig rig {}", env!("CARGO_PKG_VERSION")))
+            .create(BufWriter::new(f))
+            .map_err(|e| mcap_err(path, e))?;
+        Ok(Self {
+            path: path.into(),
+            w,
+            seq: 0,
+            state_channel: None,
+            raw_channel: None,
+            decoded: BTreeMap::new(),
+            last_flush_ns: 0,
+            messages: 0,
+        })
+    }
+
+    /// The file.
+    pub fn path(&self) -> &Path {
+        &self.path
+    }
+
+    /// A metadata record (`railrig.*` names).
+    pub fn metadata(&mut self, name: &str, values: BTreeMap<String, String>) -> Result<(), FileError> {
+        self.w
+            .write_metadata(&mcap::records::Metadata { name: name.into(), metadata: values })
+            .map_err(|e| mcap_err(&self.path, e))
+    }
+
+    fn write(&mut self, channel: u16, t_ns: u64, data: &[u8]) -> Result<(), FileError> {
+        self.seq = self.seq.wrapping_add(1);
+        let h = mcap::records::MessageHeader {
+            channel_id: channel,
+            sequence: self.seq,
+            log_time: t_ns,
+            publish_time: t_ns,
+        };
+        self.w.write_to_known_channel(&h, data).map_err(|e| mcap_err(&self.path, e))?;
+        self.messages += 1;
+        Ok(())
+    }
+
+    /// Writes one state; `t_ns` wall clock.
+    pub fn state(&mut self, t_ns: u64, s: &RigState) -> Result<(), FileError> {
+        let ch = match self.state_channel {
+            Some(c) => c,
+            None => {
+                let schema = self.w.add_schema("railrig.RigState", "jsonschema", state_schema().as_bytes());
+                let schema = schema.map_err(|e| mcap_err(&self.path, e))?;
+                let meta = BTreeMap::from([("state_version".to_string(), crate::state::STATE_VERSION.to_string())]);
+                let c = self.w.add_channel(schema, STATE_TOPIC, "json", &meta).map_err(|e| mcap_err(&self.path, e))?;
+                self.state_channel = Some(c);
+                c
+            }
+        };
+        let data = serde_json::to_vec(s).map_err(|e| mcap_err(&self.path, e))?;
+        self.write(ch, t_ns, &data)
+    }
+
+    /// Writes one raw frame, and with `decoded` its physical values on the message's topic.
+    pub fn frame(&mut self, r: &Recorded, decoded: bool) -> Result<(), FileError> {
+        let ch = match self.raw_channel {
+            Some(c) => c,
+            None => {
+                let schema = self.w.add_schema("railrig.CanFrame", "jsonschema", raw_schema().as_bytes());
+                let schema = schema.map_err(|e| mcap_err(&self.path, e))?;
+                let c = self
+                    .w
+                    .add_channel(schema, RAW_TOPIC, "json", &BTreeMap::new())
+                    .map_err(|e| mcap_err(&self.path, e))?;
+                self.raw_channel = Some(c);
+                c
+            }
+        };
+        let data = serde_json::to_vec(&RawFrame::new(&r.iface, &r.frame)).map_err(|e| mcap_err(&self.path, e))?;
+        self.write(ch, r.t_ns, &data)?;
+        if decoded && let Some(spec) = dbc::message_by_id(r.frame.id()) {
+            let mut values = [0.0; 16];
+            let n = spec.signals.len().min(16);
+            // A frame that does not decode (wrong length, out of range) stays raw only.
+            if dbc::codec::decode_physical(spec, &r.frame, &mut values[..n]).is_ok() {
+                let key = r.frame.id().raw();
+                let ch = match self.decoded.get(&key) {
+                    Some(c) => *c,
+                    None => {
+                        let schema = self.w.add_schema(
+                            &format!("railrig.{}", spec.name),
+                            "jsonschema",
+                            decoded_schema(spec).as_bytes(),
+                        );
+                        let schema = schema.map_err(|e| mcap_err(&self.path, e))?;
+                        let topic = format!("{DECODED_PREFIX}{}", spec.name);
+                        let c = self
+                            .w
+                            .add_channel(schema, &topic, "json", &BTreeMap::new())
+                            .map_err(|e| mcap_err(&self.path, e))?;
+                        self.decoded.insert(key, c);
+                        c
+                    }
+                };
+                let mut obj = serde_json::Map::new();
+                for (s, v) in spec.signals.iter().zip(&values[..n]) {
+                    obj.insert(s.name.to_string(), serde_json::json!(v));
+                }
+                let data = serde_json::to_vec(&obj).map_err(|e| mcap_err(&self.path, e))?;
+                self.write(ch, r.t_ns, &data)?;
+            }
+        }
+        Ok(())
+    }
+
+    /// Closes the open chunk and pushes it to the file at most every `every_ns` (so a killed
+    /// writer loses at most that much).
+    pub fn flush_every(&mut self, now_ns: u64, every_ns: u64) -> Result<(), FileError> {
+        if now_ns.saturating_sub(self.last_flush_ns) >= every_ns {
+            self.w.flush().map_err(|e| mcap_err(&self.path, e))?;
+            self.last_flush_ns = now_ns;
+        }
+        Ok(())
+    }
+
+    /// Bytes written so far (for rotation).
+    pub fn bytes(&mut self) -> u64 {
+        self.w.flush().ok();
+        let path = self.path.clone();
+        std::fs::metadata(path).map(|m| m.len()).unwrap_or(0)
+    }
+
+    /// Writes the summary and index and closes the file.
+    pub fn finish(mut self) -> Result<(), FileError> {
+        self.w.finish().map_err(|e| mcap_err(&self.path, e))?;
+        let mut inner = self.w.into_inner();
+        inner.flush().map_err(|error| FileError::Io { path: self.path.clone(), error })?;
+        inner.get_mut().sync_all().map_err(|error| FileError::Io { path: self.path.clone(), error })?;
+        let _ = inner.stream_position();
+        Ok(())
+    }
+}
+
+/// What an MCAP file held.
+#[derive(Debug, Default)]
+pub struct McapContent {
+    /// `/rig/state` messages (log time, state).
+    pub states: Vec<(u64, RigState)>,
+    /// `/can/raw` messages.
+    pub frames: Vec<Recorded>,
+    /// Metadata records.
+    pub metadata: Vec<(String, BTreeMap<String, String>)>,
+    /// Messages on other topics (kept out, counted).
+    pub other_messages: u64,
+    /// Set if the file was cut or damaged: what the reader said. The content before it is here.
+    pub truncated: Option<String>,
+}
+
+/// Reads a railrig MCAP file. A file cut short (a killed writer) gives back every complete
+/// message before the cut, with `truncated` set; a file that is not MCAP at all is an error.
+pub fn read(path: &Path) -> Result<McapContent, FileError> {
+    let bytes = std::fs::read(path).map_err(|error| FileError::Io { path: path.into(), error })?;
+    if bytes.len() < 8 || &bytes[..8] != mcap::MAGIC {
+        return Err(FileError::Foreign { path: path.into(), message: "not an MCAP file (bad magic)".into() });
+    }
+    let mut out = McapContent::default();
+    let mut n = 0usize;
+    // Linear read of the data section: needs no summary, so it works on cut files.
+    let stream = mcap::MessageStream::new_with_options(&bytes, mcap::read::Options::IgnoreEndMagic.into())
+        .map_err(|e| mcap_err(path, e))?;
+    for m in stream {
+        let m = match m {
+            Ok(m) => m,
+            Err(e) => {
+                out.truncated = Some(e.to_string());
+                break;
+            }
+        };
+        n += 1;
+        match m.channel.topic.as_str() {
+            STATE_TOPIC => match serde_json::from_slice::<RigState>(&m.data) {
+                Ok(s) => out.states.push((m.log_time, s)),
+                Err(e) => {
+                    return Err(FileError::Foreign {
+                        path: path.into(),
+                        message: format!("message {n} on {STATE_TOPIC}: {e}"),
+                    });
+                }
+            },
+            RAW_TOPIC => {
+                let raw: RawFrame = serde_json::from_slice(&m.data).map_err(|e| FileError::Foreign {
+                    path: path.into(),
+                    message: format!("message {n} on {RAW_TOPIC}: {e}"),
+                })?;
+                let frame = raw.frame().ok_or_else(|| FileError::Foreign {
+                    path: path.into(),
+                    message: format!("message {n} on {RAW_TOPIC}: not a classic CAN frame"),
+                })?;
+                out.frames.push(Recorded { t_ns: m.log_time, iface: raw.iface, frame });
+            }
+            _ => out.other_messages += 1,
+        }
+    }
+    // Metadata: from the summary when the file is complete, else by a linear record scan.
+    for rec in mcap::read::LinearReader::new_with_options(&bytes, mcap::read::Options::IgnoreEndMagic.into())
+        .map_err(|e| mcap_err(path, e))?
+    {
+        match rec {
+            Ok(mcap::records::Record::Metadata(md)) => out.metadata.push((md.name, md.metadata)),
+            Ok(_) => {}
+            Err(_) => break,
+        }
+    }
+    Ok(out)
+}
+
+/// The error for a cut file, if the content says so (for tools that want to report it).
+pub fn truncation_error(path: &Path, c: &McapContent) -> Option<FileError> {
+    let len = std::fs::metadata(path).map(|m| m.len()).unwrap_or(0);
+    c.truncated.as_ref().map(|m| FileError::Truncated {
+        path: path.into(),
+        message: m.clone(),
+        recovered: c.states.len() + c.frames.len(),
+        len,
+    })
+}

@@ -1,0 +1,223 @@
+//! `rig record`: every frame of a bus, with its timestamp, to MCAP (`/can/raw`, and physical
+//! values with `--decoded`) or a candump log. ID filters, rotation by size or time, receive
+//! overflow reported (and recorded) with the exact number of frames the kernel dropped.
+
+use std::collections::BTreeMap;
+use std::io::{BufWriter, Write};
+use std::path::{Path, PathBuf};
+use std::sync::atomic::Ordering;
+use std::time::Duration;
+
+use dbc::{Bus, BusError};
+
+use super::mcapfile::{McapOut, Recorded};
+use super::{Format, passes};
+
+/// Options of `rig record`.
+#[derive(Debug, Clone, Default)]
+pub struct RecordOptions {
+    /// Bus spec.
+    pub bus: String,
+    /// Output file (the first of a rotation gets `-0000` before the extension).
+    pub out: PathBuf,
+    /// Also write decoded physical values (MCAP only).
+    pub decoded: bool,
+    /// ID filter (empty: everything).
+    pub filter: Vec<(u32, u32)>,
+    /// Start a new file after this many bytes.
+    pub rotate_bytes: Option<u64>,
+    /// Start a new file after this long.
+    pub rotate_every: Option<Duration>,
+    /// Stop after this long.
+    pub duration: Option<Duration>,
+    /// Stop after this many frames.
+    pub max_frames: Option<u64>,
+    /// Receive buffer of the socket, bytes (SocketCAN only; 0: the kernel's default).
+    pub rcvbuf: i32,
+}
+
+/// What a recording did.
+#[derive(Debug, Clone, Default, PartialEq, Eq)]
+pub struct RecordSummary {
+    /// Frames written.
+    pub frames: u64,
+    /// Frames the filter dropped.
+    pub filtered: u64,
+    /// Frames the receive path lost (kernel overflow), exactly.
+    pub lost: u64,
+    /// Files written.
+    pub files: Vec<PathBuf>,
+}
+
+enum Sink {
+    Mcap(Box<McapOut>),
+    Candump(dbc::candump::CandumpWriter<BufWriter<std::fs::File>>, PathBuf),
+}
+
+fn numbered(base: &Path, k: usize, rotating: bool) -> PathBuf {
+    if !rotating {
+        return base.to_path_buf();
+    }
+    let stem = base.file_stem().map(|s| s.to_string_lossy().to_string()).unwrap_or_default();
+    let ext = base.extension().map(|e| format!(".{}", e.to_string_lossy())).unwrap_or_default();
+    base.with_file_name(format!("{stem}-{k:04}{ext}"))
+}
+
+impl Sink {
+    fn open(path: &Path, bus: &str) -> anyhow::Result<Self> {
+        Ok(match Format::of(path) {
+            Format::Mcap => {
+                let mut m = McapOut::create(path)?;
+                m.metadata(
+                    "railrig.recorder",
+                    BTreeMap::from([
+                        ("bus".to_string(), bus.to_string()),
+                        ("rig_version".to_string(), env!("CARGO_PKG_VERSION").to_string()),
+                        ("started_unix_ns".to_string(), dbc::realtime_ns().to_string()),
+                    ]),
+                )?;
+                Sink::Mcap(Box::new(m))
+            }
+            Format::Candump => {
+                let f = std::fs::File::create(path).map_err(|e| anyhow::anyhow!("{}: {e}", path.display()))?;
+                Sink::Candump(dbc::candump::CandumpWriter::new(BufWriter::new(f)), path.to_path_buf())
+            }
+        })
+    }
+
+    fn write(&mut self, r: &Recorded, decoded: bool) -> anyhow::Result<()> {
+        match self {
+            Sink::Mcap(m) => m.frame(r, decoded)?,
+            Sink::Candump(w, p) => {
+                w.write(r.t_ns, &r.iface, &r.frame).map_err(|e| anyhow::anyhow!("{}: {e}", p.display()))?
+            }
+        }
+        Ok(())
+    }
+
+    fn flush(&mut self, now_ns: u64) -> anyhow::Result<()> {
+        match self {
+            Sink::Mcap(m) => m.flush_every(now_ns, 1_000_000_000)?,
+            Sink::Candump(w, p) => w.flush().map_err(|e| anyhow::anyhow!("{}: {e}", p.display()))?,
+        }
+        Ok(())
+    }
+
+    fn bytes(&mut self) -> u64 {
+        match self {
+            Sink::Mcap(m) => m.bytes(),
+            Sink::Candump(w, p) => {
+                let _ = w.flush();
+                std::fs::metadata(p).map(|m| m.len()).unwrap_or(0)
+            }
+        }
+    }
+
+    fn finish(self, lost: u64, frames: u64) -> anyhow::Result<()> {
+        match self {
+            Sink::Mcap(mut m) => {
+                m.metadata(
+                    "railrig.recorder.counts",
+                    BTreeMap::from([
+                        ("frames".to_string(), frames.to_string()),
+                        ("lost".to_string(), lost.to_string()),
+                    ]),
+                )?;
+                m.finish()?;
+            }
+            Sink::Candump(w, p) => {
+                let mut inner = w.into_inner().map_err(|e| anyhow::anyhow!("{}: {e}", p.display()))?;
+                inner.flush()?;
+            }
+        }
+        Ok(())
+    }
+}
+
+/// The interface name a bus spec stands for in recordings.
+pub fn iface_name(spec: &str) -> String {
+    match dbc::transport::parse_spec(spec) {
+        Ok(dbc::transport::Spec::SocketCan(n) | dbc::transport::Spec::Mem(n)) => n.to_string(),
+        Err(_) => spec.to_string(),
+    }
+}
+
+/// Records until SIGINT/SIGTERM, the duration or the count.
+pub async fn run(o: &RecordOptions) -> anyhow::Result<RecordSummary> {
+    let stop = crate::signals::stop_flag()?;
+    let mut bus = match dbc::transport::parse_spec(&o.bus) {
+        Ok(dbc::transport::Spec::SocketCan(name)) if o.rcvbuf > 0 => {
+            dbc::AnyBus::SocketCan(dbc::SocketCanBus::open_with_rcvbuf(name, o.rcvbuf)?)
+        }
+        _ => dbc::open(&o.bus)?,
+    };
+    let iface = iface_name(&o.bus);
+    let rotating = o.rotate_bytes.is_some() || o.rotate_every.is_some();
+    let mut k = 0;
+    let mut path = numbered(&o.out, k, rotating);
+    let mut sink = Sink::open(&path, &o.bus)?;
+    let mut s = RecordSummary { files: vec![path.clone()], ..Default::default() };
+    let offset = super::wall_offset_ns();
+    let start = tokio::time::Instant::now();
+    let mut file_start = start;
+    let mut file_frames = 0u64;
+    let mut file_lost = 0u64;
+    let mut tick = tokio::time::interval(Duration::from_millis(50));
+    loop {
+        if stop.load(Ordering::Relaxed)
+            || o.duration.is_some_and(|d| start.elapsed() >= d)
+            || o.max_frames.is_some_and(|m| s.frames >= m)
+        {
+            break;
+        }
+        tokio::select! {
+            r = bus.recv() => match r {
+                Ok(tf) => {
+                    if !passes(&o.filter, tf.frame.id()) {
+                        s.filtered += 1;
+                        continue;
+                    }
+                    let rec = Recorded { t_ns: super::to_wall(tf.t_ns, offset), iface: iface.clone(), frame: tf.frame };
+                    sink.write(&rec, o.decoded)?;
+                    s.frames += 1;
+                    file_frames += 1;
+                }
+                Err(BusError::RxOverflow { dropped, .. }) => {
+                    s.lost += dropped;
+                    file_lost += dropped;
+                    tracing::warn!(dropped, total = s.lost, "receive overflow: frames lost before they reached rig record");
+                }
+                Err(e) => return Err(e.into()),
+            },
+            _ = tick.tick() => {
+                sink.flush(dbc::monotonic_ns())?;
+                let big = o.rotate_bytes.is_some_and(|b| sink.bytes() >= b);
+                let old = o.rotate_every.is_some_and(|d| file_start.elapsed() >= d);
+                if big || old {
+                    let next = numbered(&o.out, k + 1, true);
+                    let fresh = Sink::open(&next, &o.bus)?;
+                    std::mem::replace(&mut sink, fresh).finish(file_lost, file_frames)?;
+                    k += 1;
+                    path = next;
+                    s.files.push(path.clone());
+                    file_start = tokio::time::Instant::now();
+                    file_frames = 0;
+                    file_lost = 0;
+                }
+            }
+        }
+    }
+    // Frames still queued in the socket when told to stop are part of the recording.
+    while let Ok(Some(tf)) = bus.try_recv() {
+        if passes(&o.filter, tf.frame.id()) {
+            sink.write(
+                &Recorded { t_ns: super::to_wall(tf.t_ns, offset), iface: iface.clone(), frame: tf.frame },
+                o.decoded,
+            )?;
+            s.frames += 1;
+            file_frames += 1;
+        }
+    }
+    sink.finish(file_lost, file_frames)?;
+    Ok(s)
+}

@@ -1,0 +1,226 @@
+//! Recordings: MCAP round trips bit-exactly, bad files give clear errors and never panic, and
+//! record → replay → record over the in-process bus gives back the same frames in the same
+//! order with the original timing (figures printed).
+#![allow(clippy::unwrap_used, clippy::expect_used)] // test code: a panic is a failed check
+
+use std::path::PathBuf;
+use std::time::Duration;
+
+use dbc::{CanFrame, CanId, TypedMessage};
+use plant_emulator::emulator::{Clock, Emulator, EmulatorConfig};
+use plant_emulator::track::TrackKind;
+use plant_emulator::{LateralDampers, PlantConfig, Vehicle};
+use rig::recording::mcapfile::{self, McapOut, Recorded};
+use rig::recording::record::{RecordOptions, run as record};
+use rig::recording::replay::{ReplayOptions, run as replay};
+use rig::state::RigState;
+
+fn tmp(name: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("railrig-rec-{}", std::process::id()));
+    std::fs::create_dir_all(&d).unwrap();
+    d.join(name)
+}
+
+/// Real bus traffic: `ticks` ms of emulator frames, plus an unknown-ID frame and an extended one.
+fn traffic(ticks: u64) -> Vec<Recorded> {
+    let v = Vehicle::default_vehicle();
+    let plant = PlantConfig::new(
+        v,
+        TrackKind::parse("low").unwrap(),
+        2,
+        ticks as f64 / 1000.0 + 1.0,
+        LateralDampers::SemiActive,
+    );
+    let mut emu = Emulator::new(EmulatorConfig::new(plant, Clock::Lockstep));
+    let mut out = Vec::new();
+    let mut frames = Vec::new();
+    let t0 = 1_765_000_000_000_000_000u64;
+    for tick in 0..ticks {
+        emu.tick_frames(&mut frames).unwrap();
+        for (k, f) in frames.iter().enumerate() {
+            out.push(Recorded { t_ns: t0 + tick * 1_000_000 + k as u64 * 130_000, iface: "vcan0".into(), frame: *f });
+        }
+        if tick % 500 == 7 {
+            out.push(Recorded {
+                t_ns: t0 + tick * 1_000_000 + 600_000,
+                iface: "vcan0".into(),
+                frame: CanFrame::new(CanId::extended(0x1234_5678).unwrap(), &[1, 2, 3]).unwrap(),
+            });
+            out.push(Recorded {
+                t_ns: t0 + tick * 1_000_000 + 700_000,
+                iface: "vcan0".into(),
+                frame: CanFrame::new(CanId::standard(0x7FF).unwrap(), &[]).unwrap(),
+            });
+        }
+        emu.advance();
+    }
+    out
+}
+
+#[test]
+fn mcap_round_trip_is_bit_exact() {
+    let frames = traffic(500);
+    let path = tmp("rt.mcap");
+    let mut m = McapOut::create(&path).unwrap();
+    let mut states = Vec::new();
+    for k in 0..2000u64 {
+        let x = (k as f64 * 0.7).sin() / 3.0;
+        let s = RigState {
+            cycle: k,
+            t_sensor_ns: k * 1_000_000,
+            x_lateral: [x, x * 1e-3, x / 7.0, -x * std::f64::consts::PI],
+            force_demand_n: [x * 12_345.678_901, f64::MIN_POSITIVE],
+            current_cmd_a: [0.1 + x, 2.0 - 1e-15],
+            faults: (k % 255) as u16,
+            ..RigState::default()
+        };
+        m.state(k, &s).unwrap();
+        states.push((k, s));
+    }
+    for r in &frames {
+        m.frame(r, true).unwrap();
+    }
+    m.finish().unwrap();
+    let c = mcapfile::read(&path).unwrap();
+    assert!(c.truncated.is_none());
+    assert_eq!(c.states, states, "every f64 back bit for bit");
+    assert_eq!(c.frames, frames);
+    println!(
+        "round trip: {} states, {} frames, {} bytes",
+        states.len(),
+        frames.len(),
+        std::fs::metadata(&path).unwrap().len()
+    );
+}
+
+#[test]
+fn bad_files_are_clear_errors() {
+    let (frames, _) = (traffic(50), ());
+    let path = tmp("good.mcap");
+    let mut m = McapOut::create(&path).unwrap();
+    for r in &frames {
+        m.frame(r, false).unwrap();
+    }
+    m.finish().unwrap();
+    let bytes = std::fs::read(&path).unwrap();
+
+    let foreign = tmp("foreign.mcap");
+    std::fs::write(&foreign, b"this is not an mcap file at all").unwrap();
+    let e = mcapfile::read(&foreign).unwrap_err().to_string();
+    assert!(e.contains("not an MCAP file"), "{e}");
+    std::fs::write(&foreign, b"").unwrap();
+    assert!(mcapfile::read(&foreign).is_err());
+
+    // Cut at every 997th byte: never a panic; what is recovered is a prefix of the truth.
+    let cut = tmp("cut.mcap");
+    for n in (8..bytes.len()).step_by(997) {
+        std::fs::write(&cut, &bytes[..n]).unwrap();
+        if let Ok(c) = mcapfile::read(&cut) {
+            assert_eq!(c.frames[..], frames[..c.frames.len()], "cut at {n}");
+        }
+    }
+    // Corrupted bytes in the middle: an error or a prefix, never a panic.
+    let mut bad = bytes.clone();
+    for k in (200..bad.len() - 100).step_by(401) {
+        bad[k] ^= 0x5A;
+    }
+    std::fs::write(&cut, &bad).unwrap();
+    match mcapfile::read(&cut) {
+        Ok(c) => assert!(c.frames.len() <= frames.len()),
+        Err(e) => println!("corrupted file: {e}"),
+    }
+    // A candump log with a broken line: the line number.
+    let log = tmp("bad.log");
+    std::fs::write(&log, "(1.000000) vcan0 100#0011\n(1.001000) vcan0 10G#00\n").unwrap();
+    let e = rig::recording::read_frames(&log).unwrap_err().to_string();
+    println!("bad candump: {e}");
+    assert!(e.contains(":2") || e.contains("line 2"), "{e}");
+}
+
+/// Records `mem:NAME` in a thread until `n` frames have arrived.
+fn recorder(name: &str, out: PathBuf, n: u64) -> std::thread::JoinHandle<rig::recording::record::RecordSummary> {
+    let o = RecordOptions {
+        bus: format!("mem:{name}"),
+        out,
+        max_frames: Some(n),
+        duration: Some(Duration::from_secs(60)),
+        ..RecordOptions::default()
+    };
+    std::thread::spawn(move || {
+        let rt = tokio::runtime::Builder::new_current_thread().enable_all().build().unwrap();
+        rt.block_on(record(&o)).unwrap()
+    })
+}
+
+fn gaps(f: &[Recorded]) -> Vec<i64> {
+    f.windows(2).map(|w| w[1].t_ns as i64 - w[0].t_ns as i64).collect()
+}
+
+fn timing_report(name: &str, src: &[Recorded], got: &[Recorded]) {
+    let mut d: Vec<u64> = gaps(src).iter().zip(gaps(got)).map(|(a, b)| (a - b).unsigned_abs()).collect();
+    d.sort_unstable();
+    let span = |f: &[Recorded]| f.last().unwrap().t_ns - f[0].t_ns;
+    println!(
+        "{name}: inter-frame gap error median {:.1} us, p99 {:.1} us; span {:.3} ms recorded vs {:.3} ms source",
+        d[d.len() / 2] as f64 / 1e3,
+        d[d.len() * 99 / 100] as f64 / 1e3,
+        span(got) as f64 / 1e6,
+        span(src) as f64 / 1e6
+    );
+}
+
+#[test]
+fn record_replay_record_is_bit_exact_in_frames_and_order() {
+    let src = traffic(2000);
+    let n = src.len() as u64;
+    let name = format!("rrr{}", std::process::id());
+
+    let out1 = tmp("pass1.mcap");
+    let rec = recorder(&name, out1.clone(), n);
+    std::thread::sleep(Duration::from_millis(200));
+    let o = ReplayOptions {
+        bus: Some(format!("mem:{name}")),
+        map: vec![],
+        speed: 1.0,
+        loops: 1,
+        filter: vec![],
+        ignore_timestamps: false,
+        gap: Duration::from_millis(1),
+    };
+    let s1 = replay(&src, &o).unwrap();
+    println!("replay 1: {s1}");
+    let sum1 = rec.join().unwrap();
+    assert_eq!((sum1.frames, sum1.lost), (n, 0));
+    let got1 = mcapfile::read(&out1).unwrap().frames;
+    let strip = |f: &[Recorded]| f.iter().map(|r| r.frame).collect::<Vec<_>>();
+    assert_eq!(strip(&got1), strip(&src), "pass 1: same frames, same order");
+    assert!(got1.iter().all(|r| r.iface == name));
+    timing_report("pass 1", &src, &got1);
+
+    // The recording replays again, to a candump log this time.
+    let out2 = tmp("pass2.log");
+    let rec = recorder(&name, out2.clone(), n);
+    std::thread::sleep(Duration::from_millis(200));
+    let s2 = replay(&got1, &o).unwrap();
+    println!("replay 2: {s2}");
+    rec.join().unwrap();
+    let (got2, _) = rig::recording::read_frames(&out2).unwrap();
+    assert_eq!(strip(&got2), strip(&src), "pass 2: same frames, same order");
+    timing_report("pass 2", &src, &got2);
+
+    // Filter, speed and ignore-timestamps.
+    let out3 = tmp("pass3.log");
+    let sensors = src.iter().filter(|r| r.frame.id() == dbc::SensorFront::ID).count() as u64;
+    let rec = recorder(&name, out3.clone(), sensors);
+    std::thread::sleep(Duration::from_millis(200));
+    let fast = ReplayOptions { speed: 4.0, filter: rig::recording::parse_filter("100").unwrap(), ..o.clone() };
+    let t = std::time::Instant::now();
+    let s3 = replay(&src, &fast).unwrap();
+    let wall = t.elapsed();
+    rec.join().unwrap();
+    println!("replay 4x, filter 100: {s3}; wall {:.0} ms for a {:.0} ms recording", wall.as_secs_f64() * 1e3, 2000.0);
+    assert_eq!(s3.sent, sensors);
+    assert!(wall < Duration::from_millis(1000), "4x speed");
+    let (got3, _) = rig::recording::read_frames(&out3).unwrap();
+    assert!(got3.iter().all(|r| r.frame.id() == dbc::SensorFront::ID) && got3.len() as u64 == sensors);
+}
