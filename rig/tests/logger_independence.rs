@@ -1,6 +1,7 @@
 //! The loop does not depend on who reads its state: the same lockstep run gives the same
-//! command sequence, bit for bit, with no subscriber, a slow one, and one killed mid-run. The
-//! subscribers are real processes (`rig watch`) on the real iceoryx2 service.
+//! command sequence, bit for bit, with no subscriber, a slow one, one killed mid-run, and a
+//! `rig log` killed and restarted mid-run. The subscribers are real processes (`rig watch`,
+//! `rig log`) on the real iceoryx2 service; cycle latencies are printed side by side.
 #![allow(clippy::unwrap_used, clippy::expect_used)] // test code: a panic is a failed check
 
 mod common;
@@ -53,6 +54,50 @@ fn commands_are_identical_with_no_slow_or_killed_subscriber() {
     killer.join().unwrap();
     let status = killed.wait().unwrap();
     println!("killed subscriber exit: {status}; publisher now {:?}", publisher.counts());
+
+    // `rig log` killed with SIGKILL and a new one started, while the loop runs.
+    let dir = std::env::temp_dir().join(format!("railrig-indep-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let log = |name: &str| {
+        Command::new(env!("CARGO_BIN_EXE_rig"))
+            .args(["log", "--service", &service, "--out", dir.join(name).to_str().unwrap()])
+            .env("RUST_LOG", "warn")
+            .stderr(Stdio::null())
+            .spawn()
+            .unwrap()
+    };
+    let first = log("first.mcap");
+    std::thread::sleep(Duration::from_millis(700));
+    let svc = service.clone();
+    let dir2 = dir.clone();
+    let restarter = std::thread::spawn(move || {
+        std::thread::sleep(Duration::from_millis(300));
+        let mut first = first;
+        first.kill().unwrap();
+        first.wait().unwrap();
+        Command::new(env!("CARGO_BIN_EXE_rig"))
+            .args(["log", "--service", &svc, "--out", dir2.join("second.mcap").to_str().unwrap()])
+            .env("RUST_LOG", "warn")
+            .stderr(Stdio::null())
+            .spawn()
+            .unwrap()
+    });
+    let with_restart = common::closed_loop(&cfg, seconds, 21, &mut publisher);
+    let second = restarter.join().unwrap();
+    std::thread::sleep(Duration::from_millis(300));
+    let _ = Command::new("kill").args(["-INT", &second.id().to_string()]).status();
+    let _ = second.wait_with_output();
+    let first_states = rig::recording::mcapfile::read(&dir.join("first.mcap")).map(|c| c.states.len()).unwrap_or(0);
+    let second_states = rig::recording::mcapfile::read(&dir.join("second.mcap")).map(|c| c.states.len()).unwrap_or(0);
+    println!("rig log killed after {first_states} states on disk, its successor logged {second_states}");
+    assert_eq!(with_restart.commands, alone.commands, "logger kill and restart changed the commands");
+    for (name, r) in [("alone", &alone), ("slow", &with_slow), ("killed", &with_killed), ("log restart", &with_restart)] {
+        println!(
+            "cycle latency {name:<12} p50 {:>6.1} us  p99 {:>6.1} us",
+            r.latency_p50_ns as f64 / 1e3,
+            r.latency_p99_ns as f64 / 1e3
+        );
+    }
 
     let n = alone.commands.len();
     assert_eq!(n, (seconds * 1000.0) as usize + 1);

@@ -1,0 +1,93 @@
+//! `rig log` as a process: 60 s of 1 kHz RigState with zero lost samples, and a logger killed
+//! with SIGKILL leaves a file whose complete records are all recoverable.
+#![allow(clippy::unwrap_used, clippy::expect_used)] // test code: a panic is a failed check
+
+use std::process::{Command, Stdio};
+use std::time::{Duration, Instant};
+
+use rig::publish::{StatePublisher, StateSink};
+use rig::recording::mcapfile;
+use rig::state::RigState;
+
+fn logger(service: &str, out: &std::path::Path, extra: &[&str]) -> std::process::Child {
+    Command::new(env!("CARGO_BIN_EXE_rig"))
+        .args(["log", "--service", service, "--out", out.to_str().unwrap()])
+        .args(extra)
+        .env("RUST_LOG", "warn")
+        .stdout(Stdio::null())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap()
+}
+
+/// Publishes `n` states at `rate_hz` on absolute deadlines (sleep, then spin the last 200 µs).
+fn publish(p: &mut StatePublisher, first: u64, n: u64, rate_hz: f64) -> Duration {
+    let period = Duration::from_secs_f64(1.0 / rate_hz);
+    let start = Instant::now();
+    let mut late_max = Duration::ZERO;
+    for k in 0..n {
+        let deadline = start + period * k as u32;
+        while Instant::now() + Duration::from_micros(200) < deadline {
+            std::thread::sleep(Duration::from_micros(100));
+        }
+        while Instant::now() < deadline {
+            std::hint::spin_loop();
+        }
+        late_max = late_max.max(Instant::now() - deadline);
+        let c = first + k;
+        p.publish(&RigState { cycle: c, t_sensor_ns: dbc::monotonic_ns(), x_lateral: [c as f64 * 1e-6; 4], ..Default::default() });
+    }
+    late_max
+}
+
+fn dir() -> std::path::PathBuf {
+    let d = std::env::temp_dir().join(format!("railrig-log-{}", std::process::id()));
+    std::fs::create_dir_all(&d).unwrap();
+    d
+}
+
+#[test]
+fn sixty_seconds_at_one_kilohertz_lose_nothing() {
+    let service = format!("railrig/test/log60/{}", std::process::id());
+    let out = dir().join("sixty.mcap");
+    let mut p = StatePublisher::new(&service).unwrap();
+    let child = logger(&service, &out, &["--count", "60000"]);
+    // The logger subscribes; the first sample tells us it is connected.
+    std::thread::sleep(Duration::from_millis(800));
+    let late = publish(&mut p, 0, 60_000, 1000.0);
+    let o = child.wait_with_output().unwrap();
+    let log = String::from_utf8_lossy(&o.stderr);
+    println!("{}", log.trim());
+    assert!(o.status.success());
+    let c = mcapfile::read(&out).unwrap();
+    assert!(c.truncated.is_none(), "a finished file");
+    let counts = &c.metadata.iter().find(|(n, _)| n == "railrig.logger.counts").unwrap().1;
+    println!("60 s at 1 kHz: {} states in the file, logger counts {counts:?}, publisher max lateness {late:?}", c.states.len());
+    assert_eq!(c.states.len(), 60_000);
+    assert_eq!(counts["missed"], "0");
+    assert!(c.states.iter().enumerate().all(|(k, (_, s))| s.cycle == k as u64));
+    assert_eq!(p.counts(), (60_000, 0));
+}
+
+#[test]
+fn a_killed_logger_leaves_every_complete_record() {
+    let service = format!("railrig/test/logkill/{}", std::process::id());
+    let out = dir().join("killed.mcap");
+    let mut p = StatePublisher::new(&service).unwrap();
+    let mut child = logger(&service, &out, &[]);
+    std::thread::sleep(Duration::from_millis(800));
+    publish(&mut p, 0, 2500, 1000.0);
+    child.kill().unwrap(); // SIGKILL mid-stream
+    child.wait().unwrap();
+    let c = mcapfile::read(&out).unwrap();
+    let len = std::fs::metadata(&out).unwrap().len();
+    println!(
+        "killed logger: {len} bytes, {} states recovered (of 2500 published), reader: {:?}",
+        c.states.len(),
+        c.truncated
+    );
+    // Chunks are pushed to disk every second: at least the first 1.5 s survive, in order.
+    assert!(c.states.len() >= 1000, "{}", c.states.len());
+    assert!(c.states.iter().enumerate().all(|(k, (_, s))| s.cycle == k as u64));
+    assert!(c.truncated.is_some(), "no summary: the reader says where it stopped");
+}
