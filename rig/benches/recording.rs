@@ -12,7 +12,8 @@ use rig::state::RigState;
 
 fn traffic(ms: u64) -> Vec<Recorded> {
     let v = Vehicle::default_vehicle();
-    let plant = PlantConfig::new(v, TrackKind::parse("low").unwrap(), 2, ms as f64 / 1000.0 + 1.0, LateralDampers::SemiActive);
+    let plant =
+        PlantConfig::new(v, TrackKind::parse("low").unwrap(), 2, ms as f64 / 1000.0 + 1.0, LateralDampers::SemiActive);
     let mut emu = Emulator::new(EmulatorConfig::new(plant, Clock::Lockstep));
     let mut out = Vec::new();
     let mut frames = Vec::new();
@@ -56,7 +57,13 @@ fn main() {
     let mut m = McapOut::create(&p).unwrap();
     for k in 0..60_000u64 {
         let x = (k as f64 * 0.01).sin();
-        let s = RigState { cycle: k, t_sensor_ns: k * 1_000_000, x_lateral: [x, x * 1e-3, x * 0.1, x * 1e-3], current_cmd_a: [0.6 + x * 0.1; 2], ..RigState::default() };
+        let s = RigState {
+            cycle: k,
+            t_sensor_ns: k * 1_000_000,
+            x_lateral: [x, x * 1e-3, x * 0.1, x * 1e-3],
+            current_cmd_a: [0.6 + x * 0.1; 2],
+            ..RigState::default()
+        };
         m.state(k * 1_000_000, &s).unwrap();
     }
     m.finish().unwrap();

@@ -152,6 +152,58 @@ enum Command {
         /// Recording (.mcap or candump .log), or - for candump lines on stdin.
         file: std::path::PathBuf,
     },
+    /// The ride-comfort study in one command: emulator and controller in one process over the
+    /// in-process bus (the same encoded frames as on vcan), lockstep, one run per controller on
+    /// the same track seed; an MCAP per run, a report (Markdown, SVG, JSON), and the table.
+    ///
+    /// Example: rig sim --duration 120 --track high --controllers passive,nonfragile_hinf
+    Sim {
+        /// Controllers, comma-separated.
+        #[arg(long, default_value = "passive,skyhook_on_off,skyhook_continuous,hinf,nonfragile_hinf", value_delimiter = ',', value_parser = rig::sim::parse_controller)]
+        controllers: Vec<rig::daemon::config::ControllerChoice>,
+        /// Speed, km/h (default: the vehicle file's, 300).
+        #[arg(long)]
+        speed: Option<f64>,
+        /// Track: low, high (German low/high interference), straight, step:AMP_M@AT_M,
+        /// bump:AMP_M,LEN_M@AT_M, sine:AMP_M,WAVELENGTH_M.
+        #[arg(long, default_value = "low")]
+        track: String,
+        /// Simulated seconds per run.
+        #[arg(long, default_value_t = 60.0)]
+        duration: f64,
+        /// Track seed (the same for every run).
+        #[arg(long, default_value_t = 1)]
+        seed: u64,
+        /// Gain perturbation of the H-inf laws: a number d for K(1 + d), or class:SEED for
+        /// dK = H F E with F drawn in the unit ball (the nonfragile files' class).
+        #[arg(long)]
+        perturb: Option<String>,
+        /// Daemon config the runs start from.
+        #[arg(long, default_value = concat!(env!("CARGO_MANIFEST_DIR"), "/config/default.toml"))]
+        config: std::path::PathBuf,
+        /// Vehicle file (default: plant-emulator/vehicles/default.toml).
+        #[arg(long)]
+        vehicle: Option<std::path::PathBuf>,
+        /// Output folder: one MCAP per run, report.md, report.json, SVGs.
+        #[arg(long, default_value = "sim-out")]
+        out: std::path::PathBuf,
+    },
+    /// Ride-comfort report of `rig sim` runs: per run and motion maxima, r.m.s., Sperling,
+    /// EN 12299, spectra, wavelet packets, distribution; changes against passive; poles and
+    /// zeros with and without gain perturbation.
+    ///
+    /// Example: rig report sim-out/*.mcap --out sim-out
+    Report {
+        /// Runs (MCAP files written by rig sim).
+        #[arg(required = true)]
+        files: Vec<std::path::PathBuf>,
+        /// Output folder.
+        #[arg(long, default_value = "report")]
+        out: std::path::PathBuf,
+        /// Gain scale of the perturbed pole/zero tables: K(1 + delta).
+        #[arg(long, default_value_t = 0.2)]
+        delta: f64,
+    },
     /// Watch the daemon's RigState stream: mode, faults, currents and latency, twice a second.
     ///
     /// Example: rig watch --for 10
@@ -307,6 +359,85 @@ fn run(cli: Cli) -> anyhow::Result<()> {
             Ok(())
         }
         Command::Decode { file } => rig::recording::convert::decode(&file),
+        Command::Sim { controllers, speed, track, duration, seed, perturb, config, vehicle, out } => {
+            let perturbation = perturb
+                .as_deref()
+                .map(|p| match p.strip_prefix("class:") {
+                    Some(seed) => seed
+                        .parse()
+                        .map(rig::sim::Perturbation::Class)
+                        .map_err(|_| anyhow::anyhow!("--perturb {p}: bad seed")),
+                    None => p
+                        .parse()
+                        .map(rig::sim::Perturbation::Scale)
+                        .map_err(|_| anyhow::anyhow!("--perturb {p}: a number or class:SEED")),
+                })
+                .transpose()?;
+            let o = rig::sim::SimOptions {
+                config,
+                controllers,
+                vehicle,
+                speed_kmh: speed,
+                track,
+                duration_s: duration,
+                seed,
+                out: out.clone(),
+                perturbation,
+            };
+            let ticks = (o.duration_s * 1000.0) as u64;
+            let bar = indicatif::ProgressBar::new(ticks * o.controllers.len() as u64);
+            bar.set_style(
+                indicatif::ProgressStyle::with_template(
+                    "{msg:<20} [{bar:40}] {percent:>3}% {elapsed_precise} eta {eta}",
+                )
+                .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar())
+                .progress_chars("=> "),
+            );
+            let names: Vec<&str> = o.controllers.iter().map(|c| rig::sim::controller_name(*c)).collect();
+            let t0 = std::time::Instant::now();
+            let runs = rig::sim::run(&o, |run, cycle| {
+                bar.set_message(names[run]);
+                bar.set_position(run as u64 * ticks + cycle.min(ticks));
+            })?;
+            bar.finish_and_clear();
+            let sim_s = t0.elapsed().as_secs_f64();
+            for r in &runs {
+                anyhow::ensure!(
+                    r.emulator.commands_rejected == 0,
+                    "{}: {}",
+                    rig::sim::controller_name(r.controller),
+                    r.emulator
+                );
+            }
+            let files: Vec<_> = runs.iter().map(|r| r.mcap.clone()).collect();
+            let gain_dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../gains/default");
+            let delta = match perturbation {
+                Some(rig::sim::Perturbation::Scale(d)) => d,
+                _ => 0.2,
+            };
+            let loaded = rig::report::build(&files, &gain_dir, delta)?;
+            let cmd = std::env::args().collect::<Vec<_>>().join(" ");
+            rig::report::write(&loaded, &out, &cmd)?;
+            println!("{}", rig::report::table(&loaded.report));
+            println!(
+                "{} runs of {} s simulated in {:.1} s wall; report: {}, figures: {}",
+                runs.len(),
+                o.duration_s,
+                sim_s,
+                out.join("report.md").display(),
+                out.join("report.json").display()
+            );
+            Ok(())
+        }
+        Command::Report { files, out, delta } => {
+            let gain_dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../gains/default");
+            let loaded = rig::report::build(&files, &gain_dir, delta)?;
+            let cmd = std::env::args().collect::<Vec<_>>().join(" ");
+            rig::report::write(&loaded, &out, &cmd)?;
+            println!("{}", rig::report::table(&loaded.report));
+            println!("report: {}", out.join("report.md").display());
+            Ok(())
+        }
     }
 }
 

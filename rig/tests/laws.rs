@@ -21,9 +21,9 @@ fn checked_in_gain_files_make_both_hinf_laws() {
         let (gy, gl) = (load(y), load(l));
         let law = Law::from_gains(&gy, &gl).unwrap();
         assert_eq!(law.bus_kind(), kind);
-        // The damping the designs kept: the vehicle file's design C2y, 8 kN·s/m.
+        // The damping the designs kept: the vehicle file's design C2y, 12 kN·s/m.
         let Law::HInf { c2y, .. } = law else { panic!() };
-        assert!((c2y - 8.0e3).abs() < 1e-6, "{c2y}");
+        assert!((c2y - 12.0e3).abs() < 1e-6, "{c2y}");
         // A pure yaw state moves the two dampers in opposite directions by K_Y x_Y.
         let e = Estimate { x_y: [0.01, 0.0], x_l: [0.0; 4], stroke_velocity_mps: [0.0; 2] };
         let Demand::Force(f) = law.demand(&e) else { panic!() };

@@ -35,7 +35,12 @@ fn publish(p: &mut StatePublisher, first: u64, n: u64, rate_hz: f64) -> Duration
         }
         late_max = late_max.max(Instant::now() - deadline);
         let c = first + k;
-        p.publish(&RigState { cycle: c, t_sensor_ns: dbc::monotonic_ns(), x_lateral: [c as f64 * 1e-6; 4], ..Default::default() });
+        p.publish(&RigState {
+            cycle: c,
+            t_sensor_ns: dbc::monotonic_ns(),
+            x_lateral: [c as f64 * 1e-6; 4],
+            ..Default::default()
+        });
     }
     late_max
 }
@@ -62,7 +67,10 @@ fn sixty_seconds_at_one_kilohertz_lose_nothing() {
     let c = mcapfile::read(&out).unwrap();
     assert!(c.truncated.is_none(), "a finished file");
     let counts = &c.metadata.iter().find(|(n, _)| n == "railrig.logger.counts").unwrap().1;
-    println!("60 s at 1 kHz: {} states in the file, logger counts {counts:?}, publisher max lateness {late:?}", c.states.len());
+    println!(
+        "60 s at 1 kHz: {} states in the file, logger counts {counts:?}, publisher max lateness {late:?}",
+        c.states.len()
+    );
     assert_eq!(c.states.len(), 60_000);
     assert_eq!(counts["missed"], "0");
     assert!(c.states.iter().enumerate().all(|(k, (_, s))| s.cycle == k as u64));

@@ -91,7 +91,8 @@ fn commands_are_identical_with_no_slow_or_killed_subscriber() {
     let second_states = rig::recording::mcapfile::read(&dir.join("second.mcap")).map(|c| c.states.len()).unwrap_or(0);
     println!("rig log killed after {first_states} states on disk, its successor logged {second_states}");
     assert_eq!(with_restart.commands, alone.commands, "logger kill and restart changed the commands");
-    for (name, r) in [("alone", &alone), ("slow", &with_slow), ("killed", &with_killed), ("log restart", &with_restart)] {
+    for (name, r) in [("alone", &alone), ("slow", &with_slow), ("killed", &with_killed), ("log restart", &with_restart)]
+    {
         println!(
             "cycle latency {name:<12} p50 {:>6.1} us  p99 {:>6.1} us",
             r.latency_p50_ns as f64 / 1e3,

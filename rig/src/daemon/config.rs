@@ -193,7 +193,7 @@ impl Default for Supervision {
             recovery_cycles: 200,
             warmup_cycles: 1000,
             max_body_accel_mps2: 4.0,
-            max_bogie_accel_mps2: 16.0,
+            max_bogie_accel_mps2: 16.38,
             max_stroke_m: 0.08,
             max_roll_rate_radps: 0.2,
             max_body_accel_step_mps2: 1.0,

@@ -31,6 +31,29 @@ pub const STATE_TOPIC: &str = "/rig/state";
 pub const RAW_TOPIC: &str = "/can/raw";
 /// Prefix of the decoded topics.
 pub const DECODED_PREFIX: &str = "/can/decoded/";
+/// Topic of the emulated vehicle's true motion (`rig sim` only).
+pub const PLANT_TOPIC: &str = "/plant/body";
+
+/// The emulated car body's true motion in one tick (`rig sim`): what ride comfort is judged on.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize)]
+pub struct PlantSample {
+    /// Car-body lateral acceleration at the CG, m/s².
+    pub lateral_mps2: f64,
+    /// Above the front bogie, m/s².
+    pub front_mps2: f64,
+    /// Above the rear bogie, m/s².
+    pub rear_mps2: f64,
+    /// Yaw angular acceleration, rad/s².
+    pub yaw_radps2: f64,
+    /// Roll angular acceleration, rad/s².
+    pub roll_radps2: f64,
+    /// Currents the damper drivers applied, A.
+    pub current_front_a: f64,
+    /// Rear, A.
+    pub current_rear_a: f64,
+    /// The drivers were in fail-safe.
+    pub failsafe: bool,
+}
 
 /// Why a file could not be written or read.
 #[derive(Debug, thiserror::Error)]
@@ -180,6 +203,7 @@ pub struct McapOut {
     w: mcap::Writer<BufWriter<File>>,
     seq: u32,
     state_channel: Option<u16>,
+    plant_channel: Option<u16>,
     raw_channel: Option<u16>,
     decoded: BTreeMap<u32, u16>,
     last_flush_ns: u64,
@@ -207,6 +231,7 @@ impl McapOut {
             w,
             seq: 0,
             state_channel: None,
+            plant_channel: None,
             raw_channel: None,
             decoded: BTreeMap::new(),
             last_flush_ns: 0,
@@ -253,6 +278,38 @@ impl McapOut {
             }
         };
         let data = serde_json::to_vec(s).map_err(|e| mcap_err(&self.path, e))?;
+        self.write(ch, t_ns, &data)
+    }
+
+    /// Writes one sample of the plant's true motion; `t_ns` wall clock (or simulated time).
+    pub fn plant(&mut self, t_ns: u64, p: &PlantSample) -> Result<(), FileError> {
+        let ch = match self.plant_channel {
+            Some(c) => c,
+            None => {
+                let schema = serde_json::json!({
+                    "$schema": "https://json-schema.org/draft/2020-12/schema",
+                    "title": "railrig.PlantSample",
+                    "description": "The emulated car body's true motion (rig sim).",
+                    "type": "object",
+                    "properties": {
+                        "lateral_mps2": {"type": "number"}, "front_mps2": {"type": "number"},
+                        "rear_mps2": {"type": "number"}, "yaw_radps2": {"type": "number"},
+                        "roll_radps2": {"type": "number"}, "current_front_a": {"type": "number"},
+                        "current_rear_a": {"type": "number"}, "failsafe": {"type": "boolean"},
+                    },
+                })
+                .to_string();
+                let schema = self.w.add_schema("railrig.PlantSample", "jsonschema", schema.as_bytes());
+                let schema = schema.map_err(|e| mcap_err(&self.path, e))?;
+                let c = self
+                    .w
+                    .add_channel(schema, PLANT_TOPIC, "json", &BTreeMap::new())
+                    .map_err(|e| mcap_err(&self.path, e))?;
+                self.plant_channel = Some(c);
+                c
+            }
+        };
+        let data = serde_json::to_vec(p).map_err(|e| mcap_err(&self.path, e))?;
         self.write(ch, t_ns, &data)
     }
 
@@ -343,6 +400,8 @@ pub struct McapContent {
     pub states: Vec<(u64, RigState)>,
     /// `/can/raw` messages.
     pub frames: Vec<Recorded>,
+    /// `/plant/body` messages.
+    pub plant: Vec<(u64, PlantSample)>,
     /// Metadata records.
     pub metadata: Vec<(String, BTreeMap<String, String>)>,
     /// Messages on other topics (kept out, counted).
@@ -379,6 +438,15 @@ pub fn read(path: &Path) -> Result<McapContent, FileError> {
                     return Err(FileError::Foreign {
                         path: path.into(),
                         message: format!("message {n} on {STATE_TOPIC}: {e}"),
+                    });
+                }
+            },
+            PLANT_TOPIC => match serde_json::from_slice::<PlantSample>(&m.data) {
+                Ok(p) => out.plant.push((m.log_time, p)),
+                Err(e) => {
+                    return Err(FileError::Foreign {
+                        path: path.into(),
+                        message: format!("message {n} on {PLANT_TOPIC}: {e}"),
                     });
                 }
             },

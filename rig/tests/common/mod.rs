@@ -4,13 +4,11 @@
 
 use std::path::{Path, PathBuf};
 
-use dbc::{MemBus, MemClock};
-use plant_emulator::emulator::{Clock, Emulator, EmulatorConfig, TickRecord};
+use plant_emulator::emulator::TickRecord;
 use plant_emulator::track::TrackKind;
 use plant_emulator::{LateralDampers, PlantConfig, Vehicle};
 use rig::daemon::config::DaemonConfig;
 use rig::daemon::core::Counters;
-use rig::daemon::run::NoHooks;
 use rig::publish::StateSink;
 use rig::state::RigState;
 
@@ -84,38 +82,21 @@ impl LoopRun {
 }
 
 /// Emulator and daemon in one thread over the in-process bus, lockstep, `seconds` at 300 km/h
-/// on German low-interference track.
+/// on German low-interference track (`rig::sim::closed_loop`, which `rig sim` runs).
 pub fn closed_loop<S: StateSink>(cfg: &DaemonConfig, seconds: f64, seed: u64, sink: &mut S) -> LoopRun {
     let v = Vehicle::default_vehicle();
     let plant = PlantConfig::new(v, TrackKind::parse("low").unwrap(), seed, seconds, LateralDampers::SemiActive);
-    let mut ecfg = EmulatorConfig::new(plant, Clock::Lockstep);
-    ecfg.record = true;
-    let mut emu = Emulator::new(ecfg);
-    let mut core = rig::daemon::controller(cfg).unwrap();
-    let mut bus_e = MemBus::new(4096, MemClock::Monotonic);
-    let mut bus_d = bus_e.join();
-    let rt = tokio::runtime::Builder::new_current_thread().enable_all().build().unwrap();
-    let done = tokio::sync::Notify::new();
     let mut commands = Vec::new();
-    let mut keep = CommandTap { inner: sink, commands: &mut commands };
-    let emulator = rt.block_on(async {
-        let e = async {
-            let s = emu.run(&mut bus_e, std::future::pending()).await.unwrap();
-            done.notify_one();
-            s
-        };
-        let mut hooks = NoHooks;
-        let d = rig::daemon::run::run(&mut core, &mut bus_d, &mut keep, &mut hooks, done.notified());
-        tokio::join!(e, d).0
-    });
+    let mut tap = CommandTap { inner: sink, commands: &mut commands };
+    let o = rig::sim::closed_loop(cfg, cfg.law.clone(), plant, &mut tap).unwrap();
     LoopRun {
-        records: emu.records().to_vec(),
+        records: o.records,
         commands,
-        counters: core.counters(),
-        failsafe_entries: core.failsafe_entries(),
-        latency_p50_ns: core.latency().quantile_ns(0.5),
-        latency_p99_ns: core.latency().quantile_ns(0.99),
-        emulator,
+        counters: o.counters,
+        failsafe_entries: o.failsafe_entries,
+        latency_p50_ns: o.latency_p50_ns,
+        latency_p99_ns: o.latency_p99_ns,
+        emulator: o.emulator,
     }
 }
 

@@ -1,0 +1,450 @@
+//! `rig report RUN.mcap…`: the paper's ride-comfort evaluation for our runs — per run and
+//! motion (lateral, yaw, roll) maximum, r.m.s., Sperling (lateral), EN 12299 lateral comfort,
+//! FFT and PSD maxima, wavelet packet energies, the amplitude distribution; changes against
+//! the passive run as in the paper's Tables 1–3; closed-loop poles and zeros of the design
+//! models with and without gain perturbation (Tables 4–6). Writes `report.json` (every figure),
+//! `report.md` and SVG plots.
+
+pub mod metrics;
+pub mod svg;
+
+use std::fmt::Write as _;
+use std::path::{Path, PathBuf};
+
+use serde::Serialize;
+
+use crate::recording::mcapfile::{self, PlantSample};
+use metrics::Distribution;
+
+/// Version of the JSON layout (pinned by a golden test).
+pub const SCHEMA: &str = "railrig.report/1";
+/// Seconds dropped at the start of every run (start-up transient and estimator warm-up).
+pub const SETTLE_S: f64 = 3.0;
+/// Sample rate of the plant records, Hz.
+pub const FS: f64 = 1000.0;
+
+/// Figures of one motion of one run.
+#[derive(Debug, Clone, Serialize, PartialEq)]
+pub struct Motion {
+    /// `lateral` (m/s² at the CG), `yaw` or `roll` (rad/s²).
+    pub motion: String,
+    /// Unit of the accelerations.
+    pub unit: String,
+    /// max |a|.
+    pub max_abs: f64,
+    /// r.m.s.
+    pub rms: f64,
+    /// Sperling index (lateral only; 5 s rectangular windows, 0.5–40 Hz, NOTES §5).
+    pub sperling: Option<f64>,
+    /// Sperling's verbal class.
+    pub sperling_class: Option<String>,
+    /// EN 12299 lateral comfort N_y = 6·a_y,P95(W_d) (lateral only).
+    pub en12299: Option<f64>,
+    /// EN 12299 class of N_y.
+    pub en12299_class: Option<String>,
+    /// Largest FFT amplitude and its frequency (Hz).
+    pub fft_max: [f64; 2],
+    /// PSD maximum (units²/Hz) and its frequency (Hz), Welch.
+    pub psd_max: [f64; 2],
+    /// Relative energy of the 8 wavelet packet bands (db4, 3 levels; band k spans k·62.5 Hz to (k+1)·62.5 Hz).
+    pub wavelet_energy: Vec<f64>,
+    /// max |x − x̂| / max |x| of the packet reconstruction.
+    pub wavelet_reconstruction_error: f64,
+    /// Amplitude distribution.
+    pub distribution: Distribution,
+}
+
+/// One run.
+#[derive(Debug, Clone, Serialize, PartialEq)]
+pub struct Run {
+    /// Controller (from the file's metadata, else the file stem).
+    pub controller: String,
+    /// The MCAP file.
+    pub file: String,
+    /// Track, seed, speed and duration from the metadata (empty if absent).
+    pub track: String,
+    /// Track seed.
+    pub seed: String,
+    /// Speed, km/h.
+    pub speed_kmh: String,
+    /// Samples evaluated (after the settle time).
+    pub samples: usize,
+    /// Ticks the damper drivers spent in fail-safe.
+    pub failsafe_ticks: usize,
+    /// Motions.
+    pub motions: Vec<Motion>,
+}
+
+/// A row of the comparison against passive.
+#[derive(Debug, Clone, Serialize, PartialEq)]
+pub struct Change {
+    /// Controller.
+    pub controller: String,
+    /// Motion.
+    pub motion: String,
+    /// Change of the maximum, % (negative is better).
+    pub max_pct: f64,
+    /// Change of the r.m.s., %.
+    pub rms_pct: f64,
+    /// Change of the Sperling index, % (lateral).
+    pub sperling_pct: Option<f64>,
+}
+
+/// Poles and zeros of one design-model loop.
+#[derive(Debug, Clone, Serialize, PartialEq)]
+pub struct PoleZero {
+    /// Gain file.
+    pub gain_file: String,
+    /// Gain scale: K(1 + δ).
+    pub delta: f64,
+    /// Closed-loop poles [re, im].
+    pub poles: Vec<[f64; 2]>,
+    /// Zeros of w → car-body acceleration [re, im].
+    pub zeros: Vec<[f64; 2]>,
+}
+
+/// The whole report.
+#[derive(Debug, Clone, Serialize, PartialEq)]
+pub struct Report {
+    /// [`SCHEMA`].
+    pub schema: String,
+    /// Seconds dropped at the start.
+    pub settle_s: f64,
+    /// Runs.
+    pub runs: Vec<Run>,
+    /// Changes against the passive run (empty without one).
+    pub changes: Vec<Change>,
+    /// Tables 4–6.
+    pub poles_zeros: Vec<PoleZero>,
+}
+
+fn motion(name: &str, unit: &str, x: &[f64]) -> Motion {
+    let lateral = name == "lateral";
+    let sperling = if lateral {
+        plant_emulator::comfort::sperling(x, FS, plant_emulator::comfort::sperling_weight_lateral)
+    } else {
+        None
+    };
+    let en = if lateral { metrics::en12299_lateral(x, FS) } else { None };
+    let fft = metrics::fft_max(x, FS);
+    let psd = metrics::psd_max(&metrics::psd_hz(x, FS));
+    let (energy, err) = metrics::wavelet_packets(x, 3);
+    Motion {
+        motion: name.into(),
+        unit: unit.into(),
+        max_abs: plant_emulator::comfort::max_abs(x),
+        rms: plant_emulator::comfort::rms(x),
+        sperling,
+        sperling_class: sperling.map(|w| plant_emulator::comfort::sperling_class(w).to_string()),
+        en12299: en.map(|e| e.0),
+        en12299_class: en.map(|e| e.1.to_string()),
+        fft_max: [fft.0, fft.1],
+        psd_max: [psd.0, psd.1],
+        wavelet_energy: energy,
+        wavelet_reconstruction_error: err,
+        distribution: metrics::distribution(x),
+    }
+}
+
+/// The three motions of a plant record (after the settle time).
+pub fn motions(p: &[PlantSample]) -> Vec<Motion> {
+    let lat: Vec<f64> = p.iter().map(|s| s.lateral_mps2).collect();
+    let yaw: Vec<f64> = p.iter().map(|s| s.yaw_radps2).collect();
+    let roll: Vec<f64> = p.iter().map(|s| s.roll_radps2).collect();
+    vec![motion("lateral", "m/s^2", &lat), motion("yaw", "rad/s^2", &yaw), motion("roll", "rad/s^2", &roll)]
+}
+
+/// The loaded runs, kept for the plots.
+pub struct Loaded {
+    /// The report.
+    pub report: Report,
+    /// Plant samples per run (after settle).
+    pub series: Vec<Vec<PlantSample>>,
+}
+
+/// Changes of every run against the one named `passive`.
+pub fn changes(runs: &[Run]) -> Vec<Change> {
+    let Some(base) = runs.iter().find(|r| r.controller == "passive") else { return vec![] };
+    let mut out = Vec::new();
+    for r in runs.iter().filter(|r| r.controller != "passive") {
+        for (m, b) in r.motions.iter().zip(&base.motions) {
+            out.push(Change {
+                controller: r.controller.clone(),
+                motion: m.motion.clone(),
+                max_pct: metrics::change(b.max_abs, m.max_abs),
+                rms_pct: metrics::change(b.rms, m.rms),
+                sperling_pct: m.sperling.zip(b.sperling).map(|(v, bv)| metrics::change(bv, v)),
+            });
+        }
+    }
+    out
+}
+
+/// Tables 4–6: poles and w→acceleration zeros of the design-model loops of the checked-in gain
+/// files, at K and at K(1 + δ).
+pub fn poles_zeros(gain_dir: &Path, delta: f64) -> anyhow::Result<Vec<PoleZero>> {
+    let mut out = Vec::new();
+    for name in ["hinf_yaw.toml", "hinf_lateral.toml", "nonfragile_yaw.toml", "nonfragile_lateral.toml"] {
+        let g = gains::GainFile::load(&gain_dir.join(name), None)?;
+        for d in [0.0, delta] {
+            let k = &g.K * (1.0 + d);
+            let (a, b, c, dd) = g.model.closed_loop(&k);
+            let c0 = c.rows(0, 1).into_owned();
+            let poles = gains::analysis::eigenvalues(&a).iter().map(|p| [p.re, p.im]).collect();
+            let zeros = gains::analysis::siso_zeros(&a, &b, &c0, dd[(0, 0)])
+                .unwrap_or_default()
+                .iter()
+                .map(|z| [z.re, z.im])
+                .collect();
+            out.push(PoleZero { gain_file: name.into(), delta: d, poles, zeros });
+        }
+    }
+    Ok(out)
+}
+
+/// Reads the runs and computes every figure.
+pub fn build(files: &[PathBuf], gain_dir: &Path, delta: f64) -> anyhow::Result<Loaded> {
+    let mut runs = Vec::new();
+    let mut series = Vec::new();
+    for f in files {
+        let c = mcapfile::read(f)?;
+        if let Some(e) = mcapfile::truncation_error(f, &c) {
+            eprintln!("rig report: warning: {e}");
+        }
+        anyhow::ensure!(!c.plant.is_empty(), "{}: no /plant/body channel (a `rig sim` run is needed)", f.display());
+        let meta = c.metadata.iter().find(|(n, _)| n == "railrig.sim").map(|(_, m)| m.clone()).unwrap_or_default();
+        let get = |k: &str| meta.get(k).cloned().unwrap_or_default();
+        let skip = (SETTLE_S * FS) as usize;
+        anyhow::ensure!(c.plant.len() > skip + (10.0 * FS) as usize, "{}: shorter than 13 s", f.display());
+        let p: Vec<PlantSample> = c.plant[skip..].iter().map(|(_, s)| *s).collect();
+        let name = meta
+            .get("controller")
+            .cloned()
+            .unwrap_or_else(|| f.file_stem().map(|s| s.to_string_lossy().to_string()).unwrap_or_default());
+        runs.push(Run {
+            controller: name,
+            file: f.display().to_string(),
+            track: get("track"),
+            seed: get("seed"),
+            speed_kmh: get("speed_kmh"),
+            samples: p.len(),
+            failsafe_ticks: p.iter().filter(|s| s.failsafe).count(),
+            motions: motions(&p),
+        });
+        series.push(p);
+    }
+    let changes = changes(&runs);
+    let report =
+        Report { schema: SCHEMA.into(), settle_s: SETTLE_S, runs, changes, poles_zeros: poles_zeros(gain_dir, delta)? };
+    Ok(Loaded { report, series })
+}
+
+/// The comparison table for the terminal and the Markdown report.
+pub fn table(r: &Report) -> String {
+    let mut s = String::new();
+    let _ = writeln!(
+        s,
+        "| controller | lat. max m/s² | lat. r.m.s. m/s² | Sperling | EN 12299 N_y | yaw max rad/s² | yaw r.m.s. | roll max rad/s² | roll r.m.s. |"
+    );
+    let _ = writeln!(s, "|---|---|---|---|---|---|---|---|---|");
+    for run in &r.runs {
+        let [l, y, ro] = [&run.motions[0], &run.motions[1], &run.motions[2]];
+        let _ = writeln!(
+            s,
+            "| {} | {:.4} | {:.4} | {:.3} | {:.3} ({}) | {:.4} | {:.4} | {:.4} | {:.4} |",
+            run.controller,
+            l.max_abs,
+            l.rms,
+            l.sperling.unwrap_or(f64::NAN),
+            l.en12299.unwrap_or(f64::NAN),
+            l.en12299_class.as_deref().unwrap_or("-"),
+            y.max_abs,
+            y.rms,
+            ro.max_abs,
+            ro.rms
+        );
+    }
+    if !r.changes.is_empty() {
+        let _ = writeln!(s, "\nChange against passive (negative = better), as in the paper's Tables 1–3:\n");
+        let _ = writeln!(
+            s,
+            "| controller | lat. max | lat. r.m.s. | Sperling | yaw max | yaw r.m.s. | roll max | roll r.m.s. |"
+        );
+        let _ = writeln!(s, "|---|---|---|---|---|---|---|---|");
+        for c in r.changes.chunks(3) {
+            let _ = writeln!(
+                s,
+                "| {} | {:+.2} % | {:+.2} % | {:+.2} % | {:+.2} % | {:+.2} % | {:+.2} % | {:+.2} % |",
+                c[0].controller,
+                c[0].max_pct,
+                c[0].rms_pct,
+                c[0].sperling_pct.unwrap_or(f64::NAN),
+                c[1].max_pct,
+                c[1].rms_pct,
+                c[2].max_pct,
+                c[2].rms_pct
+            );
+        }
+    }
+    s
+}
+
+fn cfmt(v: &[f64; 2]) -> String {
+    if v[1].abs() < 1e-9 { format!("{:.4}", v[0]) } else { format!("{:.4}{:+.4}i", v[0], v[1]) }
+}
+
+/// Writes report.json, report.md and the SVGs into `dir`; returns the Markdown.
+pub fn write(l: &Loaded, dir: &Path, command: &str) -> anyhow::Result<String> {
+    std::fs::create_dir_all(dir)?;
+    let r = &l.report;
+    std::fs::write(dir.join("report.json"), serde_json::to_string_pretty(r)? + "\n")?;
+    let names: Vec<&str> = r.runs.iter().map(|x| x.controller.as_str()).collect();
+    // Time series: 10 s after the settle time, every 5th sample.
+    let ts = |f: fn(&PlantSample) -> f64| -> Vec<svg::Series<'_>> {
+        l.series
+            .iter()
+            .zip(&names)
+            .map(|(p, n)| svg::Series {
+                name: n,
+                points: p
+                    .iter()
+                    .take(10_000)
+                    .enumerate()
+                    .step_by(5)
+                    .map(|(k, s)| (SETTLE_S + k as f64 / FS, f(s)))
+                    .collect(),
+            })
+            .collect()
+    };
+    std::fs::write(
+        dir.join("lateral_time.svg"),
+        svg::plot("Car-body lateral acceleration", "t (s)", "m/s²", &ts(|s| s.lateral_mps2), false, false),
+    )?;
+    std::fs::write(
+        dir.join("yaw_time.svg"),
+        svg::plot("Car-body yaw acceleration", "t (s)", "rad/s²", &ts(|s| s.yaw_radps2), false, false),
+    )?;
+    std::fs::write(
+        dir.join("roll_time.svg"),
+        svg::plot("Car-body roll acceleration", "t (s)", "rad/s²", &ts(|s| s.roll_radps2), false, false),
+    )?;
+    let psd: Vec<svg::Series<'_>> = l
+        .series
+        .iter()
+        .zip(&names)
+        .map(|(p, n)| {
+            let x: Vec<f64> = p.iter().map(|s| s.lateral_mps2).collect();
+            svg::Series {
+                name: n,
+                points: metrics::psd_hz(&x, FS).into_iter().filter(|(f, _)| (0.2..=20.0).contains(f)).collect(),
+            }
+        })
+        .collect();
+    std::fs::write(
+        dir.join("lateral_psd.svg"),
+        svg::plot("PSD of the lateral acceleration (Welch)", "f (Hz)", "(m/s²)²/Hz", &psd, true, false),
+    )?;
+    let hist: Vec<svg::Series<'_>> = r
+        .runs
+        .iter()
+        .map(|run| {
+            let d = &run.motions[0].distribution;
+            let total = d.counts.iter().sum::<u64>().max(1) as f64;
+            let w = d.edges.get(1).zip(d.edges.first()).map_or(1.0, |(a, b)| a - b);
+            svg::Series {
+                name: &run.controller,
+                points: d
+                    .counts
+                    .iter()
+                    .enumerate()
+                    .map(|(k, c)| (0.5 * (d.edges[k] + d.edges[k + 1]), *c as f64 / total / w))
+                    .collect(),
+            }
+        })
+        .collect();
+    std::fs::write(
+        dir.join("lateral_hist.svg"),
+        svg::plot("Distribution of the lateral acceleration", "m/s²", "density", &hist, false, false),
+    )?;
+    for sub in ["yaw", "lateral"] {
+        let mut series = Vec::new();
+        let labels: Vec<String> = r
+            .poles_zeros
+            .iter()
+            .filter(|p| p.gain_file.contains(sub) && p.gain_file.starts_with("nonfragile"))
+            .map(|p| format!("poles δ={}", p.delta))
+            .collect();
+        for (k, p) in r
+            .poles_zeros
+            .iter()
+            .filter(|p| p.gain_file.contains(sub) && p.gain_file.starts_with("nonfragile"))
+            .enumerate()
+        {
+            series.push(svg::Series { name: &labels[k], points: p.poles.iter().map(|z| (z[0], z[1])).collect() });
+        }
+        std::fs::write(
+            dir.join(format!("poles_{sub}.svg")),
+            svg::plot(
+                &format!("Nonfragile H∞ {sub} loop poles, K and K(1+δ)"),
+                "Re (1/s)",
+                "Im (rad/s)",
+                &series,
+                false,
+                true,
+            ),
+        )?;
+    }
+
+    let mut md = String::new();
+    let _ = writeln!(md, "# railrig ride-comfort report\n");
+    let _ = writeln!(md, "Regenerate: `{command}`\n");
+    if let Some(run) = r.runs.first() {
+        let _ = writeln!(
+            md,
+            "Track `{}`, seed {}, {} km/h; {} samples per run after dropping the first {} s. Accelerations are the emulated car body's true motion at the CG (`/plant/body`).\n",
+            run.track, run.seed, run.speed_kmh, run.samples, r.settle_s
+        );
+    }
+    md.push_str(&table(r));
+    let _ = writeln!(
+        md,
+        "\n![lateral](lateral_time.svg)\n\n![yaw](yaw_time.svg)\n\n![roll](roll_time.svg)\n\n![psd](lateral_psd.svg)\n\n![hist](lateral_hist.svg)\n"
+    );
+    let _ = writeln!(md, "## Spectra, wavelet packets, distribution (lateral)\n");
+    let _ = writeln!(
+        md,
+        "| controller | FFT max m/s² @ Hz | PSD max (m/s²)²/Hz @ Hz | packet energy 0–62.5 Hz | reconstruction error | mean | std | skewness | kurtosis | Jarque–Bera |"
+    );
+    let _ = writeln!(md, "|---|---|---|---|---|---|---|---|---|---|");
+    for run in &r.runs {
+        let m = &run.motions[0];
+        let d = &m.distribution;
+        let _ = writeln!(
+            md,
+            "| {} | {:.4} @ {:.2} | {:.3e} @ {:.2} | {:.4} | {:.1e} | {:.2e} | {:.4} | {:.3} | {:.3} | {:.1} |",
+            run.controller,
+            m.fft_max[0],
+            m.fft_max[1],
+            m.psd_max[0],
+            m.psd_max[1],
+            m.wavelet_energy.first().copied().unwrap_or(0.0),
+            m.wavelet_reconstruction_error,
+            d.mean,
+            d.std,
+            d.skewness,
+            d.kurtosis,
+            d.jarque_bera
+        );
+    }
+    let _ = writeln!(md, "\n## Closed-loop poles and zeros of the design models (Tables 4–6)\n");
+    let _ = writeln!(md, "![poles yaw](poles_yaw.svg)\n\n![poles lateral](poles_lateral.svg)\n");
+    let _ = writeln!(md, "| gain file | δ | poles | zeros w → acceleration |");
+    let _ = writeln!(md, "|---|---|---|---|");
+    for p in &r.poles_zeros {
+        let poles: Vec<String> = p.poles.iter().map(cfmt).collect();
+        let zeros: Vec<String> = p.zeros.iter().map(cfmt).collect();
+        let _ = writeln!(md, "| {} | {} | {} | {} |", p.gain_file, p.delta, poles.join(", "), zeros.join(", "));
+    }
+    std::fs::write(dir.join("report.md"), &md)?;
+    Ok(md)
+}

@@ -1,0 +1,293 @@
+//! `rig sim`: emulator and controller in one process over the in-process bus (the same encoded
+//! frames as on vcan), lockstep, one run per controller on the same track seed; an MCAP per run
+//! (`/rig/state` every cycle, `/plant/body` every tick, simulated time as log time).
+
+use std::path::{Path, PathBuf};
+
+use dbc::{MemBus, MemClock};
+use plant_emulator::emulator::{Clock, Emulator, EmulatorConfig, Summary, TickRecord};
+use plant_emulator::track::TrackKind;
+use plant_emulator::{LateralDampers, PlantConfig, Vehicle};
+
+use crate::daemon::config::{ControllerChoice, DaemonConfig};
+use crate::daemon::core::Counters;
+use crate::daemon::run::NoHooks;
+use crate::laws::Law;
+use crate::publish::StateSink;
+use crate::recording::mcapfile::{McapOut, PlantSample};
+use crate::state::RigState;
+
+/// What a closed-loop run gave.
+pub struct LoopOutcome {
+    /// Every tick of the plant.
+    pub records: Vec<TickRecord>,
+    /// Daemon counters.
+    pub counters: Counters,
+    /// Entries into fail-safe (the shutdown cycle is one).
+    pub failsafe_entries: u32,
+    /// Latency quantiles, ns.
+    pub latency_p50_ns: u64,
+    /// p99, ns.
+    pub latency_p99_ns: u64,
+    /// The emulator's account.
+    pub emulator: Summary,
+}
+
+/// Emulator and daemon on one thread over a private in-process bus, lockstep.
+pub fn closed_loop<S: StateSink>(
+    cfg: &DaemonConfig,
+    law: Law,
+    plant: PlantConfig,
+    sink: &mut S,
+) -> anyhow::Result<LoopOutcome> {
+    let mut ecfg = EmulatorConfig::new(plant, Clock::Lockstep);
+    ecfg.record = true;
+    let mut emu = Emulator::new(ecfg);
+    let settings = crate::daemon::core::CoreSettings::from_config(cfg);
+    let mut core = crate::daemon::core::Controller::new(settings, law, cfg.table.clone(), cfg.limits)?;
+    let mut bus_e = MemBus::new(4096, MemClock::Monotonic);
+    let mut bus_d = bus_e.join();
+    let rt = tokio::runtime::Builder::new_current_thread().enable_all().build()?;
+    let done = tokio::sync::Notify::new();
+    let emulator = rt.block_on(async {
+        let e = async {
+            let s = emu.run(&mut bus_e, std::future::pending()).await;
+            done.notify_one();
+            s
+        };
+        let mut hooks = NoHooks;
+        let d = crate::daemon::run::run(&mut core, &mut bus_d, sink, &mut hooks, done.notified());
+        tokio::join!(e, d).0
+    })?;
+    Ok(LoopOutcome {
+        records: emu.records().to_vec(),
+        counters: core.counters(),
+        failsafe_entries: core.failsafe_entries(),
+        latency_p50_ns: core.latency().quantile_ns(0.5),
+        latency_p99_ns: core.latency().quantile_ns(0.99),
+        emulator,
+    })
+}
+
+/// How the gains of the H∞ laws are perturbed in a fragility study.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Perturbation {
+    /// K(1 + δ).
+    Scale(f64),
+    /// ΔK = H F E with F drawn in the unit ball (seeded), the nonfragile files' class.
+    Class(u64),
+}
+
+/// Options of `rig sim`.
+#[derive(Debug, Clone)]
+pub struct SimOptions {
+    /// Daemon config the runs start from (bus and publishing are overridden).
+    pub config: PathBuf,
+    /// Controllers, one run each.
+    pub controllers: Vec<ControllerChoice>,
+    /// Vehicle file (default: the config's).
+    pub vehicle: Option<PathBuf>,
+    /// Speed, km/h (default: the vehicle file's).
+    pub speed_kmh: Option<f64>,
+    /// Track (`low`, `high`, `straight`, `step:…`, `bump:…`, `sine:…`).
+    pub track: String,
+    /// Simulated seconds per run.
+    pub duration_s: f64,
+    /// Track seed, the same for every run.
+    pub seed: u64,
+    /// Output folder.
+    pub out: PathBuf,
+    /// Gain perturbation of the H∞ laws.
+    pub perturbation: Option<Perturbation>,
+}
+
+/// One finished run.
+#[derive(Debug, Clone)]
+pub struct SimRun {
+    /// Controller.
+    pub controller: ControllerChoice,
+    /// Its MCAP file.
+    pub mcap: PathBuf,
+    /// The emulator's account.
+    pub emulator: Summary,
+    /// Fail-safe entries before the shutdown cycle.
+    pub failsafe_entries: u32,
+}
+
+/// The name used in files and tables.
+pub fn controller_name(c: ControllerChoice) -> &'static str {
+    match c {
+        ControllerChoice::Passive => "passive",
+        ControllerChoice::SkyhookOnOff => "skyhook_on_off",
+        ControllerChoice::SkyhookContinuous => "skyhook_continuous",
+        ControllerChoice::Hinf => "hinf",
+        ControllerChoice::NonfragileHinf => "nonfragile_hinf",
+    }
+}
+
+/// Parses a controller name.
+pub fn parse_controller(s: &str) -> Result<ControllerChoice, String> {
+    Ok(match s {
+        "passive" => ControllerChoice::Passive,
+        "skyhook_on_off" | "skyhook-on-off" | "on-off" => ControllerChoice::SkyhookOnOff,
+        "skyhook_continuous" | "skyhook-continuous" | "skyhook" => ControllerChoice::SkyhookContinuous,
+        "hinf" | "h-inf" => ControllerChoice::Hinf,
+        "nonfragile_hinf" | "nonfragile" => ControllerChoice::NonfragileHinf,
+        _ => {
+            return Err(format!(
+                "unknown controller {s:?} (passive, skyhook_on_off, skyhook_continuous, hinf, nonfragile_hinf)"
+            ));
+        }
+    })
+}
+
+/// The daemon config of one run: `base` with the controller, its gain files, an in-process bus,
+/// no publishing, and lockstep-tolerant timeouts.
+pub fn run_config(base: &Path, c: ControllerChoice) -> anyhow::Result<DaemonConfig> {
+    let text = std::fs::read_to_string(base).map_err(|e| anyhow::anyhow!("{}: {e}", base.display()))?;
+    let mut t: toml::Table = toml::from_str(&text).map_err(|e| anyhow::anyhow!("{}: {e}", base.display()))?;
+    let mut set = |sec: &str, k: &str, v: toml::Value| {
+        let e = t.entry(sec.to_string()).or_insert_with(|| toml::Value::Table(Default::default()));
+        if let Some(tab) = e.as_table_mut() {
+            tab.insert(k.to_string(), v);
+        }
+    };
+    set("bus", "spec", "mem:sim".into());
+    set("publish", "enabled", false.into());
+    set("control", "controller", controller_name(c).into());
+    if matches!(c, ControllerChoice::Hinf | ControllerChoice::NonfragileHinf) {
+        let kind = if c == ControllerChoice::Hinf { "hinf" } else { "nonfragile" };
+        // The gain files next to the base config's, by kind.
+        let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("../gains/default");
+        set("control", "gains_yaw", root.join(format!("{kind}_yaw.toml")).display().to_string().into());
+        set("control", "gains_lateral", root.join(format!("{kind}_lateral.toml")).display().to_string().into());
+    }
+    // Lockstep: wall-clock silences between ticks are the machine's, not faults.
+    set("supervision", "sensor_timeout_cycles", 100.into());
+    set("supervision", "overruns_per_100_to_failsafe", 100.into());
+    let text = toml::to_string(&t)?;
+    Ok(DaemonConfig::from_toml(&text, base)?)
+}
+
+/// Applies a perturbation to an H∞ law (others are returned unchanged).
+pub fn perturb(
+    law: Law,
+    p: Option<Perturbation>,
+    class_files: Option<(&gains::gainfile::LoadedGains, &gains::gainfile::LoadedGains)>,
+) -> Law {
+    let Law::HInf { kind, mut k_yaw, mut k_lateral, c2y } = law else { return law };
+    match p {
+        None => {}
+        Some(Perturbation::Scale(d)) => {
+            k_yaw.iter_mut().for_each(|k| *k *= 1.0 + d);
+            k_lateral.iter_mut().for_each(|k| *k *= 1.0 + d);
+        }
+        Some(Perturbation::Class(seed)) => {
+            if let Some((gy, gl)) = class_files {
+                // xorshift needs a non-zero state.
+                let mut rng = gains::analysis::Rng(seed.wrapping_mul(0x9E37_79B9_7F4A_7C15) | 1);
+                for (k, g) in [(&mut k_yaw[..], gy), (&mut k_lateral[..], gl)] {
+                    if let (Some(h), Some(e)) = (&g.H, &g.E) {
+                        let f = rng.in_unit_ball(h.ncols(), e.nrows());
+                        let dk = h * f * e;
+                        for (j, kj) in k.iter_mut().enumerate() {
+                            *kj += dk[(0, j)];
+                        }
+                    }
+                }
+            }
+        }
+    }
+    Law::HInf { kind, k_yaw, k_lateral, c2y }
+}
+
+struct Collect<'a, F: FnMut(u64)> {
+    states: Vec<RigState>,
+    progress: &'a mut F,
+}
+impl<F: FnMut(u64)> StateSink for Collect<'_, F> {
+    fn publish(&mut self, s: &RigState) {
+        self.states.push(*s);
+        if s.cycle.is_multiple_of(1000) {
+            (self.progress)(s.cycle);
+        }
+    }
+    fn counts(&self) -> (u64, u64) {
+        (self.states.len() as u64, 0)
+    }
+}
+
+/// Runs every controller; `progress(run, cycle)` is called every 1000 cycles.
+pub fn run(o: &SimOptions, mut progress: impl FnMut(usize, u64)) -> anyhow::Result<Vec<SimRun>> {
+    anyhow::ensure!(
+        o.duration_s >= 10.0,
+        "--duration must be at least 10 s (Sperling needs 5 s windows after a 3 s settle)"
+    );
+    let track = TrackKind::parse(&o.track).map_err(|e| anyhow::anyhow!(e))?;
+    std::fs::create_dir_all(&o.out).map_err(|e| anyhow::anyhow!("{}: {e}", o.out.display()))?;
+    let nf_files = {
+        let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("../gains/default");
+        let y = gains::GainFile::load(&root.join("nonfragile_yaw.toml"), None)?;
+        let l = gains::GainFile::load(&root.join("nonfragile_lateral.toml"), None)?;
+        (y, l)
+    };
+    let mut runs = Vec::new();
+    for (k, &c) in o.controllers.iter().enumerate() {
+        let cfg = run_config(&o.config, c)?;
+        let mut vehicle = match &o.vehicle {
+            Some(p) => Vehicle::from_file(p)?,
+            None => Vehicle::default_vehicle(),
+        };
+        if let Some(v) = o.speed_kmh {
+            anyhow::ensure!(v.is_finite() && v > 0.0 && v < 1000.0, "--speed must be in (0, 1000) km/h");
+            vehicle.operation.speed_m_per_s = v / 3.6;
+        }
+        let speed_kmh = vehicle.operation.speed_m_per_s * 3.6;
+        let plant = PlantConfig::new(vehicle, track, o.seed, o.duration_s, LateralDampers::SemiActive);
+        let law = perturb(cfg.law.clone(), o.perturbation, Some((&nf_files.0, &nf_files.1)));
+        let mut p = |cycle: u64| progress(k, cycle);
+        let mut sink = Collect { states: Vec::with_capacity((o.duration_s * 1000.0) as usize + 2), progress: &mut p };
+        let outcome = closed_loop(&cfg, law.clone(), plant, &mut sink)?;
+        let path = o.out.join(format!("{}.mcap", controller_name(c)));
+        let mut m = McapOut::create(&path)?;
+        let mut meta = std::collections::BTreeMap::from([
+            ("controller".to_string(), controller_name(c).to_string()),
+            ("track".to_string(), o.track.clone()),
+            ("seed".to_string(), o.seed.to_string()),
+            ("speed_kmh".to_string(), format!("{speed_kmh}")),
+            ("duration_s".to_string(), o.duration_s.to_string()),
+            ("time_base".to_string(), "simulated time, ns from the start of the run".to_string()),
+            ("perturbation".to_string(), format!("{:?}", o.perturbation)),
+            ("law".to_string(), format!("{law:?}")),
+            ("emulator".to_string(), outcome.emulator.to_string()),
+        ]);
+        for (i, g) in cfg.gain_fingerprints.iter().enumerate() {
+            meta.insert(format!("gains_{i}"), g.clone());
+        }
+        m.metadata("railrig.sim", meta)?;
+        for (tick, r) in outcome.records.iter().enumerate() {
+            let p = PlantSample {
+                lateral_mps2: r.body.lateral_mps2,
+                front_mps2: r.body.front_mps2,
+                rear_mps2: r.body.rear_mps2,
+                yaw_radps2: r.body.yaw_radps2,
+                roll_radps2: r.body.roll_radps2,
+                current_front_a: r.currents_a[0],
+                current_rear_a: r.currents_a[1],
+                failsafe: r.failsafe,
+            };
+            m.plant(tick as u64 * 1_000_000, &p)?;
+        }
+        for s in &sink.states {
+            m.state(s.cycle * 1_000_000, s)?;
+        }
+        m.finish()?;
+        runs.push(SimRun {
+            controller: c,
+            mcap: path,
+            emulator: outcome.emulator,
+            failsafe_entries: outcome.failsafe_entries.saturating_sub(1),
+        });
+    }
+    Ok(runs)
+}
