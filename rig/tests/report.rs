@@ -1,0 +1,188 @@
+//! The report's figures against hand computations and known properties, and the JSON layout
+//! pinned by a golden file (`UPDATE_GOLDEN=1` rewrites it after a deliberate change).
+#![allow(clippy::unwrap_used, clippy::expect_used)] // test code: a panic is a failed check
+
+use std::f64::consts::PI;
+
+use rig::recording::mcapfile::PlantSample;
+use rig::report::metrics;
+
+fn sine(a: f64, f: f64, n: usize) -> Vec<f64> {
+    (0..n).map(|k| a * (2.0 * PI * f * k as f64 / 1000.0).sin()).collect()
+}
+
+#[test]
+fn sperling_of_a_pure_sinusoid_matches_the_hand_computation() {
+    // 0.3 m/s² at 2 Hz (on a spectral line of the 5 s window): one line, W = 3.57 (A³/f F(f))^0.1
+    // with the lateral F(f) = 0.8 f² below 5.4 Hz.
+    for (a, f) in [(0.3, 2.0), (0.1, 8.0), (0.05, 30.0)] {
+        let w = plant_emulator::comfort::sperling(
+            &sine(a, f, 20_000),
+            1000.0,
+            plant_emulator::comfort::sperling_weight_lateral,
+        )
+        .unwrap();
+        let big_f = if f < 5.4 {
+            0.8 * f * f
+        } else if f < 26.0 {
+            650.0 / (f * f)
+        } else {
+            1.0
+        };
+        let hand = 3.57 * (a * a * a / f * big_f).powf(0.1);
+        println!("Sperling of {a} m/s^2 at {f} Hz: {w:.6} (hand {hand:.6})");
+        assert!((w - hand).abs() < 1e-6 * hand, "{w} vs {hand}");
+    }
+}
+
+#[test]
+fn psd_of_white_noise_is_flat_at_two_sigma_squared_over_fs() {
+    let mut s = 0x1234_5678_9abc_def1u64;
+    let mut uniform = || {
+        s ^= s << 13;
+        s ^= s >> 7;
+        s ^= s << 17;
+        ((s >> 11) as f64 + 0.5) / (1u64 << 53) as f64
+    };
+    let sigma = 0.5;
+    let x: Vec<f64> =
+        (0..600_000).map(|_| sigma * (-2.0 * uniform().ln()).sqrt() * (2.0 * PI * uniform()).cos()).collect();
+    let psd = metrics::psd_hz(&x, 1000.0);
+    let band: Vec<f64> = psd.iter().filter(|(f, _)| (1.0..400.0).contains(f)).map(|(_, v)| *v).collect();
+    let mean = band.iter().sum::<f64>() / band.len() as f64;
+    let want = 2.0 * sigma * sigma / 1000.0;
+    println!("white noise PSD: mean {mean:.4e} (m/s^2)^2/Hz over 1-400 Hz, expected {want:.4e}");
+    assert!((mean / want - 1.0).abs() < 0.02);
+    // And the PSD of a sine peaks at its frequency.
+    let (_, f) = metrics::psd_max(&metrics::psd_hz(&sine(0.2, 1.5, 60_000), 1000.0));
+    assert!((f - 1.5).abs() < 0.13, "{f}");
+}
+
+#[test]
+fn wavelet_packets_reconstruct_to_machine_precision_and_sort_by_frequency() {
+    let mut x = sine(0.3, 30.0, 8192);
+    for (k, v) in sine(0.2, 200.0, 8192).iter().enumerate() {
+        x[k] += v + 1e-3 * ((k * 7919) % 113) as f64;
+    }
+    let (e, err) = metrics::wavelet_packets(&x, 3);
+    println!("wavelet packets: energies {e:.4?}, reconstruction error {err:.2e}");
+    assert!(err < 1e-12, "{err}");
+    assert!((e.iter().sum::<f64>() - 1.0).abs() < 1e-12);
+    // 30 Hz in band 0 (0–62.5 Hz), 200 Hz in band 3 (187.5–250 Hz).
+    let order: Vec<usize> = {
+        let mut i: Vec<usize> = (0..8).collect();
+        i.sort_by(|a, b| e[*b].total_cmp(&e[*a]));
+        i
+    };
+    assert_eq!(&order[..2], &[0, 3]);
+}
+
+#[test]
+fn en12299_weighting_and_index() {
+    // ISO 2631-1 / EN 12299 Wd: 1.011 at 1 Hz, 0.890 at 2 Hz, 0.512 at 4 Hz, 0.258 at 8 Hz.
+    for (f, w) in [(1.0, 1.011), (2.0, 0.890), (4.0, 0.512), (8.0, 0.258), (16.0, 0.125)] {
+        let g = metrics::wd_gain(f);
+        assert!((g / w - 1.0).abs() < 0.03, "Wd({f}) = {g}, table {w}");
+    }
+    // A 1 Hz sine of 0.1 m/s² amplitude: a_P95 = 0.1/√2 · |Wd(1)|, N_y = 6 a_P95.
+    let (n, class) = metrics::en12299_lateral(&sine(0.1, 1.0, 60_000), 1000.0).unwrap();
+    let hand = 6.0 * 0.1 / 2f64.sqrt() * metrics::wd_gain(1.0);
+    assert!((n / hand - 1.0).abs() < 1e-3, "{n} vs {hand}");
+    assert_eq!(class, "very comfortable");
+}
+
+#[test]
+fn distribution_and_changes_on_synthetic_data() {
+    let x = sine(1.0, 1.0, 100_000);
+    let d = metrics::distribution(&x);
+    // A sine: mean 0, std 1/√2, skewness 0, kurtosis 1.5.
+    assert!(d.mean.abs() < 1e-9 && (d.std - 0.5f64.sqrt()).abs() < 1e-6);
+    assert!(d.skewness.abs() < 1e-6 && (d.kurtosis - 1.5).abs() < 1e-4);
+    assert!(d.jarque_bera > 1000.0, "far from normal");
+    assert_eq!(d.counts.iter().sum::<u64>(), 100_000);
+
+    let run = |name: &str, scale: f64| rig::report::Run {
+        controller: name.into(),
+        file: String::new(),
+        track: String::new(),
+        seed: String::new(),
+        speed_kmh: String::new(),
+        samples: 20_000,
+        failsafe_ticks: 0,
+        motions: rig::report::motions(
+            &(0..20_000)
+                .map(|k| {
+                    let t = k as f64 / 1000.0;
+                    PlantSample {
+                        lateral_mps2: scale * (2.0 * PI * t).sin(),
+                        yaw_radps2: 0.1 * (2.0 * PI * 3.0 * t).sin(),
+                        roll_radps2: scale * scale * 0.2 * (2.0 * PI * 2.0 * t).sin(),
+                        ..Default::default()
+                    }
+                })
+                .collect::<Vec<_>>(),
+        ),
+    };
+    let runs = vec![run("passive", 1.0), run("hinf", 0.5)];
+    let c = rig::report::changes(&runs);
+    assert_eq!(c.len(), 3);
+    assert!((c[0].max_pct + 50.0).abs() < 1e-6 && (c[0].rms_pct + 50.0).abs() < 1e-6, "{:?}", c[0]);
+    assert!(c[1].rms_pct.abs() < 1e-9, "yaw unchanged");
+    assert!((c[2].rms_pct + 75.0).abs() < 1e-6, "roll scaled by 0.25");
+    // Sperling scales as A^0.3: 0.5^0.3 − 1.
+    assert!((c[0].sperling_pct.unwrap() - (0.5f64.powf(0.3) - 1.0) * 100.0).abs() < 1e-6);
+}
+
+/// The JSON layout: every key with its type, arrays by their first element.
+fn shape(v: &serde_json::Value) -> serde_json::Value {
+    use serde_json::Value as V;
+    match v {
+        V::Null => V::String("null".into()),
+        V::Bool(_) => V::String("bool".into()),
+        V::Number(_) => V::String("number".into()),
+        V::String(_) => V::String("string".into()),
+        V::Array(a) => V::Array(a.first().map(shape).into_iter().collect()),
+        V::Object(o) => V::Object(o.iter().map(|(k, v)| (k.clone(), shape(v))).collect()),
+    }
+}
+
+#[test]
+fn report_json_layout_is_pinned() {
+    let dir = std::env::temp_dir().join(format!("railrig-report-{}", std::process::id()));
+    let o = rig::sim::SimOptions {
+        config: std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("config/default.toml"),
+        controllers: vec![
+            rig::daemon::config::ControllerChoice::Passive,
+            rig::daemon::config::ControllerChoice::NonfragileHinf,
+        ],
+        vehicle: None,
+        speed_kmh: None,
+        track: "low".into(),
+        duration_s: 15.0,
+        seed: 4,
+        out: dir.clone(),
+        perturbation: None,
+    };
+    let runs = rig::sim::run(&o, |_, _| {}).unwrap();
+    let files: Vec<_> = runs.iter().map(|r| r.mcap.clone()).collect();
+    let gain_dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../gains/default");
+    let loaded = rig::report::build(&files, &gain_dir, 0.2).unwrap();
+    rig::report::write(&loaded, &dir, "test").unwrap();
+    let json: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.join("report.json")).unwrap()).unwrap();
+    assert_eq!(json["schema"], rig::report::SCHEMA);
+    let got = serde_json::to_string_pretty(&shape(&json)).unwrap() + "\n";
+    let golden = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/golden/report_schema.json");
+    if std::env::var_os("UPDATE_GOLDEN").is_some() {
+        std::fs::write(&golden, &got).unwrap();
+    }
+    let want = std::fs::read_to_string(&golden).expect("golden file; run with UPDATE_GOLDEN=1 once");
+    assert_eq!(got, want, "report.json layout changed: bump SCHEMA and regenerate the golden file");
+    for f in
+        ["report.md", "lateral_time.svg", "lateral_psd.svg", "lateral_hist.svg", "poles_yaw.svg", "poles_lateral.svg"]
+    {
+        assert!(dir.join(f).exists(), "{f}");
+    }
+    assert_eq!(loaded.report.poles_zeros.len(), 8);
+    assert!(loaded.report.poles_zeros.iter().all(|p| p.poles.iter().all(|z| z[0] < 0.0)), "stable at K and K(1.2)");
+}
