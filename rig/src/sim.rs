@@ -254,7 +254,7 @@ pub fn run(o: &SimOptions, mut progress: impl FnMut(usize, u64)) -> anyhow::Resu
             ("controller".to_string(), controller_name(c).to_string()),
             ("track".to_string(), o.track.clone()),
             ("seed".to_string(), o.seed.to_string()),
-            ("speed_kmh".to_string(), format!("{speed_kmh}")),
+            ("speed_kmh".to_string(), format!("{speed_kmh:.1}")),
             ("duration_s".to_string(), o.duration_s.to_string()),
             ("time_base".to_string(), "simulated time, ns from the start of the run".to_string()),
             ("perturbation".to_string(), format!("{:?}", o.perturbation)),
