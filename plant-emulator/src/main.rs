@@ -116,10 +116,23 @@ fn run(cli: Cli) -> anyhow::Result<()> {
                 // Signals first, so that SIGTERM during set-up still ends with a summary.
                 let shutdown = shutdown_signal()?;
                 // Validate everything before the first frame: the bus is opened last.
-                let mut emu = Emulator::new(EmulatorConfig::new(cfg, clock));
+                let mut ecfg = EmulatorConfig::new(cfg, clock);
+                ecfg.record = true;
+                let mut emu = Emulator::new(ecfg);
                 let mut bus = dbc::open(&bus)?;
                 let summary = emu.run(&mut bus, shutdown).await?;
                 println!("{summary}");
+                // The ride the controller gave (after 3 s of start-up), for comparisons.
+                let lat: Vec<f64> = emu.records().iter().skip(3000).map(|r| r.body.lateral_mps2).collect();
+                if !lat.is_empty() {
+                    let failsafe = emu.records().iter().filter(|r| r.failsafe).count();
+                    println!(
+                        "ride: car-body lateral acceleration r.m.s. {:.4} m/s^2, max {:.4} m/s^2 over {} ticks after 3 s; damper drivers in fail-safe {failsafe} ticks",
+                        plant_emulator::comfort::rms(&lat),
+                        plant_emulator::comfort::max_abs(&lat),
+                        lat.len()
+                    );
+                }
                 anyhow::Ok(())
             })
         }

@@ -175,6 +175,9 @@ pub async fn serve(cfg: &DaemonConfig) -> anyhow::Result<String> {
     sd.ready();
     run::run(&mut core, &mut bus, &mut SinkRef(sink.as_mut()), &mut sd, termination()).await;
     sd.stopping();
+    // The last (shutdown) state lives in this process's shared memory: give subscribers a
+    // moment to take it before the publisher goes.
+    tokio::time::sleep(std::time::Duration::from_millis(100)).await;
     Ok(summary(&core, sink.as_ref()))
 }
 

@@ -18,7 +18,8 @@
 //!   `invalid_per_100_to_failsafe` of the last 100 cycles invalid (intermittent faults);
 //! - `overruns_per_100_to_failsafe` overruns within the last 100 cycles.
 //!
-//! A clean cycle has valid sensors, no fault and no overrun. Shutdown latches fail-safe.
+//! A clean cycle has valid sensors and no fault (overruns count only against their budget).
+//! Shutdown latches fail-safe.
 
 use dbc::RigMode;
 
@@ -135,7 +136,9 @@ impl Supervisor {
             trigger |= fault::OVERRUN;
         }
         let faults = h.faults | trigger;
-        let clean = h.sensors_valid && h.faults == 0 && !h.overrun;
+        // Overruns have their own budget (the window above); a late cycle is still clean, or a
+        // slow machine could never leave start-up.
+        let clean = h.sensors_valid && h.faults == 0;
         self.clean_run = if clean { self.clean_run.saturating_add(1) } else { 0 };
         if h.faults & fault::SHUTDOWN != 0 {
             self.latched = true;

@@ -1,0 +1,56 @@
+# Recording and replay against can-utils on vcan0/vcan1: canplayer plays a log rig record wrote
+# and rig record captures it again bit-exactly; rig replay's output captured by candump -l
+# matches the source; cangen traffic at the sensor frame rate recorded by rig record with zero loss.
+set -eu
+src=$RESULTS/src.log
+# A source recording: the emulator on vcan0 for 2 s, recorded by rig record (candump format).
+"$RIG_BIN" record --bus socketcan:vcan0 --out "$src" --for 5 --rcvbuf 8388608 2> "$RESULTS/rec1.txt" &
+rec=$!
+sleep 1
+"$PLANT_BIN" run --bus socketcan:vcan0 --clock realtime --duration 2 --vehicle "$ROOT/plant-emulator/vehicles/default.toml" > /dev/null
+wait "$rec"
+n=$(wc -l < "$src")
+sed 's/^/FIGURE /' "$RESULTS/rec1.txt"
+[ "$n" -gt 1000 ]
+
+# canplayer plays it onto vcan1 (vcan1=vcan0); rig record captures it again.
+"$RIG_BIN" record --bus socketcan:vcan1 --out "$RESULTS/again.mcap" --count "$n" --for 120 --rcvbuf 8388608 2> "$RESULTS/rec2.txt" &
+rec=$!
+sleep 1
+canplayer -I "$src" vcan1=vcan0
+wait "$rec"
+sed 's/^/FIGURE canplayer -> rig record: /' "$RESULTS/rec2.txt"
+"$RIG_BIN" convert "$RESULTS/again.mcap" "$RESULTS/again.log"
+cut -d' ' -f3 "$src" > "$RESULTS/src.frames"
+cut -d' ' -f3 "$RESULTS/again.log" > "$RESULTS/again.frames"
+cmp "$RESULTS/src.frames" "$RESULTS/again.frames"
+echo "FIGURE canplayer -> rig record: $n frames bit-exact, same order"
+
+# rig replay onto vcan1, captured by candump -l: same frames; timing error printed.
+candump -r 8388608 -L vcan1 > "$RESULTS/replayed.log" &
+dump=$!
+sleep 1
+"$RIG_BIN" replay "$src" --map vcan1=vcan0 2> "$RESULTS/replay.txt"
+sleep 1
+kill "$dump"; wait "$dump" 2>/dev/null || true
+sed 's/^/FIGURE /' "$RESULTS/replay.txt"
+cut -d' ' -f3 "$RESULTS/replayed.log" > "$RESULTS/replayed.frames"
+cmp "$RESULTS/src.frames" "$RESULTS/replayed.frames"
+echo "FIGURE rig replay -> candump: $n frames bit-exact, same order"
+"$PY" - "$src" "$RESULTS/replayed.log" <<'PY'
+import sys
+def t(p): return [float(l.split()[0].strip("()")) for l in open(p) if l.strip()]
+a, b = t(sys.argv[1]), t(sys.argv[2])
+ga = [y - x for x, y in zip(a, a[1:])]; gb = [y - x for x, y in zip(b, b[1:])]
+d = sorted(abs(x - y) for x, y in zip(ga, gb))
+print(f"FIGURE replay inter-frame gap error vs source: median {d[len(d)//2]*1e6:.0f} us, p99 {d[len(d)*99//100]*1e6:.0f} us (VM timing)")
+PY
+
+# cangen at the sensor frame rate (2 frames/ms: gap 0.5 ms), 10000 frames, recorded with zero loss.
+"$RIG_BIN" record --bus socketcan:vcan0 --out "$RESULTS/cangen.mcap" --count 10000 --for 120 --rcvbuf 8388608 2> "$RESULTS/rec3.txt" &
+rec=$!
+sleep 1
+cangen vcan0 -g 0.5 -n 10000 -I 100 -L 8 -D i
+wait "$rec"
+sed 's/^/FIGURE cangen -> rig record: /' "$RESULTS/rec3.txt"
+grep -q "10000 frames, 0 filtered out, 0 lost" "$RESULTS/rec3.txt"

@@ -1,0 +1,45 @@
+"""Checks the full-loop case: every tick commanded, nonfragile H-inf below passive, one RigState
+per daemon cycle in the MCAP (official mcap reader), no sample missed."""
+import json
+import re
+import sys
+from pathlib import Path
+
+from mcap.reader import make_reader
+
+res = Path(sys.argv[1])
+
+
+def emulator(name):
+    t = (res / f"{name}-emulator.txt").read_text()
+    ticks = int(re.search(r"(\d+) ticks", t).group(1))
+    ok = int(re.search(r"commands ok (\d+)", t).group(1))
+    rejected = int(re.search(r"rejected (\d+)", t).group(1))
+    rms = float(re.search(r"r\.m\.s\. ([0-9.]+)", t).group(1))
+    return ticks, ok, rejected, rms
+
+
+def daemon_cycles(name):
+    t = (res / f"{name}-daemon.txt").read_text()
+    return int(re.search(r"^cycles (\d+)", t, re.M).group(1))
+
+
+for name in ("passive", "nonfragile"):
+    ticks, ok, rejected, rms = emulator(name)
+    assert ticks == 20000, (name, ticks)
+    assert rejected == 0, (name, rejected)
+    assert ok >= 0.99 * ticks, (name, ok, ticks)
+    cycles = daemon_cycles(name)
+    with open(res / f"{name}.mcap", "rb") as f:
+        r = make_reader(f)
+        states = [json.loads(m.data) for _, _, m in r.iter_messages(topics=["/rig/state"])]
+        meta = {m.name: m.metadata for m in r.iter_metadata()}
+    seq = [s["cycle"] for s in states]
+    assert seq == list(range(seq[0], seq[0] + len(seq))), f"{name}: gaps in the cycle numbers"
+    assert seq[0] == 0 and len(seq) == cycles, f"{name}: {len(seq)} states for {cycles} daemon cycles"
+    assert meta["railrig.logger.counts"]["missed"] == "0", meta
+    print(f"{name}: {len(states)} RigStates for {cycles} cycles, none missed; lateral r.m.s. {rms}")
+
+p, nf = emulator("passive")[3], emulator("nonfragile")[3]
+print(f"FIGURE nonfragile H-inf vs passive on vcan: r.m.s. {nf:.4f} vs {p:.4f} m/s^2 ({(nf / p - 1) * 100:+.1f} %)")
+assert nf < 0.97 * p, (nf, p)
