@@ -87,6 +87,10 @@ pub struct Summary {
     pub other_frames: u64,
     /// Receive overflows reported by the bus (frames lost).
     pub rx_lost: u64,
+    /// Frames the bus refused to send (interface down): the vehicle keeps running.
+    pub tx_errors: u64,
+    /// Receive errors other than overflow (interface down): retried.
+    pub rx_errors: u64,
     /// Stopped by the shutdown signal.
     pub interrupted: bool,
 }
@@ -95,7 +99,7 @@ impl std::fmt::Display for Summary {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         write!(
             f,
-            "plant-emulator: {} ticks ({:.3} s), commands ok {}, rejected {}, missed {}, fail-safe ticks {}, overruns {}, rx lost {}{}",
+            "plant-emulator: {} ticks ({:.3} s), commands ok {}, rejected {}, missed {}, fail-safe ticks {}, overruns {}, rx lost {}, tx errors {}, rx errors {}{}",
             self.ticks,
             self.ticks as f64 / 1000.0,
             self.commands_ok,
@@ -104,6 +108,8 @@ impl std::fmt::Display for Summary {
             self.failsafe_ticks,
             self.overruns,
             self.rx_lost,
+            self.tx_errors,
+            self.rx_errors,
             if self.interrupted { ", interrupted" } else { "" }
         )
     }
@@ -306,7 +312,11 @@ impl Emulator {
                 return Err(BusError::Io { iface: bus.spec().into(), source: std::io::Error::other(e.to_string()) });
             }
             for f in &frames {
-                bus.send(f).await?;
+                // Like a real sensor node: a refused frame (interface down) is counted, the
+                // vehicle goes on; the controller sees the gap as a sensor timeout.
+                if bus.send(f).await.is_err() {
+                    self.summary.tx_errors += 1;
+                }
             }
             match self.cfg.clock {
                 Clock::Lockstep => {
@@ -321,7 +331,11 @@ impl Emulator {
                                 Err(_) => { self.summary.commands_missed += 1; break; }
                                 Ok(Ok(tf)) => got = self.offer(&tf),
                                 Ok(Err(BusError::RxOverflow { dropped, .. })) => self.summary.rx_lost += dropped,
-                                Ok(Err(e)) => return Err(e),
+                                Ok(Err(_)) => {
+                                    self.summary.rx_errors += 1;
+                                    tokio::time::sleep(Duration::from_millis(10)).await;
+                                    if Instant::now() >= deadline { self.summary.commands_missed += 1; break; }
+                                }
                             }
                         }
                     }
@@ -333,7 +347,7 @@ impl Emulator {
                             Ok(Some(tf)) => got |= self.offer(&tf),
                             Ok(None) => break,
                             Err(BusError::RxOverflow { dropped, .. }) => self.summary.rx_lost += dropped,
-                            Err(e) => return Err(e),
+                            Err(_) => { self.summary.rx_errors += 1; break; }
                         }
                     }
                     if !got {
@@ -358,7 +372,7 @@ impl Emulator {
                     r = bus.recv() => match r {
                         Ok(tf) => { self.offer(&tf); tokio::time::sleep_until(next_deadline).await; }
                         Err(BusError::RxOverflow { dropped, .. }) => self.summary.rx_lost += dropped,
-                        Err(e) => return Err(e),
+                        Err(_) => { self.summary.rx_errors += 1; tokio::time::sleep_until(next_deadline).await; }
                     }
                 }
             }

@@ -94,6 +94,8 @@ pub fn run(frames: &[Recorded], o: &ReplayOptions) -> anyhow::Result<ReplaySumma
     anyhow::ensure!(o.speed.is_finite() && o.speed > 0.0, "--speed must be > 0");
     let stop = crate::signals::stop_flag()?;
     let rt = tokio::runtime::Builder::new_current_thread().enable_all().build()?;
+    // SocketCAN buses register with the runtime's reactor when opened.
+    let _inside = rt.enter();
     // One bus per distinct target.
     let mut buses: BTreeMap<String, dbc::AnyBus> = BTreeMap::new();
     let mut route: BTreeMap<String, Option<String>> = BTreeMap::new();

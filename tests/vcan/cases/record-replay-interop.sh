@@ -30,12 +30,12 @@ echo "FIGURE canplayer -> rig record: $n frames bit-exact, same order"
 candump -r 8388608 -L vcan1 > "$RESULTS/replayed.log" &
 dump=$!
 sleep 1
-"$RIG_BIN" replay "$src" --map vcan1=vcan0 2> "$RESULTS/replay.txt"
+"$RIG_BIN" replay "$src" --map vcan1=vcan0 > "$RESULTS/replay.txt" 2>&1 || { cat "$RESULTS/replay.txt"; exit 1; }
 sleep 1
 kill "$dump"; wait "$dump" 2>/dev/null || true
 sed 's/^/FIGURE /' "$RESULTS/replay.txt"
 cut -d' ' -f3 "$RESULTS/replayed.log" > "$RESULTS/replayed.frames"
-cmp "$RESULTS/src.frames" "$RESULTS/replayed.frames"
+cmp "$RESULTS/src.frames" "$RESULTS/replayed.frames" || { wc -l "$RESULTS/src.frames" "$RESULTS/replayed.frames"; diff "$RESULTS/src.frames" "$RESULTS/replayed.frames" | head; exit 1; }
 echo "FIGURE rig replay -> candump: $n frames bit-exact, same order"
 "$PY" - "$src" "$RESULTS/replayed.log" <<'PY'
 import sys
