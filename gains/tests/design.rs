@@ -82,7 +82,8 @@ fn regular_gamma_equals_independent_hamiltonian_norm() {
             let rel = (d.gamma - norm).abs() / norm;
             println!("{sub:?} rho {rho:e}: LMI gamma {:.9}, Hamiltonian norm {norm:.9}, rel {rel:.2e}", d.gamma);
             assert!(rel < 1e-5, "{sub:?} rho {rho}: gamma {} vs norm {norm}", d.gamma);
-            assert!(norm <= d.gamma);
+            // Without back-off γ sits at the optimum: the norm may touch it to solver accuracy.
+            assert!(norm <= d.gamma * (1.0 + 1e-6), "{sub:?} rho {rho}: norm {norm} > gamma {}", d.gamma);
         }
     }
 }
@@ -93,7 +94,9 @@ fn control_beats_passive_and_the_weight_matters() {
         let model = DesignModel::new(sub, &params(), Weights::default());
         let passive = hinf_norm(&model.A, &model.B1, &model.C, &model.D1).unwrap().value;
         let d = design(&model, ControllerKind::HInf, None, SynthesisSettings::default()).unwrap();
-        assert!(d.gamma < 0.85 * passive, "{sub:?}: {} vs passive {passive}", d.gamma);
+        // With the semi-active design damping (12 kN·s/m) the passive loop is already softer
+        // than the 26 kN·s/m car; control still cuts the peak gain by more than 10 %.
+        assert!(d.gamma < 0.9 * passive, "{sub:?}: {} vs passive {passive}", d.gamma);
         // The lower bound ‖D1‖ holds.
         assert!(d.gamma_min >= analysis::norm2(&model.D1));
     }

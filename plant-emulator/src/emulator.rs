@@ -347,7 +347,10 @@ impl Emulator {
                             Ok(Some(tf)) => got |= self.offer(&tf),
                             Ok(None) => break,
                             Err(BusError::RxOverflow { dropped, .. }) => self.summary.rx_lost += dropped,
-                            Err(_) => { self.summary.rx_errors += 1; break; }
+                            Err(_) => {
+                                self.summary.rx_errors += 1;
+                                break;
+                            }
                         }
                     }
                     if !got {

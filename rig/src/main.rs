@@ -421,7 +421,8 @@ fn run(cli: Cli) -> anyhow::Result<()> {
                 _ => 0.2,
             };
             let loaded = rig::report::build(&files, &gain_dir, delta)?;
-            let cmd = format!("cargo run --release -p rig -- {}", std::env::args().skip(1).collect::<Vec<_>>().join(" "));
+            let cmd =
+                format!("cargo run --release -p rig -- {}", std::env::args().skip(1).collect::<Vec<_>>().join(" "));
             rig::report::write(&loaded, &out, &cmd)?;
             println!("{}", rig::report::table(&loaded.report));
             println!(
@@ -437,7 +438,8 @@ fn run(cli: Cli) -> anyhow::Result<()> {
         Command::Report { files, out, delta } => {
             let gain_dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../gains/default");
             let loaded = rig::report::build(&files, &gain_dir, delta)?;
-            let cmd = format!("cargo run --release -p rig -- {}", std::env::args().skip(1).collect::<Vec<_>>().join(" "));
+            let cmd =
+                format!("cargo run --release -p rig -- {}", std::env::args().skip(1).collect::<Vec<_>>().join(" "));
             rig::report::write(&loaded, &out, &cmd)?;
             println!("{}", rig::report::table(&loaded.report));
             println!("report: {}", out.join("report.md").display());

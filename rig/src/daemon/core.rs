@@ -145,6 +145,8 @@ pub struct Controller {
     pending_faults: u16,
     window_faults: u16,
     last_overrun: bool,
+    /// The last cycle was a timeout or shutdown cycle: no sensor frame, no latency.
+    last_forced: bool,
     status_every: u64,
     counters: Counters,
     latency: Histogram,
@@ -199,6 +201,7 @@ impl Controller {
             pending_faults: 0,
             window_faults: 0,
             last_overrun: false,
+            last_forced: false,
             status_every,
             counters: Counters::default(),
             latency: Histogram::default(),
@@ -568,6 +571,7 @@ impl Controller {
             reserved: 0,
         };
         self.out.transition = transition;
+        self.last_forced = forced != 0;
         self.counters.cycles += 1;
         let compute = dbc::monotonic_ns().saturating_sub(t0);
         self.out.state.compute_ns = compute;
@@ -588,6 +592,11 @@ impl Controller {
     pub fn after_send(&mut self, t_ns: u64) -> &RigState {
         let st = &mut self.out.state;
         st.t_command_ns = t_ns;
+        if self.last_forced {
+            // No sensor frame started this cycle: there is no latency to measure.
+            self.last_overrun = false;
+            return st;
+        }
         let latency = t_ns.saturating_sub(st.t_sensor_ns);
         st.latency_ns = latency;
         self.latency.record(latency);

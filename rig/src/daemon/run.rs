@@ -59,8 +59,12 @@ struct Loop<'a, B: Bus, S: StateSink, H: Hooks> {
     overrun_log: Throttle,
     bus_log: Throttle,
     last_overruns: u64,
+    skipped_in_a_row: u32,
     describe: String,
 }
+
+/// Cycles skipped in a row at most before one is sent regardless (see `on_frame`).
+const MAX_SKIPPED: u32 = 3;
 
 impl<B: Bus, S: StateSink, H: Hooks> Loop<'_, B, S, H> {
     async fn emit(&mut self, send: bool) {
@@ -149,7 +153,11 @@ impl<B: Bus, S: StateSink, H: Hooks> Loop<'_, B, S, H> {
                 }
             };
             if ready {
-                let behind = next.as_ref().is_some_and(is_sensor);
+                // Behind: the next cycle's frame is already waiting, so this command would be
+                // stale on arrival. Skip it — but never more than MAX_SKIPPED in a row, so a loop
+                // that is persistently slower than its sensors still commands the dampers.
+                let behind = next.as_ref().is_some_and(is_sensor) && self.skipped_in_a_row < MAX_SKIPPED;
+                self.skipped_in_a_row = if behind { self.skipped_in_a_row + 1 } else { 0 };
                 self.emit(!behind).await;
             }
             pending = next;
@@ -183,6 +191,7 @@ pub async fn run<B: Bus, S: StateSink, H: Hooks>(
         overrun_log: Throttle::default(),
         bus_log: Throttle::default(),
         last_overruns: 0,
+        skipped_in_a_row: 0,
         describe: String::with_capacity(64),
     };
     let mut deadline = Instant::now() + timeout;

@@ -3,6 +3,8 @@
 # acceleration must drop, every tick must get a valid command, and the MCAP must hold one
 # RigState per daemon cycle with none missed.
 set -eu
+# Whatever this case started in the background goes with it.
+trap 'kill $(jobs -p) 2>/dev/null || true' EXIT
 . "$ROOT/tests/vcan/lib.sh"
 run_loop() { # run_loop NAME CONTROLLER
   loop_config "$RESULTS/$1.toml" "$2"

@@ -2,6 +2,8 @@
 # and rig record captures it again bit-exactly; rig replay's output captured by candump -l
 # matches the source; cangen traffic at the sensor frame rate recorded by rig record with zero loss.
 set -eu
+# Whatever this case started in the background goes with it.
+trap 'kill $(jobs -p) 2>/dev/null || true' EXIT
 src=$RESULTS/src.log
 # A source recording: the emulator on vcan0 for 2 s, recorded by rig record (candump format).
 "$RIG_BIN" record --bus socketcan:vcan0 --out "$src" --for 5 --rcvbuf 8388608 2> "$RESULTS/rec1.txt" &
@@ -47,10 +49,10 @@ print(f"FIGURE replay inter-frame gap error vs source: median {d[len(d)//2]*1e6:
 PY
 
 # cangen at the sensor frame rate (2 frames/ms: gap 0.5 ms), 10000 frames, recorded with zero loss.
-"$RIG_BIN" record --bus socketcan:vcan0 --out "$RESULTS/cangen.mcap" --count 10000 --for 120 --rcvbuf 8388608 2> "$RESULTS/rec3.txt" &
+"$RIG_BIN" record --bus socketcan:vcan0 --out "$RESULTS/cangen.mcap" --filter 100 --count 10000 --for 120 --rcvbuf 8388608 2> "$RESULTS/rec3.txt" &
 rec=$!
 sleep 1
 cangen vcan0 -g 0.5 -n 10000 -I 100 -L 8 -D i
 wait "$rec"
 sed 's/^/FIGURE cangen -> rig record: /' "$RESULTS/rec3.txt"
-grep -q "10000 frames, 0 filtered out, 0 lost" "$RESULTS/rec3.txt"
+grep -q "rig record: 10000 frames, .* 0 lost" "$RESULTS/rec3.txt"
