@@ -53,14 +53,9 @@ impl StateSink for Keep {
     }
 }
 
-/// A sink that keeps nothing.
-pub struct NoSinkKeep;
-impl StateSink for NoSinkKeep {
-    fn publish(&mut self, _: &RigState) {}
-    fn counts(&self) -> (u64, u64) {
-        (0, 0)
-    }
-}
+/// A sink that keeps nothing: the library's own.
+#[allow(unused_imports)] // not every test file uses it
+pub use rig::publish::NoSink as NoSinkKeep;
 
 /// What a closed-loop run gave.
 pub struct LoopRun {
