@@ -64,6 +64,9 @@ enum Command {
         /// Clock: lockstep (wait for each command) or realtime (absolute deadlines).
         #[arg(long, value_enum, default_value = "lockstep")]
         clock: ClockArg,
+        /// Lockstep: longest wait for a command before the tick goes on without one, ms.
+        #[arg(long, default_value_t = 1000)]
+        lockstep_wait_ms: u64,
     },
     /// Passive run: car-body lateral acceleration r.m.s., Sperling index, and the linear model's
     /// hunting critical speed.
@@ -105,7 +108,7 @@ fn plant_config(c: &Common, lateral: LateralDampers) -> anyhow::Result<PlantConf
 
 fn run(cli: Cli) -> anyhow::Result<()> {
     match cli.command {
-        Command::Run { common, bus, clock } => {
+        Command::Run { common, bus, clock, lockstep_wait_ms } => {
             let cfg = plant_config(&common, LateralDampers::SemiActive)?;
             let clock = match clock {
                 ClockArg::Lockstep => Clock::Lockstep,
@@ -117,6 +120,8 @@ fn run(cli: Cli) -> anyhow::Result<()> {
                 let shutdown = shutdown_signal()?;
                 // Validate everything before the first frame: the bus is opened last.
                 let mut ecfg = EmulatorConfig::new(cfg, clock);
+                anyhow::ensure!(lockstep_wait_ms > 0, "--lockstep-wait-ms must be > 0");
+                ecfg.lockstep_wait = std::time::Duration::from_millis(lockstep_wait_ms);
                 ecfg.record = true;
                 let mut emu = Emulator::new(ecfg);
                 let mut bus = dbc::open(&bus)?;

@@ -7,6 +7,7 @@
 pub mod daemon;
 pub mod decode;
 pub mod estimate;
+pub mod inject;
 pub mod laws;
 pub mod publish;
 pub mod recording;

@@ -72,6 +72,31 @@ enum Command {
         #[arg(long)]
         count: Option<u64>,
     },
+    /// Fault-injection gateway: forwards frames between two buses both ways and applies EN 50159
+    /// threats (repetition, deletion, insertion, resequencing, corruption, delay, masquerade) to
+    /// one protected message at planned positions. Prints one line per threat applied.
+    ///
+    /// Example: rig inject --from socketcan:vcan1 --to socketcan:vcan0 --plan repetition@1500,corruption*5@4000
+    Inject {
+        /// Bus of the stream's sender (e.g. the plant emulator's).
+        #[arg(long)]
+        from: String,
+        /// Bus of the receiver (e.g. the daemon's); its frames go back to `--from` unchanged.
+        #[arg(long)]
+        to: String,
+        /// DBC message to attack.
+        #[arg(long, default_value = "SensorFront")]
+        message: String,
+        /// THREAT[*COUNT]@FRAME, comma-separated; FRAME counts the message's frames from 0.
+        #[arg(long)]
+        plan: String,
+        /// How long the delay threat holds frames back, ms.
+        #[arg(long, default_value_t = 400)]
+        delay_ms: u64,
+        /// Stop after this many seconds (default: at SIGINT/SIGTERM).
+        #[arg(long = "for")]
+        duration_s: Option<f64>,
+    },
     /// Record every frame of a bus to MCAP (.mcap) or a candump log (any other extension).
     ///
     /// Example: rig record --bus socketcan:vcan0 --out drive.mcap --decoded --rotate-mb 512
@@ -311,6 +336,41 @@ fn run(cli: Cli) -> anyhow::Result<()> {
                 s.missed,
                 s.restarts
             );
+            Ok(())
+        }
+        Command::Inject { from, to, message, plan, delay_ms, duration_s } => {
+            let target =
+                dbc::message_by_name(&message).ok_or_else(|| anyhow::anyhow!("--message {message}: not in the DBC"))?;
+            let steps = rig::inject::parse_plan(&plan).map_err(|e| anyhow::anyhow!("--plan: {e}"))?;
+            let mut inj = rig::inject::Injector::new(target, steps, std::time::Duration::from_millis(delay_ms))?;
+            let limit = duration_s.map(secs).transpose()?;
+            let rt = tokio::runtime::Builder::new_current_thread().enable_all().build()?;
+            let s = rt.block_on(async {
+                let mut sigterm = tokio::signal::unix::signal(tokio::signal::unix::SignalKind::terminate())?;
+                let (mut up, mut down) = (dbc::open(&from)?, dbc::open(&to)?);
+                eprintln!("rig inject: {from} -> {to}, attacking {} ({plan})", target.name);
+                let stop = async {
+                    tokio::select! {
+                        _ = tokio::signal::ctrl_c() => {}
+                        _ = sigterm.recv() => {}
+                        () = async { match limit { Some(d) => tokio::time::sleep(d).await, None => std::future::pending().await } } => {}
+                    }
+                };
+                let s = rig::inject::run(&mut inj, &mut up, &mut down, stop, |i, t_ns| {
+                    println!(
+                        "inject {} {} frame {} t_ns {t_ns} original {} (receiver should see {})",
+                        i.threat,
+                        target.name,
+                        i.frame,
+                        i.original,
+                        i.threat.expected()
+                    );
+                })
+                .await;
+                anyhow::Ok(s)
+            })?;
+            eprintln!("rig inject: {s}");
+            anyhow::ensure!(inj.done(), "the plan was not finished: fewer {} frames than planned", target.name);
             Ok(())
         }
         Command::Record { bus, out, decoded, filter, rotate_mb, rotate_s, duration_s, count, rcvbuf } => {

@@ -128,6 +128,17 @@ pub fn summary(core: &Controller, sink: &dyn StateSink) -> String {
         "sensor frames: E2E refused {}, lost by counter {}, late {}, implausible {}; bus lost {}; foreign commands {}",
         c.e2e_errors, c.lost_by_counter, c.late, c.implausible, c.bus_lost, c.foreign_commands
     );
+    let [f, r] = core.e2e_counters();
+    let _ = writeln!(
+        s,
+        "E2E by kind (front+rear): crc {}, repeated {}, out of order {}, wrong length {}, lost {}, late {}",
+        f.crc_mismatch + r.crc_mismatch,
+        f.repeated + r.repeated,
+        f.out_of_order + r.out_of_order,
+        f.wrong_length + r.wrong_length,
+        f.lost + r.lost,
+        f.late + r.late
+    );
     let _ = writeln!(
         s,
         "latency (sensor in -> command out): p50 {:.1} us, p99 {:.1} us, max {:.1} us; overruns {}",
