@@ -354,3 +354,97 @@ fn runtime_timer_commands_failsafe_when_the_bus_goes_silent() {
     assert!(modes[fs..].contains(&(RigMode::Active as u8)), "recovered after the silence");
     assert!(keep.0.iter().filter(|s| s.mode == RigMode::FailSafe as u8).all(|s| s.current_cmd_a == [0.6, 0.6]));
 }
+
+/// The runtime behind the EN 50159 injection gateway (`rig inject`'s logic, in process): every
+/// threat lands in its E2E category, single bad frames are ignored, a delay past the sensor
+/// timeout and a burst of corruption go fail-safe and recover, and the lockstep pairing that a
+/// withheld frame shifts never makes the loop skip commands. The vcan case runs the same plan
+/// with the real processes.
+#[test]
+fn runtime_behind_the_injection_gateway_sees_every_threat() {
+    use rig::inject::{Injector, Threat, parse_plan};
+    let c = cfg(&[
+        ("supervision.warmup_cycles", toml::Value::from(1000)),
+        ("supervision.sensor_timeout_cycles", toml::Value::from(200)),
+    ]);
+    let mut core = rig::daemon::controller(&c).unwrap();
+    let v = Vehicle::default_vehicle();
+    let plant = PlantConfig::new(v, TrackKind::parse("low").unwrap(), 7, 4.6, LateralDampers::SemiActive);
+    let mut ecfg = EmulatorConfig::new(plant, Clock::Lockstep);
+    ecfg.lockstep_wait = Duration::from_millis(30);
+    let mut emu = Emulator::new(ecfg);
+    let mut bus_e = MemBus::new(4096, MemClock::Monotonic);
+    let mut gw_up = bus_e.join();
+    let mut bus_d = MemBus::new(4096, MemClock::Monotonic);
+    let mut gw_down = bus_d.join();
+    let plan = parse_plan(
+        "repetition@1500,deletion@1800,insertion@2100,resequencing@2400,corruption@2700,masquerade@3000,delay@3300,corruption*5@3900",
+    )
+    .unwrap();
+    let mut inj = Injector::new(SensorFront::spec(), plan, Duration::from_millis(400)).unwrap();
+    let mut keep = common::Keep::default();
+    let mut applied = Vec::new();
+    let rt = tokio::runtime::Builder::new_current_thread().enable_all().build().unwrap();
+    let done = tokio::sync::Notify::new();
+    let summary = rt.block_on(async {
+        let e = async {
+            let s = emu.run(&mut bus_e, std::future::pending()).await.unwrap();
+            done.notify_waiters();
+            s
+        };
+        let g = rig::inject::run(&mut inj, &mut gw_up, &mut gw_down, done.notified(), |i, t| applied.push((i.threat, t)));
+        let mut hooks = rig::daemon::run::NoHooks;
+        let d = rig::daemon::run::run(&mut core, &mut bus_d, &mut keep, &mut hooks, done.notified());
+        tokio::join!(e, g, d).0
+    });
+    assert!(inj.done());
+    let [f, r] = core.e2e_counters();
+    let k = |a: u64, b: u64| a + b;
+    let n = core.counters();
+    println!(
+        "{summary}\ncrc {}, repeated {}, out of order {}, lost {}, late {}; fail-safe entries {}, skipped {}, timeouts {}",
+        k(f.crc_mismatch, r.crc_mismatch),
+        k(f.repeated, r.repeated),
+        k(f.out_of_order, r.out_of_order),
+        k(f.lost, r.lost),
+        k(f.late, r.late),
+        core.failsafe_entries(),
+        n.skipped,
+        n.timeouts
+    );
+    for w in keep.0.windows(2).filter(|w| w[0].mode != w[1].mode) {
+        println!("cycle {}: mode {} -> {}, faults {:#x}", w[1].cycle, w[0].mode, w[1].mode, w[1].faults);
+    }
+    assert_eq!(applied.len(), 12);
+    assert_eq!(applied.iter().filter(|(t, _)| *t == Threat::Corruption).count(), 6);
+    assert_eq!(k(f.crc_mismatch, r.crc_mismatch), 8);
+    assert_eq!(k(f.repeated, r.repeated), 1);
+    assert_eq!(k(f.out_of_order, r.out_of_order), 1);
+    assert_eq!(k(f.lost, r.lost), 9);
+    // The delay holds both streams back: each comes back late.
+    assert_eq!(k(f.late, r.late), 2);
+    // The delay, the burst and the shutdown; the single bad frames are held over.
+    assert_eq!(core.failsafe_entries(), 3);
+    // Every state around a single-frame threat is Active; each fail-safe ends in Active again.
+    let t_of = |name: Threat| applied.iter().find(|(t, _)| *t == name).unwrap().1;
+    let idx = |t: u64| keep.0.iter().position(|s| s.t_sensor_ns >= t).unwrap();
+    for threat in [Threat::Repetition, Threat::Deletion, Threat::Insertion, Threat::Resequencing, Threat::Masquerade] {
+        let i = idx(t_of(threat));
+        assert!(keep.0[i - 1..i + 100].iter().all(|s| s.mode == RigMode::Active as u8), "{threat}");
+    }
+    // Before the delay's backlog, commands were skipped only to absorb the extra command a
+    // repetition or insertion drew (the emulator then runs one tick ahead); the pairing shift a
+    // withheld frame leaves must not make the loop skip (it skipped ~5 % of cycles before).
+    let before_delay = &keep.0[idx(t_of(Threat::Delay)) - 1];
+    assert!(before_delay.skipped_cycles <= 3, "skipped {}", before_delay.skipped_cycles);
+    // Fail-safe for the delay (sensor timeout) and the burst (E2E), Active again after each.
+    let changes: Vec<(u8, u16)> =
+        keep.0.windows(2).filter(|w| w[0].mode != w[1].mode).map(|w| (w[1].mode, w[1].faults)).collect();
+    let (a, fs) = (RigMode::Active as u8, RigMode::FailSafe as u8);
+    assert_eq!(changes.len(), 6, "{changes:?}");
+    assert_eq!(changes[1], (fs, fault::SENSOR_TIMEOUT), "{changes:?}");
+    assert_eq!(changes[2].0, a);
+    assert_eq!(changes[3], (fs, fault::E2E), "{changes:?}");
+    assert_eq!(changes[4].0, a);
+    assert_eq!(changes[5], (fs, fault::SHUTDOWN), "{changes:?}");
+}

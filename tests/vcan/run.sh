@@ -81,7 +81,8 @@ for l in sys.stdin:
 [ -x "$TRANSPORT_TEST_BIN" ] || { log "transport test binary not found"; exit 1; }
 
 RESULTS=$(mktemp -d /tmp/railrig-vcan.XXXXXX)
-trap 'rm -rf "$RESULTS"' EXIT
+# VCAN_KEEP=1 keeps the results folder (logs, MCAPs, configs) for a look afterwards.
+if [ -n "${VCAN_KEEP:-}" ]; then trap 'echo "[vcan] results kept in $RESULTS"' EXIT; else trap 'rm -rf "$RESULTS"' EXIT; fi
 cat > "$RESULTS/env.sh" <<ENV
 export ROOT='$ROOT'
 export RESULTS='$RESULTS'

@@ -135,32 +135,48 @@ impl<B: Bus, S: StateSink, H: Hooks> Loop<'_, B, S, H> {
 
     /// Handles one received frame and everything queued behind it.
     async fn on_frame(&mut self, first: TimedFrame) {
-        let mut pending = Some(first);
-        while let Some(tf) = pending.take() {
-            let ready = self.core.offer(&tf);
-            let next = match self.bus.try_recv() {
-                Ok(n) => n,
-                Err(BusError::RxOverflow { dropped, .. }) => {
-                    self.core.note_rx_lost(dropped);
-                    self.bus.try_recv().ok().flatten()
+        // Up to two frames of look-ahead, taken from the bus without waiting.
+        let mut ahead: [Option<TimedFrame>; 2] = [None, None];
+        let mut current = Some(first);
+        while let Some(tf) = current.take() {
+            if self.core.offer(&tf) {
+                // Behind: a complete newer pair of sensor frames is already waiting, so this
+                // command would be stale on arrival. Skip it — but never more than MAX_SKIPPED in
+                // a row, so a loop persistently slower than its sensors still commands. Half a
+                // pair waiting is not "behind": the next cycle cannot run before its other half,
+                // and a lockstep sender will not send it before this command.
+                if ahead[0].is_none() {
+                    ahead[0] = self.poll();
                 }
-                Err(e) => {
-                    self.core.note_bus_error();
-                    if let Some(sup) = self.bus_log.allow(dbc::monotonic_ns()) {
-                        tracing::error!(error = %e, suppressed = sup, "bus receive failed");
-                    }
-                    None
+                if ahead[1].is_none() && ahead[0].as_ref().is_some_and(is_sensor) {
+                    ahead[1] = self.poll();
                 }
-            };
-            if ready {
-                // Behind: the next cycle's frame is already waiting, so this command would be
-                // stale on arrival. Skip it — but never more than MAX_SKIPPED in a row, so a loop
-                // that is persistently slower than its sensors still commands the dampers.
-                let behind = next.as_ref().is_some_and(is_sensor) && self.skipped_in_a_row < MAX_SKIPPED;
+                let pair = matches!((&ahead[0], &ahead[1]), (Some(a), Some(b))
+                    if is_sensor(a) && is_sensor(b) && a.frame.id() != b.frame.id());
+                let behind = pair && self.skipped_in_a_row < MAX_SKIPPED;
                 self.skipped_in_a_row = if behind { self.skipped_in_a_row + 1 } else { 0 };
                 self.emit(!behind).await;
             }
-            pending = next;
+            current = ahead[0].take().or_else(|| self.poll());
+            ahead.swap(0, 1);
+        }
+    }
+
+    /// The next queued frame, if any, without waiting; receive problems are noted.
+    fn poll(&mut self) -> Option<TimedFrame> {
+        match self.bus.try_recv() {
+            Ok(n) => n,
+            Err(BusError::RxOverflow { dropped, .. }) => {
+                self.core.note_rx_lost(dropped);
+                self.bus.try_recv().ok().flatten()
+            }
+            Err(e) => {
+                self.core.note_bus_error();
+                if let Some(sup) = self.bus_log.allow(dbc::monotonic_ns()) {
+                    tracing::error!(error = %e, suppressed = sup, "bus receive failed");
+                }
+                None
+            }
         }
     }
 }

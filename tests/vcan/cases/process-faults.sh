@@ -1,34 +1,55 @@
-# Process faults on vcan0: the emulator killed -> the daemon's timer commands fail-safe (mode
-# FailSafe, the passive current, at 10 Hz) within its sensor timeout; the daemon killed -> the
-# emulated damper drivers fall back to their fail-safe current after their command timeout.
+# Process faults on vcan0: the logger killed -> the loop goes on (every command Active, its E2E
+# counter without a gap across the kill); the emulator killed -> the daemon's timer commands
+# fail-safe (mode FailSafe, the passive current, at 10 Hz) within its sensor timeout; the daemon
+# killed -> the emulated damper drivers fall back to their fail-safe current after their command
+# timeout.
 # (Interface down/up is in tests/vcan/wip/: not yet reliable under TCG, see README there.)
 set -eu
 trap 'kill $(jobs -p) 2>/dev/null || true' EXIT
 . "$ROOT/tests/vcan/lib.sh"
-loop_config "$RESULTS/pf.toml" nonfragile_hinf 50
+loop_config "$RESULTS/pf.toml" nonfragile_hinf 200
+RUST_LOG=warn "$RIG_BIN" log --out "$RESULTS/pf.mcap" 2> "$RESULTS/pf-log.txt" &
+logger=$!
 RUST_LOG=info "$RIG_BIN" run --config "$RESULTS/pf.toml" 2> "$RESULTS/pf-daemon.txt" &
 daemon=$!
 sleep 1
 "$PLANT_BIN" run --bus socketcan:vcan0 --clock lockstep --duration 600 --seed 2 \
   --vehicle "$ROOT/plant-emulator/vehicles/default.toml" > "$RESULTS/pf-emulator1.txt" &
 emu=$!
-sleep 20
-grep -E 'mode change' "$RESULTS/pf-daemon.txt" | tail -2 | sed 's/^/FIGURE before the kill: /'
+wait_for 120 grep -q 'to="Active"' "$RESULTS/pf-daemon.txt"
 candump -r 8388608 -L vcan0,110:7FF > "$RESULTS/pf-commands.log" &
 dump=$!
-sleep 1
+sleep 2
+kill -KILL "$logger"; wait "$logger" 2>/dev/null || true
+t_logger=$(date +%s.%N)
+sleep 4
+grep -E 'mode change' "$RESULTS/pf-daemon.txt" | tail -2 | sed 's/^/FIGURE before the emulator kill: /'
+t_emu=$(date +%s.%N)
 kill -KILL "$emu"; wait "$emu" 2>/dev/null || true
 sleep 2
 kill "$dump"; wait "$dump" 2>/dev/null || true
 # After the kill the daemon's commands are FailSafe at 0.6 A, about 10 per second.
-"$PY" - "$ROOT/dbc/railrig.dbc" "$RESULTS/pf-commands.log" <<'PY'
+"$PY" - "$ROOT/dbc/railrig.dbc" "$RESULTS/pf-commands.log" "$t_logger" "$t_emu" <<'PY'
 import sys, cantools
 db = cantools.database.load_file(sys.argv[1])
+t_logger, t_emu = float(sys.argv[3]), float(sys.argv[4])
 rows = [l.split() for l in open(sys.argv[2]) if l.strip()]
 msgs = [(float(t.strip("()")), db.decode_message(0x110, bytes.fromhex(f.split("#")[1]))) for t, _, f in rows]
+# The logger's death does not touch the loop: from 2 s before it to the emulator kill, every
+# command is Active and its counter runs on without a gap.
+live = [m for t, m in msgs if t < t_emu]
+around = [m for t, m in msgs if t < t_emu and t >= t_logger - 2.0]
+after = [m for t, m in msgs if t_logger <= t < t_emu]
+assert len(after) > 50, len(after)
+assert all(str(m["rig_mode"]) == "Active" for m in around), [str(m["rig_mode"]) for m in around if str(m["rig_mode"]) != "Active"][:5]
+gaps = sum(1 for a, b in zip(live, live[1:]) if (b["e2e_counter"] - a["e2e_counter"]) % 16 != 1)
+assert gaps == 0, f"{gaps} gaps in the command counter"
+print(f"FIGURE logger killed: {len(after)} commands after it until the emulator kill, all Active, counter without a gap")
 tail = [m for m in msgs if m[0] >= msgs[-1][0] - 1.0]
 assert len(tail) >= 5 and all(str(m["rig_mode"]) == "FailSafe" and abs(m["current_front_a"] - 0.6) < 1e-9 for _, m in tail), tail
-print(f"FIGURE emulator killed: {len(tail)} commands in the last second, all FailSafe at 0.6 A ({len(msgs)} captured)")
+first_fs = next(t for t, m in msgs if t >= t_emu and str(m["rig_mode"]) == "FailSafe")
+print(f"FIGURE emulator killed: first FailSafe command {(first_fs - t_emu) * 1000:.0f} ms after the kill (sensor timeout 200 ms); "
+      f"{len(tail)} commands in the last second, all FailSafe at 0.6 A ({len(msgs)} captured)")
 PY
 grep -c 'to="FailSafe"' "$RESULTS/pf-daemon.txt" | sed 's/^/FIGURE daemon fail-safe entries logged: /'
 

@@ -1,0 +1,29 @@
+# The seven EN 50159 threats on a real bus: `rig inject` sits between the plant emulator (vcan1)
+# and the daemon (vcan0), forwards every frame both ways and attacks the SensorFront stream at
+# planned frames, one threat at a time once the daemon is Active, then a burst of corruptions.
+# Lockstep, with a short emulator wait (30 ms) so that a frame the gateway withholds is seen as
+# deleted (counter jump), not as a sensor timeout. check_threats.py holds the expectations.
+set -eu
+trap 'kill $(jobs -p) 2>/dev/null || true' EXIT
+. "$ROOT/tests/vcan/lib.sh"
+loop_config "$RESULTS/th.toml" nonfragile_hinf 200
+PLAN="repetition@1500,deletion@1800,insertion@2100,resequencing@2400,corruption@2700,masquerade@3000,delay@3300,corruption*5@3900"
+RUST_LOG=warn "$RIG_BIN" log --out "$RESULTS/th.mcap" --config "$RESULTS/th.toml" 2> "$RESULTS/th-log.txt" &
+logger=$!
+RUST_LOG=info "$RIG_BIN" run --config "$RESULTS/th.toml" 2> "$RESULTS/th-daemon.txt" &
+daemon=$!
+"$RIG_BIN" inject --from socketcan:vcan1 --to socketcan:vcan0 --plan "$PLAN" --delay-ms 400 \
+  > "$RESULTS/th-inject.txt" 2> "$RESULTS/th-inject-err.txt" &
+inject=$!
+sleep 2
+"$PLANT_BIN" run --bus socketcan:vcan1 --clock lockstep --lockstep-wait-ms 30 --duration 4.6 --seed 7 \
+  --vehicle "$ROOT/plant-emulator/vehicles/default.toml" > "$RESULTS/th-emulator.txt"
+kill -INT "$inject"; inject_rc=0; wait "$inject" || inject_rc=$?
+kill -TERM "$daemon"; wait "$daemon"
+sleep 1
+kill -INT "$logger"; wait "$logger"
+sed 's/^/FIGURE emulator: /' "$RESULTS/th-emulator.txt"
+sed 's/^/FIGURE /' "$RESULTS/th-inject-err.txt"
+grep -E "^cycles|^sensor frames|^E2E by kind" "$RESULTS/th-daemon.txt" | sed 's/^/FIGURE daemon: /'
+[ "$inject_rc" = 0 ] || { echo "rig inject failed ($inject_rc)"; exit 1; }
+"$PY" "$ROOT/tests/vcan/check_threats.py" "$RESULTS"

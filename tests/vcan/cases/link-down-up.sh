@@ -1,0 +1,31 @@
+# `ip link set vcan0 down` and up under a running loop: the daemon reports the bus fault, goes
+# fail-safe, and recovers (Active again after its recovery cycles) once the link is back.
+# Lockstep with a 30 ms emulator wait and a 200-cycle sensor timeout: under TCG the real-time
+# emulator cannot hold 1 kHz, and a loop that keeps timing out never sees 200 clean cycles.
+set -eu
+trap 'kill $(jobs -p) 2>/dev/null || true; ip link set vcan0 up 2>/dev/null || true' EXIT
+. "$ROOT/tests/vcan/lib.sh"
+loop_config "$RESULTS/ld.toml" nonfragile_hinf 200
+RUST_LOG=info "$RIG_BIN" run --config "$RESULTS/ld.toml" 2> "$RESULTS/ld-daemon.txt" &
+daemon=$!
+sleep 1
+"$PLANT_BIN" run --bus socketcan:vcan0 --clock lockstep --lockstep-wait-ms 30 --duration 600 --seed 4 \
+  --vehicle "$ROOT/plant-emulator/vehicles/default.toml" > "$RESULTS/ld-emulator.txt" 2>&1 &
+emu=$!
+active() { grep -c 'to="Active"' "$RESULTS/ld-daemon.txt" || true; }
+wait_for 120 sh -c "grep -q 'to=\"Active\"' '$RESULTS/ld-daemon.txt'" || { echo "never Active"; cat "$RESULTS/ld-daemon.txt"; exit 1; }
+n_active=$(active)
+ip link set vcan0 down; sleep 2; ip link set vcan0 up
+t_up=$SECONDS
+wait_for 120 sh -c "[ \$(grep -c 'to=\"Active\"' '$RESULTS/ld-daemon.txt') -gt $n_active ]" || {
+  echo "not Active again within 120 s of the link coming back"; tail -n 20 "$RESULTS/ld-daemon.txt"; exit 1; }
+echo "FIGURE Active again $((SECONDS - t_up)) s after the link came back"
+kill -TERM "$daemon"; wait "$daemon"
+kill -INT "$emu"; wait "$emu" || true
+grep -E 'bus receive failed|sending a frame failed' "$RESULTS/ld-daemon.txt" | head -2 | sed 's/^/FIGURE reported: /'
+grep -qE 'bus receive failed|sending a frame failed' "$RESULTS/ld-daemon.txt"
+# The fail-safe entry after the link went down, and its cause.
+awk '/to="Active"/ {a++} a >= 1 && /to="FailSafe"/ {print; exit}' "$RESULTS/ld-daemon.txt" | sed 's/^/FIGURE fail-safe: /'
+awk '/to="Active"/ {a++} a >= 1 && /to="FailSafe"/ {f=1} END {exit !f}' "$RESULTS/ld-daemon.txt"
+grep -E '^cycles|^sensor frames' "$RESULTS/ld-daemon.txt" | sed 's/^/FIGURE daemon: /'
+sed 's/^/FIGURE emulator: /' "$RESULTS/ld-emulator.txt"
