@@ -7,6 +7,7 @@
 set -euo pipefail
 cd "$(dirname "$0")/.."
 ROOT=$PWD
+. "$ROOT/scripts/apt.sh"
 
 declare -a TIMES=()
 part() { # part NAME COMMAND...
@@ -33,7 +34,7 @@ python_env() {
   local want; want=$(sha256sum "$req" | cut -d' ' -f1)
   if [ ! -x "$venv/bin/python" ] || [ "$(cat "$stamp" 2>/dev/null)" != "$want" ]; then
     if ! python3 -m venv --help >/dev/null 2>&1; then
-      apt-get update -qq && apt-get install -y -qq python3-venv
+      apt_get update -qq && apt_get install -y -qq python3-venv
     fi
     rm -rf "$venv"
     python3 -m venv "$venv"
@@ -51,7 +52,7 @@ system_packages() {
   done
   if [ ${#missing[@]} -gt 0 ]; then
     echo "installing ${missing[*]}"
-    apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq "${missing[@]}" >/dev/null
+    apt_get update -qq && apt_get install -y -qq "${missing[@]}" >/dev/null
   fi
   echo "system packages present"
 }

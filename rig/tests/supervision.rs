@@ -392,7 +392,8 @@ fn runtime_behind_the_injection_gateway_sees_every_threat() {
             done.notify_waiters();
             s
         };
-        let g = rig::inject::run(&mut inj, &mut gw_up, &mut gw_down, done.notified(), |i, t| applied.push((i.threat, t)));
+        let g =
+            rig::inject::run(&mut inj, &mut gw_up, &mut gw_down, done.notified(), |i, t| applied.push((i.threat, t)));
         let mut hooks = rig::daemon::run::NoHooks;
         let d = rig::daemon::run::run(&mut core, &mut bus_d, &mut keep, &mut hooks, done.notified());
         tokio::join!(e, g, d).0

@@ -1,12 +1,14 @@
 # Helpers for the cases: a daemon config for vcan0 with absolute paths in $RESULTS, and waiting.
 # Lockstep in a TCG VM: a few ms of silence between ticks is the VM, not a fault, so the
-# loop cases raise the sensor timeout and the overrun budget (the fault cases keep the defaults).
+# loop cases raise the sensor timeout, the deadline (20 periods: an overrun is a VM pause, not the
+# loop) and the overrun budget.
 loop_config() { # loop_config OUT CONTROLLER [TIMEOUT_CYCLES]
   sed -e "s#\.\./\.\./#$ROOT/#g" \
       -e "s#\"damper_table.csv\"#\"$ROOT/rig/config/damper_table.csv\"#" \
       -e "s/^controller = .*/controller = \"$2\"/" \
       -e "s/^sensor_timeout_cycles = [0-9]*/sensor_timeout_cycles = ${3:-200}/" \
       -e "s/^overruns_per_100_to_failsafe = [0-9]*/overruns_per_100_to_failsafe = 100/" \
+      -e "s/^deadline_fraction = [0-9.]*/deadline_fraction = 20/" \
       "$ROOT/rig/config/default.toml" > "$1"
   "$RIG_BIN" run --config "$1" --check
 }

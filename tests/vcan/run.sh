@@ -14,6 +14,7 @@ ROOT=$(cd "$(dirname "$0")/../.." && pwd)
 CACHE=$ROOT/.cache/vcan
 CASES_DIR=$ROOT/tests/vcan/cases
 mkdir -p "$CACHE"
+. "$ROOT/scripts/apt.sh"
 
 if [ $# -gt 0 ]; then CASES=("$@"); else
   CASES=(); for f in "$CASES_DIR"/*.sh; do CASES+=("$(basename "$f" .sh)"); done
@@ -32,8 +33,8 @@ apt_ensure() { # apt_ensure CMD PACKAGE...
   local cmd=$1; shift
   command -v "$cmd" >/dev/null 2>&1 && return 0
   log "installing $*"
-  if [ -z "${APT_UPDATED:-}" ]; then apt-get update -qq; APT_UPDATED=1; fi
-  DEBIAN_FRONTEND=noninteractive apt-get install -y -qq "$@" >/dev/null
+  if [ -z "${APT_UPDATED:-}" ]; then apt_get update -qq; APT_UPDATED=1; fi
+  apt_get install -y -qq "$@" >/dev/null
 }
 
 setup_vm() {
@@ -43,7 +44,7 @@ setup_vm() {
   # The kernel package that linux-image-amd64 depends on today, unpacked into the cache (not
   # installed), its modules made visible to the guest under /lib/modules.
   if [ -z "${KPKG:-}" ]; then
-    [ -n "${APT_UPDATED:-}" ] || { apt-get update -qq; APT_UPDATED=1; }
+    [ -n "${APT_UPDATED:-}" ] || { apt_get update -qq; APT_UPDATED=1; }
     KPKG=$(apt-cache depends linux-image-amd64 | awk '/Depends: linux-image-[0-9]/ {print $2; exit}')
   fi
   [ -n "$KPKG" ] || { log "cannot find the kernel package behind linux-image-amd64"; exit 1; }
@@ -52,7 +53,7 @@ setup_vm() {
   if [ ! -f "$kroot/boot/vmlinuz-$KVER" ]; then
     log "fetching $KPKG"
     rm -rf "$kroot" && mkdir -p "$kroot"
-    (cd "$CACHE" && rm -f "${KPKG}"_*.deb && apt-get download -qq "$KPKG" 2>/dev/null)
+    (cd "$CACHE" && rm -f "${KPKG}"_*.deb && apt_get download -qq "$KPKG" 2>/dev/null)
     dpkg -x "$CACHE/${KPKG}"_*.deb "$kroot"
   fi
   if [ ! -f "/lib/modules/$KVER/modules.dep" ]; then

@@ -293,8 +293,9 @@ impl DaemonConfig {
         if !(c.rate_hz.is_finite() && (10.0..=10_000.0).contains(&c.rate_hz)) {
             return Err(value("control.rate_hz", c.rate_hz, "must be 10 … 10000 Hz"));
         }
-        if !(c.deadline_fraction > 0.0 && c.deadline_fraction <= 1.0) {
-            return Err(value("control.deadline_fraction", c.deadline_fraction, "must be in (0, 1]"));
+        // Above 1 only makes sense off real time: a lockstep loop on a slow (emulated) machine.
+        if !(c.deadline_fraction > 0.0 && c.deadline_fraction <= 100.0) {
+            return Err(value("control.deadline_fraction", c.deadline_fraction, "must be in (0, 100]"));
         }
         if let Err(e) = dbc::transport::parse_spec(&f.bus.spec) {
             return Err(ConfigError::Value {

@@ -9,7 +9,7 @@ loop_config "$RESULTS/ld.toml" nonfragile_hinf 200
 RUST_LOG=info "$RIG_BIN" run --config "$RESULTS/ld.toml" 2> "$RESULTS/ld-daemon.txt" &
 daemon=$!
 sleep 1
-"$PLANT_BIN" run --bus socketcan:vcan0 --clock lockstep --lockstep-wait-ms 30 --duration 600 --seed 4 \
+"$PLANT_BIN" run --bus socketcan:vcan0 --clock lockstep --lockstep-wait-ms 30 --duration 90 --seed 4 \
   --vehicle "$ROOT/plant-emulator/vehicles/default.toml" > "$RESULTS/ld-emulator.txt" 2>&1 &
 emu=$!
 active() { grep -c 'to="Active"' "$RESULTS/ld-daemon.txt" || true; }

@@ -13,7 +13,7 @@ logger=$!
 RUST_LOG=info "$RIG_BIN" run --config "$RESULTS/pf.toml" 2> "$RESULTS/pf-daemon.txt" &
 daemon=$!
 sleep 1
-"$PLANT_BIN" run --bus socketcan:vcan0 --clock lockstep --duration 600 --seed 2 \
+"$PLANT_BIN" run --bus socketcan:vcan0 --clock lockstep --duration 60 --seed 2 \
   --vehicle "$ROOT/plant-emulator/vehicles/default.toml" > "$RESULTS/pf-emulator1.txt" &
 emu=$!
 wait_for 120 grep -q 'to="Active"' "$RESULTS/pf-daemon.txt"

@@ -7,6 +7,8 @@ set -eu
 trap 'kill $(jobs -p) 2>/dev/null || true' EXIT
 . "$ROOT/tests/vcan/lib.sh"
 loop_config "$RESULTS/rt.toml" nonfragile_hinf 200
+# The real deadline (half a period): overruns are what this case counts.
+sed -i 's/^deadline_fraction = .*/deadline_fraction = 0.5/' "$RESULTS/rt.toml"
 RUST_LOG=warn "$RIG_BIN" log --out "$RESULTS/rt.mcap" --config "$RESULTS/rt.toml" 2> "$RESULTS/rt-log.txt" &
 logger=$!
 RUST_LOG=info "$RIG_BIN" run --config "$RESULTS/rt.toml" 2> "$RESULTS/rt-daemon.txt" &
@@ -26,7 +28,7 @@ from pathlib import Path
 res = Path(sys.argv[1])
 emu = (res / "rt-emulator.txt").read_text()
 d = (res / "rt-daemon.txt").read_text()
-num = lambda pat, t: int(re.search(pat, t).group(1))
+num = lambda pat, t: int(re.search(pat, t, re.M).group(1))
 ticks = num(r"(\d+) ticks", emu)
 assert ticks == 10000, ticks
 for what in ("rejected", "tx errors", "rx errors"):
