@@ -59,9 +59,9 @@ enum Command {
         /// Output file.
         #[arg(long)]
         out: std::path::PathBuf,
-        /// iceoryx2 service.
-        #[arg(long, default_value = rig::state::STATE_SERVICE)]
-        service: String,
+        /// iceoryx2 service [default: the config's publish.service, else railrig/state].
+        #[arg(long)]
+        service: Option<String>,
         /// The daemon's config, recorded as metadata with its gain files.
         #[arg(long)]
         config: Option<std::path::PathBuf>,
@@ -323,7 +323,7 @@ fn run(cli: Cli) -> anyhow::Result<()> {
         Command::Log { out, service, config, duration_s, count } => {
             let o = rig::recording::log::LogOptions {
                 out: &out,
-                service: &service,
+                service: service.as_deref(),
                 config: config.as_deref(),
                 duration: duration_s.map(secs).transpose()?,
                 max_states: count,
@@ -475,15 +475,13 @@ fn run(cli: Cli) -> anyhow::Result<()> {
                 );
             }
             let files: Vec<_> = runs.iter().map(|r| r.mcap.clone()).collect();
-            let gain_dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../gains/default");
+            let gain_dir = rig::sim::default_gain_dir();
             let delta = match perturbation {
                 Some(rig::sim::Perturbation::Scale(d)) => d,
                 _ => 0.2,
             };
             let loaded = rig::report::build(&files, &gain_dir, delta)?;
-            let cmd =
-                format!("cargo run --release -p rig -- {}", std::env::args().skip(1).collect::<Vec<_>>().join(" "));
-            rig::report::write(&loaded, &out, &cmd)?;
+            rig::report::write(&loaded, &out, &rerun_command())?;
             println!("{}", rig::report::table(&loaded.report));
             println!(
                 "{} runs of {} s simulated in {:.1} s wall; report: {}, figures: {}",
@@ -496,16 +494,18 @@ fn run(cli: Cli) -> anyhow::Result<()> {
             Ok(())
         }
         Command::Report { files, out, delta } => {
-            let gain_dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../gains/default");
-            let loaded = rig::report::build(&files, &gain_dir, delta)?;
-            let cmd =
-                format!("cargo run --release -p rig -- {}", std::env::args().skip(1).collect::<Vec<_>>().join(" "));
-            rig::report::write(&loaded, &out, &cmd)?;
+            let loaded = rig::report::build(&files, &rig::sim::default_gain_dir(), delta)?;
+            rig::report::write(&loaded, &out, &rerun_command())?;
             println!("{}", rig::report::table(&loaded.report));
             println!("report: {}", out.join("report.md").display());
             Ok(())
         }
     }
+}
+
+/// The command that reproduces this report, for its header.
+fn rerun_command() -> String {
+    format!("cargo run --release -p rig -- {}", std::env::args().skip(1).collect::<Vec<_>>().join(" "))
 }
 
 fn secs(s: f64) -> anyhow::Result<std::time::Duration> {

@@ -141,32 +141,30 @@ pub fn parse_controller(s: &str) -> Result<ControllerChoice, String> {
     })
 }
 
+/// The designed gain files of this source tree (`gains regenerate` writes them).
+pub fn default_gain_dir() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("../gains/default")
+}
+
 /// The daemon config of one run: `base` with the controller, its gain files, an in-process bus,
 /// no publishing, and lockstep-tolerant timeouts.
 pub fn run_config(base: &Path, c: ControllerChoice) -> anyhow::Result<DaemonConfig> {
-    let text = std::fs::read_to_string(base).map_err(|e| anyhow::anyhow!("{}: {e}", base.display()))?;
-    let mut t: toml::Table = toml::from_str(&text).map_err(|e| anyhow::anyhow!("{}: {e}", base.display()))?;
-    let mut set = |sec: &str, k: &str, v: toml::Value| {
-        let e = t.entry(sec.to_string()).or_insert_with(|| toml::Value::Table(Default::default()));
-        if let Some(tab) = e.as_table_mut() {
-            tab.insert(k.to_string(), v);
-        }
-    };
-    set("bus", "spec", "mem:sim".into());
-    set("publish", "enabled", false.into());
-    set("control", "controller", controller_name(c).into());
+    let mut edits: Vec<(&str, toml::Value)> = vec![
+        ("bus.spec", "mem:sim".into()),
+        ("publish.enabled", false.into()),
+        ("control.controller", controller_name(c).into()),
+        // Lockstep: wall-clock silences between ticks are the machine's, not faults.
+        ("supervision.sensor_timeout_cycles", 100.into()),
+        ("supervision.overruns_per_100_to_failsafe", 100.into()),
+    ];
     if matches!(c, ControllerChoice::Hinf | ControllerChoice::NonfragileHinf) {
         let kind = if c == ControllerChoice::Hinf { "hinf" } else { "nonfragile" };
-        // The gain files next to the base config's, by kind.
-        let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("../gains/default");
-        set("control", "gains_yaw", root.join(format!("{kind}_yaw.toml")).display().to_string().into());
-        set("control", "gains_lateral", root.join(format!("{kind}_lateral.toml")).display().to_string().into());
+        // The gain files of this source tree, by kind.
+        let root = default_gain_dir();
+        edits.push(("control.gains_yaw", root.join(format!("{kind}_yaw.toml")).display().to_string().into()));
+        edits.push(("control.gains_lateral", root.join(format!("{kind}_lateral.toml")).display().to_string().into()));
     }
-    // Lockstep: wall-clock silences between ticks are the machine's, not faults.
-    set("supervision", "sensor_timeout_cycles", 100.into());
-    set("supervision", "overruns_per_100_to_failsafe", 100.into());
-    let text = toml::to_string(&t)?;
-    Ok(DaemonConfig::from_toml(&text, base)?)
+    Ok(DaemonConfig::load_with(base, &edits)?)
 }
 
 /// Applies a perturbation to an H∞ law (others are returned unchanged).
@@ -226,7 +224,7 @@ pub fn run(o: &SimOptions, mut progress: impl FnMut(usize, u64)) -> anyhow::Resu
     let track = TrackKind::parse(&o.track).map_err(|e| anyhow::anyhow!(e))?;
     std::fs::create_dir_all(&o.out).map_err(|e| anyhow::anyhow!("{}: {e}", o.out.display()))?;
     let nf_files = {
-        let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("../gains/default");
+        let root = default_gain_dir();
         let y = gains::GainFile::load(&root.join("nonfragile_yaw.toml"), None)?;
         let l = gains::GainFile::load(&root.join("nonfragile_lateral.toml"), None)?;
         (y, l)

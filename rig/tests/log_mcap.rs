@@ -2,22 +2,32 @@
 //! with SIGKILL leaves a file whose complete records are all recoverable.
 #![allow(clippy::unwrap_used, clippy::expect_used)] // test code: a panic is a failed check
 
-use std::process::{Command, Stdio};
+use std::io::{BufRead, BufReader, Read};
+use std::process::{Child, ChildStderr, Command, Stdio};
 use std::time::{Duration, Instant};
 
 use rig::publish::{StatePublisher, StateSink};
 use rig::recording::mcapfile;
 use rig::state::RigState;
 
-fn logger(service: &str, out: &std::path::Path, extra: &[&str]) -> std::process::Child {
-    Command::new(env!("CARGO_BIN_EXE_rig"))
+/// A `rig log` child, returned once it says it has subscribed (no state published after that
+/// can be missed), with the rest of its stderr to read.
+fn logger(service: &str, out: &std::path::Path, extra: &[&str]) -> (Child, BufReader<ChildStderr>) {
+    let mut child = Command::new(env!("CARGO_BIN_EXE_rig"))
         .args(["log", "--service", service, "--out", out.to_str().unwrap()])
         .args(extra)
         .env("RUST_LOG", "warn")
         .stdout(Stdio::null())
         .stderr(Stdio::piped())
         .spawn()
-        .unwrap()
+        .unwrap();
+    let mut err = BufReader::new(child.stderr.take().unwrap());
+    let mut line = String::new();
+    while !line.starts_with("rig log: subscribed") {
+        line.clear();
+        assert!(err.read_line(&mut line).unwrap() > 0, "rig log exited before subscribing");
+    }
+    (child, err)
 }
 
 /// Publishes `n` states at `rate_hz` on absolute deadlines (sleep, then spin the last 200 µs).
@@ -56,14 +66,12 @@ fn sixty_seconds_at_one_kilohertz_lose_nothing() {
     let service = format!("railrig/test/log60/{}", std::process::id());
     let out = dir().join("sixty.mcap");
     let mut p = StatePublisher::new(&service).unwrap();
-    let child = logger(&service, &out, &["--count", "60000"]);
-    // The logger subscribes; the first sample tells us it is connected.
-    std::thread::sleep(Duration::from_millis(800));
+    let (mut child, mut err) = logger(&service, &out, &["--count", "60000"]);
     let late = publish(&mut p, 0, 60_000, 1000.0);
-    let o = child.wait_with_output().unwrap();
-    let log = String::from_utf8_lossy(&o.stderr);
+    let mut log = String::new();
+    err.read_to_string(&mut log).unwrap();
     println!("{}", log.trim());
-    assert!(o.status.success());
+    assert!(child.wait().unwrap().success());
     let c = mcapfile::read(&out).unwrap();
     assert!(c.truncated.is_none(), "a finished file");
     let counts = &c.metadata.iter().find(|(n, _)| n == "railrig.logger.counts").unwrap().1;
@@ -82,8 +90,7 @@ fn a_killed_logger_leaves_every_complete_record() {
     let service = format!("railrig/test/logkill/{}", std::process::id());
     let out = dir().join("killed.mcap");
     let mut p = StatePublisher::new(&service).unwrap();
-    let mut child = logger(&service, &out, &[]);
-    std::thread::sleep(Duration::from_millis(800));
+    let (mut child, _err) = logger(&service, &out, &[]);
     publish(&mut p, 0, 2500, 1000.0);
     child.kill().unwrap(); // SIGKILL mid-stream
     child.wait().unwrap();

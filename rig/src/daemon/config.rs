@@ -271,6 +271,27 @@ impl DaemonConfig {
         Self::from_toml(&text, path)
     }
 
+    /// Reads a config file, overrides fields (`("section.field", value)`, sections created as
+    /// needed) and validates the result: how `rig sim` and the tests derive their runs from one
+    /// base file without a copy of it.
+    pub fn load_with(path: &Path, edits: &[(&str, toml::Value)]) -> Result<Self, ConfigError> {
+        let parse = |message: String| ConfigError::Parse { path: path.into(), message };
+        let text = std::fs::read_to_string(path).map_err(|error| ConfigError::Read { path: path.into(), error })?;
+        let mut t: toml::Table = toml::from_str(&text).map_err(|e| parse(e.to_string()))?;
+        for (key, v) in edits {
+            let Some((sec, field)) = key.split_once('.') else {
+                return Err(parse(format!("override {key}: not section.field")));
+            };
+            let entry = t.entry(sec.to_string()).or_insert_with(|| toml::Value::Table(Default::default()));
+            let Some(tab) = entry.as_table_mut() else {
+                return Err(parse(format!("override {key}: [{sec}] is not a table")));
+            };
+            tab.insert(field.to_string(), v.clone());
+        }
+        let text = toml::to_string(&t).map_err(|e| parse(e.to_string()))?;
+        Self::from_toml(&text, path)
+    }
+
     /// Validates a config given as text; `path` names it in errors and anchors relative paths.
     pub fn from_toml(text: &str, path: &Path) -> Result<Self, ConfigError> {
         let f: File =
@@ -473,5 +494,32 @@ impl DaemonConfig {
             gain_fingerprints,
             text: text.to_string(),
         })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn default_toml() -> PathBuf {
+        Path::new(env!("CARGO_MANIFEST_DIR")).join("config/default.toml")
+    }
+
+    #[test]
+    fn overrides_apply_and_are_validated() {
+        let c = DaemonConfig::load_with(
+            &default_toml(),
+            &[("bus.spec", "mem:x".into()), ("control.deadline_fraction", 20.0.into())],
+        );
+        let c = c.unwrap_or_else(|e| panic!("{e}"));
+        assert_eq!(c.bus, "mem:x");
+        assert_eq!(c.deadline_fraction, 20.0);
+        assert_eq!(c.publish.as_deref(), Some("railrig/state"));
+        let e = DaemonConfig::load_with(&default_toml(), &[("control.deadline_fraction", 200.0.into())]);
+        assert!(matches!(e, Err(ConfigError::Value { field: "control.deadline_fraction", .. })), "{e:?}");
+        let e = DaemonConfig::load_with(&default_toml(), &[("spec", "mem:x".into())]);
+        assert!(matches!(&e, Err(ConfigError::Parse { message, .. }) if message.contains("not section.field")));
+        let e = DaemonConfig::load_with(&default_toml(), &[("bus.nonsense", 1.into())]);
+        assert!(matches!(e, Err(ConfigError::Parse { .. })), "unknown fields stay refused");
     }
 }

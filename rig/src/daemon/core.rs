@@ -60,6 +60,40 @@ impl CoreSettings {
     }
 }
 
+/// The plausibility checks of one sensor message: every value within the sensor's range, and
+/// the fast signals within their step limit since the previous valid sample.
+trait Plausible: TypedMessage + Copy {
+    fn plausible(&self, prev: Option<&Self>, s: &Supervision, cycles: f64) -> bool;
+}
+
+impl Plausible for SensorFront {
+    fn plausible(&self, prev: Option<&Self>, s: &Supervision, cycles: f64) -> bool {
+        let in_range = self.body_accel_front_mps2.abs() <= s.max_body_accel_mps2
+            && self.bogie_accel_front_mps2.abs() <= s.max_bogie_accel_mps2
+            && self.lat_stroke_front_m.abs() <= s.max_stroke_m
+            && self.roll_stroke_front_m.abs() <= s.max_stroke_m;
+        in_range
+            && prev.is_none_or(|p| {
+                (self.body_accel_front_mps2 - p.body_accel_front_mps2).abs() <= s.max_body_accel_step_mps2 * cycles
+                    && (self.lat_stroke_front_m - p.lat_stroke_front_m).abs() <= s.max_stroke_step_m * cycles
+            })
+    }
+}
+
+impl Plausible for SensorRear {
+    fn plausible(&self, prev: Option<&Self>, s: &Supervision, cycles: f64) -> bool {
+        let in_range = self.body_accel_rear_mps2.abs() <= s.max_body_accel_mps2
+            && self.bogie_accel_rear_mps2.abs() <= s.max_bogie_accel_mps2
+            && self.lat_stroke_rear_m.abs() <= s.max_stroke_m
+            && self.body_roll_rate_radps.abs() <= s.max_roll_rate_radps;
+        in_range
+            && prev.is_none_or(|p| {
+                (self.body_accel_rear_mps2 - p.body_accel_rear_mps2).abs() <= s.max_body_accel_step_mps2 * cycles
+                    && (self.lat_stroke_rear_m - p.lat_stroke_rear_m).abs() <= s.max_stroke_step_m * cycles
+            })
+    }
+}
+
 /// What one stream delivered this cycle.
 #[derive(Debug, Clone, Copy, PartialEq)]
 enum Slot<T> {
@@ -317,29 +351,21 @@ impl Controller {
         }
     }
 
-    fn classify_front(&mut self, tf: &TimedFrame) -> Slot<SensorFront> {
-        if let Err(f) = self.e2e_status(false, tf) {
+    /// E2E, then decoding, then range and rate: the verdict on one sensor frame. `rear` picks
+    /// the stream, `prev` its last valid sample.
+    fn classify<M: Plausible>(&mut self, rear: bool, prev: Option<M>, tf: &TimedFrame) -> Slot<M> {
+        if let Err(f) = self.e2e_status(rear, tf) {
             return Slot::Invalid(f, tf.t_ns);
         }
         // Intact but undecodable: a raw value outside the DBC range, i.e. SNA or a broken sensor.
-        let Ok(m) = SensorFront::decode(&tf.frame) else {
+        let Ok(m) = M::decode(&tf.frame) else {
             self.counters.implausible += 1;
             return Slot::Invalid(fault::IMPLAUSIBLE, tf.t_ns);
         };
-        let s = &self.s.supervision;
-        let prev = self.held_front;
         // The rate limit is per cycle since the last valid sample, so a stream that comes back
         // after an outage is judged against the time it was away.
-        let cycles = f64::from(self.since_valid[0].saturating_add(1));
-        let in_range = m.body_accel_front_mps2.abs() <= s.max_body_accel_mps2
-            && m.bogie_accel_front_mps2.abs() <= s.max_bogie_accel_mps2
-            && m.lat_stroke_front_m.abs() <= s.max_stroke_m
-            && m.roll_stroke_front_m.abs() <= s.max_stroke_m;
-        let in_rate = prev.is_none_or(|p| {
-            (m.body_accel_front_mps2 - p.body_accel_front_mps2).abs() <= s.max_body_accel_step_mps2 * cycles
-                && (m.lat_stroke_front_m - p.lat_stroke_front_m).abs() <= s.max_stroke_step_m * cycles
-        });
-        if in_range && in_rate {
+        let cycles = f64::from(self.since_valid[usize::from(rear)].saturating_add(1));
+        if m.plausible(prev.as_ref(), &self.s.supervision, cycles) {
             Slot::Valid(m, tf.t_ns)
         } else {
             self.counters.implausible += 1;
@@ -347,34 +373,12 @@ impl Controller {
         }
     }
 
+    fn classify_front(&mut self, tf: &TimedFrame) -> Slot<SensorFront> {
+        self.classify(false, self.held_front, tf)
+    }
+
     fn classify_rear(&mut self, tf: &TimedFrame) -> Slot<SensorRear> {
-        if let Err(f) = self.e2e_status(true, tf) {
-            return Slot::Invalid(f, tf.t_ns);
-        }
-        // Intact but undecodable: a raw value outside the DBC range, i.e. SNA or a broken sensor.
-        let Ok(m) = SensorRear::decode(&tf.frame) else {
-            self.counters.implausible += 1;
-            return Slot::Invalid(fault::IMPLAUSIBLE, tf.t_ns);
-        };
-        let s = &self.s.supervision;
-        let prev = self.held_rear;
-        // The rate limit is per cycle since the last valid sample, so a stream that comes back
-        // after an outage is judged against the time it was away.
-        let cycles = f64::from(self.since_valid[1].saturating_add(1));
-        let in_range = m.body_accel_rear_mps2.abs() <= s.max_body_accel_mps2
-            && m.bogie_accel_rear_mps2.abs() <= s.max_bogie_accel_mps2
-            && m.lat_stroke_rear_m.abs() <= s.max_stroke_m
-            && m.body_roll_rate_radps.abs() <= s.max_roll_rate_radps;
-        let in_rate = prev.is_none_or(|p| {
-            (m.body_accel_rear_mps2 - p.body_accel_rear_mps2).abs() <= s.max_body_accel_step_mps2 * cycles
-                && (m.lat_stroke_rear_m - p.lat_stroke_rear_m).abs() <= s.max_stroke_step_m * cycles
-        });
-        if in_range && in_rate {
-            Slot::Valid(m, tf.t_ns)
-        } else {
-            self.counters.implausible += 1;
-            Slot::Invalid(fault::IMPLAUSIBLE, tf.t_ns)
-        }
+        self.classify(true, self.held_rear, tf)
     }
 
     /// Runs the ready cycle. `now_ns`: the time compute starts (for the compute histogram).

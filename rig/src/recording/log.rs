@@ -27,8 +27,8 @@ pub struct LogSummary {
 pub struct LogOptions<'a> {
     /// Output file.
     pub out: &'a Path,
-    /// iceoryx2 service.
-    pub service: &'a str,
+    /// iceoryx2 service; `None`: the config's `publish.service`, else `railrig/state`.
+    pub service: Option<&'a str>,
     /// The daemon's config, recorded as metadata (with the gain files it names).
     pub config: Option<&'a Path>,
     /// Stop after this long.
@@ -40,16 +40,24 @@ pub struct LogOptions<'a> {
 /// Runs until SIGINT/SIGTERM, the duration or the count.
 pub fn run(o: &LogOptions<'_>) -> anyhow::Result<LogSummary> {
     let stop = crate::signals::stop_flag()?;
-    let mut sub = StateSubscriber::new(o.service, "rig-log")?;
+    let cfg = o.config.map(crate::daemon::config::DaemonConfig::load).transpose()?;
+    // The daemon this logger is for publishes where its config says: follow it unless told.
+    let service = o
+        .service
+        .or_else(|| cfg.as_ref().and_then(|c| c.publish.as_deref()))
+        .unwrap_or(crate::state::STATE_SERVICE)
+        .to_string();
+    let mut sub = StateSubscriber::new(&service, "rig-log")?;
+    // Scripts start the daemon on this line: from here on no state is missed.
+    eprintln!("rig log: subscribed to {service}, writing {}", o.out.display());
     let mut out = McapOut::create(o.out)?;
     let mut meta = BTreeMap::from([
         ("rig_version".to_string(), env!("CARGO_PKG_VERSION").to_string()),
         ("state_version".to_string(), crate::state::STATE_VERSION.to_string()),
-        ("service".to_string(), o.service.to_string()),
+        ("service".to_string(), service.clone()),
         ("started_unix_ns".to_string(), dbc::realtime_ns().to_string()),
     ]);
-    if let Some(c) = o.config {
-        let cfg = crate::daemon::config::DaemonConfig::load(c)?;
+    if let (Some(c), Some(cfg)) = (o.config, &cfg) {
         meta.insert("config_path".into(), c.display().to_string());
         meta.insert("config".into(), cfg.text.clone());
         meta.insert("controller".into(), cfg.law.bus_kind().name().to_string());

@@ -157,6 +157,8 @@ pub async fn run(o: &RecordOptions) -> anyhow::Result<RecordSummary> {
     let mut path = numbered(&o.out, k, rotating);
     let mut sink = Sink::open(&path, &o.bus)?;
     let mut s = RecordSummary { files: vec![path.clone()], ..Default::default() };
+    // Scripts start the sender on this line: from here on no frame is missed.
+    eprintln!("rig record: recording {iface} to {}", path.display());
     let offset = super::wall_offset_ns();
     let start = tokio::time::Instant::now();
     let mut file_start = start;

@@ -18,27 +18,20 @@ pub fn root() -> PathBuf {
 
 /// The default config with `edits` applied (dotted keys), publishing off, on `mem:`.
 pub fn config(controller: &str, edits: &[(&str, toml::Value)]) -> DaemonConfig {
-    let path = root().join("rig/config/default.toml");
-    let mut t: toml::Table = toml::from_str(&std::fs::read_to_string(&path).unwrap()).unwrap();
-    let mut set = |key: &str, v: toml::Value| {
-        let (sec, field) = key.split_once('.').unwrap();
-        t.entry(sec.to_string()).or_insert_with(|| toml::Value::Table(Default::default()));
-        t[sec].as_table_mut().unwrap().insert(field.to_string(), v);
-    };
-    set("bus.spec", "mem:test".into());
-    set("publish.enabled", false.into());
     let kind = if controller == "hinf" { "hinf" } else { "nonfragile" };
-    set("control.controller", controller.into());
-    set("control.gains_yaw", format!("../../gains/default/{kind}_yaw.toml").into());
-    set("control.gains_lateral", format!("../../gains/default/{kind}_lateral.toml").into());
-    // Lockstep on a shared machine: a few ms of wall-clock silence between ticks is the
-    // machine, not a fault; the cycle-counted stream timeout stays in force.
-    set("supervision.sensor_timeout_cycles", 100.into());
-    set("supervision.overruns_per_100_to_failsafe", 100.into());
-    for (k, v) in edits {
-        set(k, v.clone());
-    }
-    DaemonConfig::from_toml(&toml::to_string(&t).unwrap(), &path).unwrap()
+    let mut all: Vec<(&str, toml::Value)> = vec![
+        ("bus.spec", "mem:test".into()),
+        ("publish.enabled", false.into()),
+        ("control.controller", controller.into()),
+        ("control.gains_yaw", format!("../../gains/default/{kind}_yaw.toml").into()),
+        ("control.gains_lateral", format!("../../gains/default/{kind}_lateral.toml").into()),
+        // Lockstep on a shared machine: a few ms of wall-clock silence between ticks is the
+        // machine, not a fault; the cycle-counted stream timeout stays in force.
+        ("supervision.sensor_timeout_cycles", 100.into()),
+        ("supervision.overruns_per_100_to_failsafe", 100.into()),
+    ];
+    all.extend(edits.iter().cloned());
+    DaemonConfig::load_with(&root().join("rig/config/default.toml"), &all).unwrap()
 }
 
 /// A sink that keeps every state.

@@ -10,6 +10,7 @@ loop_config "$RESULTS/th.toml" nonfragile_hinf 200
 PLAN="repetition@1500,deletion@1800,insertion@2100,resequencing@2400,corruption@2700,masquerade@3000,delay@3300,corruption*5@3900"
 RUST_LOG=warn "$RIG_BIN" log --out "$RESULTS/th.mcap" --config "$RESULTS/th.toml" 2> "$RESULTS/th-log.txt" &
 logger=$!
+logger_ready "$RESULTS/th-log.txt"
 RUST_LOG=info "$RIG_BIN" run --config "$RESULTS/th.toml" 2> "$RESULTS/th-daemon.txt" &
 daemon=$!
 "$RIG_BIN" inject --from socketcan:vcan1 --to socketcan:vcan0 --plan "$PLAN" --delay-ms 400 \

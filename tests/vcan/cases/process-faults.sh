@@ -2,14 +2,14 @@
 # counter without a gap across the kill); the emulator killed -> the daemon's timer commands
 # fail-safe (mode FailSafe, the passive current, at 10 Hz) within its sensor timeout; the daemon
 # killed -> the emulated damper drivers fall back to their fail-safe current after their command
-# timeout.
-# (Interface down/up is in tests/vcan/wip/: not yet reliable under TCG, see README there.)
+# timeout. (Interface down/up: link-down-up.sh.)
 set -eu
 trap 'kill $(jobs -p) 2>/dev/null || true' EXIT
 . "$ROOT/tests/vcan/lib.sh"
 loop_config "$RESULTS/pf.toml" nonfragile_hinf 200
 RUST_LOG=warn "$RIG_BIN" log --out "$RESULTS/pf.mcap" 2> "$RESULTS/pf-log.txt" &
 logger=$!
+logger_ready "$RESULTS/pf-log.txt"
 RUST_LOG=info "$RIG_BIN" run --config "$RESULTS/pf.toml" 2> "$RESULTS/pf-daemon.txt" &
 daemon=$!
 sleep 1

@@ -11,6 +11,7 @@ loop_config "$RESULTS/rt.toml" nonfragile_hinf 200
 sed -i 's/^deadline_fraction = .*/deadline_fraction = 0.5/' "$RESULTS/rt.toml"
 RUST_LOG=warn "$RIG_BIN" log --out "$RESULTS/rt.mcap" --config "$RESULTS/rt.toml" 2> "$RESULTS/rt-log.txt" &
 logger=$!
+logger_ready "$RESULTS/rt-log.txt"
 RUST_LOG=info "$RIG_BIN" run --config "$RESULTS/rt.toml" 2> "$RESULTS/rt-daemon.txt" &
 daemon=$!
 sleep 2
@@ -21,7 +22,7 @@ sleep 1
 kill -INT "$logger"; wait "$logger"
 sed 's/^/FIGURE emulator: /' "$RESULTS/rt-emulator.txt"
 grep -E "^cycles|^sensor frames|^E2E by kind|^latency|^compute" "$RESULTS/rt-daemon.txt" | sed 's/^/FIGURE daemon: /'
-grep "rig log:" "$RESULTS/rt-log.txt" | sed 's/^/FIGURE /' || true
+grep "states written" "$RESULTS/rt-log.txt" | sed 's/^/FIGURE /' || true
 "$PY" - "$RESULTS" <<'PY'
 import re, sys
 from pathlib import Path
