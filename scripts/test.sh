@@ -64,7 +64,6 @@ toolchain() {
 }
 
 interop() {
-  cargo build --quiet -p dbc --examples
   "$ROOT/.venv-test/bin/pytest" -q tests/interop
 }
 

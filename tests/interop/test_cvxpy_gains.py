@@ -6,7 +6,7 @@ import subprocess
 import pytest
 
 import gains_cvxpy
-from conftest import ROOT
+from conftest import ROOT, binary
 
 FILES = ["hinf_yaw.toml", "hinf_lateral.toml", "nonfragile_yaw.toml", "nonfragile_lateral.toml"]
 
@@ -15,7 +15,7 @@ FILES = ["hinf_yaw.toml", "hinf_lateral.toml", "nonfragile_yaw.toml", "nonfragil
 def fresh(tmp_path_factory):
     out = tmp_path_factory.mktemp("gains")
     subprocess.run(
-        ["cargo", "run", "--quiet", "-p", "gains", "--", "regenerate", "--out-dir", str(out)],
+        [binary("gains"), "regenerate", "--out-dir", str(out)],
         cwd=ROOT, check=True, capture_output=True, text=True,
     )
     return out

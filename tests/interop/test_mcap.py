@@ -16,7 +16,7 @@ from conftest import cargo_example
 @pytest.fixture(scope="module")
 def sample(tmp_path_factory):
     out = tmp_path_factory.mktemp("mcap")
-    summary = json.loads(cargo_example("mcap_sample", str(out), package="rig"))
+    summary = json.loads(cargo_example("mcap_sample", str(out)))
     return out, summary
 
 

@@ -73,8 +73,10 @@ setup_vm() {
 # --- host-built binaries the cases use -------------------------------------------------------
 apt_ensure candump can-utils
 log "building"
-cargo build --quiet -p rig -p plant-emulator
-TRANSPORT_TEST_BIN=$(cargo test --quiet -p dbc --test transport_socketcan --no-run --message-format=json 2>/dev/null |
+# --workspace, as the test run builds: `-p CRATE` would rebuild shared dependencies with that
+# crate's features alone.
+cargo build --quiet --workspace --bins
+TRANSPORT_TEST_BIN=$(cargo test --quiet --workspace --test transport_socketcan --no-run --message-format=json 2>/dev/null |
   python3 -c 'import json,sys
 for l in sys.stdin:
     m=json.loads(l)
