@@ -146,6 +146,12 @@ pub fn default_gain_dir() -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("../gains/default")
 }
 
+/// Config overrides for a lockstep loop on a shared machine: a few ms of wall-clock silence
+/// between ticks is the machine, not a fault; the cycle-counted stream timeout stays in force.
+pub fn lockstep_edits() -> [(&'static str, toml::Value); 2] {
+    [("supervision.sensor_timeout_cycles", 100.into()), ("supervision.overruns_per_100_to_failsafe", 100.into())]
+}
+
 /// The daemon config of one run: `base` with the controller, its gain files, an in-process bus,
 /// no publishing, and lockstep-tolerant timeouts.
 pub fn run_config(base: &Path, c: ControllerChoice) -> anyhow::Result<DaemonConfig> {
@@ -153,10 +159,8 @@ pub fn run_config(base: &Path, c: ControllerChoice) -> anyhow::Result<DaemonConf
         ("bus.spec", "mem:sim".into()),
         ("publish.enabled", false.into()),
         ("control.controller", controller_name(c).into()),
-        // Lockstep: wall-clock silences between ticks are the machine's, not faults.
-        ("supervision.sensor_timeout_cycles", 100.into()),
-        ("supervision.overruns_per_100_to_failsafe", 100.into()),
     ];
+    edits.extend(lockstep_edits());
     if matches!(c, ControllerChoice::Hinf | ControllerChoice::NonfragileHinf) {
         let kind = if c == ControllerChoice::Hinf { "hinf" } else { "nonfragile" };
         // The gain files of this source tree, by kind.

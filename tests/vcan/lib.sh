@@ -17,6 +17,10 @@ wait_for() { # wait_for SECONDS COMMAND...: polls every 0.2 s
   while [ $n -gt 0 ]; do "$@" && return 0; sleep 0.2; n=$((n - 1)); done
   return 1
 }
-logger_ready() { # logger_ready LOGFILE: rig log has subscribed (start the daemon after this)
+# Receivers say when they are ready; start the sender then, not after a guessed sleep.
+logger_ready() { # logger_ready STDERR_FILE: rig log has subscribed (start the daemon after this)
   wait_for 60 grep -q "^rig log: subscribed" "$1"
+}
+recorder_ready() { # recorder_ready STDERR_FILE: rig record's socket is bound
+  wait_for 60 grep -q "^rig record: recording" "$1"
 }

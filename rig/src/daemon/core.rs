@@ -60,38 +60,48 @@ impl CoreSettings {
     }
 }
 
-/// The plausibility checks of one sensor message: every value within the sensor's range, and
-/// the fast signals within their step limit since the previous valid sample.
-trait Plausible: TypedMessage + Copy {
-    fn plausible(&self, prev: Option<&Self>, s: &Supervision, cycles: f64) -> bool;
+/// A sensor message as the plausibility checks see it: the signals both streams carry, and the
+/// one that differs (front: roll stroke, rear: roll rate) with its limit.
+trait SensorMessage: TypedMessage + Copy {
+    /// Body acceleration, bogie acceleration, lateral stroke (m/s², m/s², m).
+    fn common(&self) -> [f64; 3];
+    /// The stream's own signal and its range limit.
+    fn own(&self, s: &Supervision) -> (f64, f64);
 }
 
-impl Plausible for SensorFront {
-    fn plausible(&self, prev: Option<&Self>, s: &Supervision, cycles: f64) -> bool {
-        let in_range = self.body_accel_front_mps2.abs() <= s.max_body_accel_mps2
-            && self.bogie_accel_front_mps2.abs() <= s.max_bogie_accel_mps2
-            && self.lat_stroke_front_m.abs() <= s.max_stroke_m
-            && self.roll_stroke_front_m.abs() <= s.max_stroke_m;
-        in_range
-            && prev.is_none_or(|p| {
-                (self.body_accel_front_mps2 - p.body_accel_front_mps2).abs() <= s.max_body_accel_step_mps2 * cycles
-                    && (self.lat_stroke_front_m - p.lat_stroke_front_m).abs() <= s.max_stroke_step_m * cycles
-            })
+impl SensorMessage for SensorFront {
+    fn common(&self) -> [f64; 3] {
+        [self.body_accel_front_mps2, self.bogie_accel_front_mps2, self.lat_stroke_front_m]
+    }
+    fn own(&self, s: &Supervision) -> (f64, f64) {
+        (self.roll_stroke_front_m, s.max_stroke_m)
     }
 }
 
-impl Plausible for SensorRear {
-    fn plausible(&self, prev: Option<&Self>, s: &Supervision, cycles: f64) -> bool {
-        let in_range = self.body_accel_rear_mps2.abs() <= s.max_body_accel_mps2
-            && self.bogie_accel_rear_mps2.abs() <= s.max_bogie_accel_mps2
-            && self.lat_stroke_rear_m.abs() <= s.max_stroke_m
-            && self.body_roll_rate_radps.abs() <= s.max_roll_rate_radps;
-        in_range
-            && prev.is_none_or(|p| {
-                (self.body_accel_rear_mps2 - p.body_accel_rear_mps2).abs() <= s.max_body_accel_step_mps2 * cycles
-                    && (self.lat_stroke_rear_m - p.lat_stroke_rear_m).abs() <= s.max_stroke_step_m * cycles
-            })
+impl SensorMessage for SensorRear {
+    fn common(&self) -> [f64; 3] {
+        [self.body_accel_rear_mps2, self.bogie_accel_rear_mps2, self.lat_stroke_rear_m]
     }
+    fn own(&self, s: &Supervision) -> (f64, f64) {
+        (self.body_roll_rate_radps, s.max_roll_rate_radps)
+    }
+}
+
+/// Every value within the sensor's range, and the fast signals (body acceleration, lateral
+/// stroke) within their step limit over `cycles` since the previous valid sample.
+fn plausible<M: SensorMessage>(m: &M, prev: Option<&M>, s: &Supervision, cycles: f64) -> bool {
+    let [body, bogie, stroke] = m.common();
+    let (own, own_max) = m.own(s);
+    let in_range = body.abs() <= s.max_body_accel_mps2
+        && bogie.abs() <= s.max_bogie_accel_mps2
+        && stroke.abs() <= s.max_stroke_m
+        && own.abs() <= own_max;
+    in_range
+        && prev.is_none_or(|p| {
+            let [p_body, _, p_stroke] = p.common();
+            (body - p_body).abs() <= s.max_body_accel_step_mps2 * cycles
+                && (stroke - p_stroke).abs() <= s.max_stroke_step_m * cycles
+        })
 }
 
 /// What one stream delivered this cycle.
@@ -353,7 +363,7 @@ impl Controller {
 
     /// E2E, then decoding, then range and rate: the verdict on one sensor frame. `rear` picks
     /// the stream, `prev` its last valid sample.
-    fn classify<M: Plausible>(&mut self, rear: bool, prev: Option<M>, tf: &TimedFrame) -> Slot<M> {
+    fn classify<M: SensorMessage>(&mut self, rear: bool, prev: Option<M>, tf: &TimedFrame) -> Slot<M> {
         if let Err(f) = self.e2e_status(rear, tf) {
             return Slot::Invalid(f, tf.t_ns);
         }
@@ -365,7 +375,7 @@ impl Controller {
         // The rate limit is per cycle since the last valid sample, so a stream that comes back
         // after an outage is judged against the time it was away.
         let cycles = f64::from(self.since_valid[usize::from(rear)].saturating_add(1));
-        if m.plausible(prev.as_ref(), &self.s.supervision, cycles) {
+        if plausible(&m, prev.as_ref(), &self.s.supervision, cycles) {
             Slot::Valid(m, tf.t_ns)
         } else {
             self.counters.implausible += 1;

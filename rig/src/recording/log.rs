@@ -40,11 +40,11 @@ pub struct LogOptions<'a> {
 /// Runs until SIGINT/SIGTERM, the duration or the count.
 pub fn run(o: &LogOptions<'_>) -> anyhow::Result<LogSummary> {
     let stop = crate::signals::stop_flag()?;
-    let cfg = o.config.map(crate::daemon::config::DaemonConfig::load).transpose()?;
+    let cfg = o.config.map(|c| crate::daemon::config::DaemonConfig::load(c).map(|cfg| (c, cfg))).transpose()?;
     // The daemon this logger is for publishes where its config says: follow it unless told.
     let service = o
         .service
-        .or_else(|| cfg.as_ref().and_then(|c| c.publish.as_deref()))
+        .or_else(|| cfg.as_ref().and_then(|(_, c)| c.publish.as_deref()))
         .unwrap_or(crate::state::STATE_SERVICE)
         .to_string();
     let mut sub = StateSubscriber::new(&service, "rig-log")?;
@@ -57,7 +57,7 @@ pub fn run(o: &LogOptions<'_>) -> anyhow::Result<LogSummary> {
         ("service".to_string(), service.clone()),
         ("started_unix_ns".to_string(), dbc::realtime_ns().to_string()),
     ]);
-    if let (Some(c), Some(cfg)) = (o.config, &cfg) {
+    if let Some((c, cfg)) = &cfg {
         meta.insert("config_path".into(), c.display().to_string());
         meta.insert("config".into(), cfg.text.clone());
         meta.insert("controller".into(), cfg.law.bus_kind().name().to_string());

@@ -25,11 +25,8 @@ pub fn config(controller: &str, edits: &[(&str, toml::Value)]) -> DaemonConfig {
         ("control.controller", controller.into()),
         ("control.gains_yaw", format!("../../gains/default/{kind}_yaw.toml").into()),
         ("control.gains_lateral", format!("../../gains/default/{kind}_lateral.toml").into()),
-        // Lockstep on a shared machine: a few ms of wall-clock silence between ticks is the
-        // machine, not a fault; the cycle-counted stream timeout stays in force.
-        ("supervision.sensor_timeout_cycles", 100.into()),
-        ("supervision.overruns_per_100_to_failsafe", 100.into()),
     ];
+    all.extend(rig::sim::lockstep_edits());
     all.extend(edits.iter().cloned());
     DaemonConfig::load_with(&root().join("rig/config/default.toml"), &all).unwrap()
 }

@@ -5,13 +5,11 @@ set -eu
 # Whatever this case started in the background goes with it.
 trap 'kill $(jobs -p) 2>/dev/null || true' EXIT
 . "$ROOT/tests/vcan/lib.sh"
-# rig record says when its socket is bound; senders start then, not after a guessed sleep.
-ready() { wait_for 60 grep -q "^rig record: recording" "$1"; }
 src=$RESULTS/src.log
 # A source recording: the emulator on vcan0 for 2 s, recorded by rig record (candump format).
 "$RIG_BIN" record --bus socketcan:vcan0 --out "$src" --for 5 --rcvbuf 8388608 2> "$RESULTS/rec1.txt" &
 rec=$!
-ready "$RESULTS/rec1.txt"
+recorder_ready "$RESULTS/rec1.txt"
 "$PLANT_BIN" run --bus socketcan:vcan0 --clock realtime --duration 2 --vehicle "$ROOT/plant-emulator/vehicles/default.toml" > /dev/null
 wait "$rec"
 n=$(wc -l < "$src")
@@ -21,7 +19,7 @@ grep -v "recording" "$RESULTS/rec1.txt" | sed 's/^/FIGURE /'
 # canplayer plays it onto vcan1 (vcan1=vcan0); rig record captures it again.
 "$RIG_BIN" record --bus socketcan:vcan1 --out "$RESULTS/again.mcap" --count "$n" --for 120 --rcvbuf 8388608 2> "$RESULTS/rec2.txt" &
 rec=$!
-ready "$RESULTS/rec2.txt"
+recorder_ready "$RESULTS/rec2.txt"
 canplayer -I "$src" vcan1=vcan0
 wait "$rec"
 grep -v "recording" "$RESULTS/rec2.txt" | sed 's/^/FIGURE canplayer -> rig record: /'
@@ -54,7 +52,7 @@ PY
 # cangen at the sensor frame rate (2 frames/ms: gap 0.5 ms), 10000 frames, recorded with zero loss.
 "$RIG_BIN" record --bus socketcan:vcan0 --out "$RESULTS/cangen.mcap" --filter 100 --count 10000 --for 120 --rcvbuf 8388608 2> "$RESULTS/rec3.txt" &
 rec=$!
-ready "$RESULTS/rec3.txt"
+recorder_ready "$RESULTS/rec3.txt"
 cangen vcan0 -g 0.5 -n 10000 -I 100 -L 8 -D i
 wait "$rec"
 grep -v "recording" "$RESULTS/rec3.txt" | sed 's/^/FIGURE cangen -> rig record: /'
