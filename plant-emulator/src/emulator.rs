@@ -73,6 +73,8 @@ impl EmulatorConfig {
 pub struct Summary {
     /// Ticks simulated.
     pub ticks: u64,
+    /// Frames the bus accepted (sensor, feedback, status): what a recorder on the bus must hold.
+    pub frames_sent: u64,
     /// Valid commands applied.
     pub commands_ok: u64,
     /// Commands rejected by the E2E check.
@@ -99,9 +101,10 @@ impl std::fmt::Display for Summary {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         write!(
             f,
-            "plant-emulator: {} ticks ({:.3} s), commands ok {}, rejected {}, missed {}, fail-safe ticks {}, overruns {}, rx lost {}, tx errors {}, rx errors {}{}",
+            "plant-emulator: {} ticks ({:.3} s), frames sent {}, commands ok {}, rejected {}, missed {}, fail-safe ticks {}, overruns {}, rx lost {}, tx errors {}, rx errors {}{}",
             self.ticks,
             self.ticks as f64 / 1000.0,
+            self.frames_sent,
             self.commands_ok,
             self.commands_rejected,
             self.commands_missed,
@@ -314,8 +317,9 @@ impl Emulator {
             for f in &frames {
                 // Like a real sensor node: a refused frame (interface down) is counted, the
                 // vehicle goes on; the controller sees the gap as a sensor timeout.
-                if bus.send(f).await.is_err() {
-                    self.summary.tx_errors += 1;
+                match bus.send(f).await {
+                    Ok(()) => self.summary.frames_sent += 1,
+                    Err(_) => self.summary.tx_errors += 1,
                 }
             }
             match self.cfg.clock {

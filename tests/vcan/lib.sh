@@ -17,10 +17,30 @@ wait_for() { # wait_for SECONDS COMMAND...: polls every 0.2 s
   while [ $n -gt 0 ]; do "$@" && return 0; sleep 0.2; n=$((n - 1)); done
   return 1
 }
+not_ready() { echo "not ready within 60 s; $1 says:"; tail -n 20 "$1"; return 1; }
 # Receivers say when they are ready; start the sender then, not after a guessed sleep.
 logger_ready() { # logger_ready STDERR_FILE: rig log has subscribed (start the daemon after this)
-  wait_for 60 grep -q "^rig log: subscribed" "$1"
+  wait_for 60 grep -q "^rig log: subscribed" "$1" || not_ready "$1"
 }
 recorder_ready() { # recorder_ready STDERR_FILE: rig record's socket is bound
-  wait_for 60 grep -q "^rig record: recording" "$1"
+  wait_for 60 grep -q "^rig record: recording" "$1" || not_ready "$1"
+}
+daemon_ready() { # daemon_ready STDERR_FILE: rig run has its bus open (RUST_LOG at info, the default)
+  wait_for 60 grep -q "rig run started" "$1" || not_ready "$1"
+}
+injector_ready() { # injector_ready STDERR_FILE: rig inject has both buses open
+  wait_for 60 grep -q "^rig inject: .* -> " "$1" || not_ready "$1"
+}
+# Tools without a ready line (candump): the kernel lists every CAN receive filter per interface
+# in /proc/net/can/rcvlist_*; a new entry there means the new socket is bound.
+can_receivers() { # can_receivers IFACE: the receive filters bound on IFACE
+  cat /proc/net/can/rcvlist_* 2>/dev/null | awk -v d="$1" '$1 == d { n++ } END { print n + 0 }'
+}
+more_receivers() { [ "$(can_receivers "$1")" -gt "$2" ]; }
+listener_ready() { # listener_ready IFACE BEFORE: more than BEFORE filters are bound on IFACE
+  wait_for 60 more_receivers "$1" "$2" || { echo "no new receiver on $1 within 60 s"; return 1; }
+}
+has_lines() { [ "$(wc -l < "$1")" -ge "$2" ]; }
+caught_up() { # caught_up SECONDS FILE N: FILE has N lines (a capture caught up with its sender)
+  wait_for "$1" has_lines "$2" "$3"
 }

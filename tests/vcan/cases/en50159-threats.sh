@@ -16,7 +16,8 @@ daemon=$!
 "$RIG_BIN" inject --from socketcan:vcan1 --to socketcan:vcan0 --plan "$PLAN" --delay-ms 400 \
   > "$RESULTS/th-inject.txt" 2> "$RESULTS/th-inject-err.txt" &
 inject=$!
-sleep 2
+daemon_ready "$RESULTS/th-daemon.txt"
+injector_ready "$RESULTS/th-inject-err.txt"
 "$PLANT_BIN" run --bus socketcan:vcan1 --clock lockstep --lockstep-wait-ms 30 --duration 4.6 --seed 7 \
   --vehicle "$ROOT/plant-emulator/vehicles/default.toml" > "$RESULTS/th-emulator.txt"
 kill -INT "$inject"; inject_rc=0; wait "$inject" || inject_rc=$?

@@ -16,7 +16,7 @@ run_loop() { # run_loop NAME CONTROLLER IFACE, in a background subshell that cle
   logger_ready "$RESULTS/$1-log.txt"
   "$RIG_BIN" run --config "$RESULTS/$1.toml" 2> "$RESULTS/$1-daemon.txt" &
   local daemon=$!
-  sleep 2
+  daemon_ready "$RESULTS/$1-daemon.txt"
   "$PLANT_BIN" run --bus "socketcan:$3" --clock lockstep --duration 20 --seed 5 \
     --vehicle "$ROOT/plant-emulator/vehicles/default.toml" > "$RESULTS/$1-emulator.txt"
   kill -TERM "$daemon"; wait "$daemon"

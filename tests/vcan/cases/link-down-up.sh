@@ -8,7 +8,7 @@ trap 'kill $(jobs -p) 2>/dev/null || true; ip link set vcan0 up 2>/dev/null || t
 loop_config "$RESULTS/ld.toml" nonfragile_hinf 200
 RUST_LOG=info "$RIG_BIN" run --config "$RESULTS/ld.toml" 2> "$RESULTS/ld-daemon.txt" &
 daemon=$!
-sleep 1
+daemon_ready "$RESULTS/ld-daemon.txt"
 "$PLANT_BIN" run --bus socketcan:vcan0 --clock lockstep --lockstep-wait-ms 30 --duration 90 --seed 4 \
   --vehicle "$ROOT/plant-emulator/vehicles/default.toml" > "$RESULTS/ld-emulator.txt" 2>&1 &
 emu=$!

@@ -12,13 +12,15 @@ logger=$!
 logger_ready "$RESULTS/pf-log.txt"
 RUST_LOG=info "$RIG_BIN" run --config "$RESULTS/pf.toml" 2> "$RESULTS/pf-daemon.txt" &
 daemon=$!
-sleep 1
+daemon_ready "$RESULTS/pf-daemon.txt"
 "$PLANT_BIN" run --bus socketcan:vcan0 --clock lockstep --duration 60 --seed 2 \
   --vehicle "$ROOT/plant-emulator/vehicles/default.toml" > "$RESULTS/pf-emulator1.txt" &
 emu=$!
 wait_for 120 grep -q 'to="Active"' "$RESULTS/pf-daemon.txt"
+before=$(can_receivers vcan0)
 candump -r 8388608 -L vcan0,110:7FF > "$RESULTS/pf-commands.log" &
 dump=$!
+listener_ready vcan0 "$before"
 sleep 2
 kill -KILL "$logger"; wait "$logger" 2>/dev/null || true
 t_logger=$(date +%s.%N)

@@ -14,7 +14,7 @@ logger=$!
 logger_ready "$RESULTS/rt-log.txt"
 RUST_LOG=info "$RIG_BIN" run --config "$RESULTS/rt.toml" 2> "$RESULTS/rt-daemon.txt" &
 daemon=$!
-sleep 2
+daemon_ready "$RESULTS/rt-daemon.txt"
 "$PLANT_BIN" run --bus socketcan:vcan0 --clock realtime --duration 10 --seed 9 \
   --vehicle "$ROOT/plant-emulator/vehicles/default.toml" > "$RESULTS/rt-emulator.txt"
 kill -TERM "$daemon"; wait "$daemon"

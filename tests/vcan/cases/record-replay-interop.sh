@@ -6,15 +6,20 @@ set -eu
 trap 'kill $(jobs -p) 2>/dev/null || true' EXIT
 . "$ROOT/tests/vcan/lib.sh"
 src=$RESULTS/src.log
-# A source recording: the emulator on vcan0 for 2 s, recorded by rig record (candump format).
-"$RIG_BIN" record --bus socketcan:vcan0 --out "$src" --for 5 --rcvbuf 8388608 2> "$RESULTS/rec1.txt" &
+# A source recording: the emulator on vcan0 for 1 s of ticks (slower than real time in a TCG VM),
+# recorded by rig record (candump format) until the emulator is done, then stopped by SIGINT
+# (it drains the socket first): it holds every frame the emulator says it sent.
+"$RIG_BIN" record --bus socketcan:vcan0 --out "$src" --for 300 --rcvbuf 8388608 2> "$RESULTS/rec1.txt" &
 rec=$!
 recorder_ready "$RESULTS/rec1.txt"
-"$PLANT_BIN" run --bus socketcan:vcan0 --clock realtime --duration 2 --vehicle "$ROOT/plant-emulator/vehicles/default.toml" > /dev/null
+"$PLANT_BIN" run --bus socketcan:vcan0 --clock realtime --duration 1 --vehicle "$ROOT/plant-emulator/vehicles/default.toml" > "$RESULTS/emu1.txt"
+kill -INT "$rec"
 wait "$rec"
 n=$(wc -l < "$src")
+sent=$(sed -n 's/.*frames sent \([0-9]*\).*/\1/p' "$RESULTS/emu1.txt")
 grep -v "recording" "$RESULTS/rec1.txt" | sed 's/^/FIGURE /'
-[ "$n" -gt 1000 ]
+echo "FIGURE emulator: $sent frames sent, $n recorded"
+[ "$n" -eq "$sent" ] && [ "$n" -gt 1000 ]
 
 # canplayer plays it onto vcan1 (vcan1=vcan0); rig record captures it again.
 "$RIG_BIN" record --bus socketcan:vcan1 --out "$RESULTS/again.mcap" --count "$n" --for 120 --rcvbuf 8388608 2> "$RESULTS/rec2.txt" &
@@ -30,11 +35,12 @@ cmp "$RESULTS/src.frames" "$RESULTS/again.frames"
 echo "FIGURE canplayer -> rig record: $n frames bit-exact, same order"
 
 # rig replay onto vcan1, captured by candump -l: same frames; timing error printed.
+before=$(can_receivers vcan1)
 candump -r 8388608 -L vcan1 > "$RESULTS/replayed.log" &
 dump=$!
-sleep 1
+listener_ready vcan1 "$before"
 "$RIG_BIN" replay "$src" --map vcan1=vcan0 > "$RESULTS/replay.txt" 2>&1 || { cat "$RESULTS/replay.txt"; exit 1; }
-sleep 1
+caught_up 60 "$RESULTS/replayed.log" "$n" || true
 kill "$dump"; wait "$dump" 2>/dev/null || true
 sed 's/^/FIGURE /' "$RESULTS/replay.txt"
 cut -d' ' -f3 "$RESULTS/replayed.log" > "$RESULTS/replayed.frames"
