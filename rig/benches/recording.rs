@@ -2,7 +2,7 @@
 //! operation, and replay timing error, side by side in one run.
 #![allow(clippy::unwrap_used, clippy::expect_used)] // bench code: a panic is a failed run
 
-use std::time::{Duration, Instant};
+use std::time::Instant;
 
 use plant_emulator::emulator::{Clock, Emulator, EmulatorConfig};
 use plant_emulator::track::TrackKind;
@@ -88,15 +88,7 @@ fn main() {
 
     // Replay 5 s of traffic to an in-process bus nobody reads (the schedule is what is timed).
     let five: Vec<Recorded> = minute.iter().take_while(|r| r.t_ns < 5_000_000_000).cloned().collect();
-    let o = rig::recording::replay::ReplayOptions {
-        bus: Some("mem:bench-replay".into()),
-        map: vec![],
-        speed: 1.0,
-        loops: 1,
-        filter: vec![],
-        ignore_timestamps: false,
-        gap: Duration::from_millis(1),
-    };
+    let o = rig::recording::replay::ReplayOptions::onto("mem:bench-replay");
     let s = rig::recording::replay::run(&five, &o).unwrap();
     println!("replay 5 s at 1x:         {s}");
 }

@@ -113,7 +113,8 @@ enum Command {
         /// ID filter: hex IDs, comma-separated, each optionally ID:MASK.
         #[arg(long)]
         filter: Option<String>,
-        /// Start a new file every N MiB.
+        /// Start a new file every N MiB (files are NAME-0000.EXT, NAME-0001.EXT, ...; each
+        /// complete and indexed; an MCAP file ends within one chunk past the size).
         #[arg(long)]
         rotate_mb: Option<u64>,
         /// Start a new file every N seconds.

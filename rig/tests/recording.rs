@@ -178,15 +178,7 @@ fn record_replay_record_is_bit_exact_in_frames_and_order() {
     let out1 = tmp("pass1.mcap");
     let rec = recorder(&name, out1.clone(), n);
     std::thread::sleep(Duration::from_millis(200));
-    let o = ReplayOptions {
-        bus: Some(format!("mem:{name}")),
-        map: vec![],
-        speed: 1.0,
-        loops: 1,
-        filter: vec![],
-        ignore_timestamps: false,
-        gap: Duration::from_millis(1),
-    };
+    let o = ReplayOptions::onto(format!("mem:{name}"));
     let s1 = replay(&src, &o).unwrap();
     println!("replay 1: {s1}");
     let sum1 = rec.join().unwrap();
@@ -220,7 +212,133 @@ fn record_replay_record_is_bit_exact_in_frames_and_order() {
     rec.join().unwrap();
     println!("replay 4x, filter 100: {s3}; wall {:.0} ms for a {:.0} ms recording", wall.as_secs_f64() * 1e3, 2000.0);
     assert_eq!(s3.sent, sensors);
-    assert!(wall < Duration::from_millis(1000), "4x speed");
     let (got3, _) = rig::recording::read_frames(&out3).unwrap();
     assert!(got3.iter().all(|r| r.frame.id() == dbc::SensorFront::ID) && got3.len() as u64 == sensors);
+    // The speed factor, from the recorded timing: SensorFront comes every 1 ms, so 250 us
+    // apart at 4x (a median: one stall of a shared machine does not move it).
+    let mut g = gaps(&got3);
+    g.sort_unstable();
+    let median_us = g[g.len() / 2] as f64 / 1e3;
+    println!("replay 4x: median gap {median_us:.1} us between SensorFront frames (1000 us recorded)");
+    assert!((150.0..500.0).contains(&median_us), "{median_us} us");
+}
+
+/// Chunks of an MCAP file, from its summary.
+fn chunks(path: &std::path::Path) -> usize {
+    let bytes = std::fs::read(path).unwrap();
+    mcap::read::Summary::read(&bytes).unwrap().unwrap().chunk_indexes.len()
+}
+
+#[test]
+fn mcap_size_is_known_without_closing_chunks() {
+    // Rotation by size asks the size every 50 ms; asking must not close the open chunk.
+    let src = traffic(4000);
+    let (asked, quiet) = (tmp("asked.mcap"), tmp("quiet.mcap"));
+    let mut a = McapOut::create(&asked).unwrap();
+    let mut q = McapOut::create(&quiet).unwrap();
+    let mut last = 0;
+    for (k, r) in src.iter().enumerate() {
+        a.frame(r, false).unwrap();
+        q.frame(r, false).unwrap();
+        if k % 50 == 0 {
+            let now = a.bytes();
+            assert!(now >= last, "size went back: {now} < {last}");
+            last = now;
+        }
+    }
+    let before_finish = a.bytes();
+    a.finish().unwrap();
+    q.finish().unwrap();
+    let size = std::fs::metadata(&asked).unwrap().len();
+    let (ca, cq) = (chunks(&asked), chunks(&quiet));
+    println!(
+        "{} frames: {ca} chunks with the size asked {} times, {cq} without; size {before_finish} B before finish, {size} B after",
+        src.len(),
+        src.len() / 50 + 1
+    );
+    assert_eq!(ca, cq, "asking the size closed chunks");
+    assert!(before_finish > 0 && before_finish <= size);
+    assert_eq!(mcapfile::read(&asked).unwrap().frames.len(), src.len());
+}
+
+/// Records `mem:NAME` with rotation until `n` frames have arrived.
+fn rotating_recorder(
+    name: &str,
+    out: PathBuf,
+    n: u64,
+    rotate_bytes: Option<u64>,
+    rotate_every: Option<Duration>,
+) -> std::thread::JoinHandle<rig::recording::record::RecordSummary> {
+    let o = RecordOptions {
+        bus: format!("mem:{name}"),
+        out,
+        max_frames: Some(n),
+        duration: Some(Duration::from_secs(60)),
+        rotate_bytes,
+        rotate_every,
+        ..RecordOptions::default()
+    };
+    std::thread::spawn(move || {
+        let rt = tokio::runtime::Builder::new_current_thread().enable_all().build().unwrap();
+        rt.block_on(record(&o)).unwrap()
+    })
+}
+
+fn back_to_back(name: &str, gap_us: u64) -> ReplayOptions {
+    ReplayOptions {
+        ignore_timestamps: true,
+        gap: Duration::from_micros(gap_us),
+        ..ReplayOptions::onto(format!("mem:{name}"))
+    }
+}
+
+#[test]
+fn rotation_by_size_splits_mcap_files_without_losing_a_frame() {
+    let src = traffic(8000);
+    let n = src.len() as u64;
+    let name = format!("rot{}", std::process::id());
+    let limit = 48 * 1024;
+    let rec = rotating_recorder(&name, tmp("rot.mcap"), n, Some(limit), None);
+    std::thread::sleep(Duration::from_millis(200));
+    replay(&src, &back_to_back(&name, 40)).unwrap();
+    let s = rec.join().unwrap();
+    assert_eq!((s.frames, s.lost), (n, 0));
+    let sizes: Vec<u64> = s.files.iter().map(|f| std::fs::metadata(f).unwrap().len()).collect();
+    let names: Vec<String> = s.files.iter().map(|f| f.file_name().unwrap().to_string_lossy().into_owned()).collect();
+    println!("{n} frames in {} files {names:?}, sizes {sizes:?} B (limit {limit} B)", s.files.len());
+    assert!(s.files.len() >= 3, "{names:?}");
+    assert_eq!(names[0], "rot-0000.mcap");
+    // Every file but the last reached the limit; each is a complete, indexed MCAP.
+    assert!(sizes[..sizes.len() - 1].iter().all(|&b| b >= limit), "{sizes:?}");
+    let mut all = Vec::new();
+    for f in &s.files {
+        let c = mcapfile::read(f).unwrap();
+        assert!(c.truncated.is_none(), "{}: {:?}", f.display(), c.truncated);
+        assert!(c.metadata.iter().any(|(k, _)| k == "railrig.recorder.counts"), "{}", f.display());
+        all.extend(c.frames.into_iter().map(|r| r.frame));
+    }
+    assert_eq!(all, src.iter().map(|r| r.frame).collect::<Vec<_>>(), "same frames, same order, across the files");
+}
+
+#[test]
+fn rotation_by_time_splits_candump_logs_without_losing_a_frame() {
+    let src = traffic(3000);
+    let n = src.len() as u64;
+    let name = format!("rott{}", std::process::id());
+    let rec = rotating_recorder(&name, tmp("rot.log"), n, None, Some(Duration::from_millis(300)));
+    std::thread::sleep(Duration::from_millis(200));
+    // About 1.3 s of traffic: four or five files of 300 ms.
+    replay(&src, &back_to_back(&name, 200)).unwrap();
+    let s = rec.join().unwrap();
+    assert_eq!((s.frames, s.lost), (n, 0));
+    let mut all = Vec::new();
+    let mut per_file = Vec::new();
+    for f in &s.files {
+        let (frames, _) = rig::recording::read_frames(f).unwrap();
+        per_file.push(frames.len());
+        all.extend(frames.into_iter().map(|r| r.frame));
+    }
+    println!("{n} frames in {} candump logs of {per_file:?} frames", s.files.len());
+    assert!(s.files.len() >= 2, "{per_file:?}");
+    assert_eq!(all, src.iter().map(|r| r.frame).collect::<Vec<_>>(), "same frames, same order, across the files");
 }

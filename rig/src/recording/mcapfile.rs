@@ -17,8 +17,10 @@
 
 use std::collections::BTreeMap;
 use std::fs::File;
-use std::io::{BufWriter, Seek, Write};
+use std::io::{BufWriter, Seek, SeekFrom, Write};
 use std::path::{Path, PathBuf};
+use std::sync::Arc;
+use std::sync::atomic::{AtomicU64, Ordering};
 
 use dbc::{CanFrame, CanId, MessageSpec};
 use serde::{Deserialize, Serialize};
@@ -197,10 +199,46 @@ fn decoded_schema(spec: &MessageSpec) -> String {
     .to_string()
 }
 
+/// A writer that knows how far the file reaches, so that rotation by size can ask without a
+/// flush (an MCAP flush closes the open chunk: asking every 50 ms made 50 ms chunks).
+/// (The writer owns it; the count is shared because `mcap::Writer` does not lend it back.)
+struct Counted<W> {
+    inner: W,
+    pos: u64,
+    end: Arc<AtomicU64>,
+}
+
+impl<W> Counted<W> {
+    fn new(inner: W, end: Arc<AtomicU64>) -> Self {
+        Self { inner, pos: 0, end }
+    }
+}
+
+impl<W: Write> Write for Counted<W> {
+    fn write(&mut self, buf: &[u8]) -> std::io::Result<usize> {
+        let n = self.inner.write(buf)?;
+        self.pos += n as u64;
+        self.end.fetch_max(self.pos, Ordering::Relaxed);
+        Ok(n)
+    }
+    fn flush(&mut self) -> std::io::Result<()> {
+        self.inner.flush()
+    }
+}
+
+impl<W: Seek> Seek for Counted<W> {
+    fn seek(&mut self, to: SeekFrom) -> std::io::Result<u64> {
+        self.pos = self.inner.seek(to)?;
+        self.end.fetch_max(self.pos, Ordering::Relaxed);
+        Ok(self.pos)
+    }
+}
+
 /// The MCAP writer of railrig's recordings.
 pub struct McapOut {
     path: PathBuf,
-    w: mcap::Writer<BufWriter<File>>,
+    w: mcap::Writer<Counted<BufWriter<File>>>,
+    end: Arc<AtomicU64>,
     seq: u32,
     state_channel: Option<u16>,
     plant_channel: Option<u16>,
@@ -219,16 +257,18 @@ impl McapOut {
     /// Creates the file (zstd chunks of 256 KiB).
     pub fn create(path: &Path) -> Result<Self, FileError> {
         let f = File::create(path).map_err(|error| FileError::Io { path: path.into(), error })?;
+        let end = Arc::new(AtomicU64::new(0));
         let w = mcap::WriteOptions::new()
             .compression(Some(mcap::Compression::Zstd))
             .chunk_size(Some(256 * 1024))
             .profile("")
             .library(format!("railrig rig {}", env!("CARGO_PKG_VERSION")))
-            .create(BufWriter::new(f))
+            .create(Counted::new(BufWriter::new(f), end.clone()))
             .map_err(|e| mcap_err(path, e))?;
         Ok(Self {
             path: path.into(),
             w,
+            end,
             seq: 0,
             state_channel: None,
             plant_channel: None,
@@ -375,11 +415,10 @@ impl McapOut {
         Ok(())
     }
 
-    /// Bytes written so far (for rotation).
-    pub fn bytes(&mut self) -> u64 {
-        self.w.flush().ok();
-        let path = self.path.clone();
-        std::fs::metadata(path).map(|m| m.len()).unwrap_or(0)
+    /// Bytes in the file so far (for rotation), without closing the open chunk: a rotated
+    /// file ends at most one chunk (256 KiB before compression) past the limit.
+    pub fn bytes(&self) -> u64 {
+        self.end.load(Ordering::Relaxed)
     }
 
     /// Writes the summary and index and closes the file.
@@ -387,8 +426,7 @@ impl McapOut {
         self.w.finish().map_err(|e| mcap_err(&self.path, e))?;
         let mut inner = self.w.into_inner();
         inner.flush().map_err(|error| FileError::Io { path: self.path.clone(), error })?;
-        inner.get_mut().sync_all().map_err(|error| FileError::Io { path: self.path.clone(), error })?;
-        let _ = inner.stream_position();
+        inner.inner.get_mut().sync_all().map_err(|error| FileError::Io { path: self.path.clone(), error })?;
         Ok(())
     }
 }

@@ -32,6 +32,21 @@ pub struct ReplayOptions {
     pub gap: Duration,
 }
 
+impl ReplayOptions {
+    /// Everything onto one bus, once, at the recorded timing.
+    pub fn onto(bus: impl Into<String>) -> Self {
+        Self {
+            bus: Some(bus.into()),
+            map: vec![],
+            speed: 1.0,
+            loops: 1,
+            filter: vec![],
+            ignore_timestamps: false,
+            gap: Duration::from_millis(1),
+        }
+    }
+}
+
 /// Timing and counts of a replay.
 #[derive(Debug, Clone, Default, PartialEq)]
 pub struct ReplaySummary {
