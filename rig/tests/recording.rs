@@ -139,17 +139,7 @@ fn bad_files_are_clear_errors() {
 
 /// Records `mem:NAME` in a thread until `n` frames have arrived.
 fn recorder(name: &str, out: PathBuf, n: u64) -> std::thread::JoinHandle<rig::recording::record::RecordSummary> {
-    let o = RecordOptions {
-        bus: format!("mem:{name}"),
-        out,
-        max_frames: Some(n),
-        duration: Some(Duration::from_secs(60)),
-        ..RecordOptions::default()
-    };
-    std::thread::spawn(move || {
-        let rt = tokio::runtime::Builder::new_current_thread().enable_all().build().unwrap();
-        rt.block_on(record(&o)).unwrap()
-    })
+    rotating_recorder(name, out, n, None, None)
 }
 
 fn gaps(f: &[Recorded]) -> Vec<i64> {
@@ -261,7 +251,7 @@ fn mcap_size_is_known_without_closing_chunks() {
     assert_eq!(mcapfile::read(&asked).unwrap().frames.len(), src.len());
 }
 
-/// Records `mem:NAME` with rotation until `n` frames have arrived.
+/// Records `mem:NAME` in a thread, rotating as told, until `n` frames have arrived.
 fn rotating_recorder(
     name: &str,
     out: PathBuf,

@@ -40,6 +40,20 @@ more_receivers() { [ "$(can_receivers "$1")" -gt "$2" ]; }
 listener_ready() { # listener_ready IFACE BEFORE: more than BEFORE filters are bound on IFACE
   wait_for 60 more_receivers "$1" "$2" || { echo "no new receiver on $1 within 60 s"; return 1; }
 }
+# candump in the background, returned once its socket is bound; its pid in DUMP. A large
+# receive buffer: candump in a TCG VM writing to the shared folder is slower than 3 kHz.
+candump_start() { # candump_start OUT IFACE[,FILTER]...
+  local out=$1; shift
+  local iface=${1%%,*} before
+  before=$(can_receivers "$iface")
+  candump -r 8388608 -L "$@" > "$out" &
+  DUMP=$!
+  listener_ready "$iface" "$before"
+}
+candump_stop() { kill "$DUMP"; wait "$DUMP" 2>/dev/null || true; }
+frames_sent() { # frames_sent FILE: N of the emulator summary's "frames sent N"
+  sed -n 's/.*frames sent \([0-9]*\).*/\1/p' "$1"
+}
 has_lines() { [ "$(wc -l < "$1")" -ge "$2" ]; }
 caught_up() { # caught_up SECONDS FILE N: FILE has N lines (a capture caught up with its sender)
   wait_for "$1" has_lines "$2" "$3"

@@ -4,13 +4,9 @@
 set -eu
 . "$ROOT/tests/vcan/lib.sh"
 log=$RESULTS/emulator-capture.log
-# A large receive buffer: candump in a TCG VM writing to the shared folder is slower than 3 kHz.
-before=$(can_receivers vcan0)
-candump -r 8388608 -L vcan0 > "$log" &
-dump=$!
-listener_ready vcan0 "$before"
+candump_start "$log" vcan0
 "$PLANT_BIN" run --bus socketcan:vcan0 --clock realtime --duration 2 --vehicle "$ROOT/plant-emulator/vehicles/default.toml" | tee "$RESULTS/emulator-summary.txt"
-caught_up 60 "$log" "$(sed -n 's/.*frames sent \([0-9]*\).*/\1/p' "$RESULTS/emulator-summary.txt")" || true
-kill "$dump"; wait "$dump" 2>/dev/null || true
+caught_up 60 "$log" "$(frames_sent "$RESULTS/emulator-summary.txt")" || true
+candump_stop
 sed 's/^/FIGURE /' "$RESULTS/emulator-summary.txt"
 "$PY" "$ROOT/tests/vcan/check_emulator_capture.py" "$ROOT/dbc/railrig.dbc" "$log" 2000

@@ -17,10 +17,7 @@ daemon_ready "$RESULTS/pf-daemon.txt"
   --vehicle "$ROOT/plant-emulator/vehicles/default.toml" > "$RESULTS/pf-emulator1.txt" &
 emu=$!
 wait_for 120 grep -q 'to="Active"' "$RESULTS/pf-daemon.txt"
-before=$(can_receivers vcan0)
-candump -r 8388608 -L vcan0,110:7FF > "$RESULTS/pf-commands.log" &
-dump=$!
-listener_ready vcan0 "$before"
+candump_start "$RESULTS/pf-commands.log" vcan0,110:7FF
 sleep 2
 kill -KILL "$logger"; wait "$logger" 2>/dev/null || true
 t_logger=$(date +%s.%N)
@@ -29,7 +26,7 @@ grep -E 'mode change' "$RESULTS/pf-daemon.txt" | tail -2 | sed 's/^/FIGURE befor
 t_emu=$(date +%s.%N)
 kill -KILL "$emu"; wait "$emu" 2>/dev/null || true
 sleep 2
-kill "$dump"; wait "$dump" 2>/dev/null || true
+candump_stop
 # After the kill the daemon's commands are FailSafe at 0.6 A, about 10 per second.
 "$PY" - "$ROOT/dbc/railrig.dbc" "$RESULTS/pf-commands.log" "$t_logger" "$t_emu" <<'PY'
 import sys, cantools

@@ -16,7 +16,7 @@ recorder_ready "$RESULTS/rec1.txt"
 kill -INT "$rec"
 wait "$rec"
 n=$(wc -l < "$src")
-sent=$(sed -n 's/.*frames sent \([0-9]*\).*/\1/p' "$RESULTS/emu1.txt")
+sent=$(frames_sent "$RESULTS/emu1.txt")
 grep -v "recording" "$RESULTS/rec1.txt" | sed 's/^/FIGURE /'
 echo "FIGURE emulator: $sent frames sent, $n recorded"
 [ "$n" -eq "$sent" ] && [ "$n" -gt 1000 ]
@@ -35,13 +35,10 @@ cmp "$RESULTS/src.frames" "$RESULTS/again.frames"
 echo "FIGURE canplayer -> rig record: $n frames bit-exact, same order"
 
 # rig replay onto vcan1, captured by candump -l: same frames; timing error printed.
-before=$(can_receivers vcan1)
-candump -r 8388608 -L vcan1 > "$RESULTS/replayed.log" &
-dump=$!
-listener_ready vcan1 "$before"
+candump_start "$RESULTS/replayed.log" vcan1
 "$RIG_BIN" replay "$src" --map vcan1=vcan0 > "$RESULTS/replay.txt" 2>&1 || { cat "$RESULTS/replay.txt"; exit 1; }
 caught_up 60 "$RESULTS/replayed.log" "$n" || true
-kill "$dump"; wait "$dump" 2>/dev/null || true
+candump_stop
 sed 's/^/FIGURE /' "$RESULTS/replay.txt"
 cut -d' ' -f3 "$RESULTS/replayed.log" > "$RESULTS/replayed.frames"
 cmp "$RESULTS/src.frames" "$RESULTS/replayed.frames" || { wc -l "$RESULTS/src.frames" "$RESULTS/replayed.frames"; diff "$RESULTS/src.frames" "$RESULTS/replayed.frames" | head; exit 1; }

@@ -3,13 +3,9 @@
 set -eu
 . "$ROOT/tests/vcan/lib.sh"
 log=$RESULTS/tour-capture.log
-# A large receive buffer: candump in a TCG VM writing to the shared folder is slower than 3 kHz.
-before=$(can_receivers vcan0)
-candump -r 8388608 -L vcan0 > "$log" &
-dump=$!
-listener_ready vcan0 "$before"
+candump_start "$log" vcan0
 "$RIG_BIN" tour --bus socketcan:vcan0
 # One frame per DBC message; candump has written them all before it is stopped.
 caught_up 30 "$log" "$(grep -c '^BO_ ' "$ROOT/dbc/railrig.dbc")" || true
-kill "$dump"; wait "$dump" 2>/dev/null || true
+candump_stop
 "$PY" "$ROOT/tests/vcan/check_tour_capture.py" "$ROOT/dbc/railrig.dbc" "$log"
