@@ -52,7 +52,8 @@ enum Command {
     /// Log the daemon's RigState stream to MCAP (zstd chunks, JSON schema'd channel /rig/state).
     ///
     /// Starts before or after the daemon and follows it across restarts; lost samples are
-    /// counted and recorded; SIGINT/SIGTERM finish a valid, indexed file.
+    /// counted and recorded; SIGINT/SIGTERM write what is still queued (even if the daemon has
+    /// exited), then finish a valid, indexed file.
     ///
     /// Example: rig log --out run.mcap --config rig/config/default.toml
     Log {

@@ -106,3 +106,35 @@ fn a_killed_logger_leaves_every_complete_record() {
     assert!(c.states.iter().enumerate().all(|(k, (_, s))| s.cycle == k as u64));
     assert!(c.truncated.is_some(), "no summary: the reader says where it stopped");
 }
+
+/// The daemon's last states are published just before its process exits, and a script stops
+/// the logger right after: whatever was queued for the logger must still reach the file. After
+/// half a second of normal logging the logger is frozen (SIGSTOP) while 3000 more states are
+/// published and the publisher is dropped, then told to stop and thawed, so nothing of this is
+/// left to timing.
+#[test]
+fn states_queued_when_the_logger_stops_reach_the_file() {
+    let service = format!("railrig/test/logdrain/{}", std::process::id());
+    let out = dir().join("drain.mcap");
+    let (mut child, _err) = logger(&service, &out, &[]);
+    let pid = child.id().to_string();
+    let signal = |sig: &str| assert!(Command::new("kill").args([sig, &pid]).status().unwrap().success());
+    let mut p = StatePublisher::new(&service).unwrap();
+    publish(&mut p, 0, 500, 1000.0);
+    signal("-STOP");
+    publish(&mut p, 500, 3000, 20_000.0);
+    assert_eq!(p.counts(), (3500, 0));
+    drop(p); // the publisher's process is gone
+    signal("-INT");
+    signal("-CONT");
+    assert!(child.wait().unwrap().success());
+    let c = mcapfile::read(&out).unwrap();
+    let counts = &c.metadata.iter().find(|(n, _)| n == "railrig.logger.counts").unwrap().1;
+    println!(
+        "stopped with 3000 queued after the publisher left: {} of 3500 in the file, counts {counts:?}",
+        c.states.len()
+    );
+    assert_eq!(c.states.len(), 3500, "{counts:?}");
+    assert!(c.states.iter().enumerate().all(|(k, (_, s))| s.cycle == k as u64));
+    assert_eq!(counts["missed"], "0");
+}

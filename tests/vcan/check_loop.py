@@ -36,9 +36,10 @@ for name in ("passive", "nonfragile"):
         meta = {m.name: m.metadata for m in r.iter_metadata()}
     seq = [s["cycle"] for s in states]
     assert seq == list(range(seq[0], seq[0] + len(seq))), f"{name}: gaps in the cycle numbers"
-    # The last state (the shutdown cycle's) is published just before the daemon exits; in the
-    # VM the logger sometimes does not take it before the publisher's process is gone (noted in
-    # the issue). Every other cycle must be there, in order.
+    # Allowed: the shutdown cycle's state missing. It was missing once in the VM (stop 10, with
+    # a 1 s wait before the logger was stopped); the cause was not found: a delivered state
+    # survives the daemon's exit and `rig log` now drains its queue when stopped (both checked
+    # by rig/tests/log_mcap.rs). Every other cycle must be there, in order.
     assert seq[0] == 0 and len(seq) in (cycles, cycles - 1), f"{name}: {len(seq)} states for {cycles} daemon cycles"
     assert meta["railrig.logger.counts"]["missed"] == "0", meta
     print(f"{name}: {len(states)} RigStates for {cycles} cycles, none missed; lateral r.m.s. {rms}")

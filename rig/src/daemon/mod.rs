@@ -186,9 +186,8 @@ pub async fn serve(cfg: &DaemonConfig) -> anyhow::Result<String> {
     sd.ready();
     run::run(&mut core, &mut bus, &mut SinkRef(sink.as_mut()), &mut sd, termination()).await;
     sd.stopping();
-    // The last (shutdown) state lives in this process's shared memory: give subscribers a
-    // moment to take it before the publisher goes.
-    tokio::time::sleep(std::time::Duration::from_millis(100)).await;
+    // No linger for subscribers: a state already delivered stays receivable after this
+    // process (the publisher) is gone (rig/tests/log_mcap.rs checks it).
     Ok(summary(&core, sink.as_ref()))
 }
 

@@ -70,13 +70,14 @@ pub fn run(o: &LogOptions<'_>) -> anyhow::Result<LogSummary> {
     let start = Instant::now();
     let mut written = 0u64;
     tracing::info!(out = %o.out.display(), service = o.service, "rig log started");
+    let full = |written: u64| o.max_states.is_some_and(|m| written >= m);
     'outer: while !stop.load(Ordering::Relaxed) && o.duration.is_none_or(|d| start.elapsed() < d) {
         let mut got = false;
         while let Some(s) = sub.try_next()? {
             out.state(super::to_wall(s.t_sensor_ns, offset), &s)?;
             written += 1;
             got = true;
-            if o.max_states.is_some_and(|m| written >= m) {
+            if full(written) {
                 break 'outer;
             }
         }
@@ -84,6 +85,17 @@ pub fn run(o: &LogOptions<'_>) -> anyhow::Result<LogSummary> {
         if !got {
             std::thread::sleep(Duration::from_micros(500));
         }
+    }
+    // Told to stop: what is already queued was published before the stop and belongs in the
+    // file (the daemon's last states, taken even after its process is gone). At most one
+    // buffer's worth, so a daemon still publishing cannot keep the logger from finishing.
+    for _ in 0..crate::publish::SUBSCRIBER_BUFFER {
+        if full(written) {
+            break;
+        }
+        let Some(s) = sub.try_next()? else { break };
+        out.state(super::to_wall(s.t_sensor_ns, offset), &s)?;
+        written += 1;
     }
     let (received, missed, restarts) = sub.counts();
     out.metadata(

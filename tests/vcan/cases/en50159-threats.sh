@@ -22,7 +22,6 @@ injector_ready "$RESULTS/th-inject-err.txt"
   --vehicle "$ROOT/plant-emulator/vehicles/default.toml" > "$RESULTS/th-emulator.txt"
 kill -INT "$inject"; inject_rc=0; wait "$inject" || inject_rc=$?
 kill -TERM "$daemon"; wait "$daemon"
-sleep 1
 kill -INT "$logger"; wait "$logger"
 sed 's/^/FIGURE emulator: /' "$RESULTS/th-emulator.txt"
 sed 's/^/FIGURE /' "$RESULTS/th-inject-err.txt"

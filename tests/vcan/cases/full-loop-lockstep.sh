@@ -20,7 +20,6 @@ run_loop() { # run_loop NAME CONTROLLER IFACE, in a background subshell that cle
   "$PLANT_BIN" run --bus "socketcan:$3" --clock lockstep --duration 20 --seed 5 \
     --vehicle "$ROOT/plant-emulator/vehicles/default.toml" > "$RESULTS/$1-emulator.txt"
   kill -TERM "$daemon"; wait "$daemon"
-  sleep 1
   kill -INT "$logger"; wait "$logger"
   sed "s/^/FIGURE $1: /" "$RESULTS/$1-emulator.txt"
   grep -E "^cycles|latency|sensor frames" "$RESULTS/$1-daemon.txt" | sed "s/^/FIGURE $1 daemon: /"

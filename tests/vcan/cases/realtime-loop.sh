@@ -18,7 +18,6 @@ daemon_ready "$RESULTS/rt-daemon.txt"
 "$PLANT_BIN" run --bus socketcan:vcan0 --clock realtime --duration 10 --seed 9 \
   --vehicle "$ROOT/plant-emulator/vehicles/default.toml" > "$RESULTS/rt-emulator.txt"
 kill -TERM "$daemon"; wait "$daemon"
-sleep 1
 kill -INT "$logger"; wait "$logger"
 sed 's/^/FIGURE emulator: /' "$RESULTS/rt-emulator.txt"
 grep -E "^cycles|^sensor frames|^E2E by kind|^latency|^compute" "$RESULTS/rt-daemon.txt" | sed 's/^/FIGURE daemon: /'
