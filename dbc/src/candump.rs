@@ -259,12 +259,19 @@ pub fn format_line(out: &mut impl fmt::Write, t_ns: u64, iface: &str, frame: &Ca
 pub struct CandumpWriter<W: Write> {
     inner: W,
     line: String,
+    bytes: u64,
 }
 
 impl<W: Write> CandumpWriter<W> {
     /// A writer; wrap files in a `BufWriter`.
     pub fn new(inner: W) -> Self {
-        Self { inner, line: String::with_capacity(64) }
+        Self { inner, line: String::with_capacity(64), bytes: 0 }
+    }
+
+    /// Bytes written so far, buffered or not: the file's size once flushed (rotation by size
+    /// needs it per frame, without a flush and a `stat` each time).
+    pub fn bytes(&self) -> u64 {
+        self.bytes
     }
 
     /// Writes one record (microsecond resolution, as candump).
@@ -273,7 +280,9 @@ impl<W: Write> CandumpWriter<W> {
         // Writing into a String cannot fail.
         let _ = format_line(&mut self.line, t_ns, iface, frame);
         self.line.push('\n');
-        self.inner.write_all(self.line.as_bytes())
+        self.inner.write_all(self.line.as_bytes())?;
+        self.bytes += self.line.len() as u64;
+        Ok(())
     }
 
     /// Flushes the inner writer (a recorder does it once a second, so a killed one loses
@@ -305,6 +314,19 @@ mod tests {
         let mut s = String::new();
         format_line(&mut s, r.t_ns, r.iface, &r.frame).unwrap();
         assert_eq!(s, GOLDEN);
+    }
+
+    #[test]
+    fn writer_counts_the_bytes_it_wrote() {
+        let r = parse_line(GOLDEN).unwrap();
+        let mut w = CandumpWriter::new(Vec::new());
+        for _ in 0..3 {
+            w.write(r.t_ns, r.iface, &r.frame).unwrap();
+        }
+        let n = w.bytes();
+        let out = w.into_inner().unwrap();
+        assert_eq!(n, out.len() as u64);
+        assert_eq!(n, 3 * (GOLDEN.len() as u64 + 1));
     }
 
     #[test]

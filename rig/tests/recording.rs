@@ -311,6 +311,36 @@ fn rotation_by_size_splits_mcap_files_without_losing_a_frame() {
 }
 
 #[test]
+fn rotation_by_size_cuts_candump_logs_at_the_first_line_past_the_limit() {
+    let src = traffic(2000);
+    let n = src.len() as u64;
+    let name = format!("rotc{}", std::process::id());
+    let limit = 32 * 1024;
+    let rec = rotating_recorder(&name, tmp("rotc.log"), n, Some(limit), None);
+    std::thread::sleep(Duration::from_millis(200));
+    replay(&src, &back_to_back(&name, 40)).unwrap();
+    let s = rec.join().unwrap();
+    assert_eq!((s.frames, s.lost), (n, 0));
+    let sizes: Vec<u64> = s.files.iter().map(|f| std::fs::metadata(f).unwrap().len()).collect();
+    println!("{n} frames in {} candump logs, sizes {sizes:?} B (limit {limit} B)", s.files.len());
+    assert!(s.files.len() >= 3, "{sizes:?}");
+    // The byte count is exact: a file is cut by the line that takes it past the limit, so it
+    // ends less than one line beyond it.
+    let longest =
+        s.files.iter().flat_map(|f| std::fs::read_to_string(f).unwrap().lines().map(str::len).collect::<Vec<_>>());
+    let line = longest.max().unwrap() as u64 + 1;
+    assert!(
+        sizes[..sizes.len() - 1].iter().all(|&b| (limit..limit + line).contains(&b)),
+        "{sizes:?}, lines up to {line} B"
+    );
+    let mut all = Vec::new();
+    for f in &s.files {
+        all.extend(rig::recording::read_frames(f).unwrap().0.into_iter().map(|r| r.frame));
+    }
+    assert_eq!(all, src.iter().map(|r| r.frame).collect::<Vec<_>>(), "same frames, same order, across the files");
+}
+
+#[test]
 fn rotation_by_time_splits_candump_logs_without_losing_a_frame() {
     let src = traffic(3000);
     let n = src.len() as u64;

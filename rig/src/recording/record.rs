@@ -103,13 +103,10 @@ impl Sink {
         Ok(())
     }
 
-    fn bytes(&mut self) -> u64 {
+    fn bytes(&self) -> u64 {
         match self {
             Sink::Mcap(m) => m.bytes(),
-            Sink::Candump(w, p) => {
-                let _ = w.flush();
-                std::fs::metadata(p).map(|m| m.len()).unwrap_or(0)
-            }
+            Sink::Candump(w, _) => w.bytes(),
         }
     }
 
@@ -153,17 +150,13 @@ pub async fn run(o: &RecordOptions) -> anyhow::Result<RecordSummary> {
     };
     let iface = iface_name(&o.bus);
     let rotating = o.rotate_bytes.is_some() || o.rotate_every.is_some();
-    let mut k = 0;
-    let mut path = numbered(&o.out, k, rotating);
-    let mut sink = Sink::open(&path, &o.bus)?;
-    let mut s = RecordSummary { files: vec![path.clone()], ..Default::default() };
+    let mut sink = Sink::open(&numbered(&o.out, 0, rotating), &o.bus)?;
+    let mut s = RecordSummary { files: vec![numbered(&o.out, 0, rotating)], ..Default::default() };
     // Scripts start the sender on this line: from here on no frame is missed.
-    eprintln!("rig record: recording {iface} to {}", path.display());
+    eprintln!("rig record: recording {iface} to {}", s.files[0].display());
     let offset = super::wall_offset_ns();
     let start = tokio::time::Instant::now();
-    let mut file_start = start;
-    let mut file_frames = 0u64;
-    let mut file_lost = 0u64;
+    let mut file = FileCounts { start, frames: 0, lost: 0 };
     let mut tick = tokio::time::interval(Duration::from_millis(50));
     loop {
         if stop.load(Ordering::Relaxed)
@@ -182,29 +175,24 @@ pub async fn run(o: &RecordOptions) -> anyhow::Result<RecordSummary> {
                     let rec = Recorded { t_ns: super::to_wall(tf.t_ns, offset), iface: iface.clone(), frame: tf.frame };
                     sink.write(&rec, o.decoded)?;
                     s.frames += 1;
-                    file_frames += 1;
+                    file.frames += 1;
+                    // Checked per frame (a counter read): a file ends with the frame that took
+                    // it past the limit, however busy the bus.
+                    if o.rotate_bytes.is_some_and(|b| sink.bytes() >= b) {
+                        next_file(o, &mut sink, &mut s, &mut file)?;
+                    }
                 }
                 Err(BusError::RxOverflow { dropped, .. }) => {
                     s.lost += dropped;
-                    file_lost += dropped;
+                    file.lost += dropped;
                     tracing::warn!(dropped, total = s.lost, "receive overflow: frames lost before they reached rig record");
                 }
                 Err(e) => return Err(e.into()),
             },
             _ = tick.tick() => {
                 sink.flush(dbc::monotonic_ns())?;
-                let big = o.rotate_bytes.is_some_and(|b| sink.bytes() >= b);
-                let old = o.rotate_every.is_some_and(|d| file_start.elapsed() >= d);
-                if big || old {
-                    let next = numbered(&o.out, k + 1, true);
-                    let fresh = Sink::open(&next, &o.bus)?;
-                    std::mem::replace(&mut sink, fresh).finish(file_lost, file_frames)?;
-                    k += 1;
-                    path = next;
-                    s.files.push(path.clone());
-                    file_start = tokio::time::Instant::now();
-                    file_frames = 0;
-                    file_lost = 0;
+                if o.rotate_every.is_some_and(|d| file.start.elapsed() >= d) {
+                    next_file(o, &mut sink, &mut s, &mut file)?;
                 }
             }
         }
@@ -217,9 +205,26 @@ pub async fn run(o: &RecordOptions) -> anyhow::Result<RecordSummary> {
                 o.decoded,
             )?;
             s.frames += 1;
-            file_frames += 1;
+            file.frames += 1;
         }
     }
-    sink.finish(file_lost, file_frames)?;
+    sink.finish(file.lost, file.frames)?;
     Ok(s)
+}
+
+/// What the open file of a rotation holds (its counts go into its own metadata).
+struct FileCounts {
+    start: tokio::time::Instant,
+    frames: u64,
+    lost: u64,
+}
+
+/// Finishes the open file and opens the next number.
+fn next_file(o: &RecordOptions, sink: &mut Sink, s: &mut RecordSummary, file: &mut FileCounts) -> anyhow::Result<()> {
+    let next = numbered(&o.out, s.files.len(), true);
+    let fresh = Sink::open(&next, &o.bus)?;
+    std::mem::replace(sink, fresh).finish(file.lost, file.frames)?;
+    s.files.push(next);
+    *file = FileCounts { start: tokio::time::Instant::now(), frames: 0, lost: 0 };
+    Ok(())
 }
