@@ -115,7 +115,8 @@ enum Command {
         #[arg(long)]
         filter: Option<String>,
         /// Start a new file every N MiB (files are NAME-0000.EXT, NAME-0001.EXT, ...; each
-        /// complete and indexed; an MCAP file ends within one chunk past the size).
+        /// complete and indexed; a candump log ends within one line past the size, an MCAP file
+        /// within one compressed chunk).
         #[arg(long)]
         rotate_mb: Option<u64>,
         /// Start a new file every N seconds.
