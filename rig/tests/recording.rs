@@ -11,7 +11,7 @@ use plant_emulator::emulator::{Clock, Emulator, EmulatorConfig};
 use plant_emulator::track::TrackKind;
 use plant_emulator::{LateralDampers, PlantConfig, Vehicle};
 use rig::recording::mcapfile::{self, McapOut, Recorded};
-use rig::recording::record::{RecordOptions, run as record};
+use rig::recording::record::{RecordOptions, RecordSummary, run as record};
 use rig::recording::replay::{ReplayOptions, run as replay};
 use rig::state::RigState;
 
@@ -138,7 +138,7 @@ fn bad_files_are_clear_errors() {
 }
 
 /// Records `mem:NAME` in a thread until `n` frames have arrived.
-fn recorder(name: &str, out: PathBuf, n: u64) -> std::thread::JoinHandle<rig::recording::record::RecordSummary> {
+fn recorder(name: &str, out: PathBuf, n: u64) -> std::thread::JoinHandle<RecordSummary> {
     rotating_recorder(name, out, n, None, None)
 }
 
@@ -258,7 +258,7 @@ fn rotating_recorder(
     n: u64,
     rotate_bytes: Option<u64>,
     rotate_every: Option<Duration>,
-) -> std::thread::JoinHandle<rig::recording::record::RecordSummary> {
+) -> std::thread::JoinHandle<RecordSummary> {
     let o = RecordOptions {
         bus: format!("mem:{name}"),
         out,
@@ -282,47 +282,57 @@ fn back_to_back(name: &str, gap_us: u64) -> ReplayOptions {
     }
 }
 
-#[test]
-fn rotation_by_size_splits_mcap_files_without_losing_a_frame() {
-    let src = traffic(8000);
+/// Replays `ticks` of traffic back to back (40 µs apart) into a recorder rotating at `limit`
+/// bytes: the frames sent, what the recorder did (every frame, none lost), each file's size.
+fn rotate_by_size(tag: &str, file: &str, ticks: u64, limit: u64) -> (Vec<Recorded>, RecordSummary, Vec<u64>) {
+    let src = traffic(ticks);
     let n = src.len() as u64;
-    let name = format!("rot{}", std::process::id());
-    let limit = 48 * 1024;
-    let rec = rotating_recorder(&name, tmp("rot.mcap"), n, Some(limit), None);
+    let name = format!("{tag}{}", std::process::id());
+    let rec = rotating_recorder(&name, tmp(file), n, Some(limit), None);
     std::thread::sleep(Duration::from_millis(200));
     replay(&src, &back_to_back(&name, 40)).unwrap();
     let s = rec.join().unwrap();
     assert_eq!((s.frames, s.lost), (n, 0));
-    let sizes: Vec<u64> = s.files.iter().map(|f| std::fs::metadata(f).unwrap().len()).collect();
-    let names: Vec<String> = s.files.iter().map(|f| f.file_name().unwrap().to_string_lossy().into_owned()).collect();
-    println!("{n} frames in {} files {names:?}, sizes {sizes:?} B (limit {limit} B)", s.files.len());
-    assert!(s.files.len() >= 3, "{names:?}");
-    assert_eq!(names[0], "rot-0000.mcap");
-    // Every file but the last reached the limit; each is a complete, indexed MCAP.
-    assert!(sizes[..sizes.len() - 1].iter().all(|&b| b >= limit), "{sizes:?}");
-    let mut all = Vec::new();
-    for f in &s.files {
-        let c = mcapfile::read(f).unwrap();
-        assert!(c.truncated.is_none(), "{}: {:?}", f.display(), c.truncated);
-        assert!(c.metadata.iter().any(|(k, _)| k == "railrig.recorder.counts"), "{}", f.display());
-        all.extend(c.frames.into_iter().map(|r| r.frame));
-    }
+    let sizes = s.files.iter().map(|f| std::fs::metadata(f).unwrap().len()).collect();
+    (src, s, sizes)
+}
+
+/// The frames of each file of a rotation.
+fn frames_per_file(files: &[PathBuf]) -> Vec<Vec<CanFrame>> {
+    files.iter().map(|f| rig::recording::read_frames(f).unwrap().0.into_iter().map(|r| r.frame).collect()).collect()
+}
+
+/// The frames of a rotation's files, in file order, are the frames sent.
+fn assert_same_frames(per_file: Vec<Vec<CanFrame>>, src: &[Recorded]) {
+    let all: Vec<CanFrame> = per_file.into_iter().flatten().collect();
     assert_eq!(all, src.iter().map(|r| r.frame).collect::<Vec<_>>(), "same frames, same order, across the files");
 }
 
 #[test]
+fn rotation_by_size_splits_mcap_files_without_losing_a_frame() {
+    let limit = 48 * 1024;
+    let (src, s, sizes) = rotate_by_size("rot", "rot.mcap", 8000, limit);
+    let names: Vec<String> = s.files.iter().map(|f| f.file_name().unwrap().to_string_lossy().into_owned()).collect();
+    println!("{} frames in {} files {names:?}, sizes {sizes:?} B (limit {limit} B)", s.frames, s.files.len());
+    assert!(s.files.len() >= 3, "{names:?}");
+    assert_eq!(names[0], "rot-0000.mcap");
+    // Every file but the last reached the limit; each is a complete, indexed MCAP.
+    assert!(sizes[..sizes.len() - 1].iter().all(|&b| b >= limit), "{sizes:?}");
+    let mut per_file = Vec::new();
+    for f in &s.files {
+        let c = mcapfile::read(f).unwrap();
+        assert!(c.truncated.is_none(), "{}: {:?}", f.display(), c.truncated);
+        assert!(c.metadata.iter().any(|(k, _)| k == "railrig.recorder.counts"), "{}", f.display());
+        per_file.push(c.frames.into_iter().map(|r| r.frame).collect());
+    }
+    assert_same_frames(per_file, &src);
+}
+
+#[test]
 fn rotation_by_size_cuts_candump_logs_at_the_first_line_past_the_limit() {
-    let src = traffic(2000);
-    let n = src.len() as u64;
-    let name = format!("rotc{}", std::process::id());
     let limit = 32 * 1024;
-    let rec = rotating_recorder(&name, tmp("rotc.log"), n, Some(limit), None);
-    std::thread::sleep(Duration::from_millis(200));
-    replay(&src, &back_to_back(&name, 40)).unwrap();
-    let s = rec.join().unwrap();
-    assert_eq!((s.frames, s.lost), (n, 0));
-    let sizes: Vec<u64> = s.files.iter().map(|f| std::fs::metadata(f).unwrap().len()).collect();
-    println!("{n} frames in {} candump logs, sizes {sizes:?} B (limit {limit} B)", s.files.len());
+    let (src, s, sizes) = rotate_by_size("rotc", "rotc.log", 2000, limit);
+    println!("{} frames in {} candump logs, sizes {sizes:?} B (limit {limit} B)", s.frames, s.files.len());
     assert!(s.files.len() >= 3, "{sizes:?}");
     // The byte count is exact: a file is cut by the line that takes it past the limit, so it
     // ends less than one line beyond it.
@@ -333,11 +343,7 @@ fn rotation_by_size_cuts_candump_logs_at_the_first_line_past_the_limit() {
         sizes[..sizes.len() - 1].iter().all(|&b| (limit..limit + line).contains(&b)),
         "{sizes:?}, lines up to {line} B"
     );
-    let mut all = Vec::new();
-    for f in &s.files {
-        all.extend(rig::recording::read_frames(f).unwrap().0.into_iter().map(|r| r.frame));
-    }
-    assert_eq!(all, src.iter().map(|r| r.frame).collect::<Vec<_>>(), "same frames, same order, across the files");
+    assert_same_frames(frames_per_file(&s.files), &src);
 }
 
 #[test]
@@ -351,14 +357,9 @@ fn rotation_by_time_splits_candump_logs_without_losing_a_frame() {
     replay(&src, &back_to_back(&name, 200)).unwrap();
     let s = rec.join().unwrap();
     assert_eq!((s.frames, s.lost), (n, 0));
-    let mut all = Vec::new();
-    let mut per_file = Vec::new();
-    for f in &s.files {
-        let (frames, _) = rig::recording::read_frames(f).unwrap();
-        per_file.push(frames.len());
-        all.extend(frames.into_iter().map(|r| r.frame));
-    }
-    println!("{n} frames in {} candump logs of {per_file:?} frames", s.files.len());
-    assert!(s.files.len() >= 2, "{per_file:?}");
-    assert_eq!(all, src.iter().map(|r| r.frame).collect::<Vec<_>>(), "same frames, same order, across the files");
+    let per_file = frames_per_file(&s.files);
+    let counts: Vec<usize> = per_file.iter().map(Vec::len).collect();
+    println!("{n} frames in {} candump logs of {counts:?} frames", s.files.len());
+    assert!(s.files.len() >= 2, "{counts:?}");
+    assert_same_frames(per_file, &src);
 }

@@ -17,20 +17,14 @@ wait_for() { # wait_for SECONDS COMMAND...: polls every 0.2 s
   while [ $n -gt 0 ]; do "$@" && return 0; sleep 0.2; n=$((n - 1)); done
   return 1
 }
-not_ready() { echo "not ready within 60 s; $1 says:"; tail -n 20 "$1"; return 1; }
 # Receivers say when they are ready; start the sender then, not after a guessed sleep.
-logger_ready() { # logger_ready STDERR_FILE: rig log has subscribed (start the daemon after this)
-  wait_for 60 grep -q "^rig log: subscribed" "$1" || not_ready "$1"
+said() { # said PATTERN FILE: FILE has a line matching PATTERN within 60 s, else its tail is shown
+  wait_for 60 grep -q "$1" "$2" || { echo "not ready within 60 s; $2 says:"; tail -n 20 "$2"; return 1; }
 }
-recorder_ready() { # recorder_ready STDERR_FILE: rig record's socket is bound
-  wait_for 60 grep -q "^rig record: recording" "$1" || not_ready "$1"
-}
-daemon_ready() { # daemon_ready STDERR_FILE: rig run has its bus open (RUST_LOG at info, the default)
-  wait_for 60 grep -q "rig run started" "$1" || not_ready "$1"
-}
-injector_ready() { # injector_ready STDERR_FILE: rig inject has both buses open
-  wait_for 60 grep -q "^rig inject: .* -> " "$1" || not_ready "$1"
-}
+logger_ready() { said "^rig log: subscribed" "$1"; }     # rig log has subscribed (start the daemon after this)
+recorder_ready() { said "^rig record: recording" "$1"; } # rig record's socket is bound
+daemon_ready() { said "rig run started" "$1"; }          # rig run has its bus open (RUST_LOG at info, the default)
+injector_ready() { said "^rig inject: .* -> " "$1"; }    # rig inject has both buses open
 # Tools without a ready line (candump): the kernel lists every CAN receive filter per interface
 # in /proc/net/can/rcvlist_*; a new entry there means the new socket is bound.
 can_receivers() { # can_receivers IFACE: the receive filters bound on IFACE

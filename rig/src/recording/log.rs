@@ -70,33 +70,19 @@ pub fn run(o: &LogOptions<'_>) -> anyhow::Result<LogSummary> {
     let start = Instant::now();
     let mut written = 0u64;
     tracing::info!(out = %o.out.display(), service = o.service, "rig log started");
-    let full = |written: u64| o.max_states.is_some_and(|m| written >= m);
-    'outer: while !stop.load(Ordering::Relaxed) && o.duration.is_none_or(|d| start.elapsed() < d) {
-        let mut got = false;
-        while let Some(s) = sub.try_next()? {
-            out.state(super::to_wall(s.t_sensor_ns, offset), &s)?;
-            written += 1;
-            got = true;
-            if full(written) {
-                break 'outer;
-            }
-        }
+    let cap = o.max_states.unwrap_or(u64::MAX);
+    while written < cap && !stop.load(Ordering::Relaxed) && o.duration.is_none_or(|d| start.elapsed() < d) {
+        let got = take(&mut sub, &mut out, offset, &mut written, cap)?;
         out.flush_every(dbc::monotonic_ns(), 1_000_000_000)?;
-        if !got {
+        if got == 0 {
             std::thread::sleep(Duration::from_micros(500));
         }
     }
     // Told to stop: what is already queued was published before the stop and belongs in the
     // file (the daemon's last states, taken even after its process is gone). At most one
     // buffer's worth, so a daemon still publishing cannot keep the logger from finishing.
-    for _ in 0..crate::publish::SUBSCRIBER_BUFFER {
-        if full(written) {
-            break;
-        }
-        let Some(s) = sub.try_next()? else { break };
-        out.state(super::to_wall(s.t_sensor_ns, offset), &s)?;
-        written += 1;
-    }
+    let queued = written.saturating_add(crate::publish::SUBSCRIBER_BUFFER as u64);
+    take(&mut sub, &mut out, offset, &mut written, cap.min(queued))?;
     let (received, missed, restarts) = sub.counts();
     out.metadata(
         "railrig.logger.counts",
@@ -109,4 +95,22 @@ pub fn run(o: &LogOptions<'_>) -> anyhow::Result<LogSummary> {
     )?;
     out.finish()?;
     Ok(LogSummary { written, missed, restarts })
+}
+
+/// Writes queued states until the queue is empty or `written` reaches `cap`; returns how many.
+fn take(
+    sub: &mut StateSubscriber,
+    out: &mut McapOut,
+    offset: i128,
+    written: &mut u64,
+    cap: u64,
+) -> anyhow::Result<u64> {
+    let first = *written;
+    while *written < cap
+        && let Some(s) = sub.try_next()?
+    {
+        out.state(super::to_wall(s.t_sensor_ns, offset), &s)?;
+        *written += 1;
+    }
+    Ok(*written - first)
 }

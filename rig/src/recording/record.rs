@@ -150,10 +150,11 @@ pub async fn run(o: &RecordOptions) -> anyhow::Result<RecordSummary> {
     };
     let iface = iface_name(&o.bus);
     let rotating = o.rotate_bytes.is_some() || o.rotate_every.is_some();
-    let mut sink = Sink::open(&numbered(&o.out, 0, rotating), &o.bus)?;
-    let mut s = RecordSummary { files: vec![numbered(&o.out, 0, rotating)], ..Default::default() };
+    let first = numbered(&o.out, 0, rotating);
+    let mut sink = Sink::open(&first, &o.bus)?;
     // Scripts start the sender on this line: from here on no frame is missed.
-    eprintln!("rig record: recording {iface} to {}", s.files[0].display());
+    eprintln!("rig record: recording {iface} to {}", first.display());
+    let mut s = RecordSummary { files: vec![first], ..Default::default() };
     let offset = super::wall_offset_ns();
     let start = tokio::time::Instant::now();
     let mut file = FileCounts { start, frames: 0, lost: 0 };
