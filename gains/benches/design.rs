@@ -34,7 +34,7 @@ fn main() {
                     .collect(),
             )
         };
-        let stage1 = time(SynthesisSettings { backoff: 0.0, ..Default::default() });
+        let stage1 = time(SynthesisSettings { backoff: 0.0, max_typical_force_n: 1e300, ..Default::default() });
         let full = time(SynthesisSettings::default());
         ours.push((name, path, stage1, full));
     }

@@ -9,15 +9,29 @@ use crate::model::DesignModel;
 type C64 = Complex<f64>;
 
 /// Eigenvalues of a real square matrix, sorted by real part then imaginary part.
+/// A matrix with non-finite entries gives NaN eigenvalues (nalgebra's Schur iteration does not
+/// terminate on them).
 pub fn eigenvalues(a: &DMatrix<f64>) -> Vec<C64> {
+    if !all_finite(&[a]) {
+        return vec![C64::new(f64::NAN, f64::NAN); a.nrows()];
+    }
     let mut v: Vec<C64> = a.clone().complex_eigenvalues().iter().copied().collect();
     v.sort_by(|x, y| x.re.total_cmp(&y.re).then(x.im.total_cmp(&y.im)));
     v
 }
 
 /// Largest real part of the eigenvalues (negative means asymptotically stable).
+/// NaN for a matrix with non-finite entries (never handed to the eigenvalue iteration, which
+/// does not terminate on NaN) and if any eigenvalue is NaN: the fold keeps NaN instead of
+/// dropping it.
 pub fn spectral_abscissa(a: &DMatrix<f64>) -> f64 {
-    eigenvalues(a).iter().map(|z| z.re).fold(f64::NEG_INFINITY, f64::max)
+    if !all_finite(&[a]) {
+        return f64::NAN;
+    }
+    eigenvalues(&balanced(a))
+        .iter()
+        .map(|z| z.re)
+        .fold(f64::NEG_INFINITY, |m, x| if m.is_nan() || x.is_nan() { f64::NAN } else { m.max(x) })
 }
 
 /// Transmission zeros of the SISO transfer c (sI − A)⁻¹ b + d with d ≠ 0: eig(A − b c / d).
@@ -59,36 +73,112 @@ pub struct HinfNorm {
     pub peak_radps: f64,
 }
 
-/// H∞ norm of a stable system by the Boyd–Balakrishnan iteration: at γ slightly above the best
-/// lower bound, the imaginary-axis eigenvalues of the Hamiltonian are the frequencies where
-/// σ_max(G(jω)) = γ; the midpoints of those intervals raise the lower bound until none remain.
-/// Returns `None` for an unstable A.
+/// True if every entry of every matrix is finite (eigenvalue iterations never see NaN or inf).
+pub fn all_finite(ms: &[&DMatrix<f64>]) -> bool {
+    ms.iter().all(|m| m.iter().all(|x| x.is_finite()))
+}
+
+/// Diagonal similarity D⁻¹ M D (powers of two, Parlett–Reinsch with the 2-norm) that makes the
+/// row and column norms of M alike, so that an eigenvalue's rounding error scales with the
+/// balanced norm instead of with the largest entry. Capped at 100 sweeps; a non-finite matrix is
+/// returned unchanged.
+pub fn balanced(m: &DMatrix<f64>) -> DMatrix<f64> {
+    let mut m = m.clone();
+    if !all_finite(&[&m]) {
+        return m;
+    }
+    let n = m.nrows();
+    for _ in 0..100 {
+        let mut converged = true;
+        for i in 0..n {
+            let c = (0..n).filter(|&k| k != i).map(|k| m[(k, i)] * m[(k, i)]).sum::<f64>().sqrt();
+            let r = (0..n).filter(|&k| k != i).map(|k| m[(i, k)] * m[(i, k)]).sum::<f64>().sqrt();
+            if c == 0.0 || r == 0.0 || !(c.is_finite() && r.is_finite()) {
+                continue;
+            }
+            // f = 2^round(log2 √(r/c)) equalises column (·f) and row (/f).
+            let e = (0.5 * (r / c).log2()).round();
+            if e.abs() < 1.0 || !e.is_finite() {
+                continue;
+            }
+            let f = 2f64.powi(e.clamp(-1000.0, 1000.0) as i32);
+            if (c * f).powi(2) + (r / f).powi(2) < 0.95 * (c * c + r * r) {
+                converged = false;
+                for k in 0..n {
+                    m[(k, i)] *= f;
+                    m[(i, k)] /= f;
+                }
+            }
+        }
+        if converged {
+            break;
+        }
+    }
+    m
+}
+
+/// The frequencies at which σ_max(G(jω)) starts the search: DC, the natural frequency and the
+/// damped frequency of every pole, and a log grid (20 per decade) from a hundredth of the
+/// slowest pole to a hundred times the fastest. A stiff loop (poles 8 rad/s and 1e10 rad/s) can
+/// peak on a plateau between them that no pole frequency touches; the grid finds it, the
+/// Hamiltonian iteration then makes it exact.
+fn start_frequencies(poles: &[C64]) -> Vec<f64> {
+    let mut ws = vec![0.0];
+    let mut lo = f64::INFINITY;
+    let mut hi = 0.0f64;
+    for p in poles {
+        for w in [p.norm(), p.im.abs()] {
+            if w > 0.0 && w.is_finite() {
+                ws.push(w);
+                lo = lo.min(w);
+                hi = hi.max(w);
+            }
+        }
+    }
+    if hi > 0.0 {
+        let (l0, l1) = ((lo * 1e-2).log10(), (hi * 1e2).log10());
+        let count = ((l1 - l0) * 20.0).ceil().clamp(1.0, 2000.0) as usize;
+        ws.extend((0..=count).map(|i| 10f64.powf(l0 + (l1 - l0) * i as f64 / count as f64)));
+    }
+    ws
+}
+
+/// H∞ norm of a stable system by the Boyd–Balakrishnan / Bruinsma–Steinbuch iteration: at γ
+/// slightly above the best lower bound, the imaginary-axis eigenvalues of the Hamiltonian are
+/// the frequencies where σ_max(G(jω)) = γ; σ_max at the midpoints of those intervals raises the
+/// lower bound until none remain. The start does not depend on luck: the lower bound begins at
+/// the maximum over ω = 0, ω → ∞ (‖D‖), every pole frequency and a log grid across all of them
+/// ([`start_frequencies`]). The Hamiltonian is balanced before its eigenvalues are taken, and an
+/// eigenvalue counts as imaginary when its real part is below 1e-6 of its modulus (a spurious
+/// candidate only costs one evaluation of σ_max; a missed one would cost the certificate).
+/// Returns `None` for an unstable A or non-finite data.
 pub fn hinf_norm(a: &DMatrix<f64>, b: &DMatrix<f64>, c: &DMatrix<f64>, d: &DMatrix<f64>) -> Option<HinfNorm> {
-    const TOL: f64 = 1e-9;
-    if spectral_abscissa(a) >= 0.0 {
+    const TOL: f64 = 1e-10;
+    if !all_finite(&[a, b, c, d]) {
+        return None;
+    }
+    let poles = eigenvalues(&balanced(a));
+    if !poles.iter().all(|p| p.re < 0.0) {
         return None;
     }
     let n = a.nrows();
-    // Initial lower bound: the direct feedthrough, DC, and the poles' natural frequencies.
-    let mut cands: Vec<f64> = vec![0.0];
-    for p in eigenvalues(a) {
-        cands.push(p.norm());
-        cands.push(p.im.abs());
-    }
     let (mut lb, mut peak) = (norm2(d), f64::INFINITY);
-    for w in cands {
+    for w in start_frequencies(&poles) {
         let s = sigma_max(a, b, c, d, w);
         if s > lb {
             lb = s;
             peak = w;
         }
     }
+    if !lb.is_finite() {
+        return None;
+    }
     if lb == 0.0 {
         return Some(HinfNorm { value: 0.0, peak_radps: 0.0 });
     }
-    for _ in 0..200 {
+    let (nu, ny) = (d.ncols(), d.nrows());
+    for _ in 0..100 {
         let gamma = (1.0 + 2.0 * TOL) * lb;
-        let (nu, ny) = (d.ncols(), d.nrows());
         let r = d.transpose() * d - DMatrix::identity(nu, nu) * (gamma * gamma);
         let s = d * d.transpose() - DMatrix::identity(ny, ny) * (gamma * gamma);
         let (Some(ri), Some(si)) = (r.try_inverse(), s.try_inverse()) else { break };
@@ -101,24 +191,45 @@ pub fn hinf_norm(a: &DMatrix<f64>, b: &DMatrix<f64>, c: &DMatrix<f64>, d: &DMatr
         h.view_mut((0, n), (n, n)).copy_from(&a12);
         h.view_mut((n, 0), (n, n)).copy_from(&a21);
         h.view_mut((n, n), (n, n)).copy_from(&a22);
-        let scale = h.iter().map(|x| x.abs()).fold(0.0, f64::max).max(1.0);
+        if !all_finite(&[&h]) {
+            break;
+        }
+        let hb = balanced(&h);
+        let floor = 1e-14 * hb.iter().map(|x| x.abs()).fold(0.0, f64::max);
+        let eig = eigenvalues(&hb);
         let mut ws: Vec<f64> =
-            eigenvalues(&h).into_iter().filter(|z| z.re.abs() <= 1e-7 * scale && z.im >= 0.0).map(|z| z.im).collect();
-        if ws.is_empty() {
-            return Some(HinfNorm { value: gamma, peak_radps: peak });
-        }
-        ws.sort_by(f64::total_cmp);
-        if ws.len() == 1 {
-            ws.insert(0, 0.0);
-        }
+            eig.iter().filter(|z| z.im >= 0.0 && z.re.abs() <= 1e-6 * z.norm().max(floor)).map(|z| z.im).collect();
+        // In a stiff loop the Hamiltonian's eigenvalues near the axis are ill-conditioned: a
+        // crossing pair can come out with real parts of a few percent of its modulus. Each
+        // eigenvalue that close to the axis seeds a local maximisation of σ_max.
+        let near: Vec<f64> = eig.iter().filter(|z| z.im > 0.0 && z.re.abs() <= 0.2 * z.norm()).map(|z| z.im).collect();
         let mut improved = false;
-        for pair in ws.windows(2) {
-            let w = 0.5 * (pair[0] + pair[1]);
-            let s = sigma_max(a, b, c, d, w);
-            if s > lb {
+        for w0 in near {
+            let (w, s) = local_max(a, b, c, d, w0);
+            if s > lb * (1.0 + TOL) {
                 lb = s;
                 peak = w;
                 improved = true;
+            }
+        }
+        if ws.is_empty() && !improved {
+            return Some(HinfNorm { value: gamma, peak_radps: peak });
+        }
+        ws.sort_by(f64::total_cmp);
+        ws.dedup();
+        if ws.len() == 1 {
+            ws.insert(0, 0.0);
+        }
+        for pair in ws.windows(2) {
+            // The geometric mean for intervals spanning decades (Bruinsma–Steinbuch).
+            let w = if pair[0] > 0.0 { (pair[0] * pair[1]).sqrt() } else { 0.5 * pair[1] };
+            for w in [w, 0.5 * (pair[0] + pair[1])] {
+                let s = sigma_max(a, b, c, d, w);
+                if s > lb * (1.0 + TOL) {
+                    lb = s;
+                    peak = w;
+                    improved = true;
+                }
             }
         }
         if !improved {
@@ -127,6 +238,85 @@ pub fn hinf_norm(a: &DMatrix<f64>, b: &DMatrix<f64>, c: &DMatrix<f64>, d: &DMatr
         }
     }
     Some(HinfNorm { value: lb * (1.0 + 2.0 * TOL), peak_radps: peak })
+}
+
+/// The largest σ_max near ω0: golden section in ln ω over ω0·[1/1.5, 1.5].
+fn local_max(a: &DMatrix<f64>, b: &DMatrix<f64>, c: &DMatrix<f64>, d: &DMatrix<f64>, w0: f64) -> (f64, f64) {
+    let f = |x: f64| sigma_max(a, b, c, d, x.exp());
+    let (mut x0, mut x1) = (w0.ln() - 0.4, w0.ln() + 0.4);
+    let phi = 0.5 * (5f64.sqrt() - 1.0);
+    let (mut p, mut q) = (x1 - phi * (x1 - x0), x0 + phi * (x1 - x0));
+    let (mut fp, mut fq) = (f(p), f(q));
+    for _ in 0..60 {
+        if fp > fq {
+            x1 = q;
+            q = p;
+            fq = fp;
+            p = x1 - phi * (x1 - x0);
+            fp = f(p);
+        } else {
+            x0 = p;
+            p = q;
+            fp = fq;
+            q = x0 + phi * (x1 - x0);
+            fq = f(q);
+        }
+    }
+    let x = 0.5 * (x0 + x1);
+    let best = [(x, f(x)), (w0.ln(), f(w0.ln())), (p, fp), (q, fq)]
+        .into_iter()
+        .fold((w0.ln(), f64::NEG_INFINITY), |m, v| if v.1 > m.1 { v } else { m });
+    (best.0.exp(), best.1)
+}
+
+/// A lower bound on the H∞ norm from a dense frequency sweep, independent of the Hamiltonian:
+/// `per_decade` log-spaced points from a thousandth of the slowest pole to a thousand times the
+/// fastest, ω = 0 and ‖D‖, then golden-section refinement around the five largest local maxima.
+/// Used to cross-check [`hinf_norm`] (it cannot exceed the true norm).
+pub fn sweep_norm(
+    a: &DMatrix<f64>,
+    b: &DMatrix<f64>,
+    c: &DMatrix<f64>,
+    d: &DMatrix<f64>,
+    per_decade: usize,
+) -> HinfNorm {
+    let poles = eigenvalues(&balanced(a));
+    let mags: Vec<f64> = poles.iter().map(|p| p.norm()).filter(|w| *w > 0.0 && w.is_finite()).collect();
+    let lo = mags.iter().copied().fold(f64::INFINITY, f64::min).min(1.0) * 1e-3;
+    let hi = mags.iter().copied().fold(0.0, f64::max).max(1.0) * 1e3;
+    let (l0, l1) = (lo.log10(), hi.log10());
+    let count = (((l1 - l0) * per_decade as f64).ceil() as usize).clamp(2, 10_000_000);
+    let grid: Vec<(f64, f64)> = (0..=count)
+        .map(|i| {
+            let w = 10f64.powf(l0 + (l1 - l0) * i as f64 / count as f64);
+            (w, sigma_max(a, b, c, d, w))
+        })
+        .collect();
+    let mut best = HinfNorm { value: norm2(d), peak_radps: f64::INFINITY };
+    let dc = sigma_max(a, b, c, d, 0.0);
+    if dc > best.value {
+        best = HinfNorm { value: dc, peak_radps: 0.0 };
+    }
+    let mut maxima: Vec<usize> =
+        (1..grid.len() - 1).filter(|&i| grid[i].1 >= grid[i - 1].1 && grid[i].1 >= grid[i + 1].1).collect();
+    maxima.sort_by(|&i, &j| grid[j].1.total_cmp(&grid[i].1));
+    for &i in maxima.iter().take(5) {
+        // Golden section in log ω between the neighbours.
+        let (mut x0, mut x1) = (grid[i - 1].0.ln(), grid[i + 1].0.ln());
+        let phi = 0.5 * (5f64.sqrt() - 1.0);
+        let f = |x: f64| sigma_max(a, b, c, d, x.exp());
+        for _ in 0..80 {
+            let (p, q) = (x1 - phi * (x1 - x0), x0 + phi * (x1 - x0));
+            if f(p) > f(q) { x1 = q } else { x0 = p }
+        }
+        let w = (0.5 * (x0 + x1)).exp();
+        for (w, s) in [(w, f(w.ln())), grid[i]] {
+            if s > best.value {
+                best = HinfNorm { value: s, peak_radps: w };
+            }
+        }
+    }
+    best
 }
 
 /// The smallest additive gain perturbation ΔK = F·E (‖F‖₂ minimal) that puts a closed-loop pole

@@ -14,12 +14,60 @@ use crate::params::DesignParams;
 use crate::synth::{SynthesisSettings, design};
 
 /// How the nonfragile perturbation class is sized.
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, PartialEq)]
 pub enum ClassSize {
-    /// h in newtons.
+    /// H = h (one column), in newtons.
     Newtons(f64),
-    /// h = factor × the stability radius of the regular design with the same weights.
+    /// H = factor × the stability radius (in E's norm) of the reference regular design: same
+    /// model, ρ and x_typ, the default back-off ([`SynthesisSettings::default`]), whatever the
+    /// nonfragile design's own back-off.
     RadiusFactor(f64),
+    /// H and E as the user states them (a class file); E here overrides [`ClassWeighting`].
+    Matrices {
+        /// m × k, N.
+        h: DMatrix<f64>,
+        /// k' × n, per state unit (`None`: from the weighting).
+        e: Option<DMatrix<f64>>,
+    },
+}
+
+/// The class's E when the user does not give a matrix.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum ClassWeighting {
+    /// E = diag(1/x_typ): unit-consistent, gain errors of about h newtons at ride amplitudes.
+    #[default]
+    Typical,
+    /// E = I: h newtons per SI state unit (mixes units, as the paper states its class).
+    Identity,
+}
+
+/// Reads a class file: TOML with `H = [[...]]` (N, one row per input) and optionally
+/// `E = [[...]]` (per state unit, one column per state).
+pub fn read_class_file(path: &Path) -> anyhow::Result<(DMatrix<f64>, Option<DMatrix<f64>>)> {
+    #[derive(serde::Deserialize)]
+    #[serde(deny_unknown_fields)]
+    #[allow(non_snake_case)]
+    struct ClassFile {
+        H: Vec<Vec<f64>>,
+        E: Option<Vec<Vec<f64>>>,
+    }
+    let text = std::fs::read_to_string(path).map_err(|e| anyhow::anyhow!("{}: {e}", path.display()))?;
+    let f: ClassFile = toml::from_str(&text).map_err(|e| anyhow::anyhow!("{}: {e}", path.display()))?;
+    let to_m = |name: &str, rows: &[Vec<f64>]| -> anyhow::Result<DMatrix<f64>> {
+        let c = rows.first().map_or(0, Vec::len);
+        anyhow::ensure!(
+            !rows.is_empty() && c > 0 && rows.iter().all(|r| r.len() == c),
+            "{}: {name} must be a non-empty rectangular matrix",
+            path.display()
+        );
+        anyhow::ensure!(
+            rows.iter().flatten().all(|x| x.is_finite()),
+            "{}: {name} has non-finite entries",
+            path.display()
+        );
+        Ok(DMatrix::from_fn(rows.len(), c, |i, j| rows[i][j]))
+    };
+    Ok((to_m("H", &f.H)?, f.E.as_deref().map(|e| to_m("E", e)).transpose()?))
 }
 
 /// Default class size of the checked-in nonfragile gains: 0.2 × the regular design's stability
@@ -41,6 +89,18 @@ pub struct DesignRequest {
     pub settings: SynthesisSettings,
     /// Class size (nonfragile).
     pub class: ClassSize,
+    /// The class's E unless a class file gives one.
+    pub weighting: ClassWeighting,
+    /// Typical state amplitudes (None: the vehicle file's `[design]` section, else the built-in).
+    pub x_typ: Option<Vec<f64>>,
+}
+
+/// The weighting matrix E of a model for a choice.
+pub fn weighting_matrix(model: &DesignModel, w: ClassWeighting) -> DMatrix<f64> {
+    match w {
+        ClassWeighting::Typical => PerturbationClass::weighting(model),
+        ClassWeighting::Identity => DMatrix::identity(model.n(), model.n()),
+    }
 }
 
 fn fmt_row(m: &DMatrix<f64>) -> String {
@@ -55,26 +115,63 @@ fn fmt_c(z: &nalgebra::Complex<f64>) -> String {
 /// Designs and returns the gain file plus a summary.
 pub fn run_design(req: &DesignRequest) -> anyhow::Result<(GainFile, String)> {
     let params = DesignParams::from_vehicle_file(&req.vehicle)?;
-    let model = DesignModel::new(req.subsystem, &params, req.weights);
+    let mut model = DesignModel::new(req.subsystem, &params, req.weights);
+    let x_typ = match &req.x_typ {
+        Some(x) => Some(x.clone()),
+        None => crate::params::typical_state_from_vehicle_file(&req.vehicle, req.subsystem)?,
+    };
+    if let Some(x) = x_typ {
+        model = model.with_typical_state(&x)?;
+    }
     let mut out = String::new();
     let class = match req.kind {
         ControllerKind::HInf => None,
         ControllerKind::NonfragileHInf => {
-            let h = match req.class {
-                ClassSize::Newtons(h) => h,
+            let (h, e) = match &req.class {
+                ClassSize::Newtons(h) => {
+                    anyhow::ensure!(h.is_finite() && *h > 0.0, "--h must be finite and > 0 N, got {h}");
+                    (DMatrix::from_element(1, 1, *h), weighting_matrix(&model, req.weighting))
+                }
                 ClassSize::RadiusFactor(f) => {
-                    let reg = design(&model, ControllerKind::HInf, None, req.settings)?;
-                    let r = analysis::stability_radius(&model, &reg.K, &PerturbationClass::weighting(&model))
+                    anyhow::ensure!(f.is_finite() && *f > 0.0, "--h-radius must be finite and > 0, got {f}");
+                    let e = weighting_matrix(&model, req.weighting);
+                    let reference = SynthesisSettings {
+                        max_typical_force_n: req.settings.max_typical_force_n,
+                        ..Default::default()
+                    };
+                    let reg = design(&model, ControllerKind::HInf, None, reference)?;
+                    let r = analysis::stability_radius(&model, &reg.K, &e)
                         .ok_or_else(|| anyhow::anyhow!("no stability radius for a multi-input model"))?;
-                    writeln!(out, "regular design's stability radius: {:.1} N (class h = {f} x radius)", r.radius)?;
-                    f * r.radius
+                    writeln!(
+                        out,
+                        "reference regular design (rho {}, back-off {}, same E): stability radius {:.1} N; class h = {f} x radius",
+                        req.weights.rho, reference.backoff, r.radius
+                    )?;
+                    (DMatrix::from_element(1, 1, f * r.radius), e)
+                }
+                ClassSize::Matrices { h, e } => {
+                    (h.clone(), e.clone().unwrap_or_else(|| weighting_matrix(&model, req.weighting)))
                 }
             };
-            anyhow::ensure!(h.is_finite() && h > 0.0, "perturbation size h must be finite and > 0, got {h}");
-            Some(PerturbationClass::scaled_ball(&model, h))
+            let c = PerturbationClass { H: h, E: e };
+            c.check(&model)?;
+            Some(c)
         }
     };
-    let d = design(&model, req.kind, class.as_ref(), req.settings)?;
+    let d = match design(&model, req.kind, class.as_ref(), req.settings) {
+        Ok(d) => d,
+        Err(
+            e @ (crate::DesignError::Infeasible { .. }
+            | crate::DesignError::SolverFailed { .. }
+            | crate::DesignError::NotCertified { .. }),
+        ) if class.is_some() => {
+            let size = class.as_ref().map_or(0.0, PerturbationClass::size_n);
+            anyhow::bail!(
+                "no certified nonfragile gain for a class of size |H| = {size:.1} N: the class is too large for this model and rho (try a smaller --h-radius or --h, or a larger --rho); solver: {e}"
+            )
+        }
+        Err(e) => return Err(e.into()),
+    };
     let file = GainFile::from_design(&d, &params.fingerprint(), &req.vehicle.display().to_string());
     writeln!(
         out,
@@ -87,25 +184,41 @@ pub fn run_design(req: &DesignRequest) -> anyhow::Result<(GainFile, String)> {
     )?;
     writeln!(
         out,
-        "certified: largest LMI eigenvalue {:.3e}, margin {:.0e}; verified H-inf norm {:.6} at {:.3} rad/s; stability radius {:.1} N",
-        d.lmi_max_eig,
-        d.settings.margin,
+        "certified: largest LMI eigenvalue {:.3e}, smallest of X {:.3e}: holds with margin {:.1e} (constraint margin {:.0e}); gain makes {:.0} N at x_typ",
+        d.lmi_max_eig, d.x_min_eig, d.certified_margin, d.settings.margin, d.typical_force_n
+    )?;
+    writeln!(
+        out,
+        "verified H-inf norm {:.6} at {:.3} rad/s (Hamiltonian; dense sweep {:.6}); stability radius {:.1} N in E's norm",
         file.verification.hinf_norm,
         file.verification.peak_radps,
+        {
+            let (a, b, c, dd) = d.model.closed_loop(&d.K);
+            analysis::sweep_norm(&a, &b, &c, &dd, 200).value
+        },
         file.verification.stability_radius_n
     )?;
     if let (Some(e), Some(c)) = (d.epsilon, &d.class) {
         writeln!(
             out,
-            "nonfragile against dK = H F E, |F| <= 1: H = {:.1} N, E = diag(1/x_typ), epsilon {e:.4}",
-            c.H[(0, 0)]
+            "nonfragile against dK = H F E, |F| <= 1: |H| = {:.1} N ({:.2} x this design's own radius {:.1} N in E's norm), epsilon {e:.4}",
+            c.size_n(),
+            c.size_n() / file.verification.stability_radius_n,
+            file.verification.stability_radius_n
         )?;
     }
     Ok((file, out))
 }
 
 /// `gains check`: re-verifies a file and prints its figures.
-pub fn run_check(path: &Path, vehicle: Option<&Path>, samples: usize) -> anyhow::Result<String> {
+pub fn run_check(
+    path: &Path,
+    vehicle: Option<&Path>,
+    samples: usize,
+    seed: u64,
+    h: Option<f64>,
+) -> anyhow::Result<String> {
+    anyhow::ensure!((1..=1_000_000).contains(&samples), "--samples must be in 1..=1000000, got {samples}");
     let fp = vehicle.map(|v| DesignParams::from_vehicle_file(v).map(|p| p.fingerprint())).transpose()?;
     let g = GainFile::load(path, fp.as_deref())?;
     let mut out = String::new();
@@ -118,9 +231,22 @@ pub fn run_check(path: &Path, vehicle: Option<&Path>, samples: usize) -> anyhow:
         norm.value,
         g.gamma
     );
+    // The Hamiltonian answer against a method that shares nothing with it but σ_max(G(jω)).
+    let sweep = analysis::sweep_norm(&a, &b, &c, &d, 200);
+    anyhow::ensure!(
+        sweep.value <= norm.value * (1.0 + 1e-6),
+        "a frequency sweep finds {:.6} at {:.3} rad/s, above the Hamiltonian norm {:.6}: the norm is not verified",
+        sweep.value,
+        sweep.peak_radps,
+        norm.value
+    );
     writeln!(out, "{}: {} {} — valid", path.display(), g.file.kind, g.file.subsystem)?;
     writeln!(out, "  gamma (certified)     {:.6}", g.gamma)?;
-    writeln!(out, "  H-inf norm (verified) {:.6} at {:.3} rad/s", norm.value, norm.peak_radps)?;
+    writeln!(
+        out,
+        "  H-inf norm (verified) {:.6} at {:.3} rad/s (dense sweep {:.6})",
+        norm.value, norm.peak_radps, sweep.value
+    )?;
     let passive = analysis::hinf_norm(&m.A, &m.B1, &m.C, &m.D1).map_or(f64::NAN, |h| h.value);
     writeln!(out, "  passive H-inf norm    {passive:.6}")?;
     writeln!(out, "  K                     {} N per ({})", fmt_row(&g.K), g.file.states.join(", "))?;
@@ -130,19 +256,23 @@ pub fn run_check(path: &Path, vehicle: Option<&Path>, samples: usize) -> anyhow:
         let z: Vec<String> = z.iter().map(fmt_c).collect();
         writeln!(out, "  zeros w -> accel      {}", z.join(", "))?;
     }
-    let e = PerturbationClass::weighting(m);
+    let e = g.E.clone().unwrap_or_else(|| PerturbationClass::weighting(m));
     if let Some(r) = analysis::stability_radius(m, &g.K, &e) {
         writeln!(
             out,
-            "  stability radius      {:.1} N (dK = {}, pole crosses at {:.3} rad/s)",
+            "  stability radius      {:.1} N in E's norm (dK = {}, pole crosses at {:.3} rad/s)",
             r.radius,
             fmt_row(&r.delta_k),
             r.crossing_radps
         )?;
     }
-    let (h, e) = class_of(&g);
-    let f = analysis::fragility(m, &g.K, &h, &e, samples, 1);
-    write!(out, "{}", fragility_lines(&f, h[(0, 0)]))?;
+    let (mut hm, e) = class_of(&g);
+    if let Some(h) = h {
+        anyhow::ensure!(h.is_finite() && h > 0.0 && h <= 1e12, "--h must be in (0, 1e12] N, got {h}");
+        hm = DMatrix::from_element(1, 1, h);
+    }
+    let f = analysis::fragility(m, &g.K, &hm, &e, samples, seed);
+    write!(out, "{}", fragility_lines(&f, analysis::norm2(&hm)))?;
     Ok(out)
 }
 
@@ -159,9 +289,10 @@ fn class_of(g: &LoadedGains) -> (DMatrix<f64>, DMatrix<f64>) {
 
 fn fragility_lines(f: &Fragility, h: f64) -> String {
     format!(
-        "  fragility, dK = H F E with H = {h:.1} N, {} samples + worst-case search: stable {:.1} %, worst pole real part {:+.4}, worst H-inf norm {:.4}\n",
+        "  fragility, dK = H F E with |H| = {h:.1} N, {} samples + worst-case search: stable {:.1} %, unstable {:.1} % of samples, worst pole real part {:+.4}, worst H-inf norm {:.4} (over the stable samples)\n",
         f.samples,
         100.0 * f.stable_fraction,
+        100.0 * (1.0 - f.stable_fraction),
         f.worst_max_real,
         f.worst_norm
     )
@@ -169,15 +300,17 @@ fn fragility_lines(f: &Fragility, h: f64) -> String {
 
 /// `gains fragility`: sampled/worst-case class and gain-scaling sweep as a table.
 pub fn run_fragility(path: &Path, samples: usize, seed: u64, h: Option<f64>) -> anyhow::Result<String> {
+    anyhow::ensure!((1..=1_000_000).contains(&samples), "--samples must be in 1..=1000000, got {samples}");
     let g = GainFile::load(path, None)?;
     let (mut hm, e) = class_of(&g);
     if let Some(h) = h {
+        anyhow::ensure!(h.is_finite() && h > 0.0 && h <= 1e12, "--h must be in (0, 1e12] N, got {h}");
         hm = DMatrix::from_element(1, 1, h);
     }
     let mut out = String::new();
     writeln!(out, "{}: {} {}", path.display(), g.file.kind, g.file.subsystem)?;
     let f = analysis::fragility(&g.model, &g.K, &hm, &e, samples, seed);
-    write!(out, "{}", fragility_lines(&f, hm[(0, 0)]))?;
+    write!(out, "{}", fragility_lines(&f, analysis::norm2(&hm)))?;
     writeln!(out, "  gain scaling K(1 + d):")?;
     writeln!(out, "  {:>7} {:>12} {:>12}", "d", "max Re(p)", "H-inf norm")?;
     let deltas = [-0.9, -0.75, -0.5, -0.25, -0.1, 0.0, 0.1, 0.25, 0.5, 1.0, 2.0, 5.0];
@@ -208,6 +341,8 @@ pub fn run_regenerate(vehicle: &Path, out_dir: &Path) -> anyhow::Result<String> 
             weights: Weights::default(),
             settings: SynthesisSettings::default(),
             class: ClassSize::RadiusFactor(DEFAULT_RADIUS_FACTOR),
+            weighting: ClassWeighting::Typical,
+            x_typ: None,
         };
         let (file, summary) = run_design(&req)?;
         writeln!(out, "{name}:\n{summary}")?;

@@ -218,7 +218,8 @@ pub struct VerificationSection {
     pub peak_radps: f64,
     /// Closed-loop poles, [re, im].
     pub poles: Vec<[f64; 2]>,
-    /// Smallest destabilising ‖ΔK·diag(x_typ)‖, N (unit-consistent stability radius).
+    /// Smallest destabilising gain error in the class's E-norm (ΔK = f E, least ‖f‖), N; for a
+    /// regular design E = diag(1/x_typ) (unit-consistent stability radius).
     pub stability_radius_n: f64,
 }
 
@@ -270,7 +271,8 @@ impl GainFile {
         let (a, b, c, dd) = d.model.closed_loop(&d.K);
         let norm = analysis::hinf_norm(&a, &b, &c, &dd);
         let poles = analysis::eigenvalues(&a).iter().map(|z| [z.re, z.im]).collect();
-        let e = crate::class::PerturbationClass::weighting(&d.model);
+        // The radius in the class's own norm (its E), the default weighting for a regular design.
+        let e = d.class.as_ref().map_or_else(|| crate::class::PerturbationClass::weighting(&d.model), |c| c.E.clone());
         let radius = analysis::stability_radius(&d.model, &d.K, &e).map_or(f64::INFINITY, |r| r.radius);
         Self {
             schema_version: SCHEMA_VERSION,
@@ -288,7 +290,7 @@ impl GainFile {
                 u_scale: d.settings.u_scale,
                 margin: d.settings.margin,
                 backoff: d.settings.backoff,
-                state_scale: d.model.subsystem.typical_state().to_vec(),
+                state_scale: d.model.x_typ.clone(),
             },
             vehicle: VehicleSection { fingerprint: fingerprint.into(), source: source.into() },
             model: ModelSection {
@@ -378,7 +380,16 @@ impl GainFile {
             C: matrix(path, "model.C", &self.model.c, 2, n)?,
             D: matrix(path, "model.D", &self.model.d, 2, 1)?,
             D1: matrix(path, "model.D1", &self.model.d1, 2, 1)?,
+            x_typ: self.synthesis.state_scale.clone(),
         };
+        if model.x_typ.len() != n || model.x_typ.iter().any(|x| !(x.is_finite() && *x > 0.0)) {
+            return Err(GainFileError::Shape {
+                path: path.into(),
+                field: "synthesis.state_scale",
+                expected: format!("{n} finite values > 0"),
+                got: format!("{:?}", model.x_typ),
+            });
+        }
         for (field, v) in [("gamma", self.gamma), ("gamma_min", self.gamma_min)] {
             if !(v.is_finite() && v > 0.0) {
                 return Err(GainFileError::NonFinite { path: path.into(), field });
@@ -396,8 +407,8 @@ impl GainFile {
                 let h = self.h.as_ref().ok_or_else(|| missing("H"))?;
                 let e = self.e.as_ref().ok_or_else(|| missing("E"))?;
                 let k = h.first().map_or(0, Vec::len);
-                let H = matrix(path, "H", h, 1, k)?;
-                let E = matrix(path, "E", e, e.len(), n)?;
+                let H = matrix(path, "H", h, 1, k.max(1))?;
+                let E = matrix(path, "E", e, e.len().max(1), n)?;
                 (Some(H), Some(E))
             }
         };

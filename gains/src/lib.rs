@@ -5,6 +5,7 @@
 //! - [`synth`]: regular and robust nonfragile H∞ state feedback (the corrected LMI, see
 //!   [`lmi`] and `docs/gains.md`);
 //! - [`analysis`]: poles, zeros, H∞ norm by Hamiltonian iteration, stability radius, fragility;
+//! - [`riccati`]: the regular state-feedback optimum by a Riccati γ-iteration (no LMI, no solver);
 //! - [`gainfile`]: the versioned TOML gain files the daemon loads.
 //!
 //! The solver (Clarabel, which links OpenBLAS) sits behind the default feature `synthesis`;
@@ -31,6 +32,7 @@ pub mod gainfile;
 pub mod lmi;
 pub mod model;
 pub mod params;
+pub mod riccati;
 #[cfg(feature = "synthesis")]
 pub mod synth;
 
@@ -98,4 +100,47 @@ pub enum DesignError {
     /// X is singular: K = Y X⁻¹ does not exist.
     #[error("X is singular: no gain")]
     SingularX,
+    /// Widening the margin for a certificate raised γ above γ_min by more than the tolerance.
+    #[error(
+        "gamma {gamma:.6} at margin {margin:.0e} is above gamma_min {gamma_min:.6} by more than {tol:e}: the certificate would cost performance unnoticed; use a back-off (--backoff 0.01)",
+        tol = 1e-4
+    )]
+    GammaInflated {
+        /// Stage one's optimum.
+        gamma_min: f64,
+        /// γ where the certificate held.
+        gamma: f64,
+        /// That margin.
+        margin: f64,
+    },
+    /// No margin gave a certified solution of the final stage; stage one's γ is reported.
+    #[error("no certified solution (gamma_min {gamma_min:.6} kept, not widened): {attempts}")]
+    NotCertified {
+        /// Stage one's optimum.
+        gamma_min: f64,
+        /// Each attempt's margin and outcome.
+        attempts: String,
+    },
+    /// The gain as computed (K = Y X⁻¹ in floating point) does not reach the certified γ.
+    #[error(
+        "the computed gain's verified H-inf norm {norm:.9} is above the certified gamma {gamma:.9}: X is too ill-conditioned for K = Y X^-1 (use a back-off or a larger rho)"
+    )]
+    NormAboveGamma {
+        /// Hamiltonian norm of the closed loop with the computed gain (inf if unstable).
+        norm: f64,
+        /// The certified γ.
+        gamma: f64,
+    },
+    /// The gain's force at the typical state amplitudes exceeds the bound.
+    #[error(
+        "the gain makes {force_n:.3e} N at the typical state amplitudes, above the bound {limit_n:.3e} N (back-off {backoff}): at gamma_min the gain is not unique and grows without bound; use a back-off > 0 (default 0.01), a larger rho, or raise --max-typical-force"
+    )]
+    GainTooLarge {
+        /// ‖K·diag(x_typ)‖₂.
+        force_n: f64,
+        /// The bound.
+        limit_n: f64,
+        /// Back-off used.
+        backoff: f64,
+    },
 }

@@ -4,7 +4,7 @@ use std::path::PathBuf;
 use std::process::ExitCode;
 
 use clap::{Parser, Subcommand};
-use gains::commands::{self, ClassSize, DesignRequest};
+use gains::commands::{self, ClassSize, ClassWeighting, DesignRequest};
 use gains::{ControllerKind, Subsystem, SynthesisSettings, Weights};
 
 /// Design robust (nonfragile) H-infinity gains from the paper's LMIs, certified and verified.
@@ -26,6 +26,7 @@ struct Cli {
 #[derive(Subcommand)]
 enum Command {
     /// Design one controller and write its gain file.
+    #[command(allow_negative_numbers = true)]
     Design {
         /// Vehicle file.
         #[arg(long)]
@@ -39,15 +40,29 @@ enum Command {
         /// Weight on the control force in z, (m/s^2) per N.
         #[arg(long, default_value_t = Weights::default().rho)]
         rho: f64,
-        /// Fraction by which gamma is backed off before the gain is minimised.
+        /// Fraction by which gamma is backed off before the gain is minimised, in [0, 1).
         #[arg(long, default_value_t = SynthesisSettings::default().backoff)]
         backoff: f64,
-        /// Nonfragile class size h in newtons (default: 0.2 x the regular design's stability radius).
-        #[arg(long, conflicts_with = "h_radius")]
+        /// Refuse a gain whose force at the typical state amplitudes, |K diag(x_typ)|, exceeds this (N).
+        #[arg(long, default_value_t = SynthesisSettings::default().max_typical_force_n)]
+        max_typical_force: f64,
+        /// Nonfragile class: H = h newtons (default: 0.2 x the reference regular design's stability radius).
+        #[arg(long, conflicts_with_all = ["h_radius", "class_file"])]
         h: Option<f64>,
-        /// Nonfragile class size as a multiple of the regular design's stability radius.
-        #[arg(long)]
+        /// Nonfragile class: H = this multiple (> 0) of the stability radius, in E's norm, of the
+        /// reference regular design (same rho and x_typ, default back-off 0.01).
+        #[arg(long, conflicts_with = "class_file")]
         h_radius: Option<f64>,
+        /// Nonfragile class from a TOML file: H = [[...]] (N) and optionally E = [[...]].
+        #[arg(long)]
+        class_file: Option<PathBuf>,
+        /// The class's E unless the class file gives one: typical (diag(1/x_typ)) or identity.
+        #[arg(long, default_value = "typical", value_parser = parse_weighting)]
+        e: ClassWeighting,
+        /// Typical state amplitudes, comma-separated in model order (default: the vehicle file's
+        /// [design] section, else built in).
+        #[arg(long, value_delimiter = ',')]
+        x_typ: Option<Vec<f64>>,
         /// Output gain file.
         #[arg(long)]
         out: PathBuf,
@@ -62,6 +77,12 @@ enum Command {
         /// Fragility samples.
         #[arg(long, default_value_t = 500)]
         samples: usize,
+        /// Random seed of the fragility samples.
+        #[arg(long, default_value_t = 1)]
+        seed: u64,
+        /// Fragility class size h in newtons (default: the file's class, or 0.2 x its stability radius).
+        #[arg(long)]
+        h: Option<f64>,
     },
     /// Fragility tables: sampled and worst-case gain perturbation, gain-scaling sweep.
     Fragility {
@@ -92,6 +113,14 @@ fn parse_kind(s: &str) -> Result<ControllerKind, String> {
     ControllerKind::parse(s).ok_or_else(|| format!("unknown kind {s:?} (hinf or nonfragile)"))
 }
 
+fn parse_weighting(s: &str) -> Result<ClassWeighting, String> {
+    match s {
+        "typical" => Ok(ClassWeighting::Typical),
+        "identity" => Ok(ClassWeighting::Identity),
+        _ => Err(format!("unknown weighting {s:?} (typical or identity)")),
+    }
+}
+
 fn parse_subsystem(s: &str) -> Result<Subsystem, String> {
     Subsystem::parse(s).ok_or_else(|| format!("unknown subsystem {s:?} (yaw or lateral)"))
 }
@@ -111,27 +140,56 @@ fn main() -> ExitCode {
 
 fn run(cli: Cli) -> anyhow::Result<String> {
     match cli.command {
-        Command::Design { vehicle, kind, subsystem, rho, backoff, h, h_radius, out } => {
-            anyhow::ensure!(rho.is_finite() && rho > 0.0, "--rho must be finite and > 0");
-            let class = match (h, h_radius) {
-                (Some(h), _) => ClassSize::Newtons(h),
-                (None, Some(f)) => ClassSize::RadiusFactor(f),
-                (None, None) => ClassSize::RadiusFactor(commands::DEFAULT_RADIUS_FACTOR),
+        Command::Design {
+            vehicle,
+            kind,
+            subsystem,
+            rho,
+            backoff,
+            max_typical_force,
+            h,
+            h_radius,
+            class_file,
+            e,
+            x_typ,
+            out,
+        } => {
+            anyhow::ensure!(rho.is_finite() && rho > 0.0, "--rho must be finite and > 0, got {rho}");
+            if kind == ControllerKind::HInf {
+                anyhow::ensure!(
+                    h.is_none() && h_radius.is_none() && class_file.is_none(),
+                    "--h, --h-radius and --class-file size a nonfragile class; a regular (hinf) design has none"
+                );
+            }
+            let class = match (h, h_radius, class_file) {
+                (Some(h), _, _) => ClassSize::Newtons(h),
+                (None, Some(f), _) => ClassSize::RadiusFactor(f),
+                (None, None, Some(path)) => {
+                    let (h, e) = commands::read_class_file(&path)?;
+                    ClassSize::Matrices { h, e }
+                }
+                (None, None, None) => ClassSize::RadiusFactor(commands::DEFAULT_RADIUS_FACTOR),
             };
+            let settings = SynthesisSettings { backoff, max_typical_force_n: max_typical_force, ..Default::default() };
+            settings.validate()?;
             let req = DesignRequest {
                 vehicle,
                 kind,
                 subsystem,
                 weights: Weights { rho },
-                settings: SynthesisSettings { backoff, ..Default::default() },
+                settings,
                 class,
+                weighting: e,
+                x_typ,
             };
             let (file, mut text) = commands::run_design(&req)?;
             file.save(&out)?;
             text.push_str(&format!("wrote {}\n", out.display()));
             Ok(text)
         }
-        Command::Check { file, vehicle, samples } => commands::run_check(&file, vehicle.as_deref(), samples),
+        Command::Check { file, vehicle, samples, seed, h } => {
+            commands::run_check(&file, vehicle.as_deref(), samples, seed, h)
+        }
         Command::Fragility { file, samples, seed, h } => commands::run_fragility(&file, samples, seed, h),
         Command::Regenerate { vehicle, out_dir } => commands::run_regenerate(&vehicle, &out_dir),
     }

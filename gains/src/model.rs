@@ -82,6 +82,10 @@ pub struct DesignModel {
     pub D: DMatrix<f64>,
     /// Evaluated output from the disturbance.
     pub D1: DMatrix<f64>,
+    /// Typical state amplitudes in ride (SI, model order): the solver's state units and the
+    /// weighting E = diag(1/x_typ) of the default perturbation class. Default
+    /// [`Subsystem::typical_state`]; a vehicle file's `[design]` section or `--x-typ` overrides it.
+    pub x_typ: Vec<f64>,
 }
 
 impl DesignModel {
@@ -98,7 +102,7 @@ impl DesignModel {
                 let C = DMatrix::from_row_slice(2, 2, &[A[(0, 0)], A[(0, 1)], 0.0, 0.0]);
                 let D = DMatrix::from_row_slice(2, 1, &[2.0 * g, rho]);
                 let D1 = DMatrix::from_row_slice(2, 1, &[2.0 * p.c2y * g, 0.0]);
-                Self { subsystem, A, B, B1, C, D, D1 }
+                Self { subsystem, A, B, B1, C, D, D1, x_typ: subsystem.typical_state().to_vec() }
             }
             Subsystem::Lateral => {
                 let (m, j) = (p.mc, p.jcx);
@@ -117,9 +121,22 @@ impl DesignModel {
                 C.row_mut(0).copy_from(&A.row(0));
                 let D = DMatrix::from_row_slice(2, 1, &[2.0 / m, rho]);
                 let D1 = DMatrix::from_row_slice(2, 1, &[2.0 * p.c2y / m, 0.0]);
-                Self { subsystem, A, B, B1, C, D, D1 }
+                Self { subsystem, A, B, B1, C, D, D1, x_typ: subsystem.typical_state().to_vec() }
             }
         }
+    }
+
+    /// The same model with other typical state amplitudes (each finite and > 0, one per state).
+    pub fn with_typical_state(mut self, x_typ: &[f64]) -> Result<Self, crate::DesignError> {
+        if x_typ.len() != self.n() || x_typ.iter().any(|x| !(x.is_finite() && *x > 0.0)) {
+            return Err(crate::DesignError::BadSettings(format!(
+                "typical state amplitudes {x_typ:?}: need {} values, each finite and > 0 ({})",
+                self.n(),
+                self.subsystem.states().join(", ")
+            )));
+        }
+        self.x_typ = x_typ.to_vec();
+        Ok(self)
     }
 
     /// State dimension.

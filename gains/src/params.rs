@@ -64,6 +64,29 @@ struct Geometry {
     half_bogie_distance_m: f64,
 }
 
+/// The typical state amplitudes of a subsystem from the vehicle file's optional `[design]`
+/// section (`typical_state_yaw`, `typical_state_lateral`), if it states them.
+pub fn typical_state_from_vehicle_file(
+    path: &std::path::Path,
+    subsystem: crate::model::Subsystem,
+) -> Result<Option<Vec<f64>>, DesignError> {
+    #[derive(Deserialize)]
+    struct WithDesign {
+        design: Option<DesignSection>,
+    }
+    #[derive(Deserialize)]
+    struct DesignSection {
+        typical_state_yaw: Option<Vec<f64>>,
+        typical_state_lateral: Option<Vec<f64>>,
+    }
+    let text = std::fs::read_to_string(path).map_err(|e| DesignError::Vehicle(format!("{}: {e}", path.display())))?;
+    let f: WithDesign = toml::from_str(&text).map_err(|e| DesignError::Vehicle(format!("{}: {e}", path.display())))?;
+    Ok(f.design.and_then(|d| match subsystem {
+        crate::model::Subsystem::Yaw => d.typical_state_yaw,
+        crate::model::Subsystem::Lateral => d.typical_state_lateral,
+    }))
+}
+
 impl DesignParams {
     /// Reads the design parameters from a vehicle file's text (see
     /// `plant-emulator/vehicles/README.md`); other sections are ignored.

@@ -20,31 +20,49 @@ use crate::model::DesignModel;
 pub struct SynthesisSettings {
     /// Newtons per solver force unit (1000: the solver works in kN, which conditions it).
     pub u_scale: f64,
-    /// Initial strictness margin δ: LMI ≤ −δI and X ≥ δI (1e-7, widened tenfold up to four times
-    /// until the solution is certified; the design records the margin used).
+    /// Initial strictness margin δ of the constraints LMI ≤ −δI and X ≥ δI (1e-7). A stage
+    /// whose solution is not certified is re-solved with δ widened tenfold, up to four times;
+    /// stage one's γ is never given up for it (see [`design`]).
     pub margin: f64,
     /// Fraction by which γ is backed off before the gain is minimised (0.01); 0 disables.
     pub backoff: f64,
+    /// The largest force the gain may produce at the typical state amplitudes,
+    /// ‖K·diag(x_typ)‖₂, N (1 MN: fifty times any railway secondary actuator). At γ_min the
+    /// gain is not unique and can grow without bound (`--backoff 0` returns 1e15 N/m); such a
+    /// design is refused with this bound named, never written.
+    pub max_typical_force_n: f64,
     /// The nonfragile LMI: corrected (default) or as printed in the paper (demonstration only).
     pub form: lmi::LmiForm,
 }
 
 impl Default for SynthesisSettings {
     fn default() -> Self {
-        Self { u_scale: 1e3, margin: 1e-7, backoff: 0.01, form: lmi::LmiForm::Corrected }
+        Self { u_scale: 1e3, margin: 1e-7, backoff: 0.01, max_typical_force_n: 1e6, form: lmi::LmiForm::Corrected }
     }
 }
 
+/// Stage one's γ may rise by at most this fraction when its margin is widened for a certificate
+/// (back-off 0 only: with a back-off, stage one's γ is kept and only stage two is re-solved).
+pub const GAMMA_LOSS_TOL: f64 = 1e-4; // keep in step with the message of DesignError::GammaInflated
+
 impl SynthesisSettings {
-    /// Rejects settings that cannot work.
+    /// Rejects settings that cannot work, naming the field and its range.
     pub fn validate(&self) -> Result<(), DesignError> {
-        let ok = self.u_scale.is_finite()
-            && self.u_scale > 0.0
-            && self.margin.is_finite()
-            && self.margin >= 0.0
-            && self.backoff.is_finite()
-            && (0.0..1.0).contains(&self.backoff);
-        if ok { Ok(()) } else { Err(DesignError::BadSettings(format!("{self:?}"))) }
+        let bad =
+            |what: &str, v: f64, range: &str| Err(DesignError::BadSettings(format!("{what} = {v}: must be {range}")));
+        if !(self.u_scale.is_finite() && self.u_scale > 0.0) {
+            return bad("u_scale", self.u_scale, "finite and > 0");
+        }
+        if !(self.margin.is_finite() && (0.0..=1e-3).contains(&self.margin)) {
+            return bad("margin", self.margin, "in [0, 1e-3]");
+        }
+        if !(self.backoff.is_finite() && (0.0..1.0).contains(&self.backoff)) {
+            return bad("back-off", self.backoff, "in [0, 1) (a fraction of gamma_min; 0.01 is the default)");
+        }
+        if !(self.max_typical_force_n.is_finite() && self.max_typical_force_n > 0.0) {
+            return bad("max typical force", self.max_typical_force_n, "finite and > 0 N");
+        }
+        Ok(())
     }
 }
 
@@ -70,7 +88,13 @@ pub struct Design {
     pub lmi_max_eig: f64,
     /// Smallest eigenvalue of X (positive: certified).
     pub x_min_eig: f64,
-    /// Settings used.
+    /// The margin the certificate holds with: min(−λmax(LMI), λmin(X)) in solver units. Can be
+    /// below the constraint margin (the solver meets its constraints only to its tolerance);
+    /// it is always above the rounding floor of the eigenvalue computation.
+    pub certified_margin: f64,
+    /// ‖K·diag(x_typ)‖₂, N.
+    pub typical_force_n: f64,
+    /// Settings used (`margin`: the constraint margin of the final stage).
     pub settings: SynthesisSettings,
     /// Clarabel's status of the final stage.
     pub status: String,
@@ -82,7 +106,7 @@ pub struct Design {
 
 /// The state scaling x = T x_s: T = diag(typical amplitudes), so that scaled states are O(1).
 fn state_scaling(model: &DesignModel) -> (DMatrix<f64>, DMatrix<f64>) {
-    let x = model.subsystem.typical_state();
+    let x = &model.x_typ;
     let t = DMatrix::from_fn(x.len(), x.len(), |i, j| if i == j { x[i] } else { 0.0 });
     let ti = DMatrix::from_fn(x.len(), x.len(), |i, j| if i == j { 1.0 / x[i] } else { 0.0 });
     (t, ti)
@@ -131,104 +155,167 @@ pub fn design(
             return Err(DesignError::NonFinite(name));
         }
     }
+    if model.x_typ.len() != model.n() || model.x_typ.iter().any(|x| !(x.is_finite() && *x > 0.0)) {
+        return Err(DesignError::BadSettings(format!("typical state amplitudes {:?}", model.x_typ)));
+    }
     let class = match kind {
         ControllerKind::HInf => None,
         ControllerKind::NonfragileHInf => {
             let c = class.ok_or(DesignError::MissingClass)?;
-            if c.H.nrows() != model.m()
-                || c.E.ncols() != model.n()
-                || c.H.iter().chain(c.E.iter()).any(|x| !x.is_finite())
-            {
-                return Err(DesignError::Dimensions(format!(
-                    "H must be {}×k and E k'×{}, finite; got H {}×{}, E {}×{}",
-                    model.m(),
-                    model.n(),
-                    c.H.nrows(),
-                    c.H.ncols(),
-                    c.E.nrows(),
-                    c.E.ncols()
-                )));
-            }
+            c.check(model)?;
             Some(c)
         }
     };
     let p = scaled(model, class, &settings);
-    // An interior-point solution satisfies the constraints only up to the solver's residual
-    // (~1e-9 of the data's scale); the margin must exceed it for the rebuilt LMI to be certified.
-    // Start tight and widen tenfold until the certificate holds.
+    let layout = Layout { n: model.n(), m: model.m(), with_eps: class.is_some(), with_kappa: false };
+    let mut time = 0.0;
+    let mut iters = 0;
+    // Stage one, minimise γ. Its optimum is γ_min: taken at the tightest margin where the solver
+    // solves, certified or not (an interior-point solution meets LMI ≤ −δI only to ~1e-9).
     let mut margin = settings.margin;
-    let mut last_err = None;
+    let mut first = None;
+    let mut last_status = None;
     for _ in 0..5 {
-        match solve_stages(&p, model, class.is_some(), settings, margin) {
-            Ok(r) => {
-                let settings = SynthesisSettings { margin, ..settings };
-                return finish(model, kind, class, settings, r);
+        let s1 = lmi::solve(&p, Objective::MinGamma, margin);
+        time += s1.solve_time_s;
+        iters += s1.iterations;
+        match accept(s1.status, "minimise gamma") {
+            Ok(()) => {
+                first = Some((layout.unpack(&s1.x), s1.status, margin));
+                break;
             }
-            Err(e @ (DesignError::Uncertified { .. } | DesignError::SolverFailed { .. })) => last_err = Some(e),
-            Err(e) => return Err(e),
+            Err(e @ DesignError::Infeasible { .. }) => return Err(e),
+            Err(e) => last_status = Some(e),
         }
         margin *= 10.0;
     }
-    Err(last_err.unwrap_or(DesignError::SingularX))
+    let Some((v1, status1, margin1)) = first else {
+        return Err(last_status.unwrap_or(DesignError::SingularX));
+    };
+    let gamma_min = v1.gamma;
+    let mut failures = Vec::new();
+    if settings.backoff == 0.0 {
+        // No back-off: stage one's solution is the design. Widening its margin raises γ; more
+        // than GAMMA_LOSS_TOL of it is an error, not a silent loss.
+        let mut candidate = Some((v1, status1, margin1));
+        let mut margin = margin1;
+        for attempt in 0..5 {
+            if let Some((v, status, m)) = candidate.take() {
+                match certify(&p, &v) {
+                    Ok(cert) => {
+                        if v.gamma > gamma_min * (1.0 + GAMMA_LOSS_TOL) {
+                            return Err(DesignError::GammaInflated { gamma_min, gamma: v.gamma, margin: m });
+                        }
+                        let settings = SynthesisSettings { margin: m, ..settings };
+                        return finish(model, kind, class, settings, v, gamma_min, status, time, iters, cert);
+                    }
+                    Err(e) => failures.push((m, e)),
+                }
+            }
+            if attempt == 4 {
+                break;
+            }
+            margin *= 10.0;
+            let s = lmi::solve(&p, Objective::MinGamma, margin);
+            time += s.solve_time_s;
+            iters += s.iterations;
+            if accept(s.status, "minimise gamma").is_ok() {
+                candidate = Some((layout.unpack(&s.x), s.status, margin));
+            }
+        }
+    } else {
+        // Back-off: γ is fixed at (1 + back-off)·γ_min and only this stage's margin is widened.
+        let target = gamma_min * (1.0 + settings.backoff);
+        let layout2 = Layout { with_kappa: true, ..layout };
+        let mut margin = settings.margin;
+        for _ in 0..5 {
+            let s2 = lmi::solve(&p, Objective::MinGainBound(target), margin);
+            time += s2.solve_time_s;
+            iters += s2.iterations;
+            match accept(s2.status, "minimise gain bound") {
+                Ok(()) => {
+                    let v = layout2.unpack(&s2.x);
+                    match certify(&p, &v) {
+                        Ok(cert) => {
+                            let settings = SynthesisSettings { margin, ..settings };
+                            return finish(model, kind, class, settings, v, gamma_min, s2.status, time, iters, cert);
+                        }
+                        Err(e) => failures.push((margin, e)),
+                    }
+                }
+                Err(e) => failures.push((margin, e)),
+            }
+            margin *= 10.0;
+        }
+    }
+    Err(DesignError::NotCertified {
+        gamma_min,
+        attempts: failures.iter().map(|(m, e)| format!("margin {m:.0e}: {e}")).collect::<Vec<_>>().join("; "),
+    })
 }
 
-struct StageResult {
-    v: lmi::Vars,
-    gamma_min: f64,
-    status: SolverStatus,
-    time: f64,
-    iters: u32,
+/// What the rebuilt LMI says about a solution.
+#[derive(Debug, Clone, Copy)]
+struct Certificate {
     lmi_max_eig: f64,
     x_min_eig: f64,
+    margin: f64,
 }
 
-fn solve_stages(
-    p: &ScaledProblem,
-    model: &DesignModel,
-    nonfragile: bool,
-    settings: SynthesisSettings,
-    margin: f64,
-) -> Result<StageResult, DesignError> {
-    let layout1 = Layout { n: model.n(), m: model.m(), with_eps: nonfragile, with_kappa: false };
-    let s1 = lmi::solve(p, Objective::MinGamma, margin);
-    accept(s1.status, "minimise gamma")?;
-    let v1 = layout1.unpack(&s1.x);
-    let gamma_min = v1.gamma;
-    let (mut v, mut status, mut time, mut iters) = (v1, s1.status, s1.solve_time_s, s1.iterations);
-    if settings.backoff > 0.0 {
-        let s2 = lmi::solve(p, Objective::MinGainBound(gamma_min * (1.0 + settings.backoff)), margin);
-        accept(s2.status, "minimise gain bound")?;
-        let layout2 = Layout { with_kappa: true, ..layout1 };
-        v = layout2.unpack(&s2.x);
-        status = s2.status;
-        time += s2.solve_time_s;
-        iters += s2.iterations;
-    }
-    // The certificate: the very LMI, rebuilt from the solution, must be negative definite.
-    let lmi_max_eig = lmi::max_eig(&lmi::brl_matrix(p, &v));
+/// The certificate: the very LMI, rebuilt from the solution, must be negative definite and X
+/// positive definite, each by more than the rounding floor of a symmetric eigenvalue computation
+/// (100·size·ε·‖M‖), so that the sign is a fact and not noise.
+fn certify(p: &ScaledProblem, v: &lmi::Vars) -> Result<Certificate, DesignError> {
+    let m = lmi::brl_matrix(p, v);
+    let lmi_max_eig = lmi::max_eig(&m);
     let x_min_eig = lmi::min_eig(&v.X);
-    if lmi_max_eig >= 0.0 || x_min_eig <= 0.0 {
+    let floor = |a: &DMatrix<f64>| 100.0 * a.nrows() as f64 * f64::EPSILON * crate::analysis::norm2(a);
+    let certified = lmi_max_eig < -floor(&m) && x_min_eig > floor(&v.X);
+    if !certified {
         return Err(DesignError::Uncertified { lmi_max_eig, x_min_eig });
     }
-    Ok(StageResult { v, gamma_min, status, time, iters, lmi_max_eig, x_min_eig })
+    Ok(Certificate { lmi_max_eig, x_min_eig, margin: (-lmi_max_eig).min(x_min_eig) })
 }
 
-#[allow(non_snake_case)]
+#[allow(non_snake_case, clippy::too_many_arguments)]
 fn finish(
     model: &DesignModel,
     kind: ControllerKind,
     class: Option<&PerturbationClass>,
     settings: SynthesisSettings,
-    r: StageResult,
+    v: lmi::Vars,
+    gamma_min: f64,
+    status: SolverStatus,
+    time: f64,
+    iters: u32,
+    cert: Certificate,
 ) -> Result<Design, DesignError> {
-    let StageResult { v, gamma_min, status, time, iters, lmi_max_eig, x_min_eig } = r;
     let chol = v.X.clone().cholesky().ok_or(DesignError::SingularX)?;
     // K_s = Y X⁻¹  ⇔  K_sᵀ = X⁻¹ Yᵀ.
-    let (_, ti) = state_scaling(model);
+    let (t, ti) = state_scaling(model);
     // u = u_scale·K_s·x_s = u_scale·K_s·T⁻¹·x.
     let K = chol.solve(&v.Y.transpose()).transpose() * &ti * settings.u_scale;
     if K.iter().any(|x| !x.is_finite()) {
         return Err(DesignError::SingularX);
+    }
+    let typical_force_n = crate::analysis::norm2(&(&K * &t));
+    if typical_force_n > settings.max_typical_force_n {
+        return Err(DesignError::GainTooLarge {
+            force_n: typical_force_n,
+            limit_n: settings.max_typical_force_n,
+            backoff: settings.backoff,
+        });
+    }
+    // K = Y X⁻¹ is computed in floating point: with X ill-conditioned (gains of 1e15) the computed
+    // gain is not the one the LMI certified. The Hamiltonian norm of the closed loop with the
+    // gain as written must be below γ too.
+    let (a, b, c, d) = model.closed_loop(&K);
+    let verified = crate::analysis::hinf_norm(&a, &b, &c, &d);
+    match verified {
+        Some(h) if h.value <= v.gamma * (1.0 + 1e-9) => {}
+        other => {
+            return Err(DesignError::NormAboveGamma { norm: other.map_or(f64::INFINITY, |h| h.value), gamma: v.gamma });
+        }
     }
     Ok(Design {
         kind,
@@ -238,8 +325,10 @@ fn finish(
         gamma_min,
         epsilon: class.map(|_| v.eps),
         class: class.cloned(),
-        lmi_max_eig,
-        x_min_eig,
+        lmi_max_eig: cert.lmi_max_eig,
+        x_min_eig: cert.x_min_eig,
+        certified_margin: cert.margin,
+        typical_force_n,
         settings,
         status: format!("{status:?}"),
         solve_time_s: time,

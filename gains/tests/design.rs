@@ -72,11 +72,23 @@ fn lateral_model_equals_hand_derivation() {
 #[test]
 fn regular_gamma_equals_independent_hamiltonian_norm() {
     for sub in [Subsystem::Yaw, Subsystem::Lateral] {
-        for rho in [1e-4, 2e-4, 5e-4] {
+        // ρ = 1e-4 (yaw) needs 1e15 N/m at the optimum, and the computed gain no longer reaches
+        // its γ: refused since (tests/certificates.rs).
+        for rho in [2e-4, 5e-4, 1e-3] {
             let model = DesignModel::new(sub, &params(), Weights { rho });
-            let d =
-                design(&model, ControllerKind::HInf, None, SynthesisSettings { backoff: 0.0, ..Default::default() })
-                    .unwrap();
+            // The optimum itself is studied here: its gain may be unbounded, so lift the bound.
+            let settings = SynthesisSettings { backoff: 0.0, max_typical_force_n: 1e300, ..Default::default() };
+            let d = match design(&model, ControllerKind::HInf, None, settings) {
+                Ok(d) => d,
+                // At γ_min the computed gain can miss its γ by rounding; the design refuses it,
+                // and the two figures still agree.
+                Err(DesignError::NormAboveGamma { norm, gamma }) => {
+                    println!("{sub:?} rho {rho:e}: refused, norm {norm:.9} above gamma {gamma:.9}");
+                    assert!((norm - gamma).abs() / norm < 1e-5, "{norm} vs {gamma}");
+                    continue;
+                }
+                Err(e) => panic!("{e}"),
+            };
             let (a, b, c, dd) = model.closed_loop(&d.K);
             let norm = hinf_norm(&a, &b, &c, &dd).unwrap().value;
             let rel = (d.gamma - norm).abs() / norm;

@@ -89,7 +89,7 @@ fn checked_in_gain_files_are_valid_and_reproducible() {
         let rel = (&fresh.K - &checked_in.K).amax() / checked_in.K.amax();
         assert!(rel < 1e-4, "{name}: regenerated K differs by {rel:e}; run `gains regenerate`");
         assert!((fresh.gamma - checked_in.gamma).abs() < 1e-6 * checked_in.gamma, "{name}");
-        let report = run_check(&path, Some(&vehicle), 100).unwrap();
+        let report = run_check(&path, Some(&vehicle), 100, 1, None).unwrap();
         // The class is 0.2 x the regular design's stability radius (docs/gains.md): both stay
         // stable in it, but only the nonfragile design keeps its certified gamma.
         let worst: f64 = report

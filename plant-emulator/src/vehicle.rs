@@ -72,6 +72,19 @@ pub struct Vehicle {
     pub operation: Operation,
     pub mr_damper: MrDamper,
     pub sensors: Sensors,
+    /// Read by `gains` only (typical state amplitudes of the design models); optional.
+    #[serde(default)]
+    pub design: Option<DesignSection>,
+}
+
+/// `[design]`: what the controller design needs beyond the physics (read by `gains`).
+#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct DesignSection {
+    /// Typical amplitudes of the yaw design model's states [ẏ_Yc m/s, Δy_Y m].
+    pub typical_state_yaw: Option<Vec<f64>>,
+    /// Typical amplitudes of the lateral/roll design model's states [ẏc m/s, Δy_L m, θ̇c rad/s, θc rad].
+    pub typical_state_lateral: Option<Vec<f64>>,
 }
 
 #[derive(Debug, Clone, PartialEq, Deserialize)]
