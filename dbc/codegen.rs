@@ -415,6 +415,18 @@ fn emit(messages: &[Msg], enums: &BTreeMap<String, Vec<(i64, String)>>) -> Strin
         }
         o.push_str("}\n\n");
 
+        // The DBC's physical range of every numeric signal, so limits are derived, never retyped.
+        let _ = writeln!(o, "impl {} {{", m.name);
+        for s in m.signals.iter().filter(|s| matches!(s.kind, FieldKind::Float | FieldKind::Int(_))) {
+            let unit = if s.unit.is_empty() { String::new() } else { format!(" [{}]", s.unit) };
+            let upper = s.name.to_ascii_uppercase();
+            let _ = writeln!(o, "    /// Smallest value of `{}` the DBC allows{unit}.", s.name);
+            let _ = writeln!(o, "    pub const {upper}_MIN: f64 = {:?};", s.min);
+            let _ = writeln!(o, "    /// Largest value of `{}` the DBC allows{unit}.", s.name);
+            let _ = writeln!(o, "    pub const {upper}_MAX: f64 = {:?};", s.max);
+        }
+        o.push_str("}\n\n");
+
         let _ = writeln!(o, "impl TypedMessage for {} {{", m.name);
         let _ = writeln!(o, "    const INDEX: usize = {idx};");
         o.push_str("    fn encode_payload(&self, data: &mut [u8; 8]) -> Result<(), EncodeError> {\n");

@@ -207,7 +207,8 @@ enum Command {
         #[arg(long)]
         perturb: Option<String>,
         /// Daemon config the runs start from.
-        #[arg(long, default_value = concat!(env!("CARGO_MANIFEST_DIR"), "/config/default.toml"))]
+        /// Relative to the working directory; its control.gains_yaw's folder holds the gain files.
+        #[arg(long, default_value = "rig/config/default.toml")]
         config: std::path::PathBuf,
         /// Vehicle file (default: plant-emulator/vehicles/default.toml).
         #[arg(long)]
@@ -231,6 +232,9 @@ enum Command {
         /// Gain scale of the perturbed pole/zero tables: K(1 + delta).
         #[arg(long, default_value_t = 0.2)]
         delta: f64,
+        /// Folder of the gain files the runs used (relative to the working directory).
+        #[arg(long, default_value = "gains/default")]
+        gains: std::path::PathBuf,
     },
     /// Watch the daemon's RigState stream: mode, faults, currents and latency, twice a second.
     ///
@@ -442,7 +446,7 @@ fn run(cli: Cli) -> anyhow::Result<()> {
                 })
                 .transpose()?;
             let o = rig::sim::SimOptions {
-                config,
+                config: config.clone(),
                 controllers,
                 vehicle,
                 speed_kmh: speed,
@@ -478,7 +482,7 @@ fn run(cli: Cli) -> anyhow::Result<()> {
                 );
             }
             let files: Vec<_> = runs.iter().map(|r| r.mcap.clone()).collect();
-            let gain_dir = rig::sim::default_gain_dir();
+            let gain_dir = rig::sim::gain_dir_of(&config)?;
             let delta = match perturbation {
                 Some(rig::sim::Perturbation::Scale(d)) => d,
                 _ => 0.2,
@@ -496,8 +500,8 @@ fn run(cli: Cli) -> anyhow::Result<()> {
             );
             Ok(())
         }
-        Command::Report { files, out, delta } => {
-            let loaded = rig::report::build(&files, &rig::sim::default_gain_dir(), delta)?;
+        Command::Report { files, out, delta, gains } => {
+            let loaded = rig::report::build(&files, &gains, delta)?;
             rig::report::write(&loaded, &out, &rerun_command())?;
             println!("{}", rig::report::table(&loaded.report));
             println!("report: {}", out.join("report.md").display());

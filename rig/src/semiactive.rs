@@ -200,9 +200,18 @@ impl Realiser {
         } else {
             l.min_a
         };
+        Realised { current_a: self.command(target), dissipative }
+    }
+
+    /// Commands a current through the limits, whatever law asked for it: clamped to
+    /// [min_a, max_a] and moved at most `max_step_a` from the last command. A non-finite request
+    /// holds the last current.
+    pub fn command(&mut self, target_a: f64) -> f64 {
+        let l = self.limits;
+        let target = if target_a.is_finite() { target_a } else { self.last_a };
         let step = (target - self.last_a).clamp(-l.max_step_a, l.max_step_a);
         self.last_a = (self.last_a + step).clamp(l.min_a, l.max_a);
-        Realised { current_a: self.last_a, dissipative }
+        self.last_a
     }
 }
 

@@ -141,9 +141,21 @@ pub fn parse_controller(s: &str) -> Result<ControllerChoice, String> {
     })
 }
 
-/// The designed gain files of this source tree (`gains regenerate` writes them).
-pub fn default_gain_dir() -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).join("../gains/default")
+/// The gain-file folder a study uses: the folder of the config's `control.gains_yaw` (resolved
+/// next to the config, as the daemon resolves it), so an installed binary never points into the
+/// tree it was built in.
+pub fn gain_dir_of(config: &Path) -> anyhow::Result<PathBuf> {
+    let text = std::fs::read_to_string(config).map_err(|e| anyhow::anyhow!("{}: {e}", config.display()))?;
+    let v: toml::Value = toml::from_str(&text).map_err(|e| anyhow::anyhow!("{}: {e}", config.display()))?;
+    let yaw = v.get("control").and_then(|c| c.get("gains_yaw")).and_then(toml::Value::as_str).ok_or_else(|| {
+        anyhow::anyhow!(
+            "{}: control.gains_yaw is not set: the study takes its gain files from its folder",
+            config.display()
+        )
+    })?;
+    let dir = config.parent().unwrap_or(Path::new("."));
+    let path = dir.join(yaw);
+    Ok(path.parent().map_or_else(|| dir.to_path_buf(), Path::to_path_buf))
 }
 
 /// Config overrides for a lockstep loop on a shared machine: a few ms of wall-clock silence
@@ -155,6 +167,7 @@ pub fn lockstep_edits() -> [(&'static str, toml::Value); 2] {
 /// The daemon config of one run: `base` with the controller, its gain files, an in-process bus,
 /// no publishing, and lockstep-tolerant timeouts.
 pub fn run_config(base: &Path, c: ControllerChoice) -> anyhow::Result<DaemonConfig> {
+    let gain_dir = gain_dir_of(base)?;
     let mut edits: Vec<(&str, toml::Value)> = vec![
         ("bus.spec", "mem:sim".into()),
         ("publish.enabled", false.into()),
@@ -163,8 +176,8 @@ pub fn run_config(base: &Path, c: ControllerChoice) -> anyhow::Result<DaemonConf
     edits.extend(lockstep_edits());
     if matches!(c, ControllerChoice::Hinf | ControllerChoice::NonfragileHinf) {
         let kind = if c == ControllerChoice::Hinf { "hinf" } else { "nonfragile" };
-        // The gain files of this source tree, by kind.
-        let root = default_gain_dir();
+        // The gain files next to the config's, by kind.
+        let root = gain_dir;
         edits.push(("control.gains_yaw", root.join(format!("{kind}_yaw.toml")).display().to_string().into()));
         edits.push(("control.gains_lateral", root.join(format!("{kind}_lateral.toml")).display().to_string().into()));
     }
@@ -228,7 +241,7 @@ pub fn run(o: &SimOptions, mut progress: impl FnMut(usize, u64)) -> anyhow::Resu
     let track = TrackKind::parse(&o.track).map_err(|e| anyhow::anyhow!(e))?;
     std::fs::create_dir_all(&o.out).map_err(|e| anyhow::anyhow!("{}: {e}", o.out.display()))?;
     let nf_files = {
-        let root = default_gain_dir();
+        let root = gain_dir_of(&o.config)?;
         let y = gains::GainFile::load(&root.join("nonfragile_yaw.toml"), None)?;
         let l = gains::GainFile::load(&root.join("nonfragile_lateral.toml"), None)?;
         (y, l)

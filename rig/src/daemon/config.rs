@@ -38,7 +38,7 @@ pub enum ConfigError {
         /// The value.
         value: String,
         /// The rule.
-        reason: &'static str,
+        reason: std::borrow::Cow<'static, str>,
     },
     /// A file the config points to is missing or invalid.
     #[error("config {path}: {field} = {file}: {message}")]
@@ -302,7 +302,7 @@ impl DaemonConfig {
             path: path.into(),
             field,
             value: v.to_string(),
-            reason,
+            reason: reason.into(),
         };
         let file_err = |field: &'static str, file: &Path, message: String| ConfigError::File {
             path: path.into(),
@@ -323,13 +323,12 @@ impl DaemonConfig {
                 path: path.into(),
                 field: "bus.spec",
                 value: f.bus.spec.clone(),
-                reason: e,
+                reason: e.into(),
             });
         }
         let l = &f.limits;
+        // (The current range itself is checked against the DBC's below.)
         for (field, v) in [
-            ("limits.min_current_a", l.min_current_a),
-            ("limits.max_current_a", l.max_current_a),
             ("limits.max_current_step_a", l.max_current_step_a),
             ("limits.passive_current_a", l.passive_current_a),
             ("limits.max_force_n", l.max_force_n),
@@ -338,12 +337,24 @@ impl DaemonConfig {
                 return Err(value(field, v, "must be finite and >= 0"));
             }
         }
-        if l.max_current_a > 2.0 || l.min_current_a >= l.max_current_a {
-            return Err(value(
-                "limits.max_current_a",
-                l.max_current_a,
-                "must be above min_current_a and <= 2 A (the DBC range)",
-            ));
+        // The commanded current's range is the DBC's (DamperCommand.current_front_a and
+        // current_rear_a); a limit outside it is refused, citing both.
+        let (dbc_min, dbc_max) = dbc_current_range();
+        for (field, v) in [("limits.min_current_a", l.min_current_a), ("limits.max_current_a", l.max_current_a)] {
+            if !(dbc_min..=dbc_max).contains(&v) {
+                return Err(ConfigError::Value {
+                    path: path.into(),
+                    field,
+                    value: v.to_string(),
+                    reason: format!(
+                        "outside the DBC range of DamperCommand.current_front_a/current_rear_a, [{dbc_min}, {dbc_max}] A"
+                    )
+                    .into(),
+                });
+            }
+        }
+        if l.min_current_a >= l.max_current_a {
+            return Err(value("limits.max_current_a", l.max_current_a, "must be above limits.min_current_a"));
         }
         if !(l.min_current_a..=l.max_current_a).contains(&l.passive_current_a) {
             return Err(value("limits.passive_current_a", l.passive_current_a, "must lie within the current limits"));
@@ -392,7 +403,7 @@ impl DaemonConfig {
                     path: path.into(),
                     field: "publish.service",
                     value: f.publish.service.clone(),
-                    reason: "not a valid iceoryx2 service name",
+                    reason: "not a valid iceoryx2 service name".into(),
                 });
             }
         }
@@ -434,7 +445,7 @@ impl DaemonConfig {
                         path: path.into(),
                         field,
                         value: "(missing)".into(),
-                        reason: "an H-inf controller needs both gain files",
+                        reason: "an H-inf controller needs both gain files".into(),
                     })?;
                     gains::GainFile::load(&p, Some(&fingerprint)).map_err(|e| file_err(field, &p, e.to_string()))
                 };
@@ -495,6 +506,12 @@ impl DaemonConfig {
             text: text.to_string(),
         })
     }
+}
+
+/// The range both damper current signals of `DamperCommand` allow, from the generated codec.
+pub fn dbc_current_range() -> (f64, f64) {
+    use dbc::messages::DamperCommand as C;
+    (C::CURRENT_FRONT_A_MIN.max(C::CURRENT_REAR_A_MIN), C::CURRENT_FRONT_A_MAX.min(C::CURRENT_REAR_A_MAX))
 }
 
 #[cfg(test)]

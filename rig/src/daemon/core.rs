@@ -502,11 +502,9 @@ impl Controller {
         let currents = match (mode, demand) {
             (RigMode::Active, Some(Demand::Force(_))) => [0, 1]
                 .map(|i| self.realisers[i].realise(&self.table, force[i], estimate.stroke_velocity_mps[i]).current_a),
-            (RigMode::Active, Some(Demand::Current(c))) => {
-                let c = c.map(|x| x.clamp(0.0, 2.0));
-                self.realisers.iter_mut().zip(c).for_each(|(r, x)| r.hold(x));
-                c
-            }
+            // A law that asks for currents gets them through the same limits as one that asks
+            // for forces: the configured range and rate, never only the DBC's.
+            (RigMode::Active, Some(Demand::Current(c))) => [0, 1].map(|i| self.realisers[i].command(c[i])),
             _ => {
                 // Passive, start-up and fail-safe: the passive-equivalent current, at once.
                 self.realisers.iter_mut().for_each(|r| r.hold(passive));
@@ -537,10 +535,12 @@ impl Controller {
                 fault_gain: w & fault::GAIN != 0,
                 fault_bus: w & fault::BUS != 0,
                 fault_shutdown: w & fault::SHUTDOWN != 0,
-                overrun_count: self.counters.overruns.min(65535) as u16,
-                failsafe_entries: self.sup.failsafe_entries().min(65535) as u16,
+                // Saturating, as the DBC says (the generated field type is the signal's width).
+                overrun_count: u16::try_from(self.counters.overruns).unwrap_or(u16::MAX),
+                failsafe_entries: u16::try_from(self.sup.failsafe_entries()).unwrap_or(u16::MAX),
             };
-            let us = |ns: u64| (ns as f64 * 1e-9).min(0.065535);
+            // Saturate at the DBC's range instead of failing the encode.
+            let us = |ns: u64| (ns as f64 * 1e-9).min(RigTiming::CYCLE_LATENCY_MAX_S_MAX);
             let timing =
                 RigTiming { cycle_latency_p50_s: us(p50), cycle_latency_p99_s: us(p99), cycle_latency_max_s: us(max) };
             for f in [self.tx_status.encode(&status), self.tx_timing.encode(&timing)].into_iter().flatten() {
