@@ -271,7 +271,7 @@ fn local_max(a: &DMatrix<f64>, b: &DMatrix<f64>, c: &DMatrix<f64>, d: &DMatrix<f
 
 /// A lower bound on the H∞ norm from a dense frequency sweep, independent of the Hamiltonian:
 /// `per_decade` log-spaced points from a thousandth of the slowest pole to a thousand times the
-/// fastest, ω = 0 and ‖D‖, then golden-section refinement around the five largest local maxima.
+/// fastest, ω = 0 and ‖D‖, then [`local_max`] around the five largest local maxima.
 /// Used to cross-check [`hinf_norm`] (it cannot exceed the true norm).
 pub fn sweep_norm(
     a: &DMatrix<f64>,
@@ -301,16 +301,8 @@ pub fn sweep_norm(
         (1..grid.len() - 1).filter(|&i| grid[i].1 >= grid[i - 1].1 && grid[i].1 >= grid[i + 1].1).collect();
     maxima.sort_by(|&i, &j| grid[j].1.total_cmp(&grid[i].1));
     for &i in maxima.iter().take(5) {
-        // Golden section in log ω between the neighbours.
-        let (mut x0, mut x1) = (grid[i - 1].0.ln(), grid[i + 1].0.ln());
-        let phi = 0.5 * (5f64.sqrt() - 1.0);
-        let f = |x: f64| sigma_max(a, b, c, d, x.exp());
-        for _ in 0..80 {
-            let (p, q) = (x1 - phi * (x1 - x0), x0 + phi * (x1 - x0));
-            if f(p) > f(q) { x1 = q } else { x0 = p }
-        }
-        let w = (0.5 * (x0 + x1)).exp();
-        for (w, s) in [(w, f(w.ln())), grid[i]] {
+        let refined = local_max(a, b, c, d, grid[i].0);
+        for (w, s) in [refined, grid[i]] {
             if s > best.value {
                 best = HinfNorm { value: s, peak_radps: w };
             }
