@@ -207,7 +207,9 @@ pub fn generate(text: &str) -> Result<String, String> {
                 .value_descriptions_for_signal(m.id, &s.name)
                 .map(|v| v.iter().map(|d| (d.id, d.description.clone())).collect())
                 .unwrap_or_default();
-            let integer = s.factor == 1.0 && s.offset == 0.0;
+            // A count or a code is an integer; a physical quantity (it has a unit) is an f64 in
+            // SI even at factor 1 (forces in N).
+            let integer = s.factor == 1.0 && s.offset == 0.0 && s.unit.is_empty();
             let kind = match s.name.as_str() {
                 "e2e_crc" => FieldKind::E2eCrc,
                 "e2e_counter" => FieldKind::E2eCounter,

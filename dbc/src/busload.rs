@@ -55,10 +55,39 @@ impl LoadReport {
     }
 }
 
-/// The worst-case load of periodic messages at their DBC cycle times.
+/// Which actuator the vehicle has: a bus carries the command and feedback frames of one kind.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Schedule {
+    /// MR dampers: `DamperCommand` and `DamperFeedback`.
+    SemiActive,
+    /// Active actuators: `ActuatorCommand` and `ActuatorFeedback`.
+    Active,
+}
+
+impl Schedule {
+    /// Whether a message of the DBC is on the bus in this schedule.
+    pub fn carries(self, m: &MessageSpec) -> bool {
+        let active_only = ["ActuatorCommand", "ActuatorFeedback"].contains(&m.name);
+        let semi_active_only = ["DamperCommand", "DamperFeedback"].contains(&m.name);
+        match self {
+            Schedule::SemiActive => !active_only,
+            Schedule::Active => !semi_active_only,
+        }
+    }
+}
+
+/// The worst-case load of one schedule's periodic messages at their DBC cycle times.
+pub fn schedule_load(messages: &[MessageSpec], schedule: Schedule, bitrate: u32) -> LoadReport {
+    load_of(messages.iter().filter(|m| schedule.carries(m)), bitrate)
+}
+
+/// The worst-case load of periodic messages at their DBC cycle times (every message given).
 pub fn bus_load(messages: &[MessageSpec], bitrate: u32) -> LoadReport {
+    load_of(messages.iter(), bitrate)
+}
+
+fn load_of<'a>(messages: impl Iterator<Item = &'a MessageSpec>, bitrate: u32) -> LoadReport {
     let rows = messages
-        .iter()
         .filter(|m| m.cycle_time_ms > 0)
         .map(|m| {
             let rate_hz = 1000.0 / f64::from(m.cycle_time_ms);
@@ -128,10 +157,16 @@ mod tests {
     }
 
     #[test]
-    fn default_schedule_fits_half_the_bus_at_1_mbit() {
-        let r = bus_load(crate::MESSAGES, 1_000_000);
+    fn both_schedules_fit_half_the_bus_at_1_mbit() {
+        let r = schedule_load(crate::MESSAGES, Schedule::SemiActive, 1_000_000);
         assert!(r.load() <= 0.5, "load {:.1} %", 100.0 * r.load());
-        // Two 8-byte sensor frames and a 5-byte command at 1 kHz dominate: 2*135 + 105 bits/ms.
-        assert!(r.load() > 0.375);
+        // Two 8-byte sensor frames and a 5-byte command at 1 kHz dominate: 2*135 + 105 bits/ms,
+        // plus feedback (105 bits / 10 ms) and three 8-byte frames at 10 Hz.
+        assert!((r.total_bits_per_s() - (375e3 + 10.5e3 + 3.0 * 1350.0)).abs() < 1e-6, "{r}");
+        assert!(r.rows.iter().all(|m| !m.name.starts_with("Actuator")));
+        // The active schedule: a 6-byte command (115 bits) and 7-byte feedback (125 bits / 10 ms).
+        let a = schedule_load(crate::MESSAGES, Schedule::Active, 1_000_000);
+        assert!((a.total_bits_per_s() - (385e3 + 12.5e3 + 3.0 * 1350.0)).abs() < 1e-6, "{a}");
+        assert!(a.load() <= 0.5 && a.rows.iter().all(|m| !m.name.starts_with("Damper")));
     }
 }

@@ -8,17 +8,19 @@
 //!   starts more than a period late is counted as an overrun and the missed periods are skipped,
 //!   not queued.
 //!
-//! The damper drivers behave like real ones: a command that fails its E2E check is ignored; with
-//! no valid command for `command_timeout_s` (simulated time) a driver applies its fail-safe
-//! current and says so in the feedback frame, until valid commands return.
+//! The drivers behave like real ones: a command that fails its E2E check is ignored; with no
+//! valid command for `command_timeout_s` (simulated time) an MR damper driver applies its
+//! fail-safe current, an active actuator's driver zero force (the passive damper remains), and
+//! says so in the feedback frame, until valid commands return. Which command a vehicle takes
+//! (`DamperCommand` currents or `ActuatorCommand` forces) follows its `[actuator] kind`.
 
 use std::future::Future;
 use std::time::{Duration, Instant};
 
 use dbc::e2e::{E2eRx, E2eStatus, E2eTx};
 use dbc::{
-    Bus, BusError, ClockMode, DamperCommand, DamperFeedback, EmulatorState, EmulatorStatus, SensorFront, SensorRear,
-    TypedMessage,
+    ActuatorCommand, ActuatorFeedback, Bus, BusError, ClockMode, DamperCommand, DamperFeedback, EmulatorState,
+    EmulatorStatus, SensorFront, SensorRear, TypedMessage,
 };
 
 use crate::plant::{Plant, PlantConfig};
@@ -54,8 +56,12 @@ pub struct EmulatorConfig {
 pub struct TickRecord {
     /// Car-body accelerations after the tick.
     pub body: crate::plant::BodyAccel,
-    /// Currents the drivers applied during the tick, A.
+    /// Currents the drivers applied during the tick, A (zero with force actuators).
     pub currents_a: [f64; 2],
+    /// Force commands the actuator drivers applied during the tick, N (zero with MR dampers).
+    pub force_commands_n: [f64; 2],
+    /// Forces of the actuators on the car body after the tick, N (zero with MR dampers).
+    pub actuator_forces_n: [f64; 2],
     /// The drivers were in fail-safe.
     pub failsafe: bool,
 }
@@ -118,14 +124,18 @@ impl std::fmt::Display for Summary {
     }
 }
 
-/// The damper drivers' view of the command stream.
+/// The drivers' view of the command stream: coil currents (A) for MR dampers, forces (N) for
+/// force actuators.
 #[derive(Debug, Clone)]
 struct Drivers {
     rx: E2eRx,
-    currents: [f64; 2],
+    /// The command frame these drivers take.
+    command_id: dbc::CanId,
+    commands: [f64; 2],
     last_valid_tick: Option<u64>,
     timeout_ticks: u64,
-    failsafe_current: f64,
+    /// What a driver applies without valid commands: the passive-equivalent current, or zero force.
+    failsafe_command: f64,
     failsafe: bool,
 }
 
@@ -139,7 +149,7 @@ impl Drivers {
 
     fn applied(&mut self, tick: u64) -> [f64; 2] {
         self.failsafe = self.in_failsafe(tick);
-        if self.failsafe { [self.failsafe_current; 2] } else { self.currents }
+        if self.failsafe { [self.failsafe_command; 2] } else { self.commands }
     }
 }
 
@@ -168,14 +178,19 @@ impl Emulator {
         let v = &cfg.plant.vehicle;
         let rate = cfg.plant.rate_hz;
         let sensors = SensorModel::new(&v.sensors, v.geometry.secondary_spring_half_span_m, rate, cfg.plant.seed);
-        let d = &v.mr_damper;
+        let (spec, timeout_s, failsafe_command) = if cfg.plant.lateral.is_force_commanded() {
+            (ActuatorCommand::spec(), v.actuator.command_timeout_s, 0.0)
+        } else {
+            (DamperCommand::spec(), v.mr_damper.command_timeout_s, v.mr_damper.failsafe_current_a)
+        };
         let drivers = Drivers {
-            rx: E2eRx::new(DamperCommand::spec(), (d.command_timeout_s * 1e9) as u64)
+            rx: E2eRx::new(spec, (timeout_s * 1e9) as u64)
                 .unwrap_or_else(|| unreachable!("railrig.dbc protects every message")),
-            currents: [d.failsafe_current_a; 2],
+            command_id: spec.id,
+            commands: [failsafe_command; 2],
             last_valid_tick: None,
-            timeout_ticks: (d.command_timeout_s * rate).round() as u64,
-            failsafe_current: d.failsafe_current_a,
+            timeout_ticks: (timeout_s * rate).round() as u64,
+            failsafe_command,
             failsafe: true,
         };
         Self {
@@ -183,13 +198,22 @@ impl Emulator {
             sensors,
             tx_front: tx::<SensorFront>(),
             tx_rear: tx::<SensorRear>(),
-            tx_feedback: tx::<DamperFeedback>(),
+            tx_feedback: if cfg.plant.lateral.is_force_commanded() {
+                tx::<ActuatorFeedback>()
+            } else {
+                tx::<DamperFeedback>()
+            },
             tx_status: tx::<EmulatorStatus>(),
             drivers,
             summary: Summary::default(),
             records: Vec::with_capacity(if cfg.record { cfg.ticks as usize } else { 0 }),
             cfg,
         }
+    }
+
+    /// The configuration it runs.
+    pub fn config(&self) -> &EmulatorConfig {
+        &self.cfg
     }
 
     /// The plant (for tests and the in-process simulation).
@@ -234,16 +258,34 @@ impl Emulator {
         out.push(f);
         out.push(r);
         if tick.is_multiple_of(10) {
-            let i = self.plant.damper_currents_a();
-            let fb = DamperFeedback {
-                damper_fault_front: false,
-                damper_fault_rear: false,
-                damper_failsafe_front: self.drivers.failsafe,
-                damper_failsafe_rear: self.drivers.failsafe,
-                measured_current_front_a: i[0].clamp(0.0, 4.095),
-                measured_current_rear_a: i[1].clamp(0.0, 4.095),
+            let frame = if self.cfg.plant.lateral.is_force_commanded() {
+                use dbc::messages::ActuatorFeedback as F;
+                let f = self.plant.actuator_forces_n();
+                let sat = self.plant.actuator_saturated();
+                self.tx_feedback.encode(&ActuatorFeedback {
+                    actuator_fault_front: false,
+                    actuator_fault_rear: false,
+                    actuator_failsafe_front: self.drivers.failsafe,
+                    actuator_failsafe_rear: self.drivers.failsafe,
+                    measured_force_front_n: f[0].clamp(F::MEASURED_FORCE_FRONT_N_MIN, F::MEASURED_FORCE_FRONT_N_MAX),
+                    measured_force_rear_n: f[1].clamp(F::MEASURED_FORCE_REAR_N_MIN, F::MEASURED_FORCE_REAR_N_MAX),
+                    actuator_saturated_front: sat[0],
+                    actuator_saturated_rear: sat[1],
+                })?
+            } else {
+                use dbc::messages::DamperFeedback as F;
+                let i = self.plant.damper_currents_a();
+                self.tx_feedback.encode(&DamperFeedback {
+                    damper_fault_front: false,
+                    damper_fault_rear: false,
+                    damper_failsafe_front: self.drivers.failsafe,
+                    damper_failsafe_rear: self.drivers.failsafe,
+                    measured_current_front_a: i[0]
+                        .clamp(F::MEASURED_CURRENT_FRONT_A_MIN, F::MEASURED_CURRENT_FRONT_A_MAX),
+                    measured_current_rear_a: i[1].clamp(F::MEASURED_CURRENT_REAR_A_MIN, F::MEASURED_CURRENT_REAR_A_MAX),
+                })?
             };
-            out.push(self.tx_feedback.encode(&fb)?);
+            out.push(frame);
         }
         if tick.is_multiple_of(100) {
             let st = EmulatorStatus {
@@ -260,10 +302,11 @@ impl Emulator {
         Ok(())
     }
 
-    /// Offers a received frame to the damper drivers. Returns true if it was a damper command,
-    /// valid or not: in lockstep, the controller's answer to a tick, even a rejected one.
+    /// Offers a received frame to the drivers. Returns true if it was the vehicle's command
+    /// frame (`DamperCommand` or `ActuatorCommand`), valid or not: in lockstep, the
+    /// controller's answer to a tick, even a rejected one.
     pub fn offer(&mut self, tf: &dbc::TimedFrame) -> bool {
-        if tf.frame.id() != DamperCommand::ID {
+        if tf.frame.id() != self.drivers.command_id {
             self.summary.other_frames += 1;
             return false;
         }
@@ -272,9 +315,14 @@ impl Emulator {
             self.summary.commands_rejected += 1;
             return true;
         }
-        match DamperCommand::decode(&tf.frame) {
-            Ok(cmd) => {
-                self.drivers.currents = [cmd.current_front_a, cmd.current_rear_a];
+        let decoded = if self.cfg.plant.lateral.is_force_commanded() {
+            ActuatorCommand::decode(&tf.frame).map(|c| [c.force_front_n, c.force_rear_n])
+        } else {
+            DamperCommand::decode(&tf.frame).map(|c| [c.current_front_a, c.current_rear_a])
+        };
+        match decoded {
+            Ok(commands) => {
+                self.drivers.commands = commands;
                 self.drivers.last_valid_tick = Some(self.plant.tick());
                 self.summary.commands_ok += 1;
             }
@@ -283,20 +331,27 @@ impl Emulator {
         true
     }
 
-    /// Advances the plant one tick with the drivers' currents.
+    /// Advances the plant one tick with the drivers' commands.
     pub fn advance(&mut self) {
         let tick = self.plant.tick();
-        let currents = self.drivers.applied(tick);
+        let commands = self.drivers.applied(tick);
         if self.drivers.failsafe {
             self.summary.failsafe_ticks += 1;
         }
-        self.plant.set_currents(currents);
+        let force = self.cfg.plant.lateral.is_force_commanded();
+        if force {
+            self.plant.set_forces(commands);
+        } else {
+            self.plant.set_currents(commands);
+        }
         self.plant.step();
         self.summary.ticks += 1;
         if self.cfg.record {
             self.records.push(TickRecord {
                 body: self.plant.body_accelerations(),
-                currents_a: currents,
+                currents_a: if force { [0.0; 2] } else { commands },
+                force_commands_n: if force { commands } else { [0.0; 2] },
+                actuator_forces_n: self.plant.actuator_forces_n(),
                 failsafe: self.drivers.failsafe,
             });
         }

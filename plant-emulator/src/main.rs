@@ -9,6 +9,7 @@ use plant_emulator::damper::{Damper, characterise, table_csv};
 use plant_emulator::emulator::{Clock, Emulator, EmulatorConfig};
 use plant_emulator::model::critical_speed;
 use plant_emulator::track::TrackKind;
+use plant_emulator::vehicle::ActuatorKind;
 use plant_emulator::{LateralDampers, Plant, PlantConfig, Vehicle};
 
 /// The railrig plant emulator: a 17-DOF lateral vehicle model with MR dampers on a CAN bus.
@@ -67,6 +68,10 @@ enum Command {
         /// Lockstep: longest wait for a command before the tick goes on without one, ms.
         #[arg(long, default_value_t = 1000)]
         lockstep_wait_ms: u64,
+        /// Lateral actuator: semi-active (MR dampers, DamperCommand), active or ideal (force
+        /// actuators beside the passive dampers, ActuatorCommand). Default: the vehicle file's.
+        #[arg(long, value_parser = parse_actuator)]
+        actuator: Option<ActuatorKind>,
     },
     /// Passive run: car-body lateral acceleration r.m.s., Sperling index, and the linear model's
     /// hunting critical speed.
@@ -95,6 +100,10 @@ fn main() -> ExitCode {
     }
 }
 
+fn parse_actuator(s: &str) -> Result<ActuatorKind, String> {
+    ActuatorKind::parse(s).ok_or_else(|| format!("unknown actuator {s:?} (semi-active, active or ideal)"))
+}
+
 fn plant_config(c: &Common, lateral: LateralDampers) -> anyhow::Result<PlantConfig> {
     let mut v = Vehicle::from_file(&c.vehicle)?;
     if let Some(kmh) = c.speed_kmh {
@@ -108,8 +117,12 @@ fn plant_config(c: &Common, lateral: LateralDampers) -> anyhow::Result<PlantConf
 
 fn run(cli: Cli) -> anyhow::Result<()> {
     match cli.command {
-        Command::Run { common, bus, clock, lockstep_wait_ms } => {
-            let cfg = plant_config(&common, LateralDampers::SemiActive)?;
+        Command::Run { common, bus, clock, lockstep_wait_ms, actuator } => {
+            let mut cfg = plant_config(&common, LateralDampers::SemiActive)?;
+            if let Some(kind) = actuator {
+                cfg.vehicle.actuator.kind = kind;
+            }
+            cfg.lateral = LateralDampers::of_vehicle(&cfg.vehicle);
             let clock = match clock {
                 ClockArg::Lockstep => Clock::Lockstep,
                 ClockArg::Realtime => Clock::Realtime,
@@ -132,10 +145,11 @@ fn run(cli: Cli) -> anyhow::Result<()> {
                 if !lat.is_empty() {
                     let failsafe = emu.records().iter().filter(|r| r.failsafe).count();
                     println!(
-                        "ride: car-body lateral acceleration r.m.s. {:.4} m/s^2, max {:.4} m/s^2 over {} ticks after 3 s; damper drivers in fail-safe {failsafe} ticks",
+                        "ride: car-body lateral acceleration r.m.s. {:.4} m/s^2, max {:.4} m/s^2 over {} ticks after 3 s; {} drivers in fail-safe {failsafe} ticks",
                         plant_emulator::comfort::rms(&lat),
                         plant_emulator::comfort::max_abs(&lat),
-                        lat.len()
+                        lat.len(),
+                        emu.config().plant.vehicle.actuator.kind.name()
                     );
                 }
                 anyhow::Ok(())

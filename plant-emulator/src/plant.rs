@@ -11,7 +11,7 @@
 use crate::damper::{Damper, DamperState};
 use crate::model::{LinearModel, N_DOF, N_STATE, dof, yaw_damper_velocity};
 use crate::track::{Track, TrackKind};
-use crate::vehicle::Vehicle;
+use crate::vehicle::{ActuatorKind, Vehicle};
 
 /// How the secondary lateral dampers behave.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -20,6 +20,27 @@ pub enum LateralDampers {
     Passive,
     /// The semi-active MR dampers, driven by current commands.
     SemiActive,
+    /// Force actuators in parallel with the passive C2y dampers, through the vehicle file's
+    /// `[actuator]` lag, force and rate limits, driven by force commands.
+    Active,
+    /// Force exactly as commanded, in parallel with the passive dampers (the paper's setting).
+    Ideal,
+}
+
+impl LateralDampers {
+    /// What the vehicle file's `[actuator] kind` installs.
+    pub fn of_vehicle(v: &Vehicle) -> Self {
+        match v.actuator.kind {
+            ActuatorKind::MrDamper => Self::SemiActive,
+            ActuatorKind::Active => Self::Active,
+            ActuatorKind::Ideal => Self::Ideal,
+        }
+    }
+
+    /// Whether the plant takes force commands ([`Plant::set_forces`]) rather than currents.
+    pub fn is_force_commanded(self) -> bool {
+        matches!(self, Self::Active | Self::Ideal)
+    }
 }
 
 /// Everything a plant run needs.
@@ -48,9 +69,10 @@ impl PlantConfig {
     }
 }
 
-/// Number of MR damper states per damper (y, z, i_eff).
+/// Number of MR damper states per damper (y, z, i_eff); an active actuator uses the first for
+/// its force.
 const N_DAMPER: usize = 3;
-/// Full state: linear part plus two dampers.
+/// Full state: linear part plus two dampers (or actuators).
 pub const N_FULL: usize = N_STATE + 2 * N_DAMPER;
 
 /// Element-by-element model parameters (what the right-hand side needs).
@@ -225,7 +247,8 @@ pub struct Plant {
     x: [f64; N_FULL],
     /// Derivative at the current state (for accelerations).
     xdot: [f64; N_FULL],
-    currents: [f64; 2],
+    /// Commands of the following ticks: coil currents (A, after clamping) or forces (N).
+    commands: [f64; 2],
     tick: u64,
     forces_n: [f64; 2],
 }
@@ -248,13 +271,15 @@ impl Plant {
             track,
             x: [0.0; N_FULL],
             xdot: [0.0; N_FULL],
-            currents: [fs; 2],
+            commands: if cfg.lateral.is_force_commanded() { [0.0; 2] } else { [fs; 2] },
             tick: 0,
             forces_n: [0.0; 2],
             cfg,
         };
-        for i in 0..2 {
-            p.x[N_STATE + N_DAMPER * i + 2] = fs;
+        if p.cfg.lateral == LateralDampers::SemiActive {
+            for i in 0..2 {
+                p.x[N_STATE + N_DAMPER * i + 2] = fs;
+            }
         }
         p.xdot = p.rhs(&p.x, 0.0);
         p
@@ -300,9 +325,35 @@ impl Plant {
         self.forces_n
     }
 
-    /// Effective coil currents (what a driver would measure), A.
+    /// Effective coil currents (what a driver would measure), A; zero without MR dampers.
     pub fn damper_currents_a(&self) -> [f64; 2] {
+        if self.cfg.lateral != LateralDampers::SemiActive {
+            return [0.0; 2];
+        }
         [self.x[N_STATE + 2], self.x[N_STATE + N_DAMPER + 2]]
+    }
+
+    /// Forces of the active (or ideal) actuators on the car body, N (what a driver would
+    /// measure); zero for passive and MR dampers.
+    pub fn actuator_forces_n(&self) -> [f64; 2] {
+        match self.cfg.lateral {
+            LateralDampers::Active => [self.x[N_STATE], self.x[N_STATE + N_DAMPER]],
+            LateralDampers::Ideal => self.commands,
+            LateralDampers::Passive | LateralDampers::SemiActive => [0.0; 2],
+        }
+    }
+
+    /// Whether each active actuator is held back by its force or rate limit now.
+    pub fn actuator_saturated(&self) -> [bool; 2] {
+        if self.cfg.lateral != LateralDampers::Active {
+            return [false; 2];
+        }
+        let a = &self.cfg.vehicle.actuator;
+        [0, 1].map(|i| {
+            let f = self.x[N_STATE + N_DAMPER * i];
+            let (target, rate) = actuator_target_rate(a, f, self.commands[i]);
+            target.abs() >= a.max_force_n || rate.abs() >= a.max_force_rate_n_per_s
+        })
     }
 
     /// Lateral damper strokes and stroke velocities (body minus bogie), m and m/s.
@@ -329,12 +380,19 @@ impl Plant {
                 LateralDampers::SemiActive => {
                     let o = N_STATE + N_DAMPER * i;
                     let st = DamperState { y: x[o], z: x[o + 1], i_eff: x[o + 2] };
-                    let rates = self.damper.rates(&st, s, v, self.currents[i]);
+                    let rates = self.damper.rates(&st, s, v, self.commands[i]);
                     *fl = -rates.force_n;
                     dx[o] = rates.d.y;
                     dx[o + 1] = rates.d.z;
                     dx[o + 2] = rates.d.i_eff;
                 }
+                LateralDampers::Active => {
+                    let o = N_STATE + N_DAMPER * i;
+                    let (_, rate) = actuator_target_rate(&self.cfg.vehicle.actuator, x[o], self.commands[i]);
+                    *fl = -self.el.c2y * v + x[o];
+                    dx[o] = rate;
+                }
+                LateralDampers::Ideal => *fl = -self.el.c2y * v + self.commands[i],
             }
         }
         let mut qf = [0.0; N_DOF];
@@ -349,14 +407,24 @@ impl Plant {
     }
 
     /// Sets the damper current commands (A) for the following ticks; NaN means "none" and
-    /// selects the fail-safe current.
+    /// selects the fail-safe current. Ignored by force actuators.
     pub fn set_currents(&mut self, currents_a: [f64; 2]) {
-        self.currents = currents_a.map(|i| self.damper.clamp_current(i));
+        if !self.cfg.lateral.is_force_commanded() {
+            self.commands = currents_a.map(|i| self.damper.clamp_current(i));
+        }
     }
 
-    /// Currents being applied (after clamping).
+    /// Sets the actuator force commands (N, on the car body, +y) for the following ticks; a
+    /// non-finite command means "none": zero force. Ignored by dampers.
+    pub fn set_forces(&mut self, forces_n: [f64; 2]) {
+        if self.cfg.lateral.is_force_commanded() {
+            self.commands = forces_n.map(|f| if f.is_finite() { f } else { 0.0 });
+        }
+    }
+
+    /// Currents being applied (after clamping); zero for force actuators.
     pub fn commanded_currents_a(&self) -> [f64; 2] {
-        self.currents
+        if self.cfg.lateral.is_force_commanded() { [0.0; 2] } else { self.commands }
     }
 
     /// Sub-steps for the next period: the configured number, more when the MR dampers are
@@ -459,6 +527,14 @@ pub struct BodyAccel {
     pub yaw_radps2: f64,
     /// Roll, rad/s².
     pub roll_radps2: f64,
+}
+
+/// The active actuator's force loop: the command limited to ±max force, and the force rate of
+/// a first-order lag towards it, limited to ±max rate.
+fn actuator_target_rate(a: &crate::vehicle::Actuator, force_n: f64, command_n: f64) -> (f64, f64) {
+    let target = command_n.clamp(-a.max_force_n, a.max_force_n);
+    let rate = std::f64::consts::TAU * a.bandwidth_hz * (target - force_n);
+    (target, rate.clamp(-a.max_force_rate_n_per_s, a.max_force_rate_n_per_s))
 }
 
 fn axpy(x: &[f64; N_FULL], d: &[f64; N_FULL], h: f64) -> [f64; N_FULL] {

@@ -71,6 +71,10 @@ pub struct Vehicle {
     pub wheel_rail: WheelRail,
     pub operation: Operation,
     pub mr_damper: MrDamper,
+    /// What acts in the secondary lateral suspension beside the springs; absent means the MR
+    /// damper with the default active-actuator parameters.
+    #[serde(default)]
+    pub actuator: Actuator,
     pub sensors: Sensors,
     /// Read by `gains` only (typical state amplitudes of the design models); optional.
     #[serde(default)]
@@ -212,6 +216,74 @@ pub struct MrDamper {
     pub bingham_c0_ns_per_m: f64,
     pub bingham_fc_a_n: f64,
     pub bingham_fc_b_n_per_a: f64,
+}
+
+/// `[actuator]`: the lateral actuator of each bogie and, for an active one, its driver.
+#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Actuator {
+    /// `mr_damper` (semi-active, replaces the passive damper), `active` (a force actuator in
+    /// parallel with the passive damper) or `ideal` (the paper's assumption: force as commanded,
+    /// no lag, no limit).
+    pub kind: ActuatorKind,
+    /// Active: bandwidth of the first-order force loop, Hz.
+    pub bandwidth_hz: f64,
+    /// Active: largest force, N.
+    pub max_force_n: f64,
+    /// Active: largest force rate, N/s.
+    pub max_force_rate_n_per_s: f64,
+    /// Active: driver timeout before it goes to zero force, s.
+    pub command_timeout_s: f64,
+}
+
+impl Default for Actuator {
+    fn default() -> Self {
+        Self {
+            kind: ActuatorKind::MrDamper,
+            bandwidth_hz: 10.0,
+            max_force_n: 10.0e3,
+            max_force_rate_n_per_s: 200.0e3,
+            command_timeout_s: 0.02,
+        }
+    }
+}
+
+/// Which lateral actuator the vehicle has.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum ActuatorKind {
+    /// Semi-active MR damper, current-commanded.
+    MrDamper,
+    /// Force actuator with lag, force and rate limits, beside the passive damper.
+    Active,
+    /// Force exactly as commanded, beside the passive damper.
+    Ideal,
+}
+
+impl ActuatorKind {
+    /// Parses the name used in files and on the command line (`semi-active` is the MR damper).
+    pub fn parse(s: &str) -> Option<Self> {
+        match s {
+            "mr_damper" | "semi-active" | "semi_active" => Some(Self::MrDamper),
+            "active" => Some(Self::Active),
+            "ideal" => Some(Self::Ideal),
+            _ => None,
+        }
+    }
+
+    /// The name on the command line.
+    pub fn name(self) -> &'static str {
+        match self {
+            Self::MrDamper => "semi-active",
+            Self::Active => "active",
+            Self::Ideal => "ideal",
+        }
+    }
+
+    /// Whether the actuator takes force commands (`ActuatorCommand`) rather than currents.
+    pub fn is_force_commanded(self) -> bool {
+        !matches!(self, Self::MrDamper)
+    }
 }
 
 /// Which MR damper model the emulator runs.
