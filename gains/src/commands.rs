@@ -10,7 +10,7 @@ use crate::analysis::{self, Fragility};
 use crate::class::{ControllerKind, PerturbationClass};
 use crate::gainfile::{GainFile, LoadedGains};
 use crate::model::{DesignModel, Subsystem, Weights};
-use crate::params::DesignParams;
+use crate::params::{DesignParams, Setting};
 use crate::synth::{SynthesisSettings, design};
 
 /// How the nonfragile perturbation class is sized.
@@ -93,6 +93,8 @@ pub struct DesignRequest {
     pub weighting: ClassWeighting,
     /// Typical state amplitudes (None: the vehicle file's `[design]` section, else the built-in).
     pub x_typ: Option<Vec<f64>>,
+    /// The actuator setting (which passive damping the model keeps).
+    pub setting: Setting,
 }
 
 /// The weighting matrix E of a model for a choice.
@@ -114,7 +116,7 @@ fn fmt_c(z: &nalgebra::Complex<f64>) -> String {
 
 /// Designs and returns the gain file plus a summary.
 pub fn run_design(req: &DesignRequest) -> anyhow::Result<(GainFile, String)> {
-    let params = DesignParams::from_vehicle_file(&req.vehicle)?;
+    let params = DesignParams::from_vehicle_file_for(&req.vehicle, req.setting)?;
     let mut model = DesignModel::new(req.subsystem, &params, req.weights);
     let x_typ = match &req.x_typ {
         Some(x) => Some(x.clone()),
@@ -172,7 +174,7 @@ pub fn run_design(req: &DesignRequest) -> anyhow::Result<(GainFile, String)> {
         }
         Err(e) => return Err(e.into()),
     };
-    let file = GainFile::from_design(&d, &params.fingerprint(), &req.vehicle.display().to_string());
+    let file = GainFile::from_design(&d, &params.fingerprint(), &req.vehicle.display().to_string(), req.setting);
     writeln!(
         out,
         "{} {}: gamma {:.6} (gamma_min {:.6}), K = {} N per state unit",
@@ -219,7 +221,12 @@ pub fn run_check(
     h: Option<f64>,
 ) -> anyhow::Result<String> {
     anyhow::ensure!((1..=1_000_000).contains(&samples), "--samples must be in 1..=1000000, got {samples}");
-    let fp = vehicle.map(|v| DesignParams::from_vehicle_file(v).map(|p| p.fingerprint())).transpose()?;
+    // The vehicle's parameters in the setting the file was designed for.
+    let setting = GainFile::load(path, None)?.file.vehicle.setting;
+    let setting = Setting::parse(&setting).ok_or_else(|| {
+        anyhow::anyhow!("{}: vehicle.setting {setting:?} is not semi-active or active", path.display())
+    })?;
+    let fp = vehicle.map(|v| DesignParams::from_vehicle_file_for(v, setting).map(|p| p.fingerprint())).transpose()?;
     let g = GainFile::load(path, fp.as_deref())?;
     let mut out = String::new();
     let m = &g.model;
@@ -329,20 +336,34 @@ pub const DEFAULT_SET: [(&str, ControllerKind, Subsystem); 4] = [
     ("nonfragile_lateral.toml", ControllerKind::NonfragileHInf, Subsystem::Lateral),
 ];
 
-/// `gains regenerate`: designs the default set and writes it (all four, or none).
-pub fn run_regenerate(vehicle: &Path, out_dir: &Path) -> anyhow::Result<String> {
+/// The class of the active set, in multiples of the reference regular design's stability
+/// radius: at least 1, so that the class holds gain errors that destabilise the regular design
+/// (docs/gains.md, "The active setting").
+pub const ACTIVE_RADIUS_FACTOR: f64 = 1.2;
+
+/// ρ of the active set: a force actuator beside the passive damper needs a cheaper force than
+/// the semi-active default to do anything (NOTES.md §3: about 2e-4 for tens of kN per m/s).
+pub const ACTIVE_RHO: f64 = 2e-4;
+
+/// `gains regenerate`: designs the checked-in set of a setting and writes it (all four, or none).
+pub fn run_regenerate(vehicle: &Path, out_dir: &Path, setting: Setting) -> anyhow::Result<String> {
     let mut out = String::new();
     let mut files = Vec::new();
+    let (factor, weights) = match setting {
+        Setting::SemiActive => (DEFAULT_RADIUS_FACTOR, Weights::default()),
+        Setting::Active => (ACTIVE_RADIUS_FACTOR, Weights { rho: ACTIVE_RHO }),
+    };
     for (name, kind, subsystem) in DEFAULT_SET {
         let req = DesignRequest {
             vehicle: vehicle.to_path_buf(),
             kind,
             subsystem,
-            weights: Weights::default(),
+            weights,
             settings: SynthesisSettings::default(),
-            class: ClassSize::RadiusFactor(DEFAULT_RADIUS_FACTOR),
+            class: ClassSize::RadiusFactor(factor),
             weighting: ClassWeighting::Typical,
             x_typ: None,
+            setting,
         };
         let (file, summary) = run_design(&req)?;
         writeln!(out, "{name}:\n{summary}")?;

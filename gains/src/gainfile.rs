@@ -85,7 +85,7 @@ pub enum GainFileError {
     },
     /// Designed for other vehicle parameters.
     #[error(
-        "{path}: vehicle fingerprint {found} does not match {expected} (the gain was designed for another vehicle)"
+        "{path}: vehicle fingerprint {found} does not match {expected} (the gain was designed for another vehicle, or for the other actuator setting: semi-active and active designs keep different passive damping)"
     )]
     Fingerprint {
         /// File path.
@@ -169,6 +169,13 @@ pub struct VehicleSection {
     pub fingerprint: String,
     /// Where they came from.
     pub source: String,
+    /// The actuator setting the model was built for (`semi-active` or `active`).
+    #[serde(default = "semi_active")]
+    pub setting: String,
+}
+
+fn semi_active() -> String {
+    crate::params::Setting::SemiActive.name().into()
 }
 
 /// `[model]`: ẋ = A x + B u + B1 w, z = C x + D u + D1 w.
@@ -267,7 +274,7 @@ pub struct LoadedGains {
 impl GainFile {
     /// The file for a certified design, with its verification figures computed here.
     #[cfg(feature = "synthesis")]
-    pub fn from_design(d: &Design, fingerprint: &str, source: &str) -> Self {
+    pub fn from_design(d: &Design, fingerprint: &str, source: &str, setting: crate::params::Setting) -> Self {
         let (a, b, c, dd) = d.model.closed_loop(&d.K);
         let norm = analysis::hinf_norm(&a, &b, &c, &dd);
         let poles = analysis::eigenvalues(&a).iter().map(|z| [z.re, z.im]).collect();
@@ -292,7 +299,11 @@ impl GainFile {
                 backoff: d.settings.backoff,
                 state_scale: d.model.x_typ.clone(),
             },
-            vehicle: VehicleSection { fingerprint: fingerprint.into(), source: source.into() },
+            vehicle: VehicleSection {
+                fingerprint: fingerprint.into(),
+                source: source.into(),
+                setting: setting.name().into(),
+            },
             model: ModelSection {
                 a: rows(&d.model.A),
                 b: rows(&d.model.B),

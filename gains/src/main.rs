@@ -5,6 +5,7 @@ use std::process::ExitCode;
 
 use clap::{Parser, Subcommand};
 use gains::commands::{self, ClassSize, ClassWeighting, DesignRequest};
+use gains::params::Setting;
 use gains::{ControllerKind, Subsystem, SynthesisSettings, Weights};
 
 /// Design robust (nonfragile) H-infinity gains from the paper's LMIs, certified and verified.
@@ -63,6 +64,10 @@ enum Command {
         /// [design] section, else built in).
         #[arg(long, value_delimiter = ',')]
         x_typ: Option<Vec<f64>>,
+        /// Actuator setting: semi-active (the model keeps the MR damper's minimum-current damping)
+        /// or active (the model keeps the passive damper, u is a force in addition: the paper's).
+        #[arg(long, default_value = "semi-active", value_parser = parse_setting)]
+        setting: Setting,
         /// Output gain file.
         #[arg(long)]
         out: PathBuf,
@@ -103,9 +108,12 @@ enum Command {
         /// Vehicle file.
         #[arg(long, default_value = "plant-emulator/vehicles/default.toml")]
         vehicle: PathBuf,
-        /// Output folder.
-        #[arg(long, default_value = "gains/default")]
-        out_dir: PathBuf,
+        /// Actuator setting: semi-active (gains/default) or active (gains/active).
+        #[arg(long, default_value = "semi-active", value_parser = parse_setting)]
+        setting: Setting,
+        /// Output folder (default: gains/default for semi-active, gains/active for active).
+        #[arg(long)]
+        out_dir: Option<PathBuf>,
     },
 }
 
@@ -119,6 +127,10 @@ fn parse_weighting(s: &str) -> Result<ClassWeighting, String> {
         "identity" => Ok(ClassWeighting::Identity),
         _ => Err(format!("unknown weighting {s:?} (typical or identity)")),
     }
+}
+
+fn parse_setting(s: &str) -> Result<Setting, String> {
+    Setting::parse(s).ok_or_else(|| format!("unknown setting {s:?} (semi-active or active)"))
 }
 
 fn parse_subsystem(s: &str) -> Result<Subsystem, String> {
@@ -152,6 +164,7 @@ fn run(cli: Cli) -> anyhow::Result<String> {
             class_file,
             e,
             x_typ,
+            setting,
             out,
         } => {
             anyhow::ensure!(rho.is_finite() && rho > 0.0, "--rho must be finite and > 0, got {rho}");
@@ -181,6 +194,7 @@ fn run(cli: Cli) -> anyhow::Result<String> {
                 class,
                 weighting: e,
                 x_typ,
+                setting,
             };
             let (file, mut text) = commands::run_design(&req)?;
             file.save(&out)?;
@@ -191,6 +205,14 @@ fn run(cli: Cli) -> anyhow::Result<String> {
             commands::run_check(&file, vehicle.as_deref(), samples, seed, h)
         }
         Command::Fragility { file, samples, seed, h } => commands::run_fragility(&file, samples, seed, h),
-        Command::Regenerate { vehicle, out_dir } => commands::run_regenerate(&vehicle, &out_dir),
+        Command::Regenerate { vehicle, setting, out_dir } => {
+            let out_dir = out_dir.unwrap_or_else(|| {
+                PathBuf::from(match setting {
+                    Setting::SemiActive => "gains/default",
+                    Setting::Active => "gains/active",
+                })
+            });
+            commands::run_regenerate(&vehicle, &out_dir, setting)
+        }
     }
 }

@@ -5,6 +5,38 @@ use serde::Deserialize;
 
 use crate::DesignError;
 
+/// What the controller's force acts with: the design model keeps the passive damping the
+/// actuator leaves in the car.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum Setting {
+    /// An MR damper in place of the passive damper: the model keeps what the damper gives at
+    /// minimum current (`design_lat_damping_per_bogie_ns_per_m`), the controller supplies the rest.
+    #[default]
+    SemiActive,
+    /// A force actuator beside the passive damper (the paper's setting): the model keeps the
+    /// passive C2y (`lat_damping_per_bogie_ns_per_m`), u is a force in addition.
+    Active,
+}
+
+impl Setting {
+    /// Parses `semi-active` or `active`.
+    pub fn parse(s: &str) -> Option<Self> {
+        match s {
+            "semi-active" | "semi_active" => Some(Self::SemiActive),
+            "active" => Some(Self::Active),
+            _ => None,
+        }
+    }
+
+    /// The name in gain files and on the command line.
+    pub fn name(self) -> &'static str {
+        match self {
+            Self::SemiActive => "semi-active",
+            Self::Active => "active",
+        }
+    }
+}
+
 /// Car-body and secondary-suspension parameters of the design models, SI units.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct DesignParams {
@@ -88,9 +120,14 @@ pub fn typical_state_from_vehicle_file(
 }
 
 impl DesignParams {
-    /// Reads the design parameters from a vehicle file's text (see
+    /// Reads the semi-active design parameters from a vehicle file's text (see
     /// `plant-emulator/vehicles/README.md`); other sections are ignored.
     pub fn from_vehicle_toml(text: &str) -> Result<Self, DesignError> {
+        Self::from_vehicle_toml_for(text, Setting::SemiActive)
+    }
+
+    /// Reads the design parameters of a setting from a vehicle file's text.
+    pub fn from_vehicle_toml_for(text: &str, setting: Setting) -> Result<Self, DesignError> {
         let f: File = toml::from_str(text).map_err(|e| DesignError::Vehicle(e.to_string()))?;
         let p = Self {
             mc: f.car_body.mass_kg,
@@ -98,11 +135,15 @@ impl DesignParams {
             jcz: f.car_body.yaw_inertia_kgm2,
             k2y: 2.0 * f.secondary.lat_stiffness_per_spring_n_per_m,
             // The semi-active damper replaces the passive one: the design keeps only what it
-            // gives at minimum current, the controller supplies the rest (docs/gains.md).
-            c2y: f
-                .secondary
-                .design_lat_damping_per_bogie_ns_per_m
-                .unwrap_or(f.secondary.lat_damping_per_bogie_ns_per_m),
+            // gives at minimum current, the controller supplies the rest (docs/gains.md). An
+            // active actuator leaves the passive damper in place.
+            c2y: match setting {
+                Setting::SemiActive => f
+                    .secondary
+                    .design_lat_damping_per_bogie_ns_per_m
+                    .unwrap_or(f.secondary.lat_damping_per_bogie_ns_per_m),
+                Setting::Active => f.secondary.lat_damping_per_bogie_ns_per_m,
+            },
             k2z: 2.0 * f.secondary.vert_stiffness_per_spring_n_per_m,
             c2z: 2.0 * f.secondary.vert_damping_per_damper_ns_per_m,
             l: f.geometry.half_bogie_distance_m,
@@ -115,11 +156,16 @@ impl DesignParams {
         Ok(p)
     }
 
-    /// Reads a vehicle file.
+    /// Reads a vehicle file (semi-active setting).
     pub fn from_vehicle_file(path: &std::path::Path) -> Result<Self, DesignError> {
+        Self::from_vehicle_file_for(path, Setting::SemiActive)
+    }
+
+    /// Reads a vehicle file for a setting.
+    pub fn from_vehicle_file_for(path: &std::path::Path, setting: Setting) -> Result<Self, DesignError> {
         let text =
             std::fs::read_to_string(path).map_err(|e| DesignError::Vehicle(format!("{}: {e}", path.display())))?;
-        Self::from_vehicle_toml(&text).map_err(|e| match e {
+        Self::from_vehicle_toml_for(&text, setting).map_err(|e| match e {
             DesignError::Vehicle(m) => DesignError::Vehicle(format!("{}: {m}", path.display())),
             other => other,
         })

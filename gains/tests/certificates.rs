@@ -215,7 +215,7 @@ fn class_of_any_shape_and_the_radius_in_its_norm() {
     // The nonfragile design for this class, certified, with the class kept in the gain file.
     let class = PerturbationClass { H: &h_dir * (0.5 * r.radius), E: e.clone() };
     let d = design(&model, ControllerKind::NonfragileHInf, Some(&class), SynthesisSettings::default()).unwrap();
-    let file = gains::GainFile::from_design(&d, "fnv1a64:0", "test");
+    let file = gains::GainFile::from_design(&d, "fnv1a64:0", "test", gains::params::Setting::SemiActive);
     let loaded = gains::GainFile::parse(&file.to_toml().unwrap(), "t.toml", None).unwrap();
     assert_eq!(loaded.H.unwrap(), class.H);
     assert_eq!(loaded.E.unwrap(), class.E);

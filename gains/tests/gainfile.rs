@@ -22,7 +22,7 @@ fn nonfragile_file() -> (GainFile, String) {
     let model = DesignModel::new(Subsystem::Yaw, &p, Weights::default());
     let class = PerturbationClass::scaled_ball(&model, 500.0);
     let d = design(&model, ControllerKind::NonfragileHInf, Some(&class), SynthesisSettings::default()).unwrap();
-    (GainFile::from_design(&d, &p.fingerprint(), "default.toml"), p.fingerprint())
+    (GainFile::from_design(&d, &p.fingerprint(), "default.toml", gains::params::Setting::SemiActive), p.fingerprint())
 }
 
 #[test]
@@ -80,7 +80,7 @@ fn checked_in_gain_files_are_valid_and_reproducible() {
     let vehicle = root().join("plant-emulator/vehicles/default.toml");
     let fp = DesignParams::from_vehicle_file(&vehicle).unwrap().fingerprint();
     let dir = tempdir();
-    gains::commands::run_regenerate(&vehicle, &dir).unwrap();
+    gains::commands::run_regenerate(&vehicle, &dir, gains::params::Setting::SemiActive).unwrap();
     for (name, kind, subsystem) in DEFAULT_SET {
         let path = root().join("gains/default").join(name);
         let checked_in = GainFile::load(&path, Some(&fp)).unwrap_or_else(|e| panic!("{e}"));

@@ -1,9 +1,11 @@
 //! The railrig controller daemon and its tools.
 //!
-//! The daemon (`rig run`: [`daemon`]), its parts (estimation, laws, semi-active realisation),
+//! The daemon (`rig run`: [`daemon`]), its parts (estimation, laws, semi-active and active
+//! realisation),
 //! the `RigState` stream ([`state`], [`publish`]) and the bus tools (`rig busload`, `rig tour`).
 #![deny(missing_docs)]
 
+pub mod active;
 pub mod daemon;
 pub mod decode;
 pub mod estimate;

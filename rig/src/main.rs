@@ -45,6 +45,10 @@ enum Command {
         /// Override the config's bus spec.
         #[arg(long)]
         bus: Option<String>,
+        /// Override a config field, validated like the file: section.field=VALUE (a TOML value;
+        /// a bare word is a string), e.g. --set actuator.kind=active. Repeatable.
+        #[arg(long = "set", value_name = "KEY=VALUE", value_parser = parse_set)]
+        set: Vec<(String, toml::Value)>,
         /// Validate the config and exit.
         #[arg(long)]
         check: bool,
@@ -216,6 +220,14 @@ enum Command {
         /// Output folder: one MCAP per run, report.md, report.json, SVGs.
         #[arg(long, default_value = "sim-out")]
         out: std::path::PathBuf,
+        /// Lateral actuator: semi-active (MR dampers), active (force actuators beside the passive
+        /// dampers, with the vehicle file's lag and limits) or ideal (force as commanded).
+        #[arg(long, default_value = "semi-active", value_parser = parse_actuator)]
+        actuator: plant_emulator::vehicle::ActuatorKind,
+        /// Gain-file folder (default: the config's for semi-active, its sibling `active` for
+        /// force actuators).
+        #[arg(long)]
+        gains: Option<std::path::PathBuf>,
     },
     /// Ride-comfort report of `rig sim` runs: per run and motion maxima, r.m.s., Sperling,
     /// EN 12299, spectra, wavelet packets, distribution; changes against passive; poles and
@@ -282,6 +294,26 @@ fn main() -> ExitCode {
     }
 }
 
+fn parse_actuator(s: &str) -> Result<plant_emulator::vehicle::ActuatorKind, String> {
+    plant_emulator::vehicle::ActuatorKind::parse(s)
+        .ok_or_else(|| format!("unknown actuator {s:?} (semi-active, active or ideal)"))
+}
+
+/// `section.field=VALUE`: VALUE as TOML (number, bool, string, array), a bare word as a string.
+fn parse_set(s: &str) -> Result<(String, toml::Value), String> {
+    let (key, value) = s.split_once('=').ok_or_else(|| format!("{s:?}: expected section.field=VALUE"))?;
+    let key = key.trim();
+    if key.split('.').count() != 2 || key.split('.').any(str::is_empty) {
+        return Err(format!("{key:?}: expected section.field"));
+    }
+    let value = value.trim();
+    let parsed = toml::from_str::<toml::Table>(&format!("v = {value}"))
+        .ok()
+        .and_then(|mut t| t.remove("v"))
+        .unwrap_or_else(|| toml::Value::String(value.to_string()));
+    Ok((key.to_string(), parsed))
+}
+
 fn run(cli: Cli) -> anyhow::Result<()> {
     match cli.command {
         Command::Busload { bitrates } => {
@@ -305,19 +337,21 @@ fn run(cli: Cli) -> anyhow::Result<()> {
             print!("{out}");
             Ok(())
         }
-        Command::Run { config, bus, check } => {
-            let mut cfg = rig::daemon::config::DaemonConfig::load(&config)?;
+        Command::Run { config, bus, set, check } => {
+            let edits: Vec<(&str, toml::Value)> = set.iter().map(|(k, v)| (k.as_str(), v.clone())).collect();
+            let mut cfg = rig::daemon::config::DaemonConfig::load_with(&config, &edits)?;
             if let Some(b) = bus {
                 dbc::transport::parse_spec(&b).map_err(|r| anyhow::anyhow!("--bus {b}: {r}"))?;
                 cfg.bus = b;
             }
             if check {
                 println!(
-                    "{}: valid ({} on {}, {} Hz)",
+                    "{}: valid ({} on {}, {} Hz, {} actuator)",
                     config.display(),
                     cfg.law.bus_kind().name(),
                     cfg.bus,
-                    cfg.rate_hz
+                    cfg.rate_hz,
+                    cfg.actuator.setting().name()
                 );
                 return Ok(());
             }
@@ -431,7 +465,7 @@ fn run(cli: Cli) -> anyhow::Result<()> {
             Ok(())
         }
         Command::Decode { file } => rig::recording::convert::decode(&file),
-        Command::Sim { controllers, speed, track, duration, seed, perturb, config, vehicle, out } => {
+        Command::Sim { controllers, speed, track, duration, seed, perturb, config, vehicle, out, actuator, gains } => {
             let perturbation = perturb
                 .as_deref()
                 .map(|p| match p.strip_prefix("class:") {
@@ -455,6 +489,8 @@ fn run(cli: Cli) -> anyhow::Result<()> {
                 seed,
                 out: out.clone(),
                 perturbation,
+                actuator,
+                gains: gains.clone(),
             };
             let ticks = (o.duration_s * 1000.0) as u64;
             let bar = indicatif::ProgressBar::new(ticks * o.controllers.len() as u64);
@@ -482,7 +518,10 @@ fn run(cli: Cli) -> anyhow::Result<()> {
                 );
             }
             let files: Vec<_> = runs.iter().map(|r| r.mcap.clone()).collect();
-            let gain_dir = rig::sim::gain_dir_of(&config)?;
+            let gain_dir = match gains {
+                Some(g) => g,
+                None => rig::sim::gain_dir_for(&config, actuator)?,
+            };
             let delta = match perturbation {
                 Some(rig::sim::Perturbation::Scale(d)) => d,
                 _ => 0.2,

@@ -7,6 +7,7 @@ use std::path::{Path, PathBuf};
 use dbc::{MemBus, MemClock};
 use plant_emulator::emulator::{Clock, Emulator, EmulatorConfig, Summary, TickRecord};
 use plant_emulator::track::TrackKind;
+use plant_emulator::vehicle::ActuatorKind;
 use plant_emulator::{LateralDampers, PlantConfig, Vehicle};
 
 use crate::daemon::config::{ControllerChoice, DaemonConfig};
@@ -99,6 +100,10 @@ pub struct SimOptions {
     pub out: PathBuf,
     /// Gain perturbation of the H∞ laws.
     pub perturbation: Option<Perturbation>,
+    /// The lateral actuator: semi-active (MR dampers), active (lag and limits) or ideal.
+    pub actuator: ActuatorKind,
+    /// Gain-file folder (default: [`gain_dir_for`]).
+    pub gains: Option<PathBuf>,
 }
 
 /// One finished run.
@@ -158,28 +163,46 @@ pub fn gain_dir_of(config: &Path) -> anyhow::Result<PathBuf> {
     Ok(path.parent().map_or_else(|| dir.to_path_buf(), Path::to_path_buf))
 }
 
+/// The gain files of an actuator: the config's folder for the MR damper (semi-active designs),
+/// its sibling `active` for force actuators (designs that keep the passive damper, `gains
+/// regenerate --setting active`).
+pub fn gain_dir_for(config: &Path, actuator: ActuatorKind) -> anyhow::Result<PathBuf> {
+    let dir = gain_dir_of(config)?;
+    Ok(if actuator.is_force_commanded() { dir.parent().unwrap_or(Path::new(".")).join("active") } else { dir })
+}
+
 /// Config overrides for a lockstep loop on a shared machine: a few ms of wall-clock silence
 /// between ticks is the machine, not a fault; the cycle-counted stream timeout stays in force.
 pub fn lockstep_edits() -> [(&'static str, toml::Value); 2] {
     [("supervision.sensor_timeout_cycles", 100.into()), ("supervision.overruns_per_100_to_failsafe", 100.into())]
 }
 
-/// The daemon config of one run: `base` with the controller, its gain files, an in-process bus,
-/// no publishing, and lockstep-tolerant timeouts.
-pub fn run_config(base: &Path, c: ControllerChoice) -> anyhow::Result<DaemonConfig> {
-    let gain_dir = gain_dir_of(base)?;
+/// The daemon config of one run: `base` with the controller, the actuator, the gain files in
+/// `gain_dir`, an in-process bus, no publishing, and lockstep-tolerant timeouts.
+pub fn run_config(
+    base: &Path,
+    c: ControllerChoice,
+    actuator: ActuatorKind,
+    gain_dir: &Path,
+) -> anyhow::Result<DaemonConfig> {
+    let kind = if actuator.is_force_commanded() { "active" } else { "semi_active" };
     let mut edits: Vec<(&str, toml::Value)> = vec![
         ("bus.spec", "mem:sim".into()),
         ("publish.enabled", false.into()),
         ("control.controller", controller_name(c).into()),
+        ("actuator.kind", kind.into()),
     ];
     edits.extend(lockstep_edits());
     if matches!(c, ControllerChoice::Hinf | ControllerChoice::NonfragileHinf) {
         let kind = if c == ControllerChoice::Hinf { "hinf" } else { "nonfragile" };
-        // The gain files next to the config's, by kind.
-        let root = gain_dir;
-        edits.push(("control.gains_yaw", root.join(format!("{kind}_yaw.toml")).display().to_string().into()));
-        edits.push(("control.gains_lateral", root.join(format!("{kind}_lateral.toml")).display().to_string().into()));
+        // Absolute: the config resolves relative paths against its own folder, while `gain_dir`
+        // is relative to the working directory.
+        let file = |sub: &str| -> anyhow::Result<toml::Value> {
+            let p = std::path::absolute(gain_dir.join(format!("{kind}_{sub}.toml")))?;
+            Ok(p.display().to_string().into())
+        };
+        edits.push(("control.gains_yaw", file("yaw")?));
+        edits.push(("control.gains_lateral", file("lateral")?));
     }
     Ok(DaemonConfig::load_with(base, &edits)?)
 }
@@ -240,15 +263,19 @@ pub fn run(o: &SimOptions, mut progress: impl FnMut(usize, u64)) -> anyhow::Resu
     );
     let track = TrackKind::parse(&o.track).map_err(|e| anyhow::anyhow!(e))?;
     std::fs::create_dir_all(&o.out).map_err(|e| anyhow::anyhow!("{}: {e}", o.out.display()))?;
+    let gain_dir = match &o.gains {
+        Some(d) => d.clone(),
+        None => gain_dir_for(&o.config, o.actuator)?,
+    };
     let nf_files = {
-        let root = gain_dir_of(&o.config)?;
+        let root = &gain_dir;
         let y = gains::GainFile::load(&root.join("nonfragile_yaw.toml"), None)?;
         let l = gains::GainFile::load(&root.join("nonfragile_lateral.toml"), None)?;
         (y, l)
     };
     let mut runs = Vec::new();
     for (k, &c) in o.controllers.iter().enumerate() {
-        let cfg = run_config(&o.config, c)?;
+        let cfg = run_config(&o.config, c, o.actuator, &gain_dir)?;
         let mut vehicle = match &o.vehicle {
             Some(p) => Vehicle::from_file(p)?,
             None => Vehicle::default_vehicle(),
@@ -258,7 +285,9 @@ pub fn run(o: &SimOptions, mut progress: impl FnMut(usize, u64)) -> anyhow::Resu
             vehicle.operation.speed_m_per_s = v / 3.6;
         }
         let speed_kmh = vehicle.operation.speed_m_per_s * 3.6;
-        let plant = PlantConfig::new(vehicle, track, o.seed, o.duration_s, LateralDampers::SemiActive);
+        vehicle.actuator.kind = o.actuator;
+        let lateral = LateralDampers::of_vehicle(&vehicle);
+        let plant = PlantConfig::new(vehicle, track, o.seed, o.duration_s, lateral);
         let law = perturb(cfg.law.clone(), o.perturbation, Some((&nf_files.0, &nf_files.1)));
         let mut p = |cycle: u64| progress(k, cycle);
         let mut sink = Collect { states: Vec::with_capacity((o.duration_s * 1000.0) as usize + 2), progress: &mut p };
@@ -273,6 +302,7 @@ pub fn run(o: &SimOptions, mut progress: impl FnMut(usize, u64)) -> anyhow::Resu
             ("duration_s".to_string(), o.duration_s.to_string()),
             ("time_base".to_string(), "simulated time, ns from the start of the run".to_string()),
             ("perturbation".to_string(), format!("{:?}", o.perturbation)),
+            ("actuator".to_string(), o.actuator.name().to_string()),
             ("law".to_string(), format!("{law:?}")),
             ("emulator".to_string(), outcome.emulator.to_string()),
         ]);

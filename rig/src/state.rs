@@ -7,7 +7,7 @@ use iceoryx2::prelude::ZeroCopySend;
 pub const STATE_SERVICE: &str = "railrig/state";
 
 /// Layout version of [`RigState`]; bumped on any change (the logger records it).
-pub const STATE_VERSION: u32 = 1;
+pub const STATE_VERSION: u32 = 2;
 
 /// Fault bits of [`RigState::faults`], same meaning and order as the RigStatus frame's flags.
 pub mod fault {
@@ -27,9 +27,11 @@ pub mod fault {
     pub const BUS: u16 = 1 << 6;
     /// Shutting down.
     pub const SHUTDOWN: u16 = 1 << 7;
+    /// Active actuator: the command stayed at its limit while the state did not come back.
+    pub const DIVERGENCE: u16 = 1 << 8;
     /// Names, bit by bit.
-    pub const NAMES: [&str; 8] =
-        ["sensor_timeout", "e2e", "implausible", "estimator", "overrun", "gain", "bus", "shutdown"];
+    pub const NAMES: [&str; 9] =
+        ["sensor_timeout", "e2e", "implausible", "estimator", "overrun", "gain", "bus", "shutdown", "divergence"];
 
     /// Comma-separated names of the set bits ("none" if none), for logs.
     pub fn describe(bits: u16, out: &mut String) {
@@ -82,8 +84,10 @@ pub struct RigState {
     pub stroke_velocity_mps: [f64; 2],
     /// Force the law asked of each damper, N (0 when the law commands a current).
     pub force_demand_n: [f64; 2],
-    /// Coil currents commanded, front and rear, A.
+    /// Coil currents commanded, front and rear, A (0 with active actuators).
     pub current_cmd_a: [f64; 2],
+    /// Actuator forces commanded on the car body, front and rear, N (0 with MR dampers).
+    pub force_cmd_n: [f64; 2],
     /// Last sensor frame in to command out, ns.
     pub latency_ns: u64,
     /// Time spent computing the cycle (estimate, law, realisation, encode), ns.
@@ -116,8 +120,8 @@ mod tests {
 
     #[test]
     fn layout_is_fixed_and_padding_free() {
-        // 3 u64 + 8 f64 + 12 f64 (arrays: 2 + 4 + 2 + 2 + 2) + 6 u64 + u32 + u8 u8 u16 + u32 u32
-        assert_eq!(std::mem::size_of::<RigState>(), 8 * (3 + 8 + 12 + 6) + 4 + 4 + 4 + 4);
+        // 3 u64 + 8 f64 + 14 f64 (arrays: 2 + 4 + 2 + 2 + 2 + 2) + 6 u64 + u32 + u8 u8 u16 + u32 u32
+        assert_eq!(std::mem::size_of::<RigState>(), 8 * (3 + 8 + 14 + 6) + 4 + 4 + 4 + 4);
         assert_eq!(std::mem::align_of::<RigState>(), 8);
         let mut s = String::new();
         fault::describe(fault::E2E | fault::SHUTDOWN, &mut s);

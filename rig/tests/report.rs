@@ -162,6 +162,8 @@ fn report_json_layout_is_pinned() {
         seed: 4,
         out: dir.clone(),
         perturbation: None,
+        actuator: plant_emulator::vehicle::ActuatorKind::MrDamper,
+        gains: None,
     };
     let runs = rig::sim::run(&o, |_, _| {}).unwrap();
     let files: Vec<_> = runs.iter().map(|r| r.mcap.clone()).collect();

@@ -81,6 +81,8 @@ struct File {
     #[serde(default)]
     limits: LimitsSection,
     #[serde(default)]
+    actuator: ActuatorSection,
+    #[serde(default)]
     supervision: Supervision,
     #[serde(default)]
     publish: PublishSection,
@@ -146,6 +148,59 @@ impl Default for LimitsSection {
             max_force_n: 50_000.0,
         }
     }
+}
+
+/// Which actuator the daemon commands.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum ActuatorChoice {
+    /// MR dampers: `DamperCommand` currents, dissipative clipping, passive-equivalent fail-safe.
+    #[default]
+    SemiActive,
+    /// Force actuators beside the passive dampers: `ActuatorCommand` forces, zero-force fail-safe.
+    Active,
+}
+
+impl ActuatorChoice {
+    /// The gains crate's setting for this actuator (which passive damping the designs keep).
+    pub fn setting(self) -> gains::params::Setting {
+        match self {
+            Self::SemiActive => gains::params::Setting::SemiActive,
+            Self::Active => gains::params::Setting::Active,
+        }
+    }
+}
+
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+struct ActuatorSection {
+    kind: ActuatorChoice,
+    max_force_n: f64,
+    max_force_step_n: f64,
+    divergence_window_cycles: u32,
+    divergence_windows: u32,
+}
+impl Default for ActuatorSection {
+    fn default() -> Self {
+        Self {
+            kind: ActuatorChoice::SemiActive,
+            max_force_n: 10_000.0,
+            max_force_step_n: 200.0,
+            divergence_window_cycles: 250,
+            divergence_windows: 2,
+        }
+    }
+}
+
+/// The active actuator's command limits and divergence rule (used with `kind = "active"`).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ActiveSettings {
+    /// Range and rate of the force command.
+    pub limits: crate::active::ForceLimits,
+    /// The passive damper beside the actuator (the vehicle file's C2y), N·s/m.
+    pub passive_damping_ns_per_m: f64,
+    /// When a saturated loop counts as running away.
+    pub divergence: crate::active::DivergenceSettings,
 }
 
 /// Supervision thresholds (see [`crate::daemon::supervisor`]).
@@ -248,6 +303,10 @@ pub struct DaemonConfig {
     pub limits: CurrentLimits,
     /// Passive-equivalent (fail-safe) current, A.
     pub passive_current_a: f64,
+    /// The actuator commanded.
+    pub actuator: ActuatorChoice,
+    /// Its limits when it is active.
+    pub active: ActiveSettings,
     /// Largest force a law may ask of a damper before it counts as a gain problem, N.
     pub max_force_n: f64,
     /// Estimator geometry: b2, h2, l in m.
@@ -408,11 +467,48 @@ impl DaemonConfig {
             }
         }
 
-        // The vehicle: estimator geometry and the fingerprint gain files must carry.
+        let a = &f.actuator;
+        // The command's range is the DBC's (ActuatorCommand.force_front_n and force_rear_n).
+        let (dbc_fmin, dbc_fmax) = dbc_force_range();
+        if !(a.max_force_n > 0.0 && a.max_force_n <= dbc_fmax.min(-dbc_fmin)) {
+            return Err(ConfigError::Value {
+                path: path.into(),
+                field: "actuator.max_force_n",
+                value: a.max_force_n.to_string(),
+                reason: format!(
+                    "must be > 0 and within the DBC range of ActuatorCommand.force_front_n/force_rear_n, [{dbc_fmin}, {dbc_fmax}] N"
+                )
+                .into(),
+            });
+        }
+        if !(a.max_force_step_n > 0.0 && a.max_force_step_n <= a.max_force_n) {
+            return Err(value(
+                "actuator.max_force_step_n",
+                a.max_force_step_n,
+                "must be > 0 and <= actuator.max_force_n",
+            ));
+        }
+        if !(10..=100_000).contains(&a.divergence_window_cycles) {
+            return Err(value(
+                "actuator.divergence_window_cycles",
+                f64::from(a.divergence_window_cycles),
+                "must be 10 … 100000",
+            ));
+        }
+        if !(1..=100).contains(&a.divergence_windows) {
+            return Err(value("actuator.divergence_windows", f64::from(a.divergence_windows), "must be 1 … 100"));
+        }
+
+        // The vehicle: estimator geometry and the fingerprint gain files must carry (the
+        // design parameters of the actuator's setting: which passive damping the model keeps).
         let vehicle = resolve(&c.vehicle);
-        let params = gains::params::DesignParams::from_vehicle_file(&vehicle)
+        let params = gains::params::DesignParams::from_vehicle_file_for(&vehicle, a.kind.setting())
             .map_err(|e| file_err("control.vehicle", &vehicle, e.to_string()))?;
         let fingerprint = params.fingerprint();
+        let passive_damping_ns_per_m =
+            gains::params::DesignParams::from_vehicle_file_for(&vehicle, gains::params::Setting::Active)
+                .map_err(|e| file_err("control.vehicle", &vehicle, e.to_string()))?
+                .c2y;
 
         let table_path = resolve(&c.damper_table);
         let table_text = std::fs::read_to_string(&table_path)
@@ -497,6 +593,15 @@ impl DaemonConfig {
             table,
             limits: CurrentLimits { min_a: l.min_current_a, max_a: l.max_current_a, max_step_a: l.max_current_step_a },
             passive_current_a: l.passive_current_a,
+            actuator: a.kind,
+            active: ActiveSettings {
+                limits: crate::active::ForceLimits { max_n: a.max_force_n, max_step_n: a.max_force_step_n },
+                passive_damping_ns_per_m,
+                divergence: crate::active::DivergenceSettings {
+                    window_cycles: a.divergence_window_cycles,
+                    windows: a.divergence_windows,
+                },
+            },
             max_force_n: l.max_force_n,
             geometry_m: [params.b2, params.h2, params.l],
             supervision: s,
@@ -506,6 +611,12 @@ impl DaemonConfig {
             text: text.to_string(),
         })
     }
+}
+
+/// The range both force signals of `ActuatorCommand` allow, from the generated codec.
+pub fn dbc_force_range() -> (f64, f64) {
+    use dbc::messages::ActuatorCommand as C;
+    (C::FORCE_FRONT_N_MIN.max(C::FORCE_REAR_N_MIN), C::FORCE_FRONT_N_MAX.min(C::FORCE_REAR_N_MAX))
 }
 
 /// The range both damper current signals of `DamperCommand` allow, from the generated codec.

@@ -7,13 +7,14 @@
 //! when nothing at all arrives. Every method here is allocation-free.
 
 use dbc::{
-    ControllerKind, DamperCommand, E2eRx, E2eTx, RigMode, RigStatus, RigTiming, SensorFront, SensorRear, TimedFrame,
-    TypedMessage,
+    ActuatorCommand, ControllerKind, DamperCommand, E2eRx, E2eTx, RigMode, RigStatus, RigTiming, SensorFront,
+    SensorRear, TimedFrame, TypedMessage,
 };
 
-use super::config::{DaemonConfig, Supervision};
+use super::config::{ActiveSettings, ActuatorChoice, DaemonConfig, Supervision};
 use super::supervisor::{CycleHealth, Supervisor, Transition};
 use super::timing::{Histogram, Window};
+use crate::active::{Divergence, ForceRealiser};
 use crate::estimate::{Estimate, Estimator, EstimatorSettings, SensorSample};
 use crate::laws::{Demand, Law};
 use crate::semiactive::{DamperTable, Realiser};
@@ -28,6 +29,10 @@ pub struct CoreSettings {
     pub deadline_ns: u64,
     /// Passive-equivalent current, A.
     pub passive_current_a: f64,
+    /// The actuator commanded.
+    pub actuator: ActuatorChoice,
+    /// Its limits and divergence rule when active.
+    pub active: ActiveSettings,
     /// Largest plausible demanded force, N.
     pub max_force_n: f64,
     /// Estimator geometry b2, h2, l, m.
@@ -43,6 +48,8 @@ impl CoreSettings {
             rate_hz: c.rate_hz,
             deadline_ns: (c.deadline_fraction * 1e9 / c.rate_hz) as u64,
             passive_current_a: c.passive_current_a,
+            actuator: c.actuator,
+            active: c.active,
             max_force_n: c.max_force_n,
             geometry_m: c.geometry_m,
             supervision: c.supervision,
@@ -172,6 +179,10 @@ pub struct Controller {
     law: Law,
     table: DamperTable,
     realisers: [Realiser; 2],
+    force_realisers: [ForceRealiser; 2],
+    divergence: Divergence,
+    /// The command frame this daemon sends (`DamperCommand` or `ActuatorCommand`).
+    command_id: dbc::CanId,
     estimator: Estimator,
     sup: Supervisor,
     rx_front: E2eRx,
@@ -227,13 +238,21 @@ impl Controller {
         let status_every = ((s.rate_hz / 10.0).round() as u64).max(1);
         let law_is_passive = matches!(law, Law::Passive { .. });
         let placeholder = DamperCommand::default().encode().map_err(|_| CoreError("DamperCommand"))?;
+        let (tx_cmd, command_id) = match s.actuator {
+            ActuatorChoice::SemiActive => (tx::<DamperCommand>()?, DamperCommand::ID),
+            ActuatorChoice::Active => (tx::<ActuatorCommand>()?, ActuatorCommand::ID),
+        };
+        let fr = ForceRealiser::new(s.active.limits, s.active.passive_damping_ns_per_m);
         Ok(Self {
             realisers: [Realiser::new(limits, s.passive_current_a), Realiser::new(limits, s.passive_current_a)],
+            force_realisers: [fr; 2],
+            divergence: Divergence::new(s.active.divergence),
+            command_id,
             estimator: Estimator::new(es),
             sup: Supervisor::new(s.supervision, law_is_passive),
             rx_front: rx(SensorFront::spec(), timeout)?,
             rx_rear: rx(SensorRear::spec(), timeout)?,
-            tx_cmd: tx::<DamperCommand>()?,
+            tx_cmd,
             tx_status: tx::<RigStatus>()?,
             tx_timing: tx::<RigTiming>()?,
             front: Slot::Empty,
@@ -335,7 +354,7 @@ impl Controller {
             }
             self.rear = self.classify_rear(tf);
         } else {
-            if id == DamperCommand::ID {
+            if id == self.command_id {
                 self.counters.foreign_commands += 1;
             } else {
                 self.counters.other_frames += 1;
@@ -495,11 +514,47 @@ impl Controller {
             Some(Demand::Current(_)) | None => {}
         }
 
+        // An active loop running away: last cycle's command at its limit, the state not coming
+        // back (crate::active::Divergence).
+        if self.s.actuator == ActuatorChoice::Active {
+            if self.sup.mode() == RigMode::Active && have_estimate {
+                let saturated = self.force_realisers.iter().any(ForceRealiser::saturated);
+                let size = [
+                    estimate.x_y[0].abs() / sup.max_state_velocity_mps,
+                    estimate.x_l[0].abs() / sup.max_state_velocity_mps,
+                    estimate.x_y[1].abs() / sup.max_state_displacement_m,
+                    estimate.x_l[1].abs() / sup.max_state_displacement_m,
+                    estimate.x_l[3].abs() / sup.max_state_roll_rad,
+                ]
+                .into_iter()
+                .fold(0.0, f64::max);
+                if self.divergence.update(saturated, size) {
+                    faults |= fault::DIVERGENCE;
+                }
+            } else {
+                self.divergence.reset();
+            }
+        }
+
         let health = CycleHealth { sensors_valid: valid[0] && valid[1], faults, overrun: self.last_overrun };
         let (faults, transition) = self.sup.step(health);
         let mode = self.sup.mode();
         let passive = self.s.passive_current_a;
+        let active = self.s.actuator == ActuatorChoice::Active;
+        let forces_cmd = match (active, mode, demand) {
+            (false, ..) => [0.0; 2],
+            (true, RigMode::Active, Some(Demand::Force(_))) => {
+                [0, 1].map(|i| self.force_realisers[i].realise(force[i], estimate.stroke_velocity_mps[i]))
+            }
+            // The passive law, start-up, passive and fail-safe: zero force at once, the passive
+            // damper alone.
+            (true, ..) => {
+                self.force_realisers.iter_mut().for_each(|r| r.hold(0.0));
+                [0.0; 2]
+            }
+        };
         let currents = match (mode, demand) {
+            _ if active => [0.0; 2],
             (RigMode::Active, Some(Demand::Force(_))) => [0, 1]
                 .map(|i| self.realisers[i].realise(&self.table, force[i], estimate.stroke_velocity_mps[i]).current_a),
             // A law that asks for currents gets them through the same limits as one that asks
@@ -515,8 +570,20 @@ impl Controller {
 
         // Frames: the command, then at 10 Hz (and on every timeout/shutdown) status and timing.
         let mut n = 0;
-        let cmd = DamperCommand { rig_mode: mode, current_front_a: currents[0], current_rear_a: currents[1] };
-        if let Ok(f) = self.tx_cmd.encode(&cmd) {
+        let encoded = if active {
+            self.tx_cmd.encode(&ActuatorCommand {
+                rig_mode: mode,
+                force_front_n: forces_cmd[0],
+                force_rear_n: forces_cmd[1],
+            })
+        } else {
+            self.tx_cmd.encode(&DamperCommand {
+                rig_mode: mode,
+                current_front_a: currents[0],
+                current_rear_a: currents[1],
+            })
+        };
+        if let Ok(f) = encoded {
             self.out.frames[n] = f;
             n += 1;
         }
@@ -535,6 +602,7 @@ impl Controller {
                 fault_gain: w & fault::GAIN != 0,
                 fault_bus: w & fault::BUS != 0,
                 fault_shutdown: w & fault::SHUTDOWN != 0,
+                fault_divergence: w & fault::DIVERGENCE != 0,
                 // Saturating, as the DBC says (the generated field type is the signal's width).
                 overrun_count: u16::try_from(self.counters.overruns).unwrap_or(u16::MAX),
                 failsafe_entries: u16::try_from(self.sup.failsafe_entries()).unwrap_or(u16::MAX),
@@ -571,6 +639,7 @@ impl Controller {
             stroke_velocity_mps: estimate.stroke_velocity_mps,
             force_demand_n: force,
             current_cmd_a: currents,
+            force_cmd_n: forces_cmd,
             latency_ns: 0,
             compute_ns: 0,
             overruns: self.counters.overruns,

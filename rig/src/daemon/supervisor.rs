@@ -11,7 +11,7 @@
 //! Triggers, and how many cycles each takes to reach fail-safe:
 //! - immediate (the cycle they are seen): sensor timeout (a stream silent for
 //!   `sensor_timeout_cycles` periods), estimator divergence, a non-finite or implausible demand
-//!   (gain problem), shutdown;
+//!   (gain problem), a running-away active loop ([`crate::active::Divergence`]), shutdown;
 //! - debounced: `invalid_cycles_to_failsafe` invalid cycles in a row (a frame failing E2E, an
 //!   implausible value, a missing frame, frames lost or refused by the bus; the last valid
 //!   value is held meanwhile), or
@@ -48,7 +48,7 @@ pub struct Transition {
     pub cause: u16,
 }
 
-const IMMEDIATE: u16 = fault::SENSOR_TIMEOUT | fault::ESTIMATOR | fault::GAIN | fault::SHUTDOWN;
+const IMMEDIATE: u16 = fault::SENSOR_TIMEOUT | fault::ESTIMATOR | fault::GAIN | fault::SHUTDOWN | fault::DIVERGENCE;
 
 /// A 100-cycle window of flags in one u128 (allocation-free).
 #[derive(Debug, Clone, Copy, Default)]
