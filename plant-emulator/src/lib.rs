@@ -12,6 +12,7 @@
 
 pub mod comfort;
 pub mod damper;
+pub mod design_body;
 pub mod emulator;
 pub mod model;
 pub mod plant;
@@ -19,5 +20,5 @@ pub mod sensors;
 pub mod track;
 pub mod vehicle;
 
-pub use plant::{LateralDampers, Plant, PlantConfig};
+pub use plant::{BodyModel, LateralDampers, Plant, PlantConfig};
 pub use vehicle::{Vehicle, VehicleError};

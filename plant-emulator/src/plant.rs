@@ -9,6 +9,7 @@
 //! solution of the linear model is in `tests/model.rs`.
 
 use crate::damper::{Damper, DamperState};
+use crate::design_body::DesignBody;
 use crate::model::{LinearModel, N_DOF, N_STATE, dof, yaw_damper_velocity};
 use crate::track::{Track, TrackKind};
 use crate::vehicle::{ActuatorKind, Vehicle};
@@ -43,6 +44,17 @@ impl LateralDampers {
     }
 }
 
+/// Which car body the plant runs.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum BodyModel {
+    /// The 17-DOF vehicle.
+    #[default]
+    Full,
+    /// The paper's yaw and lateral/roll design models ([`DesignBody`]), driven by the bogie
+    /// motion of the 17-DOF vehicle running passive on the same track.
+    DesignModels,
+}
+
 /// Everything a plant run needs.
 #[derive(Debug, Clone, PartialEq)]
 pub struct PlantConfig {
@@ -60,20 +72,24 @@ pub struct PlantConfig {
     pub substeps: usize,
     /// Damper behaviour.
     pub lateral: LateralDampers,
+    /// Car body.
+    pub body: BodyModel,
 }
 
 impl PlantConfig {
     /// Defaults: 1 kHz, 4 sub-steps.
     pub fn new(vehicle: Vehicle, track: TrackKind, seed: u64, duration_s: f64, lateral: LateralDampers) -> Self {
-        Self { vehicle, track, seed, duration_s, rate_hz: 1000.0, substeps: 4, lateral }
+        Self { vehicle, track, seed, duration_s, rate_hz: 1000.0, substeps: 4, lateral, body: BodyModel::Full }
     }
 }
 
 /// Number of MR damper states per damper (y, z, i_eff); an active actuator uses the first for
 /// its force.
 const N_DAMPER: usize = 3;
-/// Full state: linear part plus two dampers (or actuators).
-pub const N_FULL: usize = N_STATE + 2 * N_DAMPER;
+/// Offset of the design-model body states [x_Y (2), x_L (4)] in the full state.
+const DESIGN: usize = N_STATE + 2 * N_DAMPER;
+/// Full state: linear part, two dampers (or actuators), the design-model body.
+pub const N_FULL: usize = DESIGN + 6;
 
 /// Element-by-element model parameters (what the right-hand side needs).
 #[derive(Debug, Clone)]
@@ -247,6 +263,10 @@ pub struct Plant {
     x: [f64; N_FULL],
     /// Derivative at the current state (for accelerations).
     xdot: [f64; N_FULL],
+    /// The design-model car body, when it replaces the 17-DOF one.
+    design: Option<DesignBody>,
+    /// q, q̇, q̈ as seen from outside (the design-model body in place of the 17-DOF one).
+    view: [f64; 3 * N_DOF],
     /// Commands of the following ticks: coil currents (A, after clamping) or forces (N).
     commands: [f64; 2],
     tick: u64,
@@ -271,6 +291,8 @@ impl Plant {
             track,
             x: [0.0; N_FULL],
             xdot: [0.0; N_FULL],
+            design: (cfg.body == BodyModel::DesignModels).then(|| DesignBody::new(&cfg.vehicle)),
+            view: [0.0; 3 * N_DOF],
             commands: if cfg.lateral.is_force_commanded() { [0.0; 2] } else { [fs; 2] },
             tick: 0,
             forces_n: [0.0; 2],
@@ -282,7 +304,39 @@ impl Plant {
             }
         }
         p.xdot = p.rhs(&p.x, 0.0);
+        p.refresh_view();
         p
+    }
+
+    /// The outside view of q, q̇, q̈ after the state or its derivative changed.
+    fn refresh_view(&mut self) {
+        self.view = self.view_of(&self.x, Some(&self.xdot));
+    }
+
+    /// q, q̇ (and q̈ when `dx` is given) with the design-model body in place of the 17-DOF one.
+    fn view_of(&self, x: &[f64; N_FULL], dx: Option<&[f64; N_FULL]>) -> [f64; 3 * N_DOF] {
+        use dof::*;
+        let mut v = [0.0; 3 * N_DOF];
+        v[..2 * N_DOF].copy_from_slice(&x[..2 * N_DOF]);
+        if let Some(dx) = dx {
+            v[2 * N_DOF..].copy_from_slice(&dx[N_DOF..2 * N_DOF]);
+        }
+        if let Some(d) = &self.design {
+            let (xy, xl) = (&x[DESIGN..DESIGN + 2], &x[DESIGN + 2..DESIGN + 6]);
+            let (yt0, yt1) = (x[y_t(0)], x[y_t(1)]);
+            v[Y_C] = xl[1] + 0.5 * (yt0 + yt1);
+            v[PSI_C] = (xy[1] + 0.5 * (yt0 - yt1)) / d.l_m;
+            v[THETA_C] = xl[3];
+            v[N_DOF + Y_C] = xl[0];
+            v[N_DOF + PSI_C] = xy[0] / d.l_m;
+            v[N_DOF + THETA_C] = xl[2];
+            if let Some(dx) = dx {
+                v[2 * N_DOF + Y_C] = dx[DESIGN + 2];
+                v[2 * N_DOF + PSI_C] = dx[DESIGN] / d.l_m;
+                v[2 * N_DOF + THETA_C] = dx[DESIGN + 4];
+            }
+        }
+        v
     }
 
     /// Configuration.
@@ -305,19 +359,19 @@ impl Plant {
         self.tick
     }
 
-    /// Generalised coordinates.
+    /// Generalised coordinates (the car body's from the design models in that mode).
     pub fn q(&self) -> &[f64] {
-        &self.x[..N_DOF]
+        &self.view[..N_DOF]
     }
 
     /// Generalised velocities.
     pub fn qd(&self) -> &[f64] {
-        &self.x[N_DOF..2 * N_DOF]
+        &self.view[N_DOF..2 * N_DOF]
     }
 
     /// Generalised accelerations at the current state.
     pub fn qdd(&self) -> &[f64] {
-        &self.xdot[N_DOF..2 * N_DOF]
+        &self.view[2 * N_DOF..]
     }
 
     /// Lateral damper forces on the car body, N.
@@ -358,7 +412,7 @@ impl Plant {
 
     /// Lateral damper strokes and stroke velocities (body minus bogie), m and m/s.
     pub fn damper_strokes(&self) -> [(f64, f64); 2] {
-        let (q, qd, _) = dof_slices(&self.x);
+        let (q, qd) = (self.q(), self.qd());
         [self.el.damper_stroke(q, qd, 0), self.el.damper_stroke(q, qd, 1)]
     }
 
@@ -373,8 +427,14 @@ impl Plant {
         self.track.inputs(self.el.speed * t, self.el.speed, &self.el.lags, &mut r);
         let mut dx = [0.0; N_FULL];
         let mut f_lat = [0.0; 2];
+        // The dampers act on the body the plant shows: the design-model one in that mode.
+        let view = if self.design.is_some() { Some(self.view_of(x, None)) } else { None };
+        let (qb, qdb) = match &view {
+            Some(v) => (&v[..N_DOF], &v[N_DOF..2 * N_DOF]),
+            None => (q, qd),
+        };
         for (i, fl) in f_lat.iter_mut().enumerate() {
-            let (s, v) = self.el.damper_stroke(q, qd, i);
+            let (s, v) = self.el.damper_stroke(qb, qdb, i);
             match self.cfg.lateral {
                 LateralDampers::Passive => *fl = -self.el.c2y * v,
                 LateralDampers::SemiActive => {
@@ -395,8 +455,28 @@ impl Plant {
                 LateralDampers::Ideal => *fl = -self.el.c2y * v + self.commands[i],
             }
         }
+        // The 17-DOF vehicle: its own dampers, or in design-model mode the passive ones (its
+        // bogies' motion is then the design models' disturbance).
+        let mut f_full = f_lat;
+        if let Some(d) = &self.design {
+            let mut u = [0.0; 2];
+            for i in 0..2 {
+                let (_, v_full) = self.el.damper_stroke(q, qd, i);
+                f_full[i] = -self.el.c2y * v_full;
+                // What acts beside the passive C2y the design models contain.
+                u[i] = f_lat[i] + self.el.c2y * self.el.damper_stroke(qb, qdb, i).1;
+            }
+            let w = (0.5 * (qd[dof::y_t(0)] - qd[dof::y_t(1)]), 0.5 * (qd[dof::y_t(0)] + qd[dof::y_t(1)]));
+            let mut xy = [0.0; 2];
+            let mut xl = [0.0; 4];
+            xy.copy_from_slice(&x[DESIGN..DESIGN + 2]);
+            xl.copy_from_slice(&x[DESIGN + 2..DESIGN + 6]);
+            let (dy, dl) = d.rates(&xy, &xl, w, u);
+            dx[DESIGN..DESIGN + 2].copy_from_slice(&dy);
+            dx[DESIGN + 2..DESIGN + 6].copy_from_slice(&dl);
+        }
         let mut qf = [0.0; N_DOF];
-        let pdot = self.el.forces(q, qd, p, &r, f_lat, &mut qf);
+        let pdot = self.el.forces(q, qd, p, &r, f_full, &mut qf);
         for k in 0..N_DOF {
             dx[k] = qd[k];
             dx[N_DOF + k] = qf[k] / self.el.mass[k];
@@ -469,6 +549,7 @@ impl Plant {
         let (dx, f) = self.rhs_with_forces(&self.x, self.time_s());
         self.xdot = dx;
         self.forces_n = f;
+        self.refresh_view();
     }
 
     /// Sets the state (tests: free decay from a displaced position), with the yaw-damper
@@ -479,7 +560,18 @@ impl Plant {
         for i in 0..2 {
             self.x[2 * N_DOF + i] = self.el.yd[4] * (q[dof::PSI_C] - q[dof::psi_t(i)]);
         }
+        if let Some(d) = &self.design {
+            use dof::*;
+            let l = d.l_m;
+            self.x[DESIGN] = l * qd[PSI_C];
+            self.x[DESIGN + 1] = l * q[PSI_C] - 0.5 * (q[y_t(0)] - q[y_t(1)]);
+            self.x[DESIGN + 2] = qd[Y_C];
+            self.x[DESIGN + 3] = q[Y_C] - 0.5 * (q[y_t(0)] + q[y_t(1)]);
+            self.x[DESIGN + 4] = qd[THETA_C];
+            self.x[DESIGN + 5] = q[THETA_C];
+        }
         self.xdot = self.rhs(&self.x, self.time_s());
+        self.refresh_view();
     }
 
     /// The design-model states, true values: x_Y = [ẏ_Yc, Δy_Y], x_L = [ẏc, Δy_L, θ̇c, θc].

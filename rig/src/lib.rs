@@ -9,6 +9,7 @@ pub mod active;
 pub mod daemon;
 pub mod decode;
 pub mod estimate;
+pub mod fragility;
 pub mod inject;
 pub mod laws;
 pub mod publish;

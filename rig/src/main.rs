@@ -206,8 +206,9 @@ enum Command {
         /// Track seed (the same for every run).
         #[arg(long, default_value_t = 1)]
         seed: u64,
-        /// Gain perturbation of the H-inf laws: a number d for K(1 + d), or class:SEED for
-        /// dK = H F E with F drawn in the unit ball (the nonfragile files' class).
+        /// Gain perturbation of the H-inf laws: a number d for K(1 + d), or class:N for N runs per
+        /// law with dK = H F E, F drawn in the unit ball (seeds 1..N; the nonfragile files'
+        /// class), reported as fractions broken and improvement kept (fragility.md, report.json).
         #[arg(long)]
         perturb: Option<String>,
         /// Daemon config the runs start from.
@@ -228,6 +229,11 @@ enum Command {
         /// force actuators).
         #[arg(long)]
         gains: Option<std::path::PathBuf>,
+        /// Car body: full (the 17-DOF vehicle) or design-models (the paper's yaw and
+        /// lateral/roll models driven by the bogie motion of the 17-DOF vehicle on the same
+        /// track; needs a force actuator).
+        #[arg(long, default_value = "full", value_parser = parse_plant)]
+        plant: plant_emulator::BodyModel,
     },
     /// Ride-comfort report of `rig sim` runs: per run and motion maxima, r.m.s., Sperling,
     /// EN 12299, spectra, wavelet packets, distribution; changes against passive; poles and
@@ -291,6 +297,14 @@ fn main() -> ExitCode {
                 ExitCode::FAILURE
             }
         }
+    }
+}
+
+fn parse_plant(s: &str) -> Result<plant_emulator::BodyModel, String> {
+    match s {
+        "full" | "17-dof" => Ok(plant_emulator::BodyModel::Full),
+        "design-models" | "design_models" => Ok(plant_emulator::BodyModel::DesignModels),
+        _ => Err(format!("unknown plant {s:?} (full or design-models)")),
     }
 }
 
@@ -465,18 +479,31 @@ fn run(cli: Cli) -> anyhow::Result<()> {
             Ok(())
         }
         Command::Decode { file } => rig::recording::convert::decode(&file),
-        Command::Sim { controllers, speed, track, duration, seed, perturb, config, vehicle, out, actuator, gains } => {
+        Command::Sim {
+            controllers,
+            speed,
+            track,
+            duration,
+            seed,
+            perturb,
+            config,
+            vehicle,
+            out,
+            actuator,
+            gains,
+            plant,
+        } => {
             let perturbation = perturb
                 .as_deref()
                 .map(|p| match p.strip_prefix("class:") {
-                    Some(seed) => seed
+                    Some(n) => n
                         .parse()
-                        .map(rig::sim::Perturbation::Class)
-                        .map_err(|_| anyhow::anyhow!("--perturb {p}: bad seed")),
+                        .map(rig::sim::Perturbation::ClassDraws)
+                        .map_err(|_| anyhow::anyhow!("--perturb {p}: class:N with N the number of draws")),
                     None => p
                         .parse()
                         .map(rig::sim::Perturbation::Scale)
-                        .map_err(|_| anyhow::anyhow!("--perturb {p}: a number or class:SEED")),
+                        .map_err(|_| anyhow::anyhow!("--perturb {p}: a number or class:N")),
                 })
                 .transpose()?;
             let o = rig::sim::SimOptions {
@@ -491,6 +518,7 @@ fn run(cli: Cli) -> anyhow::Result<()> {
                 perturbation,
                 actuator,
                 gains: gains.clone(),
+                body: plant,
             };
             let ticks = (o.duration_s * 1000.0) as u64;
             let bar = indicatif::ProgressBar::new(ticks * o.controllers.len() as u64);
@@ -526,9 +554,26 @@ fn run(cli: Cli) -> anyhow::Result<()> {
                 Some(rig::sim::Perturbation::Scale(d)) => d,
                 _ => 0.2,
             };
-            let loaded = rig::report::build(&files, &gain_dir, delta)?;
+            let mut loaded = rig::report::build(&files, &gain_dir, delta)?;
+            if let Some(rig::sim::Perturbation::ClassDraws(n)) = perturbation {
+                let bar = indicatif::ProgressBar::new(0);
+                bar.set_style(
+                    indicatif::ProgressStyle::with_template("fragility, {pos}/{len} runs [{bar:40}] eta {eta}")
+                        .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar())
+                        .progress_chars("=> "),
+                );
+                let study = rig::fragility::run(&o, n, |done, total| {
+                    bar.set_length(total);
+                    bar.set_position(done);
+                })?;
+                bar.finish_and_clear();
+                loaded.report.fragility = Some(study);
+            }
             rig::report::write(&loaded, &out, &rerun_command())?;
             println!("{}", rig::report::table(&loaded.report));
+            if let Some(f) = &loaded.report.fragility {
+                println!("\nFragility in the closed loop:\n\n{}", rig::fragility::table(f));
+            }
             println!(
                 "{} runs of {} s simulated in {:.1} s wall; report: {}, figures: {}",
                 runs.len(),

@@ -75,8 +75,10 @@ pub fn closed_loop<S: StateSink>(
 pub enum Perturbation {
     /// K(1 + δ).
     Scale(f64),
-    /// ΔK = H F E with F drawn in the unit ball (seeded), the nonfragile files' class.
+    /// ΔK = H F E with F drawn in the unit ball (seeded), the nonfragile files' class: one draw.
     Class(u64),
+    /// N draws of the class (seeds 1..=N), one run each: the closed-loop fragility study.
+    ClassDraws(u64),
 }
 
 /// Options of `rig sim`.
@@ -104,6 +106,32 @@ pub struct SimOptions {
     pub actuator: ActuatorKind,
     /// Gain-file folder (default: [`gain_dir_for`]).
     pub gains: Option<PathBuf>,
+    /// The car body: the 17-DOF vehicle, or the paper's design models.
+    pub body: plant_emulator::BodyModel,
+}
+
+impl SimOptions {
+    /// The plant of one run.
+    pub fn plant(&self) -> anyhow::Result<PlantConfig> {
+        let mut vehicle = match &self.vehicle {
+            Some(p) => Vehicle::from_file(p)?,
+            None => Vehicle::default_vehicle(),
+        };
+        if let Some(v) = self.speed_kmh {
+            anyhow::ensure!(v.is_finite() && v > 0.0 && v < 1000.0, "--speed must be in (0, 1000) km/h");
+            vehicle.operation.speed_m_per_s = v / 3.6;
+        }
+        anyhow::ensure!(
+            self.body == plant_emulator::BodyModel::Full || self.actuator.is_force_commanded(),
+            "--plant design-models is the paper's setting: it needs a force actuator (--actuator ideal or active)"
+        );
+        vehicle.actuator.kind = self.actuator;
+        let lateral = LateralDampers::of_vehicle(&vehicle);
+        let track = TrackKind::parse(&self.track).map_err(|e| anyhow::anyhow!(e))?;
+        let mut plant = PlantConfig::new(vehicle, track, self.seed, self.duration_s, lateral);
+        plant.body = self.body;
+        Ok(plant)
+    }
 }
 
 /// One finished run.
@@ -207,6 +235,22 @@ pub fn run_config(
     Ok(DaemonConfig::load_with(base, &edits)?)
 }
 
+/// The nonfragile files of a gain folder: their class (H, E) is the one perturbations draw from.
+pub fn class_files(gain_dir: &Path) -> anyhow::Result<(gains::gainfile::LoadedGains, gains::gainfile::LoadedGains)> {
+    law_files(gain_dir, ControllerChoice::NonfragileHinf)
+}
+
+/// The yaw and lateral gain files of an H∞ law in a gain folder.
+pub fn law_files(
+    gain_dir: &Path,
+    c: ControllerChoice,
+) -> anyhow::Result<(gains::gainfile::LoadedGains, gains::gainfile::LoadedGains)> {
+    let kind = if c == ControllerChoice::Hinf { "hinf" } else { "nonfragile" };
+    let y = gains::GainFile::load(&gain_dir.join(format!("{kind}_yaw.toml")), None)?;
+    let l = gains::GainFile::load(&gain_dir.join(format!("{kind}_lateral.toml")), None)?;
+    Ok((y, l))
+}
+
 /// Applies a perturbation to an H∞ law (others are returned unchanged).
 pub fn perturb(
     law: Law,
@@ -215,7 +259,7 @@ pub fn perturb(
 ) -> Law {
     let Law::HInf { kind, mut k_yaw, mut k_lateral, c2y } = law else { return law };
     match p {
-        None => {}
+        None | Some(Perturbation::ClassDraws(_)) => {}
         Some(Perturbation::Scale(d)) => {
             k_yaw.iter_mut().for_each(|k| *k *= 1.0 + d);
             k_lateral.iter_mut().for_each(|k| *k *= 1.0 + d);
@@ -261,33 +305,18 @@ pub fn run(o: &SimOptions, mut progress: impl FnMut(usize, u64)) -> anyhow::Resu
         o.duration_s >= 10.0,
         "--duration must be at least 10 s (Sperling needs 5 s windows after a 3 s settle)"
     );
-    let track = TrackKind::parse(&o.track).map_err(|e| anyhow::anyhow!(e))?;
+    TrackKind::parse(&o.track).map_err(|e| anyhow::anyhow!(e))?;
     std::fs::create_dir_all(&o.out).map_err(|e| anyhow::anyhow!("{}: {e}", o.out.display()))?;
     let gain_dir = match &o.gains {
         Some(d) => d.clone(),
         None => gain_dir_for(&o.config, o.actuator)?,
     };
-    let nf_files = {
-        let root = &gain_dir;
-        let y = gains::GainFile::load(&root.join("nonfragile_yaw.toml"), None)?;
-        let l = gains::GainFile::load(&root.join("nonfragile_lateral.toml"), None)?;
-        (y, l)
-    };
+    let nf_files = class_files(&gain_dir)?;
     let mut runs = Vec::new();
     for (k, &c) in o.controllers.iter().enumerate() {
         let cfg = run_config(&o.config, c, o.actuator, &gain_dir)?;
-        let mut vehicle = match &o.vehicle {
-            Some(p) => Vehicle::from_file(p)?,
-            None => Vehicle::default_vehicle(),
-        };
-        if let Some(v) = o.speed_kmh {
-            anyhow::ensure!(v.is_finite() && v > 0.0 && v < 1000.0, "--speed must be in (0, 1000) km/h");
-            vehicle.operation.speed_m_per_s = v / 3.6;
-        }
-        let speed_kmh = vehicle.operation.speed_m_per_s * 3.6;
-        vehicle.actuator.kind = o.actuator;
-        let lateral = LateralDampers::of_vehicle(&vehicle);
-        let plant = PlantConfig::new(vehicle, track, o.seed, o.duration_s, lateral);
+        let plant = o.plant()?;
+        let speed_kmh = plant.vehicle.operation.speed_m_per_s * 3.6;
         let law = perturb(cfg.law.clone(), o.perturbation, Some((&nf_files.0, &nf_files.1)));
         let mut p = |cycle: u64| progress(k, cycle);
         let mut sink = Collect { states: Vec::with_capacity((o.duration_s * 1000.0) as usize + 2), progress: &mut p };
@@ -303,6 +332,14 @@ pub fn run(o: &SimOptions, mut progress: impl FnMut(usize, u64)) -> anyhow::Resu
             ("time_base".to_string(), "simulated time, ns from the start of the run".to_string()),
             ("perturbation".to_string(), format!("{:?}", o.perturbation)),
             ("actuator".to_string(), o.actuator.name().to_string()),
+            (
+                "plant".to_string(),
+                match o.body {
+                    plant_emulator::BodyModel::Full => "17-DOF",
+                    plant_emulator::BodyModel::DesignModels => "design models",
+                }
+                .to_string(),
+            ),
             ("law".to_string(), format!("{law:?}")),
             ("emulator".to_string(), outcome.emulator.to_string()),
         ]);

@@ -164,6 +164,7 @@ fn report_json_layout_is_pinned() {
         perturbation: None,
         actuator: plant_emulator::vehicle::ActuatorKind::MrDamper,
         gains: None,
+        body: plant_emulator::BodyModel::Full,
     };
     let runs = rig::sim::run(&o, |_, _| {}).unwrap();
     let files: Vec<_> = runs.iter().map(|r| r.mcap.clone()).collect();

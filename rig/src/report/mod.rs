@@ -116,6 +116,9 @@ pub struct Report {
     pub changes: Vec<Change>,
     /// Tables 4–6.
     pub poles_zeros: Vec<PoleZero>,
+    /// Fragility in the closed loop (`rig sim --perturb class:N`), if it was run.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub fragility: Option<crate::fragility::Study>,
 }
 
 fn motion(name: &str, unit: &str, x: &[f64]) -> Motion {
@@ -234,8 +237,14 @@ pub fn build(files: &[PathBuf], gain_dir: &Path, delta: f64) -> anyhow::Result<L
         series.push(p);
     }
     let changes = changes(&runs);
-    let report =
-        Report { schema: SCHEMA.into(), settle_s: SETTLE_S, runs, changes, poles_zeros: poles_zeros(gain_dir, delta)? };
+    let report = Report {
+        schema: SCHEMA.into(),
+        settle_s: SETTLE_S,
+        runs,
+        changes,
+        poles_zeros: poles_zeros(gain_dir, delta)?,
+        fragility: None,
+    };
     Ok(Loaded { report, series })
 }
 
@@ -444,6 +453,12 @@ pub fn write(l: &Loaded, dir: &Path, command: &str) -> anyhow::Result<String> {
         let poles: Vec<String> = p.poles.iter().map(cfmt).collect();
         let zeros: Vec<String> = p.zeros.iter().map(cfmt).collect();
         let _ = writeln!(md, "| {} | {} | {} | {} |", p.gain_file, p.delta, poles.join(", "), zeros.join(", "));
+    }
+    if let Some(f) = &r.fragility {
+        let _ = writeln!(md, "\n## Fragility in the closed loop\n");
+        md.push_str(&crate::fragility::table(f));
+        let _ = writeln!(md, "\n![Sperling index per class draw](fragility_sperling.svg)");
+        crate::fragility::write(f, dir, command)?;
     }
     std::fs::write(dir.join("report.md"), &md)?;
     Ok(md)
