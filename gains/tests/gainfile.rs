@@ -77,30 +77,55 @@ fn every_validation_failure_is_typed() {
 
 #[test]
 fn checked_in_gain_files_are_valid_and_reproducible() {
+    use gains::params::Setting;
     let vehicle = root().join("plant-emulator/vehicles/default.toml");
-    let fp = DesignParams::from_vehicle_file(&vehicle).unwrap().fingerprint();
-    let dir = tempdir();
-    gains::commands::run_regenerate(&vehicle, &dir, gains::params::Setting::SemiActive).unwrap();
-    for (name, kind, subsystem) in DEFAULT_SET {
-        let path = root().join("gains/default").join(name);
-        let checked_in = GainFile::load(&path, Some(&fp)).unwrap_or_else(|e| panic!("{e}"));
-        assert_eq!((checked_in.kind, checked_in.model.subsystem), (kind, subsystem));
-        let fresh = GainFile::load(&dir.join(name), Some(&fp)).unwrap();
-        let rel = (&fresh.K - &checked_in.K).amax() / checked_in.K.amax();
-        assert!(rel < 1e-4, "{name}: regenerated K differs by {rel:e}; run `gains regenerate`");
-        assert!((fresh.gamma - checked_in.gamma).abs() < 1e-6 * checked_in.gamma, "{name}");
-        let report = run_check(&path, Some(&vehicle), 100, 1, None).unwrap();
-        // The class is 0.2 x the regular design's stability radius (docs/gains.md): both stay
-        // stable in it, but only the nonfragile design keeps its certified gamma.
-        let worst: f64 = report
-            .split("worst H-inf norm ")
-            .nth(1)
-            .and_then(|t| t.split_whitespace().next())
-            .and_then(|t| t.parse().ok())
-            .unwrap_or_else(|| panic!("no worst norm in {report}"));
-        assert!(report.contains("valid") && report.contains("stable 100.0 %"), "{report}");
-        assert_eq!(worst <= checked_in.gamma, kind == ControllerKind::NonfragileHInf, "{name}: {report}");
+    for (setting, folder) in [(Setting::SemiActive, "gains/default"), (Setting::Active, "gains/active")] {
+        let fp = DesignParams::from_vehicle_file_for(&vehicle, setting).unwrap().fingerprint();
+        let dir = tempdir();
+        gains::commands::run_regenerate(&vehicle, &dir, setting).unwrap();
+        for (name, kind, subsystem) in DEFAULT_SET {
+            let path = root().join(folder).join(name);
+            let checked_in = GainFile::load(&path, Some(&fp)).unwrap_or_else(|e| panic!("{e}"));
+            assert_eq!((checked_in.kind, checked_in.model.subsystem), (kind, subsystem));
+            assert_eq!(checked_in.file.vehicle.setting, setting.name());
+            let fresh = GainFile::load(&dir.join(name), Some(&fp)).unwrap();
+            let rel = (&fresh.K - &checked_in.K).amax() / checked_in.K.amax();
+            assert!(rel < 1e-4, "{folder}/{name}: regenerated K differs by {rel:e}; run `gains regenerate`");
+            assert!((fresh.gamma - checked_in.gamma).abs() < 1e-6 * checked_in.gamma, "{folder}/{name}");
+            let report = run_check(&path, Some(&vehicle), 100, 1, None).unwrap();
+            // Each file in its own class (the nonfragile file's, or 0.2 x a regular design's
+            // radius): both stay stable, only the nonfragile design keeps its certified gamma.
+            let worst = worst_norm(&report);
+            assert!(report.contains("valid") && report.contains("stable 100.0 %"), "{report}");
+            assert_eq!(worst <= checked_in.gamma, kind == ControllerKind::NonfragileHInf, "{name}: {report}");
+        }
+        // The active set's class is sized past the regular design's stability radius: drawn
+        // from it, some gain errors destabilise the regular design (docs/gains.md).
+        if setting == Setting::Active {
+            for sub in ["yaw", "lateral"] {
+                let nf = GainFile::load(&root().join(folder).join(format!("nonfragile_{sub}.toml")), None).unwrap();
+                let h = nf.H.as_ref().map(gains::analysis::norm2).unwrap();
+                let reg = root().join(folder).join(format!("hinf_{sub}.toml"));
+                let report = run_check(&reg, Some(&vehicle), 2000, 1, Some(h)).unwrap();
+                let unstable: f64 = report
+                    .split("unstable ")
+                    .nth(1)
+                    .and_then(|t| t.split_whitespace().next())
+                    .and_then(|t| t.parse().ok())
+                    .unwrap_or_else(|| panic!("no unstable fraction in {report}"));
+                assert!(unstable > 0.0, "{sub}: {report}");
+            }
+        }
     }
+}
+
+fn worst_norm(report: &str) -> f64 {
+    report
+        .split("worst H-inf norm ")
+        .nth(1)
+        .and_then(|t| t.split_whitespace().next())
+        .and_then(|t| t.parse().ok())
+        .unwrap_or_else(|| panic!("no worst norm in {report}"))
 }
 
 fn tempdir() -> std::path::PathBuf {

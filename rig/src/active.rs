@@ -77,10 +77,13 @@ pub struct DivergenceSettings {
     pub windows: u32,
 }
 
-/// A loop running away: the command at its limit in at least half of a window's cycles while
-/// the estimated state did not come back (its largest normalised value in the window at least
-/// [`Divergence::NOT_DECAYING`] of the previous window's), `windows` windows in a row. Caught
-/// within `(windows + 1) × window_cycles` cycles of the saturation setting in. Allocation-free.
+/// A loop running away: the command at its limit in at least a quarter of a window's cycles
+/// while the estimated state did not come back (its largest normalised value in the window at
+/// least [`Divergence::NOT_DECAYING`] of the previous window's), `windows` windows in a row.
+/// A window should span half a period of the slowest car-body mode (~1 Hz: 500 cycles at
+/// 1 kHz), so that an oscillation growing at the limit saturates in every window. Caught within
+/// `(windows + 1) × window_cycles` cycles of the first window with that much saturation.
+/// Allocation-free.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Divergence {
     s: DivergenceSettings,
@@ -94,6 +97,8 @@ pub struct Divergence {
 impl Divergence {
     /// A window's peak state at least this fraction of the previous one's counts as not decaying.
     pub const NOT_DECAYING: f64 = 0.9;
+    /// Saturated in at least this fraction of a window's cycles counts as held at the limit.
+    pub const SATURATED_FRACTION: f64 = 0.25;
 
     /// A monitor with nothing seen.
     pub fn new(s: DivergenceSettings) -> Self {
@@ -114,12 +119,11 @@ impl Divergence {
         if self.in_window < self.s.window_cycles {
             return false;
         }
-        let suspicious =
-            2 * self.saturated >= self.s.window_cycles && self.peak >= Self::NOT_DECAYING * self.previous_peak;
-        // The first window has no predecessor: it can only be judged by the next one.
-        let judged = self.previous_peak.is_finite();
-        self.strikes = if suspicious && judged { self.strikes + 1 } else { 0 };
-        self.previous_peak = if 2 * self.saturated >= self.s.window_cycles { self.peak } else { f64::INFINITY };
+        // The first window has no predecessor (previous_peak infinite): it is not judged.
+        let held = f64::from(self.saturated) >= Self::SATURATED_FRACTION * f64::from(self.s.window_cycles);
+        let suspicious = held && self.peak >= Self::NOT_DECAYING * self.previous_peak;
+        self.strikes = if suspicious { self.strikes + 1 } else { 0 };
+        self.previous_peak = self.peak;
         self.in_window = 0;
         self.saturated = 0;
         self.peak = 0.0;
@@ -152,7 +156,8 @@ mod tests {
     #[test]
     fn divergence_needs_saturation_and_a_state_that_does_not_come_back() {
         let s = DivergenceSettings { window_cycles: 10, windows: 2 };
-        // Saturated all the time, state growing: caught at the end of the third window.
+        // Saturated all the time, state growing: caught at the end of the third window (the
+        // first is not judged).
         let mut d = Divergence::new(s);
         let caught = (0..100).position(|k| d.update(true, 0.01 * f64::from(k))).unwrap();
         assert_eq!(caught, 29);
@@ -162,9 +167,11 @@ mod tests {
         // Growing but never saturated (the limit is not reached): never.
         let mut d = Divergence::new(s);
         assert!((0..1000).all(|k| !d.update(false, 0.001 * f64::from(k))));
-        // Saturated in fewer than half of the cycles: never.
+        // Saturated in fewer than a quarter of the cycles: never; in a third: caught.
         let mut d = Divergence::new(s);
-        assert!((0..1000).all(|k| !d.update(k % 3 == 0, 0.001 * f64::from(k))));
+        assert!((0..1000).all(|k| !d.update(k % 5 == 0, 0.001 * f64::from(k))));
+        let mut d = Divergence::new(s);
+        assert!((0..1000).any(|k| d.update(k % 3 == 0, 0.001 * f64::from(k))));
         // A steady limit cycle at the limit (not decaying): caught.
         let mut d = Divergence::new(s);
         assert!((0..100).any(|k| d.update(true, 0.3 + 0.01 * f64::from(k % 7))));

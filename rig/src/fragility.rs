@@ -187,13 +187,11 @@ pub fn run(o: &SimOptions, draws: u64, progress: impl Fn(u64, u64) + Sync) -> an
         Some(d) => d.clone(),
         None => crate::sim::gain_dir_for(&o.config, o.actuator)?,
     };
-    let laws: Vec<ControllerChoice> = o
-        .controllers
-        .iter()
-        .copied()
-        .filter(|c| matches!(c, ControllerChoice::Hinf | ControllerChoice::NonfragileHinf))
-        .collect();
-    anyhow::ensure!(!laws.is_empty(), "--perturb class:N needs hinf and/or nonfragile_hinf among --controllers");
+    let laws: Vec<ControllerChoice> = o.controllers.iter().copied().filter(|c| crate::sim::is_hinf(*c)).collect();
+    anyhow::ensure!(
+        !laws.is_empty(),
+        "--perturb class:N needs hinf, nonfragile_hinf or paper_pairing among --controllers"
+    );
     // Every job: (law index or passive, draw seed or nominal).
     let mut jobs: Vec<(Option<usize>, Option<u64>)> = vec![(None, None)];
     for k in 0..laws.len() {

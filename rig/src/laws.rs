@@ -50,8 +50,10 @@ pub enum Law {
     },
     /// H∞ state feedback (conventional or nonfragile) from a yaw and a lateral gain file.
     HInf {
-        /// Which design.
+        /// Which design, lateral/roll.
         kind: GainKind,
+        /// Which design, yaw (the paper pairs a conventional yaw law with a nonfragile lateral one).
+        yaw_kind: GainKind,
         /// K_Y, N per state unit.
         k_yaw: [f64; 2],
         /// K_L, N per state unit.
@@ -73,7 +75,9 @@ pub enum LawError {
         got: &'static str,
     },
     /// The two files are of different laws.
-    #[error("the yaw gain file is {yaw}, the lateral one {lateral}: they must be the same law")]
+    #[error(
+        "the yaw gain file is {yaw}, the lateral one {lateral}: they must be the same law, or hinf for yaw with nonfragile_hinf for lateral (the paper's pairing)"
+    )]
     Mixed {
         /// Law of the yaw file.
         yaw: &'static str,
@@ -102,7 +106,9 @@ impl Law {
                 return Err(LawError::Subsystem { expected: want.name(), got: g.model.subsystem.name() });
             }
         }
-        if yaw.kind != lateral.kind {
+        // One law, or the paper's pairing (conventional yaw, nonfragile lateral/roll).
+        let paired = yaw.kind == GainKind::HInf && lateral.kind == GainKind::NonfragileHInf;
+        if yaw.kind != lateral.kind && !paired {
             return Err(LawError::Mixed { yaw: yaw.kind.name(), lateral: lateral.kind.name() });
         }
         let c2y_of = |g: &LoadedGains| g.model.B1[(0, 0)] / g.model.B[(0, 0)];
@@ -114,7 +120,7 @@ impl Law {
         let mut k_lateral = [0.0; 4];
         k_yaw.iter_mut().zip(yaw.K.iter()).for_each(|(d, s)| *d = *s);
         k_lateral.iter_mut().zip(lateral.K.iter()).for_each(|(d, s)| *d = *s);
-        Ok(Law::HInf { kind: yaw.kind, k_yaw, k_lateral, c2y })
+        Ok(Law::HInf { kind: lateral.kind, yaw_kind: yaw.kind, k_yaw, k_lateral, c2y })
     }
 
     /// The controller kind as the bus reports it.
@@ -124,6 +130,9 @@ impl Law {
             Law::SkyhookOnOff { .. } => dbc::ControllerKind::SkyhookOnOff,
             Law::SkyhookContinuous { .. } => dbc::ControllerKind::SkyhookContinuous,
             Law::HInf { kind: GainKind::HInf, .. } => dbc::ControllerKind::HInf,
+            Law::HInf { kind: GainKind::NonfragileHInf, yaw_kind: GainKind::HInf, .. } => {
+                dbc::ControllerKind::HInfYawNonfragileLateral
+            }
             Law::HInf { kind: GainKind::NonfragileHInf, .. } => dbc::ControllerKind::NonfragileHInf,
         }
     }
@@ -165,6 +174,7 @@ mod tests {
     fn hinf_composes_yaw_and_lateral_forces() {
         let law = Law::HInf {
             kind: GainKind::HInf,
+            yaw_kind: GainKind::HInf,
             k_yaw: [-1000.0, -2000.0],
             k_lateral: [10.0, 20.0, 30.0, 40.0],
             c2y: 26000.0,

@@ -12,6 +12,7 @@ pub mod estimate;
 pub mod fragility;
 pub mod inject;
 pub mod laws;
+pub mod paper;
 pub mod publish;
 pub mod recording;
 pub mod report;

@@ -234,6 +234,11 @@ enum Command {
         /// track; needs a force actuator).
         #[arg(long, default_value = "full", value_parser = parse_plant)]
         plant: plant_emulator::BodyModel,
+        /// Also run the paper's Table 1 conditions: passive against conventional H-inf yaw +
+        /// nonfragile lateral in four settings (ideal force on the design models, ideal and
+        /// active on the 17-DOF vehicle, MR damper), the paper's values beside ours.
+        #[arg(long)]
+        paper_conditions: bool,
     },
     /// Ride-comfort report of `rig sim` runs: per run and motion maxima, r.m.s., Sperling,
     /// EN 12299, spectra, wavelet packets, distribution; changes against passive; poles and
@@ -492,6 +497,7 @@ fn run(cli: Cli) -> anyhow::Result<()> {
             actuator,
             gains,
             plant,
+            paper_conditions,
         } => {
             let perturbation = perturb
                 .as_deref()
@@ -569,8 +575,14 @@ fn run(cli: Cli) -> anyhow::Result<()> {
                 bar.finish_and_clear();
                 loaded.report.fragility = Some(study);
             }
+            if paper_conditions {
+                loaded.report.paper_conditions = Some(rig::paper::run(&o)?);
+            }
             rig::report::write(&loaded, &out, &rerun_command())?;
             println!("{}", rig::report::table(&loaded.report));
+            if let Some(t) = &loaded.report.paper_conditions {
+                println!("\nPaper conditions (Table 1):\n\n{}", rig::paper::table(t));
+            }
             if let Some(f) = &loaded.report.fragility {
                 println!("\nFragility in the closed loop:\n\n{}", rig::fragility::table(f));
             }

@@ -155,6 +155,7 @@ pub fn controller_name(c: ControllerChoice) -> &'static str {
         ControllerChoice::SkyhookContinuous => "skyhook_continuous",
         ControllerChoice::Hinf => "hinf",
         ControllerChoice::NonfragileHinf => "nonfragile_hinf",
+        ControllerChoice::PaperPairing => "paper_pairing",
     }
 }
 
@@ -166,9 +167,10 @@ pub fn parse_controller(s: &str) -> Result<ControllerChoice, String> {
         "skyhook_continuous" | "skyhook-continuous" | "skyhook" => ControllerChoice::SkyhookContinuous,
         "hinf" | "h-inf" => ControllerChoice::Hinf,
         "nonfragile_hinf" | "nonfragile" => ControllerChoice::NonfragileHinf,
+        "paper_pairing" | "paper-pairing" => ControllerChoice::PaperPairing,
         _ => {
             return Err(format!(
-                "unknown controller {s:?} (passive, skyhook_on_off, skyhook_continuous, hinf, nonfragile_hinf)"
+                "unknown controller {s:?} (passive, skyhook_on_off, skyhook_continuous, hinf, nonfragile_hinf, paper_pairing)"
             ));
         }
     })
@@ -221,12 +223,11 @@ pub fn run_config(
         ("actuator.kind", kind.into()),
     ];
     edits.extend(lockstep_edits());
-    if matches!(c, ControllerChoice::Hinf | ControllerChoice::NonfragileHinf) {
-        let kind = if c == ControllerChoice::Hinf { "hinf" } else { "nonfragile" };
+    if is_hinf(c) {
         // Absolute: the config resolves relative paths against its own folder, while `gain_dir`
         // is relative to the working directory.
         let file = |sub: &str| -> anyhow::Result<toml::Value> {
-            let p = std::path::absolute(gain_dir.join(format!("{kind}_{sub}.toml")))?;
+            let p = std::path::absolute(gain_dir.join(gain_file_name(c, sub)))?;
             Ok(p.display().to_string().into())
         };
         edits.push(("control.gains_yaw", file("yaw")?));
@@ -240,14 +241,27 @@ pub fn class_files(gain_dir: &Path) -> anyhow::Result<(gains::gainfile::LoadedGa
     law_files(gain_dir, ControllerChoice::NonfragileHinf)
 }
 
+/// Whether a controller runs from gain files.
+pub fn is_hinf(c: ControllerChoice) -> bool {
+    matches!(c, ControllerChoice::Hinf | ControllerChoice::NonfragileHinf | ControllerChoice::PaperPairing)
+}
+
+/// The checked-in gain file of an H∞ controller for a subsystem (`yaw` or `lateral`).
+pub fn gain_file_name(c: ControllerChoice, subsystem: &str) -> String {
+    let kind = match (c, subsystem) {
+        (ControllerChoice::Hinf, _) | (ControllerChoice::PaperPairing, "yaw") => "hinf",
+        _ => "nonfragile",
+    };
+    format!("{kind}_{subsystem}.toml")
+}
+
 /// The yaw and lateral gain files of an H∞ law in a gain folder.
 pub fn law_files(
     gain_dir: &Path,
     c: ControllerChoice,
 ) -> anyhow::Result<(gains::gainfile::LoadedGains, gains::gainfile::LoadedGains)> {
-    let kind = if c == ControllerChoice::Hinf { "hinf" } else { "nonfragile" };
-    let y = gains::GainFile::load(&gain_dir.join(format!("{kind}_yaw.toml")), None)?;
-    let l = gains::GainFile::load(&gain_dir.join(format!("{kind}_lateral.toml")), None)?;
+    let y = gains::GainFile::load(&gain_dir.join(gain_file_name(c, "yaw")), None)?;
+    let l = gains::GainFile::load(&gain_dir.join(gain_file_name(c, "lateral")), None)?;
     Ok((y, l))
 }
 
@@ -257,7 +271,7 @@ pub fn perturb(
     p: Option<Perturbation>,
     class_files: Option<(&gains::gainfile::LoadedGains, &gains::gainfile::LoadedGains)>,
 ) -> Law {
-    let Law::HInf { kind, mut k_yaw, mut k_lateral, c2y } = law else { return law };
+    let Law::HInf { kind, yaw_kind, mut k_yaw, mut k_lateral, c2y } = law else { return law };
     match p {
         None | Some(Perturbation::ClassDraws(_)) => {}
         Some(Perturbation::Scale(d)) => {
@@ -280,7 +294,7 @@ pub fn perturb(
             }
         }
     }
-    Law::HInf { kind, k_yaw, k_lateral, c2y }
+    Law::HInf { kind, yaw_kind, k_yaw, k_lateral, c2y }
 }
 
 struct Collect<'a, F: FnMut(u64)> {

@@ -68,6 +68,8 @@ pub enum ControllerChoice {
     Hinf,
     /// Nonfragile H∞ from gain files.
     NonfragileHinf,
+    /// The paper's pairing: conventional H∞ for yaw, nonfragile for lateral/roll.
+    PaperPairing,
 }
 
 /// The file as written.
@@ -186,7 +188,7 @@ impl Default for ActuatorSection {
             kind: ActuatorChoice::SemiActive,
             max_force_n: 10_000.0,
             max_force_step_n: 200.0,
-            divergence_window_cycles: 250,
+            divergence_window_cycles: 500,
             divergence_windows: 2,
         }
     }
@@ -535,7 +537,7 @@ impl DaemonConfig {
             ControllerChoice::SkyhookContinuous => {
                 Law::SkyhookContinuous { c_sky: sky.c_sky_ns_per_m, h2_m: params.h2 }
             }
-            ControllerChoice::Hinf | ControllerChoice::NonfragileHinf => {
+            ControllerChoice::Hinf | ControllerChoice::NonfragileHinf | ControllerChoice::PaperPairing => {
                 let load = |field: &'static str, p: &Option<PathBuf>| {
                     let p = p.as_ref().map(|p| resolve(p)).ok_or_else(|| ConfigError::Value {
                         path: path.into(),
@@ -547,16 +549,23 @@ impl DaemonConfig {
                 };
                 let gy = load("control.gains_yaw", &c.gains_yaw)?;
                 let gl = load("control.gains_lateral", &c.gains_lateral)?;
-                let want = match c.controller {
-                    ControllerChoice::Hinf => gains::ControllerKind::HInf,
-                    _ => gains::ControllerKind::NonfragileHInf,
+                use gains::ControllerKind as K;
+                let (want_yaw, want_lateral) = match c.controller {
+                    ControllerChoice::Hinf => (K::HInf, K::HInf),
+                    ControllerChoice::PaperPairing => (K::HInf, K::NonfragileHInf),
+                    _ => (K::NonfragileHInf, K::NonfragileHInf),
                 };
-                if gy.kind != want {
-                    return Err(file_err(
-                        "control.gains_yaw",
-                        &resolve(c.gains_yaw.as_deref().unwrap_or(Path::new(""))),
-                        format!("is a {} gain file, the controller is {}", gy.kind.name(), want.name()),
-                    ));
+                for (field, g, p, want) in [
+                    ("control.gains_yaw", &gy, &c.gains_yaw, want_yaw),
+                    ("control.gains_lateral", &gl, &c.gains_lateral, want_lateral),
+                ] {
+                    if g.kind != want {
+                        return Err(file_err(
+                            field,
+                            &resolve(p.as_deref().unwrap_or(Path::new(""))),
+                            format!("is a {} gain file, the controller needs {} here", g.kind.name(), want.name()),
+                        ));
+                    }
                 }
                 for (name, g, p) in [("yaw", &gy, &c.gains_yaw), ("lateral", &gl, &c.gains_lateral)] {
                     let p = p.as_deref().map(|p| resolve(p).display().to_string()).unwrap_or_default();

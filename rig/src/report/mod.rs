@@ -119,6 +119,9 @@ pub struct Report {
     /// Fragility in the closed loop (`rig sim --perturb class:N`), if it was run.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub fragility: Option<crate::fragility::Study>,
+    /// The paper's Table 1 beside ours in four settings (`rig sim --paper-conditions`).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub paper_conditions: Option<crate::paper::PaperTable>,
 }
 
 fn motion(name: &str, unit: &str, x: &[f64]) -> Motion {
@@ -244,6 +247,7 @@ pub fn build(files: &[PathBuf], gain_dir: &Path, delta: f64) -> anyhow::Result<L
         changes,
         poles_zeros: poles_zeros(gain_dir, delta)?,
         fragility: None,
+        paper_conditions: None,
     };
     Ok(Loaded { report, series })
 }
@@ -453,6 +457,10 @@ pub fn write(l: &Loaded, dir: &Path, command: &str) -> anyhow::Result<String> {
         let poles: Vec<String> = p.poles.iter().map(cfmt).collect();
         let zeros: Vec<String> = p.zeros.iter().map(cfmt).collect();
         let _ = writeln!(md, "| {} | {} | {} | {} |", p.gain_file, p.delta, poles.join(", "), zeros.join(", "));
+    }
+    if let Some(t) = &r.paper_conditions {
+        let _ = writeln!(md, "\n## Paper conditions (Table 1)\n");
+        md.push_str(&crate::paper::table(t));
     }
     if let Some(f) = &r.fragility {
         let _ = writeln!(md, "\n## Fragility in the closed loop\n");
