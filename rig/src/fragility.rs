@@ -4,8 +4,8 @@
 //! many draws the loop did not survive (fail-safe, or a divergence the supervision saw) and how
 //! much of the nominal improvement over passive the others kept.
 //!
-//! Draws run on every core (one loop per thread, each deterministic): the result does not
-//! depend on the machine.
+//! Draws run on every core ([`crate::sim::on_all_cores`]): each run is deterministic, so the
+//! result does not depend on the machine.
 
 use std::path::{Path, PathBuf};
 
@@ -200,30 +200,12 @@ pub fn run(o: &SimOptions, draws: u64, progress: impl Fn(u64, u64) + Sync) -> an
     }
     let total = jobs.len() as u64;
     let done = std::sync::atomic::AtomicU64::new(0);
-    let threads = std::thread::available_parallelism().map_or(1, |n| n.get()).min(jobs.len());
-    let next = std::sync::atomic::AtomicUsize::new(0);
-    let results: Vec<anyhow::Result<RunFigures>> = std::thread::scope(|scope| {
-        let handles: Vec<_> = (0..threads)
-            .map(|_| {
-                scope.spawn(|| {
-                    let mut mine = Vec::new();
-                    loop {
-                        let j = next.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
-                        let Some(&(law, seed)) = jobs.get(j) else { break };
-                        let c = law.map_or(ControllerChoice::Passive, |k| laws[k]);
-                        mine.push((j, figures(o, c, &gain_dir, seed.map(Perturbation::Class))));
-                        progress(done.fetch_add(1, std::sync::atomic::Ordering::Relaxed) + 1, total);
-                    }
-                    mine
-                })
-            })
-            .collect();
-        let mut all: Vec<(usize, anyhow::Result<RunFigures>)> =
-            handles.into_iter().flat_map(|h| h.join().unwrap_or_default()).collect();
-        all.sort_by_key(|(j, _)| *j);
-        all.into_iter().map(|(_, r)| r).collect()
+    let results = crate::sim::on_all_cores(&jobs, |&(law, seed)| {
+        let c = law.map_or(ControllerChoice::Passive, |k| laws[k]);
+        let r = figures(o, c, &gain_dir, seed.map(Perturbation::Class));
+        progress(done.fetch_add(1, std::sync::atomic::Ordering::Relaxed) + 1, total);
+        r
     });
-    anyhow::ensure!(results.len() == jobs.len(), "a study thread stopped early");
     let mut results = results.into_iter();
     let passive = results.next().ok_or_else(|| anyhow::anyhow!("no passive run"))??;
     let mut out = Vec::new();

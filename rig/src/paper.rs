@@ -84,28 +84,11 @@ pub fn run(o: &SimOptions) -> anyhow::Result<PaperTable> {
     let jobs: Vec<(usize, ControllerChoice)> = (0..SETTINGS.len())
         .flat_map(|k| [(k, ControllerChoice::Passive), (k, ControllerChoice::PaperPairing)])
         .collect();
-    let next = std::sync::atomic::AtomicUsize::new(0);
-    let threads = std::thread::available_parallelism().map_or(1, |n| n.get()).min(jobs.len());
-    let mut results: Vec<(usize, anyhow::Result<([f64; 4], u32)>)> = std::thread::scope(|scope| {
-        let handles: Vec<_> = (0..threads)
-            .map(|_| {
-                scope.spawn(|| {
-                    let mut mine = Vec::new();
-                    loop {
-                        let j = next.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
-                        let Some(&(k, c)) = jobs.get(j) else { break };
-                        let (a, b, _) = SETTINGS[k];
-                        mine.push((j, one(o, a, b, c)));
-                    }
-                    mine
-                })
-            })
-            .collect();
-        handles.into_iter().flat_map(|h| h.join().unwrap_or_default()).collect()
+    let results = crate::sim::on_all_cores(&jobs, |&(k, c)| {
+        let (a, b, _) = SETTINGS[k];
+        one(o, a, b, c)
     });
-    anyhow::ensure!(results.len() == jobs.len(), "a run thread stopped early");
-    results.sort_by_key(|(j, _)| *j);
-    let mut it = results.into_iter().map(|(_, r)| r);
+    let mut it = results.into_iter();
     let mut rows = Vec::new();
     for (_, _, name) in SETTINGS {
         let (passive, _) = it.next().ok_or_else(|| anyhow::anyhow!("missing run"))??;

@@ -241,6 +241,32 @@ pub fn class_files(gain_dir: &Path) -> anyhow::Result<(gains::gainfile::LoadedGa
     law_files(gain_dir, ControllerChoice::NonfragileHinf)
 }
 
+/// Runs `f` on every job on all cores (one job per thread at a time) and returns the results in
+/// the jobs' order: each run is deterministic, so the result does not depend on the machine.
+pub fn on_all_cores<J: Sync, R: Send>(jobs: &[J], f: impl Fn(&J) -> R + Sync) -> Vec<R> {
+    let next = std::sync::atomic::AtomicUsize::new(0);
+    let threads = std::thread::available_parallelism().map_or(1, |n| n.get()).min(jobs.len()).max(1);
+    let mut all: Vec<(usize, R)> = std::thread::scope(|scope| {
+        let workers: Vec<_> = (0..threads)
+            .map(|_| {
+                scope.spawn(|| {
+                    let mut mine = Vec::new();
+                    loop {
+                        let k = next.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+                        let Some(j) = jobs.get(k) else { break };
+                        mine.push((k, f(j)));
+                    }
+                    mine
+                })
+            })
+            .collect();
+        // A worker that panicked is a defect: re-raise it here rather than lose its jobs.
+        workers.into_iter().flat_map(|w| w.join().unwrap_or_else(|e| std::panic::resume_unwind(e))).collect()
+    });
+    all.sort_by_key(|(k, _)| *k);
+    all.into_iter().map(|(_, r)| r).collect()
+}
+
 /// Whether a controller runs from gain files.
 pub fn is_hinf(c: ControllerChoice) -> bool {
     matches!(c, ControllerChoice::Hinf | ControllerChoice::NonfragileHinf | ControllerChoice::PaperPairing)
