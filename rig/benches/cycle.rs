@@ -1,9 +1,9 @@
 //! `cargo bench -p rig --bench cycle`: what a control cycle costs, measured side by side in one
 //! run (timings on shared machines are comparable only within a run).
 //!
-//! - compute per cycle for every controller: offer both sensor frames (E2E check, decode,
-//!   plausibility) + estimate + law + realisation + encode of the command, on 20 000 real
-//!   frames from the emulator; median and p99 over single cycles;
+//! - compute per cycle for every controller, semi-active and active: offer both sensor frames
+//!   (E2E check, decode, plausibility) + estimate + law + realisation + encode of the command,
+//!   on 20 000 real frames from the emulator; median and p99 over single cycles;
 //! - end-to-end in-process latency: last sensor frame in → command handed to the bus, the
 //!   emulator and the daemon as two tasks on one thread (lockstep, `rig sim`) and on two
 //!   worker threads (the shape of two processes).
@@ -41,8 +41,26 @@ fn q(sorted: &[u64], p: f64) -> f64 {
 fn main() {
     let ticks = frames(20_000);
     println!("compute per cycle (offer 2 frames + estimate + law + realise + encode), 20000 cycles each:");
-    for c in ["passive", "skyhook_on_off", "skyhook_continuous", "hinf", "nonfragile_hinf"] {
-        let cfg = common::config(c, &[("supervision.warmup_cycles", toml::Value::from(100))]);
+    // The active cycle: the same frames, force commands (ActuatorCommand) through the active
+    // realisation and the divergence rule, the active setting's gain files.
+    let active: [(&str, toml::Value); 3] = [
+        ("actuator.kind", "active".into()),
+        ("control.gains_yaw", "../../gains/active/hinf_yaw.toml".into()),
+        ("control.gains_lateral", "../../gains/active/nonfragile_lateral.toml".into()),
+    ];
+    let cases: [(&str, &str, &[(&str, toml::Value)]); 7] = [
+        ("passive", "passive", &[]),
+        ("skyhook_on_off", "skyhook_on_off", &[]),
+        ("skyhook_continuous", "skyhook_continuous", &[]),
+        ("hinf", "hinf", &[]),
+        ("nonfragile_hinf", "nonfragile_hinf", &[]),
+        ("active skyhook", "skyhook_continuous", &active[..1]),
+        ("active paper_pairing", "paper_pairing", &active),
+    ];
+    for (name, c, extra) in cases {
+        let mut edits = vec![("supervision.warmup_cycles", toml::Value::from(100))];
+        edits.extend(extra.iter().cloned());
+        let cfg = common::config(c, &edits);
         let mut core = rig::daemon::controller(&cfg).unwrap();
         let mut per = Vec::with_capacity(ticks.len());
         for (k, fs) in ticks.iter().enumerate() {
@@ -58,7 +76,7 @@ fn main() {
         }
         per.sort_unstable();
         println!(
-            "  {c:<20} median {:>7.0} ns   p99 {:>7.0} ns   (mode at end: {})",
+            "  {name:<20} median {:>7.0} ns   p99 {:>7.0} ns   (mode at end: {})",
             q(&per, 0.5),
             q(&per, 0.99),
             core.mode().name()

@@ -14,12 +14,14 @@ fn mode_name(m: u8) -> &'static str {
 fn line(s: &RigState, faults: &mut String) -> String {
     fault::describe(s.faults, faults);
     format!(
-        "cycle {:>8}  {:<8}  faults {:<14}  current {:.3} {:.3} A  force {:>8.0} {:>8.0} N  latency {:>7.1} us",
+        "cycle {:>8}  {:<8}  faults {:<14}  current {:.3} {:.3} A  actuator {:>6.0} {:>6.0} N  demand {:>8.0} {:>8.0} N  latency {:>7.1} us",
         s.cycle,
         mode_name(s.mode),
         faults,
         s.current_cmd_a[0],
         s.current_cmd_a[1],
+        s.force_cmd_n[0],
+        s.force_cmd_n[1],
         s.force_demand_n[0],
         s.force_demand_n[1],
         s.latency_ns as f64 / 1000.0

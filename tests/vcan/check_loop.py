@@ -1,5 +1,8 @@
-"""Checks the full-loop case: every tick commanded, nonfragile H-inf below passive, one RigState
-per daemon cycle in the MCAP (official mcap reader), no sample missed."""
+"""Checks a loop case: every tick commanded, the controlled run's lateral r.m.s. below the
+baseline's by the given ratio, one RigState per daemon cycle in the MCAP (official mcap reader),
+no sample missed; with --active, force commands and no currents in the controlled run.
+
+Usage: check_loop.py RESULTS BASELINE CONTROLLED TICKS MAX_RATIO [--active]"""
 import json
 import re
 import sys
@@ -8,6 +11,8 @@ from pathlib import Path
 from mcap.reader import make_reader
 
 res = Path(sys.argv[1])
+baseline, controlled, want_ticks, max_ratio = sys.argv[2], sys.argv[3], int(sys.argv[4]), float(sys.argv[5])
+active = "--active" in sys.argv[6:]
 
 
 def emulator(name):
@@ -24,9 +29,9 @@ def daemon_cycles(name):
     return int(re.search(r"^cycles (\d+)", t, re.M).group(1))
 
 
-for name in ("passive", "nonfragile"):
+for name in (baseline, controlled):
     ticks, ok, rejected, rms = emulator(name)
-    assert ticks == 20000, (name, ticks)
+    assert ticks == want_ticks, (name, ticks)
     assert rejected == 0, (name, rejected)
     assert ok >= 0.99 * ticks, (name, ok, ticks)
     cycles = daemon_cycles(name)
@@ -42,8 +47,12 @@ for name in ("passive", "nonfragile"):
     # by rig/tests/log_mcap.rs). Every other cycle must be there, in order.
     assert seq[0] == 0 and len(seq) in (cycles, cycles - 1), f"{name}: {len(seq)} states for {cycles} daemon cycles"
     assert meta["railrig.logger.counts"]["missed"] == "0", meta
+    if active and name == controlled:
+        on = [s for s in states if s["mode"] == 2]
+        assert on and all(s["current_cmd_a"] == [0.0, 0.0] for s in states), f"{name}: currents with an active actuator"
+        assert max(abs(f) for s in on for f in s["force_cmd_n"]) > 100.0, f"{name}: no force commanded"
     print(f"{name}: {len(states)} RigStates for {cycles} cycles, none missed; lateral r.m.s. {rms}")
 
-p, nf = emulator("passive")[3], emulator("nonfragile")[3]
-print(f"FIGURE nonfragile H-inf vs passive on vcan: r.m.s. {nf:.4f} vs {p:.4f} m/s^2 ({(nf / p - 1) * 100:+.1f} %)")
-assert nf < 0.97 * p, (nf, p)
+p, c = emulator(baseline)[3], emulator(controlled)[3]
+print(f"FIGURE {controlled} vs {baseline} on vcan: r.m.s. {c:.4f} vs {p:.4f} m/s^2 ({(c / p - 1) * 100:+.1f} %)")
+assert c < max_ratio * p, (c, p, max_ratio)

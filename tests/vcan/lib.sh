@@ -12,6 +12,31 @@ loop_config() { # loop_config OUT CONTROLLER [TIMEOUT_CYCLES]
       "$ROOT/rig/config/default.toml" > "$1"
   "$RIG_BIN" run --config "$1" --check
 }
+run_loop() { # run_loop NAME CONTROLLER IFACE SECONDS ACTUATOR: emulator, rig run and rig log on IFACE,
+  # lockstep, in a background subshell that cleans up after itself; ACTUATOR semi-active or active
+  trap 'kill $(jobs -p) 2>/dev/null || true' EXIT
+  loop_config "$RESULTS/$1.toml" "$2"
+  # The file, not --set: rig log records the config's gain files beside the states.
+  sed -i -e "s/^spec = .*/spec = \"socketcan:$3\"/" -e "s#^service = .*#service = \"railrig/$1\"#" "$RESULTS/$1.toml"
+  if [ "$5" = active ]; then
+    sed -i -e 's/^kind = "semi_active"/kind = "active"/' -e "s#/gains/default/nonfragile_yaw#/gains/active/hinf_yaw#" \
+      -e "s#/gains/default/#/gains/active/#" "$RESULTS/$1.toml"
+    "$RIG_BIN" run --config "$RESULTS/$1.toml" --check | grep -q "active actuator"
+  fi
+  RUST_LOG=warn "$RIG_BIN" log --out "$RESULTS/$1.mcap" --config "$RESULTS/$1.toml" 2> "$RESULTS/$1-log.txt" &
+  local logger=$!
+  logger_ready "$RESULTS/$1-log.txt"
+  "$RIG_BIN" run --config "$RESULTS/$1.toml" 2> "$RESULTS/$1-daemon.txt" &
+  local daemon=$!
+  daemon_ready "$RESULTS/$1-daemon.txt"
+  "$PLANT_BIN" run --bus "socketcan:$3" --clock lockstep --duration "$4" --seed 5 --actuator "$5" \
+    --vehicle "$ROOT/plant-emulator/vehicles/default.toml" > "$RESULTS/$1-emulator.txt"
+  kill -TERM "$daemon"; wait "$daemon"
+  kill -INT "$logger"; wait "$logger"
+  sed "s/^/FIGURE $1: /" "$RESULTS/$1-emulator.txt"
+  grep -E "^cycles|latency|sensor frames" "$RESULTS/$1-daemon.txt" | sed "s/^/FIGURE $1 daemon: /"
+  sed "s/^/FIGURE $1 /" "$RESULTS/$1-log.txt" | grep "states written" || true
+}
 wait_for() { # wait_for SECONDS COMMAND...: polls every 0.2 s
   local n=$(( $1 * 5 )); shift
   while [ $n -gt 0 ]; do "$@" && return 0; sleep 0.2; n=$((n - 1)); done

@@ -2,7 +2,8 @@
 //!
 //! - [`config`]: the TOML file, validated with every file it names before the bus is opened;
 //! - [`core`]: the allocation-free control cycle (E2E check → estimate → law → semi-active
-//!   realisation → DamperCommand; RigStatus/RigTiming at 10 Hz);
+//!   realisation → DamperCommand, or active realisation → ActuatorCommand; RigStatus/RigTiming
+//!   at 10 Hz);
 //! - [`supervisor`]: the mode machine (startup → passive → active ⇄ fail-safe);
 //! - [`run`]: the event loop over a [`dbc::Bus`] and the state publisher;
 //! - [`timing`]: latency histograms.
