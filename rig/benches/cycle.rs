@@ -48,7 +48,8 @@ fn main() {
         ("control.gains_yaw", "../../gains/active/hinf_yaw.toml".into()),
         ("control.gains_lateral", "../../gains/active/nonfragile_lateral.toml".into()),
     ];
-    let cases: [(&str, &str, &[(&str, toml::Value)]); 7] = [
+    type Edits<'a> = &'a [(&'a str, toml::Value)];
+    let cases: [(&str, &str, Edits<'_>); 7] = [
         ("passive", "passive", &[]),
         ("skyhook_on_off", "skyhook_on_off", &[]),
         ("skyhook_continuous", "skyhook_continuous", &[]),
