@@ -341,7 +341,9 @@ fn run(cli: Cli) -> anyhow::Result<()> {
                 if i > 0 {
                     println!();
                 }
-                println!("{}", dbc::busload::bus_load(dbc::MESSAGES, b));
+                use dbc::busload::{Schedule, schedule_load};
+                println!("semi-active (MR dampers): {}", schedule_load(dbc::MESSAGES, Schedule::SemiActive, b));
+                println!("\nactive actuators: {}", schedule_load(dbc::MESSAGES, Schedule::Active, b));
             }
             Ok(())
         }

@@ -7,7 +7,7 @@
 
 use std::fmt::Write as _;
 
-use dbc::busload::bus_load;
+use dbc::busload::{Schedule, schedule_load};
 use dbc::e2e::{E2eRx, E2eStatus, E2eTx};
 use dbc::{
     Bus, CanFrame, ClockMode, ControllerKind, DamperCommand, DamperFeedback, EmulatorState, EmulatorStatus, MemBus,
@@ -24,8 +24,11 @@ pub async fn run() -> anyhow::Result<String> {
 /// Runs the tour with the two parties on any bus (for example two sockets on `vcan0`).
 pub async fn run_on(mut vehicle: dbc::AnyBus, mut rig: dbc::AnyBus) -> anyhow::Result<String> {
     let mut out = String::new();
-    for bitrate in [500_000, 1_000_000] {
-        writeln!(out, "{}\n", bus_load(dbc::MESSAGES, bitrate))?;
+    for (schedule, name) in [(Schedule::SemiActive, "semi-active (MR dampers)"), (Schedule::Active, "active actuators")]
+    {
+        for bitrate in [500_000, 1_000_000] {
+            writeln!(out, "{name}: {}\n", schedule_load(dbc::MESSAGES, schedule, bitrate))?;
+        }
     }
 
     writeln!(out, "one cycle of every message, vehicle -> rig over {} (candump -l line, decoded):", rig.spec())?;

@@ -36,6 +36,9 @@ fn checked_in_gain_files_make_both_hinf_laws() {
 fn mismatched_gain_files_are_refused() {
     let e = Law::from_gains(&load("hinf_lateral.toml"), &load("hinf_lateral.toml")).unwrap_err();
     assert_eq!(e, LawError::Subsystem { expected: "yaw", got: "lateral" });
-    let e = Law::from_gains(&load("hinf_yaw.toml"), &load("nonfragile_lateral.toml")).unwrap_err();
+    // Mixed laws: only the paper's pairing (conventional yaw, nonfragile lateral/roll).
+    let e = Law::from_gains(&load("nonfragile_yaw.toml"), &load("hinf_lateral.toml")).unwrap_err();
     assert!(matches!(e, LawError::Mixed { .. }), "{e}");
+    let paired = Law::from_gains(&load("hinf_yaw.toml"), &load("nonfragile_lateral.toml")).unwrap();
+    assert_eq!(paired.bus_kind(), dbc::ControllerKind::HInfYawNonfragileLateral);
 }
