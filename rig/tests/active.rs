@@ -104,6 +104,10 @@ fn an_unstable_gain_is_caught_by_the_divergence_rule_within_its_cycles() {
     let caught = s.iter().position(|x| x.faults & fault::DIVERGENCE != 0).expect("the divergence rule fires");
     let d = cfg.active.divergence;
     let bound = ((d.windows + 1) * d.window_cycles) as usize;
+    println!(
+        "first saturated command at cycle {first_saturated}, divergence fault at {caught}: {} cycles later (bound {bound})",
+        caught.saturating_sub(first_saturated)
+    );
     assert!(
         caught > first_saturated && caught - first_saturated <= bound,
         "saturated at {first_saturated}, caught at {caught}, bound {bound}"
