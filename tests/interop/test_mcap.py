@@ -1,9 +1,12 @@
 """Our MCAP files through the official Python `mcap` reader (mcap 1.6.0, pinned): the indexed
 reader sees exactly what our Rust reader sees, channel schemas included; and a file cut short,
 as a killed writer leaves it, gives back through the Python stream reader the same complete
-messages our reader recovers."""
+messages our reader recovers, in the same order, up to the chunk the cut went through (the Rust
+mcap crate's stream decoder also yields that chunk's complete messages; the Python one drops the
+whole chunk)."""
 
 import json
+import struct
 
 import pytest
 from mcap.reader import make_reader
@@ -79,7 +82,30 @@ def test_cut_file_recovers_the_same_messages(sample):
             print(f"python stream reader stopped: {type(e).__name__}: {e}")
     mine = key(ours(out / "cut.jsonl"))
     assert summary["cut_error"], "our reader reports the cut"
-    assert len(got["/rig/state"]) == summary["cut_states"] > 1000
-    assert got["/rig/state"] == mine["/rig/state"]
-    assert got["/can/raw"] == mine["/can/raw"]
-    print(f"cut file: {summary['cut_states']} states and {summary['cut_frames']} frames recovered by both readers")
+    assert len(mine["/rig/state"]) == summary["cut_states"] and len(got["/rig/state"]) > 1000
+    start, end = cut_chunk_times(out / "cut.mcap")
+    for topic in ("/rig/state", "/can/raw"):
+        theirs, ours_ = got[topic], mine[topic]
+        # The same messages in the same order as far as the official reader goes ...
+        assert ours_[: len(theirs)] == theirs, topic
+        # ... and ours goes further only inside the chunk the cut went through.
+        extra = ours_[len(theirs):]
+        assert all(start <= t <= end for t, _ in extra), (topic, start, end, extra[:1])
+    print(
+        f"cut file: {len(got['/rig/state'])} states and {len(got['/can/raw'])} frames recovered by both readers; "
+        f"ours {summary['cut_states']} and {summary['cut_frames']} (the rest of the cut chunk)"
+    )
+
+
+def cut_chunk_times(path):
+    """The message time range of the record the file ends in, if it is a chunk (else empty)."""
+    b = path.read_bytes()
+    pos = 8
+    while pos + 9 <= len(b):
+        op, length = b[pos], struct.unpack("<Q", b[pos + 1 : pos + 9])[0]
+        if pos + 9 + length > len(b):
+            if op == 0x06:  # Chunk: message_start_time, message_end_time first
+                return struct.unpack("<QQ", b[pos + 9 : pos + 25])
+            break
+        pos += 9 + length
+    return (1, 0)
