@@ -86,6 +86,13 @@ fn sample_cycle() -> anyhow::Result<Vec<CanFrame>> {
             measured_current_rear_a: 1.305,
             ..Default::default()
         })?,
+        // The active schedule's pair (a vehicle has one kind; the tour shows every message).
+        protect(&dbc::ActuatorCommand { rig_mode: RigMode::Active, force_front_n: 1250.0, force_rear_n: -830.0 })?,
+        protect(&dbc::ActuatorFeedback {
+            measured_force_front_n: 1231.0,
+            measured_force_rear_n: -818.0,
+            ..Default::default()
+        })?,
         protect(&RigStatus {
             rig_mode: RigMode::Active,
             controller_kind: ControllerKind::NonfragileHInf,
