@@ -108,14 +108,20 @@ impl StateSink for Faults {
     }
 }
 
+type Files = (gains::gainfile::LoadedGains, gains::gainfile::LoadedGains);
+
+/// One run; `class` the nonfragile files the draws come from, `law_files` the law's own (both
+/// read once per study, not per run).
 fn figures(
     o: &SimOptions,
     c: ControllerChoice,
     gain_dir: &Path,
     p: Option<Perturbation>,
+    class: &Files,
+    law_files: Option<&Files>,
 ) -> anyhow::Result<RunFigures> {
     let cfg = run_config(&o.config, c, o.actuator, gain_dir)?;
-    let files = crate::sim::class_files(gain_dir)?;
+    let files = class;
     let plant = o.plant()?;
     let law = perturb(cfg.law.clone(), p, Some((&files.0, &files.1)));
     let design_model_unstable = match &law {
@@ -125,8 +131,8 @@ fn figures(
                 let (a, ..) = g.model.closed_loop(&k);
                 gains::analysis::spectral_abscissa(&a) >= 0.0
             };
-            let (yaw, lat) = crate::sim::law_files(gain_dir, c)?;
-            unstable(&yaw, k_yaw) || unstable(&lat, k_lateral)
+            let (yaw, lat) = law_files.ok_or_else(|| anyhow::anyhow!("no gain files for {}", controller_name(c)))?;
+            unstable(yaw, k_yaw) || unstable(lat, k_lateral)
         }
         _ => false,
     };
@@ -200,9 +206,11 @@ pub fn run(o: &SimOptions, draws: u64, progress: impl Fn(u64, u64) + Sync) -> an
     }
     let total = jobs.len() as u64;
     let done = std::sync::atomic::AtomicU64::new(0);
+    let class = crate::sim::class_files(&gain_dir)?;
+    let files: Vec<Files> = laws.iter().map(|&c| crate::sim::law_files(&gain_dir, c)).collect::<anyhow::Result<_>>()?;
     let results = crate::sim::on_all_cores(&jobs, |&(law, seed)| {
         let c = law.map_or(ControllerChoice::Passive, |k| laws[k]);
-        let r = figures(o, c, &gain_dir, seed.map(Perturbation::Class));
+        let r = figures(o, c, &gain_dir, seed.map(Perturbation::Class), &class, law.map(|k| &files[k]));
         progress(done.fetch_add(1, std::sync::atomic::Ordering::Relaxed) + 1, total);
         r
     });
@@ -230,7 +238,7 @@ pub fn run(o: &SimOptions, draws: u64, progress: impl Fn(u64, u64) + Sync) -> an
             draws: runs,
         });
     }
-    let files = crate::sim::class_files(&gain_dir)?;
+    let files = &class;
     let h = |g: &gains::gainfile::LoadedGains| g.H.as_ref().map_or(0.0, gains::analysis::norm2);
     Ok(Study {
         schema: SCHEMA.into(),
