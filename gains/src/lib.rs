@@ -35,6 +35,7 @@ pub mod params;
 pub mod riccati;
 #[cfg(feature = "synthesis")]
 pub mod synth;
+pub mod weighting;
 
 pub use class::{ControllerKind, PerturbationClass};
 pub use gainfile::{GainFile, GainFileError};
