@@ -95,6 +95,8 @@ pub struct DesignRequest {
     pub x_typ: Option<Vec<f64>>,
     /// The actuator setting (which passive damping the model keeps).
     pub setting: Setting,
+    /// Frequency shaping (a comfort-weighted design), or the paper's unweighted models.
+    pub shaping: Option<crate::model::Shaping>,
 }
 
 /// The weighting matrix E of a model for a choice.
@@ -124,6 +126,9 @@ pub fn run_design(req: &DesignRequest) -> anyhow::Result<(GainFile, String)> {
     };
     if let Some(x) = x_typ {
         model = model.with_typical_state(&x)?;
+    }
+    if let Some(s) = req.shaping {
+        model = model.shaped(s)?;
     }
     let mut out = String::new();
     let class = match req.kind {
@@ -364,6 +369,7 @@ pub fn run_regenerate(vehicle: &Path, out_dir: &Path, setting: Setting) -> anyho
             weighting: ClassWeighting::Typical,
             x_typ: None,
             setting,
+            shaping: None,
         };
         let (file, summary) = run_design(&req)?;
         writeln!(out, "{name}:\n{summary}")?;

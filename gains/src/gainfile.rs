@@ -127,6 +127,9 @@ pub struct GainFile {
     pub e: Option<Vec<Vec<f64>>>,
     /// Output weights.
     pub weights: WeightsSection,
+    /// Frequency shaping of a comfort-weighted design (absent: the paper's unweighted models).
+    #[serde(skip_serializing_if = "Option::is_none", default)]
+    pub shaping: Option<ShapingSection>,
     /// Synthesis settings.
     pub synthesis: SynthesisSection,
     /// Vehicle the model came from.
@@ -145,6 +148,18 @@ pub struct GainFile {
 pub struct WeightsSection {
     /// ρ, (m/s²) per N.
     pub rho: f64,
+}
+
+/// `[shaping]`: the filters the model is augmented with (`docs/gains.md`). The daemon runs the
+/// same comfort filter on the measured acceleration; the loader checks that the stored model's
+/// filter blocks are the filters named here.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ShapingSection {
+    /// `wd` or `sperling`.
+    pub weighting: String,
+    /// Corner of the track-velocity shaping filter, rad/s.
+    pub track_corner_radps: f64,
 }
 
 /// `[synthesis]`.
@@ -251,6 +266,29 @@ fn matrix(path: &str, field: &'static str, v: &[Vec<f64>], r: usize, c: usize) -
     Ok(DMatrix::from_fn(r, c, |i, j| v[i][j]))
 }
 
+/// The stored model's filter blocks must be the named filters: the track filter's pole, and the
+/// comfort filter's A_c (to 1e-9 relative), so that the filter the daemon runs is the one
+/// certified.
+fn check_filter_blocks(path: &str, m: &DesignModel, s: &crate::model::Shaping) -> Result<(), GainFileError> {
+    let (v, c) = (s.track.filter(), s.weighting.filter());
+    let (n0, nv, nc) = (m.base_n(), v.n(), c.n());
+    let stored_v = m.A.view((n0, n0), (nv, nv));
+    let stored_c = m.A.view((n0 + nv, n0 + nv), (nc, nc));
+    let close = |a: f64, b: f64| (a - b).abs() <= 1e-9 * a.abs().max(b.abs()).max(1.0);
+    let ok = stored_v.iter().zip(v.A.iter()).all(|(a, b)| close(*a, *b))
+        && stored_c.iter().zip(c.A.iter()).all(|(a, b)| close(*a, *b));
+    if ok {
+        Ok(())
+    } else {
+        Err(GainFileError::Shape {
+            path: path.into(),
+            field: "model.A",
+            expected: format!("the {} and track filters named in [shaping]", s.weighting.name()),
+            got: "other filter blocks".into(),
+        })
+    }
+}
+
 /// A validated gain file, ready to use.
 #[allow(non_snake_case)]
 #[derive(Debug, Clone, PartialEq)]
@@ -285,7 +323,7 @@ impl GainFile {
             schema_version: SCHEMA_VERSION,
             kind: d.kind.name().into(),
             subsystem: d.model.subsystem.name().into(),
-            states: d.model.subsystem.states().iter().map(|s| s.to_string()).collect(),
+            states: d.model.state_names(),
             k: rows(&d.K),
             gamma: d.gamma,
             gamma_min: d.gamma_min,
@@ -293,6 +331,10 @@ impl GainFile {
             h: d.class.as_ref().map(|c| rows(&c.H)),
             e: d.class.as_ref().map(|c| rows(&c.E)),
             weights: WeightsSection { rho: d.model.D[(1, 0)] },
+            shaping: d.model.shaping.map(|s| ShapingSection {
+                weighting: s.weighting.name().into(),
+                track_corner_radps: s.track.corner_radps,
+            }),
             synthesis: SynthesisSection {
                 u_scale: d.settings.u_scale,
                 margin: d.settings.margin,
@@ -373,12 +415,40 @@ impl GainFile {
         let unknown = |field, value: &str| GainFileError::Unknown { path: path.into(), field, value: value.into() };
         let kind = ControllerKind::parse(&self.kind).ok_or_else(|| unknown("kind", &self.kind))?;
         let subsystem = Subsystem::parse(&self.subsystem).ok_or_else(|| unknown("subsystem", &self.subsystem))?;
-        let n = subsystem.states().len();
-        if self.states.iter().map(String::as_str).ne(subsystem.states().iter().copied()) {
+        let shaping = match &self.shaping {
+            None => None,
+            Some(s) => {
+                let weighting = crate::weighting::ComfortWeighting::parse(&s.weighting)
+                    .ok_or_else(|| unknown("shaping.weighting", &s.weighting))?;
+                if !(s.track_corner_radps.is_finite() && s.track_corner_radps > 0.0) {
+                    return Err(GainFileError::NonFinite { path: path.into(), field: "shaping.track_corner_radps" });
+                }
+                Some(crate::model::Shaping {
+                    weighting,
+                    track: crate::weighting::TrackShaping { corner_radps: s.track_corner_radps },
+                })
+            }
+        };
+        let names = {
+            let probe = DesignModel {
+                subsystem,
+                A: DMatrix::zeros(0, 0),
+                B: DMatrix::zeros(0, 0),
+                B1: DMatrix::zeros(0, 0),
+                C: DMatrix::zeros(0, 0),
+                D: DMatrix::zeros(0, 0),
+                D1: DMatrix::zeros(0, 0),
+                x_typ: Vec::new(),
+                shaping,
+            };
+            probe.state_names()
+        };
+        let n = names.len();
+        if self.states != names {
             return Err(GainFileError::Shape {
                 path: path.into(),
                 field: "states",
-                expected: format!("{:?}", subsystem.states()),
+                expected: format!("{names:?}"),
                 got: format!("{:?}", self.states),
             });
         }
@@ -392,7 +462,11 @@ impl GainFile {
             D: matrix(path, "model.D", &self.model.d, 2, 1)?,
             D1: matrix(path, "model.D1", &self.model.d1, 2, 1)?,
             x_typ: self.synthesis.state_scale.clone(),
+            shaping,
         };
+        if let Some(sh) = &shaping {
+            check_filter_blocks(path, &model, sh)?;
+        }
         if model.x_typ.len() != n || model.x_typ.iter().any(|x| !(x.is_finite() && *x > 0.0)) {
             return Err(GainFileError::Shape {
                 path: path.into(),

@@ -68,6 +68,14 @@ enum Command {
         /// or active (the model keeps the passive damper, u is a force in addition: the paper's).
         #[arg(long, default_value = "semi-active", value_parser = parse_setting)]
         setting: Setting,
+        /// Comfort-weighted design: weight the acceleration by wd (EN 12299 W_d) or sperling
+        /// (Sperling's B(f)) and shape the track-side velocity for --design-speed-kmh
+        /// (docs/gains.md). Default: none (the paper's unweighted models).
+        #[arg(long, value_parser = parse_comfort)]
+        comfort: Option<gains::weighting::ComfortWeighting>,
+        /// Run speed the track shaping of a comfort-weighted design is fitted at, km/h.
+        #[arg(long, default_value_t = 300.0, requires = "comfort")]
+        design_speed_kmh: f64,
         /// Output gain file.
         #[arg(long)]
         out: PathBuf,
@@ -129,6 +137,10 @@ fn parse_weighting(s: &str) -> Result<ClassWeighting, String> {
     }
 }
 
+fn parse_comfort(s: &str) -> Result<gains::weighting::ComfortWeighting, String> {
+    gains::weighting::ComfortWeighting::parse(s).ok_or_else(|| format!("unknown comfort weighting {s:?} (wd or sperling)"))
+}
+
 fn parse_setting(s: &str) -> Result<Setting, String> {
     Setting::parse(s).ok_or_else(|| format!("unknown setting {s:?} (semi-active or active)"))
 }
@@ -165,8 +177,18 @@ fn run(cli: Cli) -> anyhow::Result<String> {
             e,
             x_typ,
             setting,
+            comfort,
+            design_speed_kmh,
             out,
         } => {
+            anyhow::ensure!(
+                design_speed_kmh.is_finite() && (10.0..=600.0).contains(&design_speed_kmh),
+                "--design-speed-kmh must be in [10, 600], got {design_speed_kmh}"
+            );
+            let shaping = comfort.map(|weighting| gains::model::Shaping {
+                weighting,
+                track: gains::weighting::TrackShaping::at_speed(design_speed_kmh / 3.6),
+            });
             anyhow::ensure!(rho.is_finite() && rho > 0.0, "--rho must be finite and > 0, got {rho}");
             if kind == ControllerKind::HInf {
                 anyhow::ensure!(
@@ -195,6 +217,7 @@ fn run(cli: Cli) -> anyhow::Result<String> {
                 weighting: e,
                 x_typ,
                 setting,
+                shaping,
             };
             let (file, mut text) = commands::run_design(&req)?;
             file.save(&out)?;

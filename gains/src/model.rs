@@ -4,6 +4,7 @@
 use nalgebra::DMatrix;
 
 use crate::params::DesignParams;
+use crate::weighting::{ComfortWeighting, TrackShaping};
 
 /// Which of the paper's two decoupled motions a model describes.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
@@ -86,6 +87,28 @@ pub struct DesignModel {
     /// weighting E = diag(1/x_typ) of the default perturbation class. Default
     /// [`Subsystem::typical_state`]; a vehicle file's `[design]` section or `--x-typ` overrides it.
     pub x_typ: Vec<f64>,
+    /// The frequency shaping this model is augmented with (comfort-weighted designs), if any.
+    pub shaping: Option<Shaping>,
+}
+
+/// The frequency shaping of a comfort-weighted design (`docs/gains.md`, "Comfort-weighted
+/// designs"): the track-side velocity w is the output of [`TrackShaping`] driven by a unit
+/// white disturbance n, and the acceleration output is weighted by a [`ComfortWeighting`]. The
+/// augmented state is [x, w, x_c]: w is estimable (body velocity minus stroke velocity) and x_c is
+/// the comfort filter run on the measured acceleration, so u = K x_aug is implementable.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Shaping {
+    /// The comfort weighting on the acceleration.
+    pub weighting: ComfortWeighting,
+    /// The track-velocity shaping.
+    pub track: TrackShaping,
+}
+
+impl Shaping {
+    /// Number of states the shaping adds.
+    pub fn extra_states(&self) -> usize {
+        1 + self.weighting.filter().n()
+    }
 }
 
 impl DesignModel {
@@ -102,7 +125,7 @@ impl DesignModel {
                 let C = DMatrix::from_row_slice(2, 2, &[A[(0, 0)], A[(0, 1)], 0.0, 0.0]);
                 let D = DMatrix::from_row_slice(2, 1, &[2.0 * g, rho]);
                 let D1 = DMatrix::from_row_slice(2, 1, &[2.0 * p.c2y * g, 0.0]);
-                Self { subsystem, A, B, B1, C, D, D1, x_typ: subsystem.typical_state().to_vec() }
+                Self { subsystem, A, B, B1, C, D, D1, x_typ: subsystem.typical_state().to_vec(), shaping: None }
             }
             Subsystem::Lateral => {
                 let (m, j) = (p.mc, p.jcx);
@@ -121,7 +144,7 @@ impl DesignModel {
                 C.row_mut(0).copy_from(&A.row(0));
                 let D = DMatrix::from_row_slice(2, 1, &[2.0 / m, rho]);
                 let D1 = DMatrix::from_row_slice(2, 1, &[2.0 * p.c2y / m, 0.0]);
-                Self { subsystem, A, B, B1, C, D, D1, x_typ: subsystem.typical_state().to_vec() }
+                Self { subsystem, A, B, B1, C, D, D1, x_typ: subsystem.typical_state().to_vec(), shaping: None }
             }
         }
     }
@@ -137,6 +160,73 @@ impl DesignModel {
         }
         self.x_typ = x_typ.to_vec();
         Ok(self)
+    }
+
+    /// This (unshaped) model augmented with a shaping: states [x, w, x_c], disturbance n (unit
+    /// white, through the track filter), output z = [W(s)·acceleration, ρ·u].
+    ///
+    /// With the base model ẋ = A x + B u + B1 w, a = C₁x + D₁u + D1₁w (first output row) and the
+    /// filters ẇ = A_v w + B_v n, ẋ_c = A_c x_c + B_c a, z₁ = C_c x_c + D_c a:
+    ///
+    /// ```text
+    /// A' = [[A, B1, 0], [0, A_v, 0], [B_c C₁, B_c D1₁, A_c]]   B' = [B; 0; B_c D₁]   B1' = [0; B_v; 0]
+    /// C' = [[D_c C₁, D_c D1₁, C_c], [0, 0, 0]]                 D' = [D_c D₁; ρ]       D1' = 0
+    /// ```
+    #[allow(non_snake_case)]
+    pub fn shaped(&self, shaping: Shaping) -> Result<Self, crate::DesignError> {
+        if self.shaping.is_some() {
+            return Err(crate::DesignError::BadSettings("the model is already shaped".into()));
+        }
+        if !(shaping.track.corner_radps.is_finite() && shaping.track.corner_radps > 0.0) {
+            return Err(crate::DesignError::BadSettings(format!(
+                "track shaping corner {} rad/s: must be finite and > 0",
+                shaping.track.corner_radps
+            )));
+        }
+        let (v, c) = (shaping.track.filter(), shaping.weighting.filter());
+        let (n0, nv, nc) = (self.n(), v.n(), c.n());
+        let n = n0 + nv + nc;
+        let c1 = self.C.rows(0, 1).into_owned();
+        let (d_1, d1_1) = (self.D[(0, 0)], self.D1[(0, 0)]);
+        let mut A = DMatrix::zeros(n, n);
+        A.view_mut((0, 0), (n0, n0)).copy_from(&self.A);
+        A.view_mut((0, n0), (n0, nv)).copy_from(&(&self.B1 * &v.C));
+        A.view_mut((n0, n0), (nv, nv)).copy_from(&v.A);
+        A.view_mut((n0 + nv, 0), (nc, n0)).copy_from(&(&c.B * &c1));
+        A.view_mut((n0 + nv, n0), (nc, nv)).copy_from(&(&c.B * d1_1 * &v.C));
+        A.view_mut((n0 + nv, n0 + nv), (nc, nc)).copy_from(&c.A);
+        let mut B = DMatrix::zeros(n, 1);
+        B.view_mut((0, 0), (n0, 1)).copy_from(&self.B);
+        B.view_mut((n0 + nv, 0), (nc, 1)).copy_from(&(&c.B * d_1));
+        let mut B1 = DMatrix::zeros(n, 1);
+        B1.view_mut((n0, 0), (nv, 1)).copy_from(&v.B);
+        let mut C = DMatrix::zeros(2, n);
+        C.view_mut((0, 0), (1, n0)).copy_from(&(&c1 * c.D));
+        C.view_mut((0, n0), (1, nv)).copy_from(&(&v.C * (c.D * d1_1)));
+        C.view_mut((0, n0 + nv), (1, nc)).copy_from(&c.C);
+        let D = DMatrix::from_row_slice(2, 1, &[c.D * d_1, self.D[(1, 0)]]);
+        let D1 = DMatrix::zeros(2, 1);
+        // Typical amplitudes: the track-side velocity like the body's; the comfort states as
+        // driven by 0.1 m/s² at 1 Hz (the ride band's middle).
+        let mut x_typ = self.x_typ.clone();
+        x_typ.push(self.x_typ[0]);
+        x_typ.extend(c.state_amplitudes(1.0, 0.1));
+        Ok(Self { subsystem: self.subsystem, A, B, B1, C, D, D1, x_typ, shaping: Some(shaping) })
+    }
+
+    /// The unshaped model's state dimension.
+    pub fn base_n(&self) -> usize {
+        self.subsystem.states().len()
+    }
+
+    /// State names with units, in model order (the shaped states after the paper's).
+    pub fn state_names(&self) -> Vec<String> {
+        let mut v: Vec<String> = self.subsystem.states().iter().map(|s| s.to_string()).collect();
+        if let Some(s) = &self.shaping {
+            v.push("w_track_mps".into());
+            v.extend((1..=s.weighting.filter().n()).map(|i| format!("comfort_{}_{i}", s.weighting.name())));
+        }
+        v
     }
 
     /// State dimension.

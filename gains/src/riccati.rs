@@ -257,6 +257,7 @@ mod tests {
             D: DMatrix::from_row_slice(2, 1, &[0.0, 1.0]),
             D1: DMatrix::zeros(2, 1),
             x_typ: vec![1.0],
+            shaping: None,
         };
         let g = optimal_gamma(&model).unwrap();
         assert!((g - 0.5f64.sqrt()).abs() < 1e-8, "{g}");

@@ -43,6 +43,7 @@ impl Filter {
     /// The controllable canonical realisation of num(s)/den(s), coefficients in descending
     /// powers, deg num ≤ deg den, den monic after normalisation. `None` if improper or den has a
     /// zero leading coefficient.
+    #[allow(non_snake_case)]
     pub fn from_tf(num: &[f64], den: &[f64]) -> Option<Self> {
         let lead = *den.first()?;
         if lead == 0.0 || num.len() > den.len() {

@@ -17,6 +17,11 @@
 //!
 //! The accelerometer biases are removed by subtracting their slow running mean (τ_b) before
 //! integrating. Tested against the plant emulator's true states (`tests/estimate.rs`).
+//!
+//! For a comfort-weighted law ([`EstimatorSettings::comfort`]) the estimator also runs the
+//! design's comfort filter (`gains::weighting`, exact zero-order-hold discretisation at dt) on the
+//! half-sum (lateral) and half-difference (yaw) accelerations it integrates: its states are part
+//! of the law's augmented state.
 
 /// Gravity, m/s².
 pub const G_MPS2: f64 = 9.80665;
@@ -79,12 +84,14 @@ pub struct EstimatorSettings {
     pub h2_m: f64,
     /// Half the bogie centre distance l, m.
     pub l_m: f64,
+    /// The comfort filter of a comfort-weighted law, if any.
+    pub comfort: Option<gains::weighting::ComfortWeighting>,
 }
 
 impl EstimatorSettings {
     /// Defaults for a vehicle's geometry.
     pub fn new(b2_m: f64, h2_m: f64, l_m: f64) -> Self {
-        Self { dt_s: 1e-3, tau_velocity_s: 3.0, tau_roll_s: 1.0, tau_bias_s: 20.0, tau_stroke_s: 0.02, b2_m, h2_m, l_m }
+        Self { dt_s: 1e-3, tau_velocity_s: 3.0, tau_roll_s: 1.0, tau_bias_s: 20.0, tau_stroke_s: 0.02, b2_m, h2_m, l_m, comfort: None }
     }
 }
 
@@ -98,6 +105,55 @@ pub struct Estimate {
     pub x_l: [f64; 4],
     /// Lateral damper stroke velocities (body minus bogie), front and rear, m/s.
     pub stroke_velocity_mps: [f64; 2],
+    /// Comfort-filter states driven by the yaw (half-difference) acceleration (zero without a
+    /// comfort filter; the first `n` of `MAX_COMFORT_STATES` are used).
+    pub comfort_y: [f64; MAX_COMFORT_STATES],
+    /// Comfort-filter states driven by the lateral (half-sum) acceleration.
+    pub comfort_l: [f64; MAX_COMFORT_STATES],
+}
+
+/// The most states a comfort filter may have.
+pub const MAX_COMFORT_STATES: usize = 4;
+
+/// A comfort filter discretised at the sample period: x⁺ = Ad x + Bd a. Fixed size, `Copy`.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct DiscreteFilter {
+    n: usize,
+    ad: [[f64; MAX_COMFORT_STATES]; MAX_COMFORT_STATES],
+    bd: [f64; MAX_COMFORT_STATES],
+}
+
+impl DiscreteFilter {
+    /// The filter of a weighting at step `dt_s`; `None` if it has more than
+    /// [`MAX_COMFORT_STATES`] states or the discretisation is not finite.
+    pub fn new(w: gains::weighting::ComfortWeighting, dt_s: f64) -> Option<Self> {
+        let f = w.filter();
+        let n = f.n();
+        if n > MAX_COMFORT_STATES || !(dt_s.is_finite() && dt_s > 0.0) {
+            return None;
+        }
+        let (ad, bd) = f.discretise(dt_s);
+        if ad.iter().chain(bd.iter()).any(|x| !x.is_finite()) {
+            return None;
+        }
+        let mut out = Self { n, ad: [[0.0; MAX_COMFORT_STATES]; MAX_COMFORT_STATES], bd: [0.0; MAX_COMFORT_STATES] };
+        for i in 0..n {
+            out.bd[i] = bd[(i, 0)];
+            for j in 0..n {
+                out.ad[i][j] = ad[(i, j)];
+            }
+        }
+        Some(out)
+    }
+
+    /// One step.
+    fn step(&self, x: &mut [f64; MAX_COMFORT_STATES], input: f64) {
+        let mut next = [0.0; MAX_COMFORT_STATES];
+        for (i, v) in next.iter_mut().enumerate().take(self.n) {
+            *v = self.ad[i].iter().zip(x.iter()).take(self.n).map(|(a, x)| a * x).sum::<f64>() + self.bd[i] * input;
+        }
+        *x = next;
+    }
 }
 
 /// The estimator's memory. `Copy`, fixed size: safe for the control loop.
@@ -118,11 +174,20 @@ pub struct Estimator {
     v_diff: f64,
     theta: f64,
     samples: u64,
+    comfort: Option<DiscreteFilter>,
+    comfort_y: [f64; MAX_COMFORT_STATES],
+    comfort_l: [f64; MAX_COMFORT_STATES],
 }
 
 impl Estimator {
     /// A fresh estimator.
     pub fn new(s: EstimatorSettings) -> Self {
+        Self::fresh(s, s.comfort.and_then(|w| DiscreteFilter::new(w, s.dt_s)))
+    }
+
+    /// A fresh estimator with an already discretised comfort filter (no allocation: `reset`
+    /// runs in the control loop).
+    fn fresh(s: EstimatorSettings, comfort: Option<DiscreteFilter>) -> Self {
         let k = |tau: f64| (-s.dt_s / tau).exp();
         Self {
             k_v: k(s.tau_velocity_s),
@@ -139,12 +204,20 @@ impl Estimator {
             v_diff: 0.0,
             theta: 0.0,
             samples: 0,
+            comfort,
+            comfort_y: [0.0; MAX_COMFORT_STATES],
+            comfort_l: [0.0; MAX_COMFORT_STATES],
         }
     }
 
     /// Forgets everything (after a sensor outage).
     pub fn reset(&mut self) {
-        *self = Self::new(self.s);
+        *self = Self::fresh(self.s, self.comfort);
+    }
+
+    /// Whether the comfort filter the settings ask for runs.
+    pub fn has_comfort_filter(&self) -> bool {
+        self.comfort.is_some()
     }
 
     /// Samples processed since the last reset.
@@ -177,6 +250,10 @@ impl Estimator {
         // Leaky integrators: v' = a − v/τ.
         self.v_sum = self.k_v * self.v_sum + (a_sum - self.bias_sum) * dt;
         self.v_diff = self.k_v * self.v_diff + (a_diff - self.bias_diff) * dt;
+        if let Some(f) = &self.comfort {
+            f.step(&mut self.comfort_l, a_sum - self.bias_sum);
+            f.step(&mut self.comfort_y, a_diff - self.bias_diff);
+        }
         // Stroke velocities: the differentiated stroke (right on average, noisy: 20 µm steps at
         // 1 kHz) below the crossover, the integrated body-minus-bogie acceleration above it.
         let strokes = [m.lat_stroke_front_m, m.lat_stroke_rear_m];
@@ -196,6 +273,8 @@ impl Estimator {
             x_y: [self.v_diff, dy_y],
             x_l: [self.v_sum, dy_l, theta_dot, self.theta],
             stroke_velocity_mps: self.stroke_velocity,
+            comfort_y: self.comfort_y,
+            comfort_l: self.comfort_l,
         }
     }
 }

@@ -13,7 +13,10 @@ use gains::ControllerKind as GainKind;
 use gains::gainfile::LoadedGains;
 use gains::model::Subsystem;
 
-use crate::estimate::Estimate;
+use crate::estimate::{Estimate, MAX_COMFORT_STATES};
+
+/// The longest gain row of an H∞ law: 4 lateral states, w and the comfort states.
+pub const MAX_GAINS: usize = 5 + MAX_COMFORT_STATES;
 
 /// What a law asks of the dampers this cycle.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -60,7 +63,26 @@ pub enum Law {
         k_lateral: [f64; 4],
         /// Passive lateral damping kept in the design model, N·s/m.
         c2y: f64,
+        /// The gains on the shaped states of a comfort-weighted design (both files shaped alike).
+        shaped: Option<ShapedGains>,
     },
+}
+
+/// The part of a comfort-weighted law on its shaped states (`gains::model::Shaping`): the
+/// track-side velocity w (estimated as body velocity at the dampers minus stroke velocity) and
+/// the comfort filter's states (run by the estimator on the measured accelerations).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ShapedGains {
+    /// The comfort weighting (the estimator must run this filter).
+    pub weighting: gains::weighting::ComfortWeighting,
+    /// Gain on w_Y, w_L, N per m/s.
+    pub k_w: [f64; 2],
+    /// Gains on the yaw comfort-filter states.
+    pub k_c_yaw: [f64; MAX_COMFORT_STATES],
+    /// Gains on the lateral comfort-filter states.
+    pub k_c_lateral: [f64; MAX_COMFORT_STATES],
+    /// Depth of the damper below the CG, m, from the lateral model (A₀₂ / A₀w = h2).
+    pub h2_m: f64,
 }
 
 /// Why a pair of gain files cannot make a law.
@@ -84,6 +106,19 @@ pub enum LawError {
         /// Law of the lateral file.
         lateral: &'static str,
     },
+    /// One file is comfort-weighted and the other not, or with other weightings.
+    #[error(
+        "the yaw gain file is shaped {yaw}, the lateral one {lateral}: design both with the same --comfort weighting"
+    )]
+    Shaping {
+        /// The yaw file's weighting.
+        yaw: String,
+        /// The lateral file's weighting.
+        lateral: String,
+    },
+    /// A shaped model the law cannot run.
+    #[error("comfort-weighted gain file: {0}")]
+    Shaped(String),
     /// The two designs kept different passive damping in their models.
     #[error(
         "the yaw design kept C2y = {yaw} N·s/m, the lateral one {lateral} N·s/m: design both from one vehicle file"
@@ -111,16 +146,98 @@ impl Law {
         if yaw.kind != lateral.kind && !paired {
             return Err(LawError::Mixed { yaw: yaw.kind.name(), lateral: lateral.kind.name() });
         }
-        let c2y_of = |g: &LoadedGains| g.model.B1[(0, 0)] / g.model.B[(0, 0)];
+        // The track-side velocity's column: B1 of the paper's model, or, in a shaped model, the
+        // column of A on w (the track filter's output is its state).
+        let w_col = |g: &LoadedGains, row: usize| match g.model.shaping {
+            None => g.model.B1[(row, 0)],
+            Some(_) => g.model.A[(row, g.model.base_n())],
+        };
+        let c2y_of = |g: &LoadedGains| w_col(g, 0) / g.model.B[(0, 0)];
         let (c2y, c2y_yaw) = (c2y_of(lateral), c2y_of(yaw));
         if !(c2y.is_finite() && c2y >= 0.0 && (c2y - c2y_yaw).abs() <= 1e-6 * c2y.max(1.0)) {
             return Err(LawError::Damping { yaw: c2y_yaw, lateral: c2y });
+        }
+        let name = |g: &LoadedGains| g.model.shaping.map_or("none".to_string(), |s| s.weighting.name().to_string());
+        if yaw.model.shaping.map(|s| s.weighting) != lateral.model.shaping.map(|s| s.weighting) {
+            return Err(LawError::Shaping { yaw: name(yaw), lateral: name(lateral) });
         }
         let mut k_yaw = [0.0; 2];
         let mut k_lateral = [0.0; 4];
         k_yaw.iter_mut().zip(yaw.K.iter()).for_each(|(d, s)| *d = *s);
         k_lateral.iter_mut().zip(lateral.K.iter()).for_each(|(d, s)| *d = *s);
-        Ok(Law::HInf { kind: lateral.kind, yaw_kind: yaw.kind, k_yaw, k_lateral, c2y })
+        let shaped = match lateral.model.shaping {
+            None => None,
+            Some(sh) => {
+                let nc = sh.weighting.filter().n();
+                if nc > MAX_COMFORT_STATES {
+                    return Err(LawError::Shaped(format!("{nc} comfort states, at most {MAX_COMFORT_STATES}")));
+                }
+                let h2_m = lateral.model.A[(0, 2)] / w_col(lateral, 0);
+                if !(h2_m.is_finite() && (0.0..=5.0).contains(&h2_m)) {
+                    return Err(LawError::Shaped(format!(
+                        "damper depth h2 = {h2_m} m from the lateral model: must be in [0, 5] m (needs C2y > 0)"
+                    )));
+                }
+                let mut out = ShapedGains {
+                    weighting: sh.weighting,
+                    k_w: [yaw.K[(0, 2)], lateral.K[(0, 4)]],
+                    k_c_yaw: [0.0; MAX_COMFORT_STATES],
+                    k_c_lateral: [0.0; MAX_COMFORT_STATES],
+                    h2_m,
+                };
+                for i in 0..nc {
+                    out.k_c_yaw[i] = yaw.K[(0, 3 + i)];
+                    out.k_c_lateral[i] = lateral.K[(0, 5 + i)];
+                }
+                Some(out)
+            }
+        };
+        Ok(Law::HInf { kind: lateral.kind, yaw_kind: yaw.kind, k_yaw, k_lateral, c2y, shaped })
+    }
+
+    /// An H∞ law's full gain rows, yaw then lateral, in the gain files' state order (the paper's
+    /// states, then w and the comfort states of a shaped design), with their lengths.
+    pub fn gain_rows(&self) -> Option<([f64; MAX_GAINS], usize, [f64; MAX_GAINS], usize)> {
+        let Law::HInf { k_yaw, k_lateral, shaped, .. } = self else { return None };
+        let (mut y, mut l) = ([0.0; MAX_GAINS], [0.0; MAX_GAINS]);
+        y[..2].copy_from_slice(k_yaw);
+        l[..4].copy_from_slice(k_lateral);
+        let Some(s) = shaped else { return Some((y, 2, l, 4)) };
+        let nc = s.weighting.filter().n();
+        y[2] = s.k_w[0];
+        l[4] = s.k_w[1];
+        y[3..3 + nc].copy_from_slice(&s.k_c_yaw[..nc]);
+        l[5..5 + nc].copy_from_slice(&s.k_c_lateral[..nc]);
+        Some((y, 3 + nc, l, 5 + nc))
+    }
+
+    /// The same H∞ law with other gain rows (as [`Law::gain_rows`] lays them out); other laws
+    /// are returned unchanged.
+    pub fn with_gain_rows(mut self, yaw: &[f64], lateral: &[f64]) -> Law {
+        if let Law::HInf { k_yaw, k_lateral, shaped, .. } = &mut self {
+            k_yaw.iter_mut().zip(yaw).for_each(|(d, s)| *d = *s);
+            k_lateral.iter_mut().zip(lateral).for_each(|(d, s)| *d = *s);
+            if let Some(s) = shaped {
+                let nc = s.weighting.filter().n();
+                if let (Some(w), Some(cy)) = (yaw.get(2), yaw.get(3..3 + nc)) {
+                    s.k_w[0] = *w;
+                    s.k_c_yaw[..nc].copy_from_slice(cy);
+                }
+                if let (Some(w), Some(cl)) = (lateral.get(4), lateral.get(5..5 + nc)) {
+                    s.k_w[1] = *w;
+                    s.k_c_lateral[..nc].copy_from_slice(cl);
+                }
+            }
+        }
+        self
+    }
+
+    /// The comfort filter the estimator must run for this law, if any.
+    pub fn comfort_weighting(&self) -> Option<gains::weighting::ComfortWeighting> {
+        match self {
+            Law::HInf { shaped: Some(s), .. } => Some(s.weighting),
+            _ => None,
+        }
     }
 
     /// The controller kind as the bus reports it.
@@ -152,9 +269,19 @@ impl Law {
                 let vb = body(h2_m);
                 Demand::Force([0, 1].map(|i| if vb[i] * v_rel[i] > 0.0 { -c_sky * vb[i] } else { 0.0 }))
             }
-            Law::HInf { k_yaw, k_lateral, c2y, .. } => {
-                let u_y = k_yaw[0] * e.x_y[0] + k_yaw[1] * e.x_y[1];
-                let u_l = k_lateral.iter().zip(e.x_l.iter()).map(|(k, x)| k * x).sum::<f64>();
+            Law::HInf { k_yaw, k_lateral, c2y, shaped, .. } => {
+                let mut u_y = k_yaw[0] * e.x_y[0] + k_yaw[1] * e.x_y[1];
+                let mut u_l = k_lateral.iter().zip(e.x_l.iter()).map(|(k, x)| k * x).sum::<f64>();
+                if let Some(s) = shaped {
+                    // Track-side velocities of the two models: body at the dampers minus stroke.
+                    let w_y = e.x_y[0] - 0.5 * (v_rel[0] - v_rel[1]);
+                    let w_l = e.x_l[0] - s.h2_m * e.x_l[2] - 0.5 * (v_rel[0] + v_rel[1]);
+                    let dot = |k: &[f64; MAX_COMFORT_STATES], x: &[f64; MAX_COMFORT_STATES]| {
+                        k.iter().zip(x.iter()).map(|(k, x)| k * x).sum::<f64>()
+                    };
+                    u_y += s.k_w[0] * w_y + dot(&s.k_c_yaw, &e.comfort_y);
+                    u_l += s.k_w[1] * w_l + dot(&s.k_c_lateral, &e.comfort_l);
+                }
                 let u = [u_l + u_y, u_l - u_y];
                 Demand::Force([0, 1].map(|i| -c2y * v_rel[i] + u[i]))
             }
@@ -167,7 +294,12 @@ mod tests {
     use super::*;
 
     fn est() -> Estimate {
-        Estimate { x_y: [0.01, 0.002], x_l: [0.02, -0.003, 0.004, 0.001], stroke_velocity_mps: [0.03, -0.05] }
+        Estimate {
+            x_y: [0.01, 0.002],
+            x_l: [0.02, -0.003, 0.004, 0.001],
+            stroke_velocity_mps: [0.03, -0.05],
+            ..Default::default()
+        }
     }
 
     #[test]
@@ -178,6 +310,7 @@ mod tests {
             k_yaw: [-1000.0, -2000.0],
             k_lateral: [10.0, 20.0, 30.0, 40.0],
             c2y: 26000.0,
+            shaped: None,
         };
         let Demand::Force(f) = law.demand(&est()) else { panic!() };
         let u_y = -1000.0 * 0.01 - 2000.0 * 0.002;

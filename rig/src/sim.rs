@@ -297,7 +297,7 @@ pub fn perturb(
     p: Option<Perturbation>,
     class_files: Option<(&gains::gainfile::LoadedGains, &gains::gainfile::LoadedGains)>,
 ) -> Law {
-    let Law::HInf { kind, yaw_kind, mut k_yaw, mut k_lateral, c2y } = law else { return law };
+    let Some((mut k_yaw, ny, mut k_lateral, nl)) = law.gain_rows() else { return law };
     match p {
         None | Some(Perturbation::ClassDraws(_)) => {}
         Some(Perturbation::Scale(d)) => {
@@ -308,11 +308,11 @@ pub fn perturb(
             if let Some((gy, gl)) = class_files {
                 // xorshift needs a non-zero state.
                 let mut rng = gains::analysis::Rng(seed.wrapping_mul(0x9E37_79B9_7F4A_7C15) | 1);
-                for (k, g) in [(&mut k_yaw[..], gy), (&mut k_lateral[..], gl)] {
+                for (k, g) in [(&mut k_yaw[..ny], gy), (&mut k_lateral[..nl], gl)] {
                     if let (Some(h), Some(e)) = (&g.H, &g.E) {
                         let f = rng.in_unit_ball(h.ncols(), e.nrows());
                         let dk = h * f * e;
-                        for (j, kj) in k.iter_mut().enumerate() {
+                        for (j, kj) in k.iter_mut().enumerate().take(dk.ncols()) {
                             *kj += dk[(0, j)];
                         }
                     }
@@ -320,7 +320,7 @@ pub fn perturb(
             }
         }
     }
-    Law::HInf { kind, yaw_kind, k_yaw, k_lateral, c2y }
+    law.with_gain_rows(&k_yaw[..ny], &k_lateral[..nl])
 }
 
 struct Collect<'a, F: FnMut(u64)> {

@@ -25,7 +25,7 @@ fn checked_in_gain_files_make_both_hinf_laws() {
         let Law::HInf { c2y, .. } = law else { panic!() };
         assert!((c2y - 12.0e3).abs() < 1e-6, "{c2y}");
         // A pure yaw state moves the two dampers in opposite directions by K_Y x_Y.
-        let e = Estimate { x_y: [0.01, 0.0], x_l: [0.0; 4], stroke_velocity_mps: [0.0; 2] };
+        let e = Estimate { x_y: [0.01, 0.0], x_l: [0.0; 4], stroke_velocity_mps: [0.0; 2], ..Default::default() };
         let Demand::Force(f) = law.demand(&e) else { panic!() };
         let u_y = gy.K[(0, 0)] * 0.01;
         assert!((f[0] - u_y).abs() < 1e-6 && (f[1] + u_y).abs() < 1e-6, "{f:?} vs {u_y}");

@@ -212,15 +212,21 @@ pub struct Controller {
 
 /// Why the core refused to start.
 #[derive(Debug, thiserror::Error)]
-#[error("internal: railrig.dbc lacks E2E protection for {0}")]
-pub struct CoreError(&'static str);
+pub enum CoreError {
+    /// A message the core sends or receives has no E2E protection in the DBC.
+    #[error("internal: railrig.dbc lacks E2E protection for {0}")]
+    E2e(&'static str),
+    /// The law's comfort filter cannot run at the cycle rate.
+    #[error("the comfort filter of the law cannot be discretised at {0} Hz")]
+    ComfortFilter(f64),
+}
 
 fn rx(spec: &'static dbc::MessageSpec, timeout_ns: u64) -> Result<E2eRx, CoreError> {
-    E2eRx::new(spec, timeout_ns).ok_or(CoreError(spec.name))
+    E2eRx::new(spec, timeout_ns).ok_or(CoreError::E2e(spec.name))
 }
 
 fn tx<M: TypedMessage>() -> Result<E2eTx, CoreError> {
-    E2eTx::for_message::<M>().ok_or(CoreError(M::spec().name))
+    E2eTx::for_message::<M>().ok_or(CoreError::E2e(M::spec().name))
 }
 
 impl Controller {
@@ -234,10 +240,11 @@ impl Controller {
         let [b2, h2, l] = s.geometry_m;
         let mut es = EstimatorSettings::new(b2, h2, l);
         es.dt_s = 1.0 / s.rate_hz;
+        es.comfort = law.comfort_weighting();
         let timeout = s.sensor_timeout_ns();
         let status_every = ((s.rate_hz / 10.0).round() as u64).max(1);
         let law_is_passive = matches!(law, Law::Passive { .. });
-        let placeholder = DamperCommand::default().encode().map_err(|_| CoreError("DamperCommand"))?;
+        let placeholder = DamperCommand::default().encode().map_err(|_| CoreError::E2e("DamperCommand"))?;
         let (tx_cmd, command_id) = match s.actuator {
             ActuatorChoice::SemiActive => (tx::<DamperCommand>()?, DamperCommand::ID),
             ActuatorChoice::Active => (tx::<ActuatorCommand>()?, ActuatorCommand::ID),
@@ -248,7 +255,13 @@ impl Controller {
             force_realisers: [fr; 2],
             divergence: Divergence::new(s.active.divergence),
             command_id,
-            estimator: Estimator::new(es),
+            estimator: {
+                let e = Estimator::new(es);
+                if es.comfort.is_some() && !e.has_comfort_filter() {
+                    return Err(CoreError::ComfortFilter(s.rate_hz));
+                }
+                e
+            },
             sup: Supervisor::new(s.supervision, law_is_passive),
             rx_front: rx(SensorFront::spec(), timeout)?,
             rx_rear: rx(SensorRear::spec(), timeout)?,
