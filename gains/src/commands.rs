@@ -205,6 +205,16 @@ pub fn run_design(req: &DesignRequest) -> anyhow::Result<(GainFile, String)> {
         },
         file.verification.stability_radius_n
     )?;
+    if let (Some(k2), Some(hi)) = (&d.K_high, d.settings.lpv_rho_high) {
+        let norms: Vec<String> = d.lpv_norms.iter().map(|x| format!("{x:.4}")).collect();
+        writeln!(
+            out,
+            "LPV: K_high (rho {hi}, gamma_high {:.6}) = {} N per state unit; frozen norms at theta 0, 0.25, 0.5, 0.75, 1: [{}] <= gamma(theta) (all three LMIs certified)",
+            d.gamma_high.unwrap_or(f64::NAN),
+            fmt_row(k2),
+            norms.join(", ")
+        )?;
+    }
     if let (Some(e), Some(c)) = (d.epsilon, &d.class) {
         writeln!(
             out,

@@ -127,6 +127,9 @@ pub struct GainFile {
     pub e: Option<Vec<Vec<f64>>>,
     /// Output weights.
     pub weights: WeightsSection,
+    /// A scheduled (LPV) design's second vertex (absent: one gain).
+    #[serde(skip_serializing_if = "Option::is_none", default)]
+    pub lpv: Option<LpvSection>,
     /// Frequency shaping of a comfort-weighted design (absent: the paper's unweighted models).
     #[serde(skip_serializing_if = "Option::is_none", default)]
     pub shaping: Option<ShapingSection>,
@@ -160,6 +163,23 @@ pub struct ShapingSection {
     pub weighting: String,
     /// Corner of the track-velocity shaping filter, rad/s.
     pub track_corner_radps: f64,
+}
+
+/// `[lpv]`: K(θ) = θ·K + (1 − θ)·K_high, the force weight ρ(θ) = θ·ρ + (1 − θ)·rho_high; γ
+/// certifies every θ in [0, 1], also varying in time (one Lyapunov matrix, `docs/gains.md`).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct LpvSection {
+    /// The force weight of the vertex θ = 0, (m/s²)/N.
+    pub rho_high: f64,
+    /// Certified bound at θ = 0; γ(θ) = θ·gamma + (1 − θ)·gamma_high, and max of the two for θ
+    /// varying in time.
+    pub gamma_high: f64,
+    /// The gain of the vertex θ = 0, N per state unit.
+    #[serde(rename = "K_high")]
+    pub k_high: Vec<Vec<f64>>,
+    /// Verified H∞ norms of the frozen loops at θ = 0, 0.25, 0.5, 0.75, 1.
+    pub frozen_norms: Vec<f64>,
 }
 
 /// `[synthesis]`.
@@ -301,6 +321,8 @@ pub struct LoadedGains {
     pub K: DMatrix<f64>,
     /// Certified γ.
     pub gamma: f64,
+    /// LPV: the vertex θ = 0's gain and force weight.
+    pub K_high: Option<(DMatrix<f64>, f64)>,
     /// Perturbation class (nonfragile).
     pub H: Option<DMatrix<f64>>,
     /// Perturbation class (nonfragile).
@@ -329,6 +351,12 @@ impl GainFile {
             gamma_min: d.gamma_min,
             epsilon: d.epsilon,
             h: d.class.as_ref().map(|c| rows(&c.H)),
+            lpv: d.K_high.as_ref().map(|k| LpvSection {
+                rho_high: d.settings.lpv_rho_high.unwrap_or(f64::NAN),
+                gamma_high: d.gamma_high.unwrap_or(f64::NAN),
+                k_high: rows(k),
+                frozen_norms: d.lpv_norms.clone(),
+            }),
             e: d.class.as_ref().map(|c| rows(&c.E)),
             weights: WeightsSection { rho: d.model.D[(1, 0)] },
             shaping: d.model.shaping.map(|s| ShapingSection {
@@ -501,6 +529,23 @@ impl GainFile {
         if max_real.is_nan() || max_real >= 0.0 {
             return Err(GainFileError::Unstable { path: path.into(), max_real });
         }
+        let K_high = match &self.lpv {
+            None => None,
+            Some(l) => {
+                let k2 = matrix(path, "lpv.K_high", &l.k_high, 1, n)?;
+                if !(l.rho_high.is_finite() && l.rho_high > self.weights.rho) {
+                    return Err(GainFileError::NonFinite { path: path.into(), field: "lpv.rho_high" });
+                }
+                // The vertex and the midpoint must be stable on the stored model too.
+                for k in [k2.clone(), (&K + &k2) * 0.5] {
+                    let max_real = analysis::spectral_abscissa(&(&model.A + &model.B * &k));
+                    if max_real.is_nan() || max_real >= 0.0 {
+                        return Err(GainFileError::Unstable { path: path.into(), max_real });
+                    }
+                }
+                Some((k2, l.rho_high))
+            }
+        };
         if let Some(expected) = expected_fingerprint
             && expected != self.vehicle.fingerprint
         {
@@ -510,6 +555,6 @@ impl GainFile {
                 found: self.vehicle.fingerprint.clone(),
             });
         }
-        Ok(LoadedGains { kind, model, K, gamma: self.gamma, H, E, file: self })
+        Ok(LoadedGains { kind, model, K, gamma: self.gamma, K_high, H, E, file: self })
     }
 }

@@ -47,6 +47,10 @@ pub struct ScaledProblem {
     pub class: Option<(DMatrix<f64>, DMatrix<f64>)>,
     /// Which nonfragile LMI.
     pub form: LmiForm,
+    /// Scheduled design (LPV): the force weight ρ of z's last row at the two vertices, θ = 1
+    /// (`[0]`, the low weight, used while the demand is dissipative) and θ = 0 (`[1]`), in solver
+    /// units. `None`: one design at `D`'s ρ.
+    pub lpv: Option<[f64; 2]>,
 }
 
 /// The nonfragile LMI as corrected here, or as the paper prints it.
@@ -66,9 +70,15 @@ pub enum LmiForm {
 pub struct Vars {
     pub X: DMatrix<f64>,
     pub Y: DMatrix<f64>,
+    /// Y of the second vertex (LPV; 0 × 0 otherwise).
+    pub Y2: DMatrix<f64>,
+    /// γ of the second vertex (LPV; 0 otherwise).
+    pub gamma2: f64,
     pub gamma: f64,
     pub eps: f64,
     pub kappa: f64,
+    /// κ of the second vertex (LPV gain-bound stage; 0 otherwise).
+    pub kappa2: f64,
 }
 
 /// How the flat variable vector maps onto the variables.
@@ -82,6 +92,8 @@ pub struct Layout {
     pub with_eps: bool,
     /// With κ (gain-bound stage).
     pub with_kappa: bool,
+    /// With a second Y (LPV).
+    pub lpv: bool,
 }
 
 impl Layout {
@@ -90,19 +102,27 @@ impl Layout {
     }
     /// Index of γ.
     pub fn gamma(&self) -> usize {
-        self.nx() + self.m * self.n
+        self.nx() + self.m * self.n * (1 + usize::from(self.lpv))
+    }
+    /// Index of γ₂ (LPV).
+    pub fn gamma2(&self) -> usize {
+        self.gamma() + 1
     }
     /// Index of ε.
     pub fn eps(&self) -> usize {
-        self.gamma() + 1
+        self.gamma() + 1 + usize::from(self.lpv)
     }
     /// Index of κ.
     pub fn kappa(&self) -> usize {
-        self.gamma() + 1 + usize::from(self.with_eps)
+        self.eps() + usize::from(self.with_eps)
+    }
+    /// Index of κ₂ (LPV gain-bound stage).
+    pub fn kappa2(&self) -> usize {
+        self.kappa() + 1
     }
     /// Number of scalar variables.
     pub fn len(&self) -> usize {
-        self.gamma() + 1 + usize::from(self.with_eps) + usize::from(self.with_kappa)
+        self.kappa() + usize::from(self.with_kappa) * (1 + usize::from(self.lpv))
     }
     /// True if there are no variables (never, for a model with states).
     pub fn is_empty(&self) -> bool {
@@ -122,37 +142,96 @@ impl Layout {
             }
         }
         let y = DMatrix::from_row_slice(self.m, n, &v[k..k + self.m * n]);
+        let y2 = if self.lpv {
+            DMatrix::from_row_slice(self.m, n, &v[k + self.m * n..k + 2 * self.m * n])
+        } else {
+            DMatrix::zeros(0, 0)
+        };
         Vars {
             X: x,
             Y: y,
+            Y2: y2,
             gamma: v[self.gamma()],
+            gamma2: if self.lpv { v[self.gamma2()] } else { 0.0 },
             eps: if self.with_eps { v[self.eps()] } else { 0.0 },
             kappa: if self.with_kappa { v[self.kappa()] } else { 0.0 },
+            kappa2: if self.with_kappa && self.lpv { v[self.kappa2()] } else { 0.0 },
         }
     }
 }
 
 /// The bounded-real LMI matrix (regular, or nonfragile when the problem has a class) at `v`.
-/// The design is certified when this is negative definite.
+/// The design is certified when this is negative definite. For an LPV problem this is the
+/// first vertex's; [`lmi_matrices`] gives all that must hold.
 #[allow(non_snake_case)]
 pub fn brl_matrix(p: &ScaledProblem, v: &Vars) -> DMatrix<f64> {
+    match p.lpv {
+        None => brl_parts(p, v, &v.Y, &(&p.C * &v.X + &p.D * &v.Y), &p.D, v.gamma),
+        Some([r1, _]) => {
+            let d = with_rho(&p.D, r1);
+            brl_parts(p, v, &v.Y, &(&p.C * &v.X + &d * &v.Y), &d, v.gamma)
+        }
+    }
+}
+
+/// `D` with its last row (the force weight) set to ρ.
+fn with_rho(d: &DMatrix<f64>, rho: f64) -> DMatrix<f64> {
+    let mut d = d.clone();
+    let last = d.nrows() - 1;
+    d.row_mut(last).fill(rho);
+    d
+}
+
+/// Every matrix that must be negative definite. One for a fixed design; for an LPV design with
+/// K(θ) = (θY₁ + (1 − θ)Y₂)X⁻¹ and ρ(θ) = θρ₁ + (1 − θ)ρ₂ the LMI M(θ) is quadratic in θ (the
+/// product ρ(θ)Y(θ)), M(θ) = θ²M₁ + 2θ(1 − θ)M₁₂ + (1 − θ)²M₂, so M₁ < 0, M₂ < 0 and the
+/// cross term M₁₂ < 0 give M(θ) < 0 for every θ in [0, 1] — with one X, also for θ varying in
+/// time. M₁₂ is the LMI with the linear terms at Ȳ = (Y₁ + Y₂)/2, ρ at (ρ₁ + ρ₂)/2 and the
+/// product row at (ρ₁Y₂ + ρ₂Y₁)/2. γ(θ) = θγ₁ + (1 − θ)γ₂ is linear too (γ̄ in M₁₂): the frozen
+/// loop at θ has norm < γ(θ), and a loop with θ varying in time has L2 gain < max(γ₁, γ₂).
+#[allow(non_snake_case)]
+pub fn lmi_matrices(p: &ScaledProblem, v: &Vars) -> Vec<DMatrix<f64>> {
+    let Some([r1, r2]) = p.lpv else { return vec![brl_matrix(p, v)] };
+    let (d1, d2) = (with_rho(&p.D, r1), with_rho(&p.D, r2));
+    let m1 = brl_parts(p, v, &v.Y, &(&p.C * &v.X + &d1 * &v.Y), &d1, v.gamma);
+    let m2 = brl_parts(p, v, &v.Y2, &(&p.C * &v.X + &d2 * &v.Y2), &d2, v.gamma2);
+    let ybar = (&v.Y + &v.Y2) * 0.5;
+    let dbar = with_rho(&p.D, 0.5 * (r1 + r2));
+    let mut cxdy = &p.C * &v.X + &dbar * &ybar;
+    let last = cxdy.nrows() - 1;
+    let cross_row = (&v.Y2 * r1 + &v.Y * r2) * 0.5;
+    cxdy.row_mut(last).copy_from(&(p.C.row(last) * &v.X + cross_row.row(0)));
+    let m12 = brl_parts(p, v, &ybar, &cxdy, &dbar, 0.5 * (v.gamma + v.gamma2));
+    vec![m1, m2, m12]
+}
+
+/// The bounded-real (or nonfragile) LMI matrix from its parts: `y` in the BY terms, `cxdy` = the
+/// (C X + D Y) block, `d` in the εDH block.
+#[allow(non_snake_case)]
+fn brl_parts(
+    p: &ScaledProblem,
+    v: &Vars,
+    y: &DMatrix<f64>,
+    cxdy: &DMatrix<f64>,
+    d: &DMatrix<f64>,
+    gamma: f64,
+) -> DMatrix<f64> {
     let (n, nw, nz) = (p.A.nrows(), p.B1.ncols(), p.C.nrows());
     let (k, q) = p.class.as_ref().map_or((0, 0), |(h, e)| (h.ncols(), e.nrows()));
     let size = n + nw + nz + k + q;
     let mut M = DMatrix::zeros(size, size);
-    let psi = &p.A * &v.X + &v.X * p.A.transpose() + &p.B * &v.Y + v.Y.transpose() * p.B.transpose();
-    let cxdy = &p.C * &v.X + &p.D * &v.Y;
+    let psi = &p.A * &v.X + &v.X * p.A.transpose() + &p.B * y + y.transpose() * p.B.transpose();
     let (o1, o2, o3, o4, o5) = (0, n, n + nw, n + nw + nz, n + nw + nz + k);
     M.view_mut((o1, o1), (n, n)).copy_from(&psi);
     M.view_mut((o1, o2), (n, nw)).copy_from(&p.B1);
     M.view_mut((o1, o3), (n, nz)).copy_from(&cxdy.transpose());
-    M.view_mut((o2, o2), (nw, nw)).copy_from(&(DMatrix::identity(nw, nw) * -v.gamma));
+    M.view_mut((o2, o2), (nw, nw)).copy_from(&(DMatrix::identity(nw, nw) * -gamma));
     M.view_mut((o2, o3), (nw, nz)).copy_from(&p.D1.transpose());
-    M.view_mut((o3, o3), (nz, nz)).copy_from(&(DMatrix::identity(nz, nz) * -v.gamma));
+    M.view_mut((o3, o3), (nz, nz)).copy_from(&(DMatrix::identity(nz, nz) * -gamma));
     if let Some((H, E)) = &p.class {
         let s = if p.form == LmiForm::Corrected { v.eps } else { 1.0 };
         M.view_mut((o1, o4), (n, k)).copy_from(&(&p.B * H * s));
-        M.view_mut((o3, o4), (nz, k)).copy_from(&(&p.D * H * s));
+        M.view_mut((o3, o4), (nz, k)).copy_from(&(d * H * s));
         M.view_mut((o4, o4), (k, k)).copy_from(&(DMatrix::identity(k, k) * -v.eps));
         M.view_mut((o1, o5), (n, q)).copy_from(&(&v.X * E.transpose()));
         M.view_mut((o5, o5), (q, q)).copy_from(&(DMatrix::identity(q, q) * -v.eps));
@@ -168,12 +247,16 @@ pub fn brl_matrix(p: &ScaledProblem, v: &Vars) -> DMatrix<f64> {
 
 /// The gain-bound matrix [[κI, Y], [Yᵀ, X]] ⪰ 0, i.e. κ ≥ K X Kᵀ.
 fn gain_bound_matrix(v: &Vars) -> DMatrix<f64> {
-    let (m, n) = (v.Y.nrows(), v.Y.ncols());
+    gain_bound_of(v.kappa, v, &v.Y)
+}
+
+fn gain_bound_of(kappa: f64, v: &Vars, y: &DMatrix<f64>) -> DMatrix<f64> {
+    let (m, n) = (y.nrows(), y.ncols());
     #[allow(non_snake_case)]
     let mut G = DMatrix::zeros(m + n, m + n);
-    G.view_mut((0, 0), (m, m)).copy_from(&(DMatrix::identity(m, m) * v.kappa));
-    G.view_mut((0, m), (m, n)).copy_from(&v.Y);
-    G.view_mut((m, 0), (n, m)).copy_from(&v.Y.transpose());
+    G.view_mut((0, 0), (m, m)).copy_from(&(DMatrix::identity(m, m) * kappa));
+    G.view_mut((0, m), (m, n)).copy_from(y);
+    G.view_mut((m, 0), (n, m)).copy_from(&y.transpose());
     G.view_mut((m, m), (n, n)).copy_from(&v.X);
     G
 }
@@ -211,6 +294,10 @@ pub enum Objective {
     MinGamma,
     /// γ fixed at the value, minimise κ ≥ K X Kᵀ.
     MinGainBound(f64),
+    /// LPV: γ₁ fixed at the value, minimise γ₂.
+    MinGammaHigh(f64),
+    /// LPV: γ₁ and γ₂ fixed, minimise κ ≥ K X Kᵀ of both vertices.
+    MinGainBoundLpv(f64, f64),
 }
 
 /// One PSD constraint as a function of the variables (affine).
@@ -223,22 +310,28 @@ pub fn solve(p: &ScaledProblem, objective: Objective, margin: f64) -> SolveOutco
         n,
         m: p.B.ncols(),
         with_eps: p.class.is_some(),
-        with_kappa: matches!(objective, Objective::MinGainBound(_)),
+        with_kappa: matches!(objective, Objective::MinGainBound(_) | Objective::MinGainBoundLpv(..)),
+        lpv: p.lpv.is_some(),
     };
     let nv = layout.len();
     let zero = vec![0.0; nv];
     // Each PSD block: S(v) = S0 + Σ v_i S_i ⪰ 0, written as s = b − A v with b = svec(S0) and
     // column i of A = −svec(S_i).
     let mut blocks: Vec<PsdBlock> = Vec::new();
-    let pc = p.clone();
-    blocks.push(Box::new(move |v| {
-        let m = brl_matrix(&pc, v);
-        let s = m.nrows();
-        -m - DMatrix::identity(s, s) * margin
-    }));
+    for which in 0..if p.lpv.is_some() { 3 } else { 1 } {
+        let pc = p.clone();
+        blocks.push(Box::new(move |v| {
+            let m = lmi_matrices(&pc, v).swap_remove(which);
+            let s = m.nrows();
+            -m - DMatrix::identity(s, s) * margin
+        }));
+    }
     blocks.push(Box::new(move |v| &v.X - DMatrix::identity(n, n) * margin));
     if layout.with_kappa {
         blocks.push(Box::new(gain_bound_matrix));
+        if layout.lpv {
+            blocks.push(Box::new(|v| gain_bound_of(v.kappa2, v, &v.Y2)));
+        }
     }
 
     let mut rows_b: Vec<f64> = Vec::new();
@@ -262,9 +355,14 @@ pub fn solve(p: &ScaledProblem, objective: Objective, margin: f64) -> SolveOutco
         row0 += b0.len();
         rows_b.extend(b0);
     }
-    if let Objective::MinGainBound(g) = objective {
-        // γ − g = 0.
-        cols[layout.gamma()].push((row0, 1.0));
+    // Fixed γs: γ − g = 0.
+    let fixed: Vec<(usize, f64)> = match objective {
+        Objective::MinGamma => vec![],
+        Objective::MinGainBound(g) | Objective::MinGammaHigh(g) => vec![(layout.gamma(), g)],
+        Objective::MinGainBoundLpv(g1, g2) => vec![(layout.gamma(), g1), (layout.gamma2(), g2)],
+    };
+    for (i, g) in fixed {
+        cols[i].push((row0, 1.0));
         rows_b.push(g);
         cones.push(SupportedConeT::ZeroConeT(1));
         row0 += 1;
@@ -282,7 +380,14 @@ pub fn solve(p: &ScaledProblem, objective: Objective, margin: f64) -> SolveOutco
     let mut q = vec![0.0; nv];
     match objective {
         Objective::MinGamma => q[layout.gamma()] = 1.0,
+        Objective::MinGammaHigh(_) => q[layout.gamma2()] = 1.0,
         Objective::MinGainBound(_) => q[layout.kappa()] = 1.0,
+        // Each vertex's own bound: a shared κ would bound only the larger gain and leave the
+        // gentle vertex free.
+        Objective::MinGainBoundLpv(..) => {
+            q[layout.kappa()] = 1.0;
+            q[layout.kappa2()] = 1.0;
+        }
     }
     let settings = DefaultSettings::<f64> {
         verbose: false,
@@ -341,6 +446,7 @@ mod tests {
             D1: DMatrix::from_row_slice(1, 1, &[0.0]),
             class: None,
             form: LmiForm::Corrected,
+            lpv: None,
         };
         let out = solve(&p, Objective::MinGamma, 1e-8);
         assert!(!matches!(out.status, SolverStatus::Solved | SolverStatus::AlmostSolved), "{:?}", out.status);

@@ -73,6 +73,11 @@ enum Command {
         /// (docs/gains.md). Default: none (the paper's unweighted models).
         #[arg(long, value_parser = parse_comfort)]
         comfort: Option<gains::weighting::ComfortWeighting>,
+        /// Scheduled (LPV) dissipativity-aware design: the force weight of the second vertex,
+        /// above --rho; the law moves between the two gains so that its demand stays
+        /// dissipative (docs/gains.md).
+        #[arg(long)]
+        lpv_rho_high: Option<f64>,
         /// Run speed the track shaping of a comfort-weighted design is fitted at, km/h.
         #[arg(long, default_value_t = 300.0, requires = "comfort")]
         design_speed_kmh: f64,
@@ -178,6 +183,7 @@ fn run(cli: Cli) -> anyhow::Result<String> {
             x_typ,
             setting,
             comfort,
+            lpv_rho_high,
             design_speed_kmh,
             out,
         } => {
@@ -205,7 +211,12 @@ fn run(cli: Cli) -> anyhow::Result<String> {
                 }
                 (None, None, None) => ClassSize::RadiusFactor(commands::DEFAULT_RADIUS_FACTOR),
             };
-            let settings = SynthesisSettings { backoff, max_typical_force_n: max_typical_force, ..Default::default() };
+            let settings = SynthesisSettings {
+                backoff,
+                max_typical_force_n: max_typical_force,
+                lpv_rho_high,
+                ..Default::default()
+            };
             settings.validate()?;
             let req = DesignRequest {
                 vehicle,

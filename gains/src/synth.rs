@@ -33,11 +33,15 @@ pub struct SynthesisSettings {
     pub max_typical_force_n: f64,
     /// The nonfragile LMI: corrected (default) or as printed in the paper (demonstration only).
     pub form: lmi::LmiForm,
+    /// A scheduled (LPV) design: the force weight of the second vertex, (m/s²)/N, above the
+    /// model's ρ. The law uses K(θ) = θK + (1 − θ)K_high with θ chosen per cycle so that the
+    /// demand stays dissipative (`docs/gains.md`). `None`: one gain.
+    pub lpv_rho_high: Option<f64>,
 }
 
 impl Default for SynthesisSettings {
     fn default() -> Self {
-        Self { u_scale: 1e3, margin: 1e-7, backoff: 0.01, max_typical_force_n: 1e6, form: lmi::LmiForm::Corrected }
+        Self { u_scale: 1e3, margin: 1e-7, backoff: 0.01, max_typical_force_n: 1e6, form: lmi::LmiForm::Corrected, lpv_rho_high: None }
     }
 }
 
@@ -62,6 +66,11 @@ impl SynthesisSettings {
         if !(self.max_typical_force_n.is_finite() && self.max_typical_force_n > 0.0) {
             return bad("max typical force", self.max_typical_force_n, "finite and > 0 N");
         }
+        if let Some(r) = self.lpv_rho_high
+            && !(r.is_finite() && r > 0.0 && r <= 1.0)
+        {
+            return bad("LPV rho_high", r, "finite, > 0 and <= 1 (m/s^2)/N, above the model's rho");
+        }
         Ok(())
     }
 }
@@ -74,8 +83,15 @@ pub struct Design {
     pub kind: ControllerKind,
     /// The design model it was made for.
     pub model: DesignModel,
-    /// u = K x, N per state unit.
+    /// u = K x, N per state unit (for an LPV design: the vertex θ = 1, the model's ρ).
     pub K: DMatrix<f64>,
+    /// LPV: the gain of the vertex θ = 0 (ρ = `settings.lpv_rho_high`).
+    pub K_high: Option<DMatrix<f64>>,
+    /// LPV: the verified H∞ norm of the frozen loop at θ = 0, 0.25, 0.5, 0.75, 1 (each ≤ γ(θ)).
+    pub lpv_norms: Vec<f64>,
+    /// LPV: γ₂, the certified bound at θ = 0 (γ(θ) = θγ + (1 − θ)γ₂; for θ varying in time the
+    /// bound is max(γ, γ₂)).
+    pub gamma_high: Option<f64>,
     /// Certified bound: ‖T_wz‖∞ < γ (for every F in the class, if nonfragile).
     pub gamma: f64,
     /// The minimal γ of stage one.
@@ -125,6 +141,7 @@ fn scaled(model: &DesignModel, class: Option<&PerturbationClass>, s: &SynthesisS
         D1: model.D1.clone(),
         class: class.map(|c| (&c.H / s.u_scale, &c.E * &t)),
         form: s.form,
+        lpv: s.lpv_rho_high.map(|hi| [model.D[(1, 0)] * s.u_scale, hi * s.u_scale]),
     }
 }
 
@@ -166,8 +183,19 @@ pub fn design(
             Some(c)
         }
     };
+    if let Some(hi) = settings.lpv_rho_high
+        && hi <= model.D[(1, 0)]
+    {
+        return Err(DesignError::BadSettings(format!(
+            "LPV rho_high = {hi}: must be above the model's rho {}",
+            model.D[(1, 0)]
+        )));
+    }
+    if settings.lpv_rho_high.is_some() {
+        return design_lpv(model, kind, class, settings);
+    }
     let p = scaled(model, class, &settings);
-    let layout = Layout { n: model.n(), m: model.m(), with_eps: class.is_some(), with_kappa: false };
+    let layout = Layout { n: model.n(), m: model.m(), with_eps: class.is_some(), with_kappa: false, lpv: false };
     let mut time = 0.0;
     let mut iters = 0;
     // Stage one, minimise γ. Its optimum is γ_min: taken at the tightest margin where the solver
@@ -254,6 +282,78 @@ pub fn design(
     })
 }
 
+/// A scheduled design (`settings.lpv_rho_high`): the vertex θ = 1 keeps the fixed design's γ at
+/// the model's ρ (stage one is that design, back-off included); stage two minimises the second
+/// vertex's γ₂ with one Lyapunov matrix for both and the cross term; stage three fixes γ₂ backed
+/// off and minimises the gain bound of both vertices. Certified like a fixed design: every LMI
+/// rebuilt, and the frozen loops across θ verified by the Hamiltonian norm against γ(θ).
+fn design_lpv(
+    model: &DesignModel,
+    kind: ControllerKind,
+    class: Option<&PerturbationClass>,
+    settings: SynthesisSettings,
+) -> Result<Design, DesignError> {
+    let base = design(model, kind, class, SynthesisSettings { lpv_rho_high: None, ..settings })?;
+    let g1 = base.gamma;
+    let p = scaled(model, class, &settings);
+    let layout = Layout { n: model.n(), m: model.m(), with_eps: class.is_some(), with_kappa: false, lpv: true };
+    let (mut time, mut iters) = (base.solve_time_s, base.iterations);
+    let mut margin = settings.margin;
+    let mut stage2 = None;
+    let mut last = None;
+    for _ in 0..5 {
+        let s = lmi::solve(&p, Objective::MinGammaHigh(g1), margin);
+        time += s.solve_time_s;
+        iters += s.iterations;
+        match accept(s.status, "LPV: minimise gamma of the second vertex") {
+            Ok(()) => {
+                stage2 = Some((layout.unpack(&s.x), s.status, margin));
+                break;
+            }
+            Err(e @ DesignError::Infeasible { .. }) => return Err(e),
+            Err(e) => last = Some(e),
+        }
+        margin *= 10.0;
+    }
+    let Some((v2, status2, margin2)) = stage2 else { return Err(last.unwrap_or(DesignError::SingularX)) };
+    let mut failures = Vec::new();
+    if settings.backoff == 0.0 {
+        return match certify(&p, &v2) {
+            Ok(cert) => {
+                let settings = SynthesisSettings { margin: margin2, ..settings };
+                finish(model, kind, class, settings, v2, base.gamma_min, status2, time, iters, cert)
+            }
+            Err(e) => Err(DesignError::NotCertified { gamma_min: base.gamma_min, attempts: e.to_string() }),
+        };
+    }
+    let g2 = v2.gamma2 * (1.0 + settings.backoff);
+    let layout3 = Layout { with_kappa: true, ..layout };
+    let mut margin = settings.margin;
+    for _ in 0..5 {
+        let s3 = lmi::solve(&p, Objective::MinGainBoundLpv(g1, g2), margin);
+        time += s3.solve_time_s;
+        iters += s3.iterations;
+        match accept(s3.status, "LPV: minimise gain bound") {
+            Ok(()) => {
+                let v = layout3.unpack(&s3.x);
+                match certify(&p, &v) {
+                    Ok(cert) => {
+                        let settings = SynthesisSettings { margin, ..settings };
+                        return finish(model, kind, class, settings, v, base.gamma_min, s3.status, time, iters, cert);
+                    }
+                    Err(e) => failures.push((margin, e)),
+                }
+            }
+            Err(e) => failures.push((margin, e)),
+        }
+        margin *= 10.0;
+    }
+    Err(DesignError::NotCertified {
+        gamma_min: base.gamma_min,
+        attempts: failures.iter().map(|(m, e)| format!("margin {m:.0e}: {e}")).collect::<Vec<_>>().join("; "),
+    })
+}
+
 /// What the rebuilt LMI says about a solution.
 #[derive(Debug, Clone, Copy)]
 struct Certificate {
@@ -266,11 +366,17 @@ struct Certificate {
 /// positive definite, each by more than the rounding floor of a symmetric eigenvalue computation
 /// (100·size·ε·‖M‖), so that the sign is a fact and not noise.
 fn certify(p: &ScaledProblem, v: &lmi::Vars) -> Result<Certificate, DesignError> {
-    let m = lmi::brl_matrix(p, v);
-    let lmi_max_eig = lmi::max_eig(&m);
-    let x_min_eig = lmi::min_eig(&v.X);
     let floor = |a: &DMatrix<f64>| 100.0 * a.nrows() as f64 * f64::EPSILON * crate::analysis::norm2(a);
-    let certified = lmi_max_eig < -floor(&m) && x_min_eig > floor(&v.X);
+    let x_min_eig = lmi::min_eig(&v.X);
+    // Every LMI (one, or an LPV design's two vertices and cross term) must hold; the worst one
+    // is reported.
+    let mut lmi_max_eig = f64::NEG_INFINITY;
+    let mut certified = x_min_eig > floor(&v.X);
+    for m in lmi::lmi_matrices(p, v) {
+        let e = lmi::max_eig(&m);
+        certified &= e < -floor(&m);
+        lmi_max_eig = lmi_max_eig.max(e);
+    }
     if !certified {
         return Err(DesignError::Uncertified { lmi_max_eig, x_min_eig });
     }
@@ -309,18 +415,48 @@ fn finish(
     // K = Y X⁻¹ is computed in floating point: with X ill-conditioned (gains of 1e15) the computed
     // gain is not the one the LMI certified. The Hamiltonian norm of the closed loop with the
     // gain as written must be below γ too.
-    let (a, b, c, d) = model.closed_loop(&K);
-    let verified = crate::analysis::hinf_norm(&a, &b, &c, &d);
-    match verified {
-        Some(h) if h.value <= v.gamma * (1.0 + 1e-9) => {}
-        other => {
-            return Err(DesignError::NormAboveGamma { norm: other.map_or(f64::INFINITY, |h| h.value), gamma: v.gamma });
+    let check = |model: &DesignModel, K: &DMatrix<f64>, gamma: f64| -> Result<f64, DesignError> {
+        let (a, b, c, d) = model.closed_loop(K);
+        match crate::analysis::hinf_norm(&a, &b, &c, &d) {
+            Some(h) if h.value <= gamma * (1.0 + 1e-9) => Ok(h.value),
+            other => Err(DesignError::NormAboveGamma { norm: other.map_or(f64::INFINITY, |h| h.value), gamma }),
         }
-    }
+    };
+    check(model, &K, v.gamma)?;
+    // LPV: the second vertex's gain, and the frozen loops across θ, each verified by the
+    // Hamiltonian norm (independent of the LMIs) against the one γ.
+    let (K_high, lpv_norms) = match settings.lpv_rho_high {
+        None => (None, Vec::new()),
+        Some(hi) => {
+            let K2 = chol.solve(&v.Y2.transpose()).transpose() * &ti * settings.u_scale;
+            if K2.iter().any(|x| !x.is_finite()) {
+                return Err(DesignError::SingularX);
+            }
+            let force_n = crate::analysis::norm2(&(&K2 * &t));
+            if force_n > settings.max_typical_force_n {
+                return Err(DesignError::GainTooLarge {
+                    force_n,
+                    limit_n: settings.max_typical_force_n,
+                    backoff: settings.backoff,
+                });
+            }
+            let mut norms = Vec::new();
+            for theta in [0.0, 0.25, 0.5, 0.75, 1.0] {
+                let mut m = model.clone();
+                m.D[(1, 0)] = theta * model.D[(1, 0)] + (1.0 - theta) * hi;
+                let gamma = theta * v.gamma + (1.0 - theta) * v.gamma2;
+                norms.push(check(&m, &(&K * theta + &K2 * (1.0 - theta)), gamma)?);
+            }
+            (Some(K2), norms)
+        }
+    };
     Ok(Design {
         kind,
         model: model.clone(),
         K,
+        K_high,
+        lpv_norms,
+        gamma_high: settings.lpv_rho_high.map(|_| v.gamma2),
         gamma: v.gamma,
         gamma_min,
         epsilon: class.map(|_| v.eps),

@@ -124,17 +124,17 @@ fn figures(
     let files = class;
     let plant = o.plant()?;
     let law = perturb(cfg.law.clone(), p, Some((&files.0, &files.1)));
-    let design_model_unstable = match &law {
-        crate::laws::Law::HInf { k_yaw, k_lateral, .. } => {
+    let design_model_unstable = match law.gain_rows() {
+        Some((k_yaw, ny, k_lateral, nl)) => {
             let unstable = |g: &gains::gainfile::LoadedGains, k: &[f64]| {
                 let k = nalgebra::DMatrix::from_row_slice(1, k.len(), k);
                 let (a, ..) = g.model.closed_loop(&k);
                 gains::analysis::spectral_abscissa(&a) >= 0.0
             };
             let (yaw, lat) = law_files.ok_or_else(|| anyhow::anyhow!("no gain files for {}", controller_name(c)))?;
-            unstable(yaw, k_yaw) || unstable(lat, k_lateral)
+            unstable(yaw, &k_yaw[..ny]) || unstable(lat, &k_lateral[..nl])
         }
-        _ => false,
+        None => false,
     };
     let mut sink = Faults { bits: 0 };
     let out = closed_loop(&cfg, law, plant, &mut sink)?;

@@ -65,7 +65,21 @@ pub enum Law {
         c2y: f64,
         /// The gains on the shaped states of a comfort-weighted design (both files shaped alike).
         shaped: Option<ShapedGains>,
+        /// A scheduled (LPV) design's second vertex.
+        lpv: Option<LpvGains>,
     },
+}
+
+/// The vertex θ = 0 of a scheduled design, in [`Law::gain_rows`]' layout. The law uses
+/// K(θ) = θK + (1 − θ)K_high with, per cycle, the largest θ in [0, 1] for which both dampers'
+/// demands are dissipative (force against stroke velocity), else θ = 0: it asks for the
+/// aggressive design only where a semi-active damper can make it (`docs/gains.md`).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct LpvGains {
+    /// Yaw row at θ = 0.
+    pub yaw: [f64; MAX_GAINS],
+    /// Lateral row at θ = 0.
+    pub lateral: [f64; MAX_GAINS],
 }
 
 /// The part of a comfort-weighted law on its shaped states (`gains::model::Shaping`): the
@@ -83,6 +97,23 @@ pub struct ShapedGains {
     pub k_c_lateral: [f64; MAX_COMFORT_STATES],
     /// Depth of the damper below the CG, m, from the lateral model (A₀₂ / A₀w = h2).
     pub h2_m: f64,
+}
+
+/// The largest θ in [0, 1] for which both forces θ·f1 + (1 − θ)·f0 oppose their stroke
+/// velocities (are dissipative), or 0 if none is: F_i(θ)·v_i = a_i + θ·b_i ≤ 0 is a half-line in θ.
+pub fn dissipative_theta(f0: [f64; 2], f1: [f64; 2], v: [f64; 2]) -> f64 {
+    let (mut lo, mut hi) = (0.0f64, 1.0f64);
+    for i in 0..2 {
+        let (a, b) = (f0[i] * v[i], (f1[i] - f0[i]) * v[i]);
+        if b > 0.0 {
+            hi = hi.min(-a / b);
+        } else if b < 0.0 {
+            lo = lo.max(-a / b);
+        } else if a > 0.0 {
+            return 0.0;
+        }
+    }
+    if lo <= hi && hi.is_finite() { hi } else { 0.0 }
 }
 
 /// Why a pair of gain files cannot make a law.
@@ -192,7 +223,19 @@ impl Law {
                 Some(out)
             }
         };
-        Ok(Law::HInf { kind: lateral.kind, yaw_kind: yaw.kind, k_yaw, k_lateral, c2y, shaped })
+        if yaw.K_high.is_some() != lateral.K_high.is_some() {
+            return Err(LawError::Shaped("one gain file is scheduled (LPV) and the other is not".into()));
+        }
+        let lpv = match (&yaw.K_high, &lateral.K_high) {
+            (Some((ky, _)), Some((kl, _))) => {
+                let mut g = LpvGains { yaw: [0.0; MAX_GAINS], lateral: [0.0; MAX_GAINS] };
+                g.yaw.iter_mut().zip(ky.iter()).for_each(|(d, s)| *d = *s);
+                g.lateral.iter_mut().zip(kl.iter()).for_each(|(d, s)| *d = *s);
+                Some(g)
+            }
+            _ => None,
+        };
+        Ok(Law::HInf { kind: lateral.kind, yaw_kind: yaw.kind, k_yaw, k_lateral, c2y, shaped, lpv })
     }
 
     /// An H∞ law's full gain rows, yaw then lateral, in the gain files' state order (the paper's
@@ -209,6 +252,11 @@ impl Law {
         y[3..3 + nc].copy_from_slice(&s.k_c_yaw[..nc]);
         l[5..5 + nc].copy_from_slice(&s.k_c_lateral[..nc]);
         Some((y, 3 + nc, l, 5 + nc))
+    }
+
+    /// The gain rows (zeros for a law without gains): allocation-free.
+    fn rows_or_zero(&self) -> ([f64; MAX_GAINS], [f64; MAX_GAINS]) {
+        self.gain_rows().map_or(([0.0; MAX_GAINS], [0.0; MAX_GAINS]), |(y, _, l, _)| (y, l))
     }
 
     /// The same H∞ law with other gain rows (as [`Law::gain_rows`] lays them out); other laws
@@ -228,6 +276,24 @@ impl Law {
                     s.k_c_lateral[..nc].copy_from_slice(cl);
                 }
             }
+        }
+        self
+    }
+
+    /// Adds the same gain error to the second vertex of a scheduled law (a class perturbation
+    /// ΔK acts on K(θ) for every θ).
+    pub fn with_high_rows_shifted(mut self, d_yaw: &[f64], d_lateral: &[f64]) -> Law {
+        if let Law::HInf { lpv: Some(g), .. } = &mut self {
+            g.yaw.iter_mut().zip(d_yaw).for_each(|(k, d)| *k += d);
+            g.lateral.iter_mut().zip(d_lateral).for_each(|(k, d)| *k += d);
+        }
+        self
+    }
+
+    /// Scales the second vertex of a scheduled law.
+    pub fn with_high_rows_scaled(mut self, factor: f64) -> Law {
+        if let Law::HInf { lpv: Some(g), .. } = &mut self {
+            g.yaw.iter_mut().chain(g.lateral.iter_mut()).for_each(|k| *k *= factor);
         }
         self
     }
@@ -269,21 +335,30 @@ impl Law {
                 let vb = body(h2_m);
                 Demand::Force([0, 1].map(|i| if vb[i] * v_rel[i] > 0.0 { -c_sky * vb[i] } else { 0.0 }))
             }
-            Law::HInf { k_yaw, k_lateral, c2y, shaped, .. } => {
-                let mut u_y = k_yaw[0] * e.x_y[0] + k_yaw[1] * e.x_y[1];
-                let mut u_l = k_lateral.iter().zip(e.x_l.iter()).map(|(k, x)| k * x).sum::<f64>();
+            Law::HInf { c2y, shaped, lpv, .. } => {
+                // The states in the gain rows' layout: the paper's, then w and the comfort states.
+                let (mut xy, mut xl) = ([0.0; MAX_GAINS], [0.0; MAX_GAINS]);
+                xy[..2].copy_from_slice(&e.x_y);
+                xl[..4].copy_from_slice(&e.x_l);
                 if let Some(s) = shaped {
                     // Track-side velocities of the two models: body at the dampers minus stroke.
-                    let w_y = e.x_y[0] - 0.5 * (v_rel[0] - v_rel[1]);
-                    let w_l = e.x_l[0] - s.h2_m * e.x_l[2] - 0.5 * (v_rel[0] + v_rel[1]);
-                    let dot = |k: &[f64; MAX_COMFORT_STATES], x: &[f64; MAX_COMFORT_STATES]| {
-                        k.iter().zip(x.iter()).map(|(k, x)| k * x).sum::<f64>()
-                    };
-                    u_y += s.k_w[0] * w_y + dot(&s.k_c_yaw, &e.comfort_y);
-                    u_l += s.k_w[1] * w_l + dot(&s.k_c_lateral, &e.comfort_l);
+                    xy[2] = e.x_y[0] - 0.5 * (v_rel[0] - v_rel[1]);
+                    xl[4] = e.x_l[0] - s.h2_m * e.x_l[2] - 0.5 * (v_rel[0] + v_rel[1]);
+                    xy[3..3 + MAX_COMFORT_STATES].copy_from_slice(&e.comfort_y);
+                    xl[5..].copy_from_slice(&e.comfort_l);
                 }
-                let u = [u_l + u_y, u_l - u_y];
-                Demand::Force([0, 1].map(|i| -c2y * v_rel[i] + u[i]))
+                let dot = |k: &[f64], x: &[f64; MAX_GAINS]| k.iter().zip(x.iter()).map(|(k, x)| k * x).sum::<f64>();
+                let forces = |ky: &[f64], kl: &[f64]| {
+                    let (u_y, u_l) = (dot(ky, &xy), dot(kl, &xl));
+                    let u = [u_l + u_y, u_l - u_y];
+                    [0, 1].map(|i| -c2y * v_rel[i] + u[i])
+                };
+                let (ky1, kl1) = self.rows_or_zero();
+                let f1 = forces(&ky1, &kl1);
+                let Some(g) = lpv else { return Demand::Force(f1) };
+                let f0 = forces(&g.yaw, &g.lateral);
+                let theta = dissipative_theta(f0, f1, v_rel);
+                Demand::Force([0, 1].map(|i| theta * f1[i] + (1.0 - theta) * f0[i]))
             }
         }
     }
@@ -311,12 +386,27 @@ mod tests {
             k_lateral: [10.0, 20.0, 30.0, 40.0],
             c2y: 26000.0,
             shaped: None,
+            lpv: None,
         };
         let Demand::Force(f) = law.demand(&est()) else { panic!() };
         let u_y = -1000.0 * 0.01 - 2000.0 * 0.002;
         let u_l = 10.0 * 0.02 + 20.0 * -0.003 + 30.0 * 0.004 + 40.0 * 0.001;
         assert!((f[0] - (-26000.0 * 0.03 + u_l + u_y)).abs() < 1e-9);
         assert!((f[1] - (-26000.0 * -0.05 + u_l - u_y)).abs() < 1e-9);
+    }
+
+    #[test]
+    fn the_schedule_takes_the_largest_dissipative_theta() {
+        // Both dissipative at θ = 1: θ = 1.
+        assert_eq!(dissipative_theta([-1.0, 1.0], [-2.0, 2.0], [0.1, -0.1]), 1.0);
+        // Front: F(θ) = −1 + 3θ against v = +0.1: dissipative for θ ≤ 1/3.
+        assert!((dissipative_theta([-1.0, 1.0], [2.0, 2.0], [0.1, -0.1]) - 1.0 / 3.0).abs() < 1e-12);
+        // Neither vertex dissipative at the front: θ = 0 (the realisation clips).
+        assert_eq!(dissipative_theta([1.0, 1.0], [2.0, 2.0], [0.1, -0.1]), 0.0);
+        // Rear needs θ ≥ 0.5 (F = 1 − 2θ against v = +0.1... ≤ 0 for θ ≥ 0.5), front θ ≤ 0.25: none.
+        assert_eq!(dissipative_theta([-1.0, 1.0], [3.0, -1.0], [0.1, 0.1]), 0.0);
+        // At rest every θ is dissipative: the aggressive vertex.
+        assert_eq!(dissipative_theta([1.0, -1.0], [2.0, 3.0], [0.0, 0.0]), 1.0);
     }
 
     #[test]

@@ -298,29 +298,34 @@ pub fn perturb(
     class_files: Option<(&gains::gainfile::LoadedGains, &gains::gainfile::LoadedGains)>,
 ) -> Law {
     let Some((mut k_yaw, ny, mut k_lateral, nl)) = law.gain_rows() else { return law };
+    let (mut d_yaw, mut d_lateral) = ([0.0; crate::laws::MAX_GAINS], [0.0; crate::laws::MAX_GAINS]);
+    let mut scale = 1.0;
     match p {
         None | Some(Perturbation::ClassDraws(_)) => {}
         Some(Perturbation::Scale(d)) => {
             k_yaw.iter_mut().for_each(|k| *k *= 1.0 + d);
             k_lateral.iter_mut().for_each(|k| *k *= 1.0 + d);
+            scale = 1.0 + d;
         }
         Some(Perturbation::Class(seed)) => {
             if let Some((gy, gl)) = class_files {
                 // xorshift needs a non-zero state.
                 let mut rng = gains::analysis::Rng(seed.wrapping_mul(0x9E37_79B9_7F4A_7C15) | 1);
-                for (k, g) in [(&mut k_yaw[..ny], gy), (&mut k_lateral[..nl], gl)] {
+                for (k, dd, g) in [(&mut k_yaw[..ny], &mut d_yaw, gy), (&mut k_lateral[..nl], &mut d_lateral, gl)] {
                     if let (Some(h), Some(e)) = (&g.H, &g.E) {
                         let f = rng.in_unit_ball(h.ncols(), e.nrows());
                         let dk = h * f * e;
                         for (j, kj) in k.iter_mut().enumerate().take(dk.ncols()) {
                             *kj += dk[(0, j)];
+                            dd[j] = dk[(0, j)];
                         }
                     }
                 }
             }
         }
     }
-    law.with_gain_rows(&k_yaw[..ny], &k_lateral[..nl])
+    // A scheduled law's second vertex gets the same error (ΔK acts on K(θ) for every θ).
+    law.with_gain_rows(&k_yaw[..ny], &k_lateral[..nl]).with_high_rows_scaled(scale).with_high_rows_shifted(&d_yaw, &d_lateral)
 }
 
 struct Collect<'a, F: FnMut(u64)> {

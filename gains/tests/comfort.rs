@@ -1,0 +1,98 @@
+//! Comfort-weighted and scheduled (LPV) designs, checked with numbers: the augmented models
+//! against the frequency responses of their parts composed by hand, the LPV certificate
+//! against frozen-θ eigenvalue and norm checks that do not use the LMIs.
+#![allow(clippy::unwrap_used, clippy::expect_used)] // test code: a panic is a failed check
+
+use gains::analysis::{hinf_norm, sigma_max, spectral_abscissa};
+use gains::model::Shaping;
+use gains::weighting::{ComfortWeighting, TrackShaping};
+use gains::{ControllerKind, DesignModel, DesignParams, PerturbationClass, Subsystem, SynthesisSettings, Weights, design};
+use nalgebra::DMatrix;
+
+const VEHICLE: &str = include_str!("../../plant-emulator/vehicles/default.toml");
+
+fn base(sub: Subsystem, rho: f64) -> DesignModel {
+    DesignModel::new(sub, &DesignParams::from_vehicle_toml(VEHICLE).unwrap(), Weights { rho })
+}
+
+fn shaping(w: ComfortWeighting) -> Shaping {
+    Shaping { weighting: w, track: TrackShaping::at_speed(300.0 / 3.6) }
+}
+
+fn siso(a: &DMatrix<f64>, b: &DMatrix<f64>, c: &DMatrix<f64>, d: f64, w: f64) -> f64 {
+    sigma_max(a, b, c, &DMatrix::from_element(1, 1, d), w)
+}
+
+/// |z₁/n| of the augmented model = |W|·|G_aw|·|V| and |z₁/u| = |W|·|G_au|, with G the paper's
+/// model's acceleration transfers: the augmentation composes the filters as stated.
+#[test]
+fn the_shaped_models_compose_their_filters() {
+    for sub in [Subsystem::Yaw, Subsystem::Lateral] {
+        for w in [ComfortWeighting::Wd, ComfortWeighting::Sperling] {
+            let m = base(sub, 5e-4);
+            let s = m.shaped(shaping(w)).unwrap();
+            assert_eq!(s.n(), m.n() + 1 + w.filter().n());
+            assert_eq!(s.state_names().len(), s.n());
+            let c1 = m.C.rows(0, 1).into_owned();
+            let c1s = s.C.rows(0, 1).into_owned();
+            for f in [0.3, 0.8, 1.5, 3.0, 8.0] {
+                let om = std::f64::consts::TAU * f;
+                let g_aw = siso(&m.A, &m.B1, &c1, m.D1[(0, 0)], om);
+                let g_au = siso(&m.A, &m.B, &c1, m.D[(0, 0)], om);
+                let wf = w.filter().gain_at_hz(f);
+                let vf = shaping(w).track.filter().gain_at_hz(f);
+                let z_n = siso(&s.A, &s.B1, &c1s, s.D1[(0, 0)], om);
+                let z_u = siso(&s.A, &s.B, &c1s, s.D[(0, 0)], om);
+                assert!((z_n / (wf * g_aw * vf) - 1.0).abs() < 1e-9, "{sub:?} {w:?} {f} Hz: z/n {z_n}");
+                assert!((z_u / (wf * g_au) - 1.0).abs() < 1e-9, "{sub:?} {w:?} {f} Hz: z/u {z_u}");
+            }
+            // The force row is unchanged: z₂ = ρ u.
+            assert_eq!(s.D[(1, 0)], 5e-4);
+            assert!(s.C.row(1).iter().all(|x| *x == 0.0) && s.D1.iter().all(|x| *x == 0.0));
+        }
+    }
+}
+
+/// An LPV design: all three LMIs certified (the design refuses otherwise), and, independently of
+/// them, every frozen loop on a fine θ grid is stable with its Hamiltonian norm ≤ γ(θ), for the
+/// nominal gains and for the nonfragile design under samples of its class.
+#[test]
+fn a_scheduled_design_holds_its_bound_across_theta() {
+    let m = base(Subsystem::Lateral, 1e-4).shaped(shaping(ComfortWeighting::Sperling)).unwrap();
+    let settings = SynthesisSettings { lpv_rho_high: Some(2e-3), ..Default::default() };
+    for kind in [ControllerKind::HInf, ControllerKind::NonfragileHInf] {
+        let class = PerturbationClass::scaled_ball(&m, 50.0);
+        let d = design(&m, kind, Some(&class), settings).unwrap();
+        let (k1, k2) = (d.K.clone(), d.K_high.clone().unwrap());
+        let (g1, g2) = (d.gamma, d.gamma_high.unwrap());
+        assert!(g2 >= g1, "the gentle vertex cannot do better than the design point: {g2} < {g1}");
+        let mut rng = gains::analysis::Rng(7);
+        let mut worst: f64 = 0.0;
+        for i in 0..=20 {
+            let th = i as f64 / 20.0;
+            let mut mt = m.clone();
+            mt.D[(1, 0)] = th * 1e-4 + (1.0 - th) * 2e-3;
+            let k = &k1 * th + &k2 * (1.0 - th);
+            let samples = if kind == ControllerKind::NonfragileHInf { 20 } else { 0 };
+            for j in 0..=samples {
+                let dk = if j == 0 { DMatrix::zeros(1, m.n()) } else { &class.H * rng.in_unit_ball(1, m.n()) * &class.E };
+                let (a, b, c, dd) = mt.closed_loop(&(&k + dk));
+                assert!(spectral_abscissa(&a) < 0.0, "{kind:?} theta {th}: unstable");
+                let norm = hinf_norm(&a, &b, &c, &dd).unwrap().value;
+                let bound = th * g1 + (1.0 - th) * g2;
+                assert!(norm <= bound * (1.0 + 1e-9), "{kind:?} theta {th}: norm {norm} > gamma(theta) {bound}");
+                worst = worst.max(norm / bound);
+            }
+        }
+        println!("{kind:?}: gamma {g1:.4} .. {g2:.4}; worst frozen norm / gamma(theta) over 21 thetas: {worst:.4}");
+    }
+}
+
+/// An LPV request whose second weight is not above the model's is refused, named.
+#[test]
+fn a_scheduled_design_needs_a_higher_second_weight() {
+    let m = base(Subsystem::Yaw, 5e-4);
+    let e = design(&m, ControllerKind::HInf, None, SynthesisSettings { lpv_rho_high: Some(1e-4), ..Default::default() })
+        .unwrap_err();
+    assert!(e.to_string().contains("rho_high"), "{e}");
+}
