@@ -262,7 +262,35 @@ pub fn run_check(
         sweep.peak_radps,
         norm.value
     );
+    // A scheduled file: every frozen loop K(θ) on a grid of 21 θ, by the Hamiltonian norm,
+    // against γ(θ) — the LMI's claim, checked without the LMI.
+    let mut lpv_line = None;
+    if let (Some((k2, rho_high)), Some(l)) = (&g.K_high, &g.file.lpv) {
+        let mut worst: f64 = 0.0;
+        for i in 0..=20 {
+            let th = i as f64 / 20.0;
+            let mut mt = m.clone();
+            mt.D[(1, 0)] = th * m.D[(1, 0)] + (1.0 - th) * rho_high;
+            let (a, b, c, d) = mt.closed_loop(&(&g.K * th + k2 * (1.0 - th)));
+            let bound = th * g.gamma + (1.0 - th) * l.gamma_high;
+            let n = analysis::hinf_norm(&a, &b, &c, &d)
+                .ok_or_else(|| anyhow::anyhow!("LPV: the frozen loop at theta {th} is unstable"))?;
+            anyhow::ensure!(
+                n.value <= bound * (1.0 + 1e-9),
+                "LPV: the frozen loop at theta {th} has verified norm {:.6} above gamma(theta) {bound:.6}",
+                n.value
+            );
+            worst = worst.max(n.value / bound);
+        }
+        lpv_line = Some(format!(
+            "  LPV                   gamma(theta) from {:.6} (theta 1) to {:.6} (theta 0, rho {rho_high}); 21 frozen loops verified, worst norm / gamma(theta) {worst:.4}",
+            g.gamma, l.gamma_high
+        ));
+    }
     writeln!(out, "{}: {} {} — valid", path.display(), g.file.kind, g.file.subsystem)?;
+    if let Some(l) = lpv_line {
+        writeln!(out, "{l}")?;
+    }
     writeln!(out, "  gamma (certified)     {:.6}", g.gamma)?;
     writeln!(
         out,
