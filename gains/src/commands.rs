@@ -388,13 +388,42 @@ pub const ACTIVE_RADIUS_FACTOR: f64 = 1.2;
 /// the semi-active default to do anything (NOTES.md §3: about 2e-4 for tens of kN per m/s).
 pub const ACTIVE_RHO: f64 = 2e-4;
 
+/// ρ of the semi-active set: comfort-weighted (Sperling) designs, chosen by the sweep in
+/// docs/gains.md ("Comfort-weighted designs").
+pub const SEMI_ACTIVE_RHO: f64 = 3e-4;
+
+/// The class of the semi-active set, in multiples of the reference regular design's radius
+/// (docs/gains.md: the larger class rides better through the clipping and holds gain errors that
+/// destabilise the regular design on its model).
+pub const SEMI_ACTIVE_RADIUS_FACTOR: f64 = 1.5;
+
+/// The run speed of a vehicle file (`operation.speed_m_per_s`), m/s.
+pub fn vehicle_speed_mps(vehicle: &Path) -> anyhow::Result<f64> {
+    let text = std::fs::read_to_string(vehicle).map_err(|e| anyhow::anyhow!("{}: {e}", vehicle.display()))?;
+    let v: toml::Value = toml::from_str(&text).map_err(|e| anyhow::anyhow!("{}: {e}", vehicle.display()))?;
+    let speed = v.get("operation").and_then(|o| o.get("speed_m_per_s")).and_then(toml::Value::as_float);
+    match speed {
+        Some(s) if s.is_finite() && s > 0.0 => Ok(s),
+        other => anyhow::bail!("{}: operation.speed_m_per_s = {other:?}: must be finite and > 0", vehicle.display()),
+    }
+}
+
 /// `gains regenerate`: designs the checked-in set of a setting and writes it (all four, or none).
+/// Semi-active: comfort-weighted (Sperling) designs with the track shaping at the vehicle's run
+/// speed; active: the paper's unweighted models.
 pub fn run_regenerate(vehicle: &Path, out_dir: &Path, setting: Setting) -> anyhow::Result<String> {
     let mut out = String::new();
     let mut files = Vec::new();
-    let (factor, weights) = match setting {
-        Setting::SemiActive => (DEFAULT_RADIUS_FACTOR, Weights::default()),
-        Setting::Active => (ACTIVE_RADIUS_FACTOR, Weights { rho: ACTIVE_RHO }),
+    let (factor, weights, shaping) = match setting {
+        Setting::SemiActive => (
+            SEMI_ACTIVE_RADIUS_FACTOR,
+            Weights { rho: SEMI_ACTIVE_RHO },
+            Some(crate::model::Shaping {
+                weighting: crate::weighting::ComfortWeighting::Sperling,
+                track: crate::weighting::TrackShaping::at_speed(vehicle_speed_mps(vehicle)?),
+            }),
+        ),
+        Setting::Active => (ACTIVE_RADIUS_FACTOR, Weights { rho: ACTIVE_RHO }, None),
     };
     for (name, kind, subsystem) in DEFAULT_SET {
         let req = DesignRequest {
@@ -407,7 +436,7 @@ pub fn run_regenerate(vehicle: &Path, out_dir: &Path, setting: Setting) -> anyho
             weighting: ClassWeighting::Typical,
             x_typ: None,
             setting,
-            shaping: None,
+            shaping,
         };
         let (file, summary) = run_design(&req)?;
         writeln!(out, "{name}:\n{summary}")?;

@@ -96,3 +96,17 @@ fn a_scheduled_design_needs_a_higher_second_weight() {
         .unwrap_err();
     assert!(e.to_string().contains("rho_high"), "{e}");
 }
+
+/// The regular comfort-weighted optimum by the Riccati γ-iteration (no LMI, no solver) against
+/// the LMI's γ_min, at the checked-in semi-active settings and at larger ρ.
+#[test]
+fn comfort_weighted_gamma_min_against_riccati() {
+    for rho in [1e-5, 1e-4, 2e-4, 3e-4, 5e-4] {
+        for sub in [Subsystem::Yaw, Subsystem::Lateral] {
+            let m = base(sub, rho).shaped(shaping(ComfortWeighting::Sperling)).unwrap();
+            let lmi = design(&m, ControllerKind::HInf, None, SynthesisSettings::default()).map(|d| (d.gamma_min, d.status));
+            let ric = gains::riccati::optimal_gamma(&m);
+            println!("rho {rho:e} {sub:?}: LMI gamma_min {lmi:?}, Riccati {ric:?}");
+        }
+    }
+}
