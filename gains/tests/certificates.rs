@@ -41,6 +41,7 @@ const UNBOUNDED: SynthesisSettings = SynthesisSettings {
     backoff: 0.0,
     max_typical_force_n: 1e300,
     form: gains::lmi::LmiForm::Corrected,
+    lpv_rho_high: None,
 };
 
 fn regular_radius(model: &DesignModel) -> f64 {

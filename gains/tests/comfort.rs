@@ -98,15 +98,21 @@ fn a_scheduled_design_needs_a_higher_second_weight() {
 }
 
 /// The regular comfort-weighted optimum by the Riccati γ-iteration (no LMI, no solver) against
-/// the LMI's γ_min, at the checked-in semi-active settings and at larger ρ.
+/// the LMI's γ_min: equal from the checked-in semi-active ρ (3e-4) up; below it the LMI solve
+/// stops short of the optimum (cheap-control regime, printed; docs/gains.md), which is why the
+/// checked-in set is not designed there.
 #[test]
 fn comfort_weighted_gamma_min_against_riccati() {
     for rho in [1e-5, 1e-4, 2e-4, 3e-4, 5e-4] {
         for sub in [Subsystem::Yaw, Subsystem::Lateral] {
             let m = base(sub, rho).shaped(shaping(ComfortWeighting::Sperling)).unwrap();
-            let lmi = design(&m, ControllerKind::HInf, None, SynthesisSettings::default()).map(|d| (d.gamma_min, d.status));
-            let ric = gains::riccati::optimal_gamma(&m);
-            println!("rho {rho:e} {sub:?}: LMI gamma_min {lmi:?}, Riccati {ric:?}");
+            let d = design(&m, ControllerKind::HInf, None, SynthesisSettings::default()).unwrap();
+            let ric = gains::riccati::optimal_gamma(&m).unwrap();
+            let rel = (d.gamma_min - ric).abs() / ric;
+            println!("rho {rho:e} {sub:?}: LMI gamma_min {:.6} ({}), Riccati {ric:.6}, rel {rel:.1e}", d.gamma_min, d.status);
+            if rho >= gains::commands::SEMI_ACTIVE_RHO {
+                assert!(rel < 1e-4, "rho {rho:e} {sub:?}: LMI {} vs Riccati {ric}", d.gamma_min);
+            }
         }
     }
 }

@@ -99,9 +99,10 @@ fn checked_in_gain_files_are_valid_and_reproducible() {
             assert!(report.contains("valid") && report.contains("stable 100.0 %"), "{report}");
             assert_eq!(worst <= checked_in.gamma, kind == ControllerKind::NonfragileHInf, "{name}: {report}");
         }
-        // The active set's class is sized past the regular design's stability radius: drawn
-        // from it, some gain errors destabilise the regular design (docs/gains.md).
-        if setting == Setting::Active {
+        // Both sets' classes are sized past the regular design's stability radius (active 1.2x,
+        // semi-active 1.5x): drawn from them, some gain errors destabilise the regular design
+        // (docs/gains.md), none the nonfragile one (checked above: stable 100 %).
+        {
             for sub in ["yaw", "lateral"] {
                 let nf = GainFile::load(&root().join(folder).join(format!("nonfragile_{sub}.toml")), None).unwrap();
                 let h = nf.H.as_ref().map(gains::analysis::norm2).unwrap();
