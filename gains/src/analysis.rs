@@ -34,13 +34,38 @@ pub fn spectral_abscissa(a: &DMatrix<f64>) -> f64 {
         .fold(f64::NEG_INFINITY, |m, x| if m.is_nan() || x.is_nan() { f64::NAN } else { m.max(x) })
 }
 
-/// Transmission zeros of the SISO transfer c (sI − A)⁻¹ b + d with d ≠ 0: eig(A − b c / d).
-/// Returns `None` if d is zero.
+/// Transmission zeros of the SISO transfer c (sI − A)⁻¹ b + d. With d ≠ 0: eig(A − b c / d).
+/// With d = 0 (a strictly proper loop, e.g. a comfort-weighted design): the relative degree r is
+/// the first k with c A^(k−1) b ≠ 0, and the feedback u = −(c A^(r−1) b)⁻¹ c A^r x holds the
+/// output at zero — in the normal form it leaves r eigenvalues at the origin (the chain of
+/// integrators of y and its derivatives) and the zero dynamics, so the zeros are the eigenvalues
+/// of A − b (c A^(r−1) b)⁻¹ c A^r without the r closest to 0. `None` if the transfer is zero or
+/// the data are not finite.
 pub fn siso_zeros(a: &DMatrix<f64>, b: &DMatrix<f64>, c: &DMatrix<f64>, d: f64) -> Option<Vec<C64>> {
-    if d == 0.0 {
+    if !all_finite(&[a, b, c]) || !d.is_finite() {
         return None;
     }
-    Some(eigenvalues(&(a - b * c / d)))
+    if d != 0.0 {
+        return Some(eigenvalues(&(a - b * c / d)));
+    }
+    let n = a.nrows();
+    let scale = norm2(a).max(1e-300);
+    let (nb, nc) = (norm2(b), norm2(c));
+    let mut cak = c.clone(); // c A^(k−1)
+    for r in 1..=n {
+        let markov = (&cak * b)[(0, 0)];
+        if markov.abs() > 1e-10 * nc * nb * scale.powi(r as i32 - 1) {
+            let car = &cak * a;
+            let mut z = eigenvalues(&(a - b * &car / markov));
+            // Drop the r eigenvalues of the integrator chain (nearest the origin).
+            z.sort_by(|x, y| x.norm().total_cmp(&y.norm()));
+            let mut rest: Vec<C64> = z.into_iter().skip(r).collect();
+            rest.sort_by(|x, y| x.re.total_cmp(&y.re).then(x.im.total_cmp(&y.im)));
+            return Some(rest);
+        }
+        cak = &cak * a;
+    }
+    None
 }
 
 fn to_c(m: &DMatrix<f64>) -> DMatrix<C64> {
@@ -541,6 +566,17 @@ mod tests {
         assert!((h.value - 0.5).abs() < 1e-8, "{h:?}");
         // G(s) + 1 = (s + 6)/(s + 4): zero at −6.
         let z = siso_zeros(&a, &b, &c, 1.0).unwrap();
+        // Strictly proper: G(s) = (s + 2)/((s + 1)(s + 3)(s + 4)) = (s + 2)/(s³ + 8s² + 19s + 12),
+        // relative degree 2, one zero at −2.
+        let g = crate::weighting::Filter::from_tf(&[1.0, 2.0], &[1.0, 8.0, 19.0, 12.0]).unwrap();
+        let zs = siso_zeros(&g.A, &g.B, &g.C, 0.0).unwrap();
+        assert_eq!(zs.len(), 1, "{zs:?}");
+        assert!((zs[0].re + 2.0).abs() < 1e-9 && zs[0].im.abs() < 1e-9, "{zs:?}");
+        // Two zeros, complex: (s² + 2s + 5)/((s + 1)(s + 2)(s + 3)(s + 4)).
+        let g = crate::weighting::Filter::from_tf(&[1.0, 2.0, 5.0], &[1.0, 10.0, 35.0, 50.0, 24.0]).unwrap();
+        let zs = siso_zeros(&g.A, &g.B, &g.C, 0.0).unwrap();
+        assert_eq!(zs.len(), 2, "{zs:?}");
+        assert!(zs.iter().all(|z| (z.re + 1.0).abs() < 1e-8 && (z.im.abs() - 2.0).abs() < 1e-8), "{zs:?}");
         assert!((z[0].re + 6.0).abs() < 1e-12);
     }
 

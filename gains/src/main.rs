@@ -143,7 +143,8 @@ fn parse_weighting(s: &str) -> Result<ClassWeighting, String> {
 }
 
 fn parse_comfort(s: &str) -> Result<gains::weighting::ComfortWeighting, String> {
-    gains::weighting::ComfortWeighting::parse(s).ok_or_else(|| format!("unknown comfort weighting {s:?} (wd or sperling)"))
+    gains::weighting::ComfortWeighting::parse(s)
+        .ok_or_else(|| format!("unknown comfort weighting {s:?} (wd or sperling)"))
 }
 
 fn parse_setting(s: &str) -> Result<Setting, String> {

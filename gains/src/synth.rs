@@ -41,7 +41,14 @@ pub struct SynthesisSettings {
 
 impl Default for SynthesisSettings {
     fn default() -> Self {
-        Self { u_scale: 1e3, margin: 1e-7, backoff: 0.01, max_typical_force_n: 1e6, form: lmi::LmiForm::Corrected, lpv_rho_high: None }
+        Self {
+            u_scale: 1e3,
+            margin: 1e-7,
+            backoff: 0.01,
+            max_typical_force_n: 1e6,
+            form: lmi::LmiForm::Corrected,
+            lpv_rho_high: None,
+        }
     }
 }
 

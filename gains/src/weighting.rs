@@ -257,7 +257,12 @@ impl TrackShaping {
     /// The filter (one state: the shaped velocity itself).
     pub fn filter(&self) -> Filter {
         let w = self.corner_radps;
-        Filter { A: DMatrix::from_element(1, 1, -w), B: DMatrix::from_element(1, 1, w), C: DMatrix::identity(1, 1), D: 0.0 }
+        Filter {
+            A: DMatrix::from_element(1, 1, -w),
+            B: DMatrix::from_element(1, 1, w),
+            C: DMatrix::identity(1, 1),
+            D: 0.0,
+        }
     }
 
     /// The spectrum's velocity PSD shape at speed v, normalised to 1 at ω → ωr ≪ ω ≪ ωc:

@@ -6,7 +6,9 @@
 use gains::analysis::{hinf_norm, sigma_max, spectral_abscissa};
 use gains::model::Shaping;
 use gains::weighting::{ComfortWeighting, TrackShaping};
-use gains::{ControllerKind, DesignModel, DesignParams, PerturbationClass, Subsystem, SynthesisSettings, Weights, design};
+use gains::{
+    ControllerKind, DesignModel, DesignParams, PerturbationClass, Subsystem, SynthesisSettings, Weights, design,
+};
 use nalgebra::DMatrix;
 
 const VEHICLE: &str = include_str!("../../plant-emulator/vehicles/default.toml");
@@ -75,7 +77,8 @@ fn a_scheduled_design_holds_its_bound_across_theta() {
             let k = &k1 * th + &k2 * (1.0 - th);
             let samples = if kind == ControllerKind::NonfragileHInf { 20 } else { 0 };
             for j in 0..=samples {
-                let dk = if j == 0 { DMatrix::zeros(1, m.n()) } else { &class.H * rng.in_unit_ball(1, m.n()) * &class.E };
+                let dk =
+                    if j == 0 { DMatrix::zeros(1, m.n()) } else { &class.H * rng.in_unit_ball(1, m.n()) * &class.E };
                 let (a, b, c, dd) = mt.closed_loop(&(&k + dk));
                 assert!(spectral_abscissa(&a) < 0.0, "{kind:?} theta {th}: unstable");
                 let norm = hinf_norm(&a, &b, &c, &dd).unwrap().value;
@@ -92,8 +95,9 @@ fn a_scheduled_design_holds_its_bound_across_theta() {
 #[test]
 fn a_scheduled_design_needs_a_higher_second_weight() {
     let m = base(Subsystem::Yaw, 5e-4);
-    let e = design(&m, ControllerKind::HInf, None, SynthesisSettings { lpv_rho_high: Some(1e-4), ..Default::default() })
-        .unwrap_err();
+    let e =
+        design(&m, ControllerKind::HInf, None, SynthesisSettings { lpv_rho_high: Some(1e-4), ..Default::default() })
+            .unwrap_err();
     assert!(e.to_string().contains("rho_high"), "{e}");
 }
 
@@ -109,7 +113,10 @@ fn comfort_weighted_gamma_min_against_riccati() {
             let d = design(&m, ControllerKind::HInf, None, SynthesisSettings::default()).unwrap();
             let ric = gains::riccati::optimal_gamma(&m).unwrap();
             let rel = (d.gamma_min - ric).abs() / ric;
-            println!("rho {rho:e} {sub:?}: LMI gamma_min {:.6} ({}), Riccati {ric:.6}, rel {rel:.1e}", d.gamma_min, d.status);
+            println!(
+                "rho {rho:e} {sub:?}: LMI gamma_min {:.6} ({}), Riccati {ric:.6}, rel {rel:.1e}",
+                d.gamma_min, d.status
+            );
             if rho >= gains::commands::SEMI_ACTIVE_RHO {
                 assert!(rel < 1e-4, "rho {rho:e} {sub:?}: LMI {} vs Riccati {ric}", d.gamma_min);
             }

@@ -91,7 +91,17 @@ pub struct EstimatorSettings {
 impl EstimatorSettings {
     /// Defaults for a vehicle's geometry.
     pub fn new(b2_m: f64, h2_m: f64, l_m: f64) -> Self {
-        Self { dt_s: 1e-3, tau_velocity_s: 3.0, tau_roll_s: 1.0, tau_bias_s: 20.0, tau_stroke_s: 0.02, b2_m, h2_m, l_m, comfort: None }
+        Self {
+            dt_s: 1e-3,
+            tau_velocity_s: 3.0,
+            tau_roll_s: 1.0,
+            tau_bias_s: 20.0,
+            tau_stroke_s: 0.02,
+            b2_m,
+            h2_m,
+            l_m,
+            comfort: None,
+        }
     }
 }
 

@@ -325,7 +325,9 @@ pub fn perturb(
         }
     }
     // A scheduled law's second vertex gets the same error (ΔK acts on K(θ) for every θ).
-    law.with_gain_rows(&k_yaw[..ny], &k_lateral[..nl]).with_high_rows_scaled(scale).with_high_rows_shifted(&d_yaw, &d_lateral)
+    law.with_gain_rows(&k_yaw[..ny], &k_lateral[..nl])
+        .with_high_rows_scaled(scale)
+        .with_high_rows_shifted(&d_yaw, &d_lateral)
 }
 
 struct Collect<'a, F: FnMut(u64)> {

@@ -23,11 +23,14 @@ fn run(law: Option<&Law>, table: &DamperTable, seconds: f64) -> f64 {
     let lateral = if law.is_some() { LateralDampers::SemiActive } else { LateralDampers::Passive };
     let mut plant = Plant::new(PlantConfig::new(v.clone(), TrackKind::parse("low").unwrap(), 9, seconds, lateral));
     let mut sensors = SensorModel::new(&v.sensors, g.secondary_spring_half_span_m, 1000.0, 9);
-    let mut est = Estimator::new(EstimatorSettings::new(
+    let mut es = EstimatorSettings::new(
         g.secondary_spring_half_span_m,
         g.body_cg_above_secondary_lat_damper_m,
         g.half_bogie_distance_m,
-    ));
+    );
+    // A comfort-weighted law needs its filter run on the measured accelerations (as the daemon does).
+    es.comfort = law.and_then(Law::comfort_weighting);
+    let mut est = Estimator::new(es);
     let limits = CurrentLimits { min_a: 0.0, max_a: 2.0, max_step_a: 0.2 };
     let mut real = [Realiser::new(limits, 0.6), Realiser::new(limits, 0.6)];
     let mut acc = Vec::new();
@@ -90,4 +93,8 @@ fn control_chain_reduces_body_acceleration() {
     // Both H∞ laws, designed on the damper's minimum-current damping, beat the passive car.
     assert!(out[4] < 0.97 * out[0], "H-inf {} vs passive {}", out[4], out[0]);
     assert!(out[5] < 0.97 * out[0], "nonfragile H-inf {} vs passive {}", out[5], out[0]);
+    // The ranking against continuous skyhook, printed (docs/study.md: skyhook still leads on r.m.s.).
+    for (i, name) in [(4, "H-inf"), (5, "nonfragile H-inf")] {
+        println!("{name} against continuous skyhook: {:+.1} % r.m.s.", 100.0 * (out[i] / out[3] - 1.0));
+    }
 }

@@ -24,11 +24,23 @@ fn checked_in_gain_files_make_both_hinf_laws() {
         // The damping the designs kept: the vehicle file's design C2y, 12 kN·s/m.
         let Law::HInf { c2y, .. } = law else { panic!() };
         assert!((c2y - 12.0e3).abs() < 1e-6, "{c2y}");
-        // A pure yaw state moves the two dampers in opposite directions by K_Y x_Y.
+        // A pure yaw velocity moves the two dampers in opposite directions by K_Y x_Y. With no
+        // stroke velocity the bogies move with the body, so a comfort-weighted law (the
+        // checked-in set) also sees the track-side yaw velocity w_Y = ẏ_Yc (its third state).
         let e = Estimate { x_y: [0.01, 0.0], x_l: [0.0; 4], stroke_velocity_mps: [0.0; 2], ..Default::default() };
         let Demand::Force(f) = law.demand(&e) else { panic!() };
-        let u_y = gy.K[(0, 0)] * 0.01;
+        assert!(gy.model.shaping.is_some() && gl.model.shaping.is_some(), "the checked-in set is comfort-weighted");
+        let u_y = (gy.K[(0, 0)] + gy.K[(0, 2)]) * 0.01;
         assert!((f[0] - u_y).abs() < 1e-6 && (f[1] + u_y).abs() < 1e-6, "{f:?} vs {u_y}");
+        // A comfort-filter state alone: K on that state, through both dampers alike (lateral).
+        let mut e = Estimate::default();
+        e.comfort_l[1] = 1e-5;
+        let Demand::Force(f) = law.demand(&e) else { panic!() };
+        let u_l = gl.K[(0, 6)] * 1e-5;
+        assert!(
+            (f[0] - u_l).abs() < 1e-6 * u_l.abs().max(1.0) && (f[1] - u_l).abs() < 1e-6 * u_l.abs().max(1.0),
+            "{f:?} vs {u_l}"
+        );
     }
 }
 
