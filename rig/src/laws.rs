@@ -28,6 +28,9 @@ pub enum Demand {
 }
 
 /// The control laws.
+// One Law per controller, never in collections: the H∞ variant's fixed-size gain rows stay inline
+// (no pointer chase per cycle) rather than boxed.
+#[allow(clippy::large_enum_variant)]
 #[derive(Debug, Clone, PartialEq)]
 pub enum Law {
     /// Passive-equivalent fixed current.
