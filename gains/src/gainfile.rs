@@ -192,6 +192,10 @@ pub struct SynthesisSection {
     pub margin: f64,
     /// γ back-off fraction.
     pub backoff: f64,
+    /// The margin stage one's γ_min was solved at (`margin` is the final stage's). Absent in
+    /// files written before it was recorded.
+    #[serde(skip_serializing_if = "Option::is_none", default)]
+    pub gamma_min_margin: Option<f64>,
     /// The solver's state units: x = diag(state_scale)·x_s (typical amplitudes).
     pub state_scale: Vec<f64>,
 }
@@ -367,6 +371,7 @@ impl GainFile {
                 u_scale: d.settings.u_scale,
                 margin: d.settings.margin,
                 backoff: d.settings.backoff,
+                gamma_min_margin: Some(d.gamma_min_margin),
                 state_scale: d.model.x_typ.clone(),
             },
             vehicle: VehicleSection {

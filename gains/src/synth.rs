@@ -103,6 +103,9 @@ pub struct Design {
     pub gamma: f64,
     /// The minimal γ of stage one.
     pub gamma_min: f64,
+    /// The constraint margin stage one's γ_min was solved at (the final stage's is in
+    /// `settings.margin`; a cross-check of γ_min must use this one).
+    pub gamma_min_margin: f64,
     /// Petersen multiplier (nonfragile only).
     pub epsilon: Option<f64>,
     /// The class certified against (nonfragile only).
@@ -242,7 +245,8 @@ pub fn design(
                             return Err(DesignError::GammaInflated { gamma_min, gamma: v.gamma, margin: m });
                         }
                         let settings = SynthesisSettings { margin: m, ..settings };
-                        return finish(model, kind, class, settings, v, gamma_min, status, time, iters, cert);
+                        return finish(model, kind, class, settings, v, gamma_min, status, time, iters, cert)
+                            .map(|d| Design { gamma_min_margin: margin1, ..d });
                     }
                     Err(e) => failures.push((m, e)),
                 }
@@ -273,7 +277,8 @@ pub fn design(
                     match certify(&p, &v) {
                         Ok(cert) => {
                             let settings = SynthesisSettings { margin, ..settings };
-                            return finish(model, kind, class, settings, v, gamma_min, s2.status, time, iters, cert);
+                            return finish(model, kind, class, settings, v, gamma_min, s2.status, time, iters, cert)
+                                .map(|d| Design { gamma_min_margin: margin1, ..d });
                         }
                         Err(e) => failures.push((margin, e)),
                     }
@@ -329,6 +334,7 @@ fn design_lpv(
             Ok(cert) => {
                 let settings = SynthesisSettings { margin: margin2, ..settings };
                 finish(model, kind, class, settings, v2, base.gamma_min, status2, time, iters, cert)
+                    .map(|d| Design { gamma_min_margin: base.gamma_min_margin, ..d })
             }
             Err(e) => Err(DesignError::NotCertified { gamma_min: base.gamma_min, attempts: e.to_string() }),
         };
@@ -346,7 +352,8 @@ fn design_lpv(
                 match certify(&p, &v) {
                     Ok(cert) => {
                         let settings = SynthesisSettings { margin, ..settings };
-                        return finish(model, kind, class, settings, v, base.gamma_min, s3.status, time, iters, cert);
+                        return finish(model, kind, class, settings, v, base.gamma_min, s3.status, time, iters, cert)
+                            .map(|d| Design { gamma_min_margin: base.gamma_min_margin, ..d });
                     }
                     Err(e) => failures.push((margin, e)),
                 }
@@ -466,6 +473,7 @@ fn finish(
         gamma_high: settings.lpv_rho_high.map(|_| v.gamma2),
         gamma: v.gamma,
         gamma_min,
+        gamma_min_margin: settings.margin,
         epsilon: class.map(|_| v.eps),
         class: class.cloned(),
         lmi_max_eig: cert.lmi_max_eig,

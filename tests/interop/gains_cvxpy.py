@@ -46,7 +46,8 @@ def scaled(g):
 
 def problem(g):
     p = scaled(g)
-    delta = g["synthesis"]["margin"]
+    # gamma_min was solved at stage one's margin; `margin` is the final (back-off) stage's.
+    delta = g["synthesis"].get("gamma_min_margin", g["synthesis"]["margin"])
     A, B, B1, C, D, D1 = (p[k] for k in ("A", "B", "B1", "C", "D", "D1"))
     n, nw, nz = A.shape[0], B1.shape[1], C.shape[0]
     X = cp.Variable((n, n), symmetric=True)
@@ -83,6 +84,10 @@ def solve(g, solver, with_lmi=False):
     prob, gamma, Ms = problem(g)
     if solver == "SCS":
         prob.solve(solver="SCS", eps_abs=1e-10, eps_rel=1e-10, max_iters=500000)
+    elif solver == "CLARABEL":
+        # The tolerances `gains` gives Clarabel (gains/src/lmi.rs): CVXPY's defaults (1e-8) stop
+        # short of the optimum on the ill-conditioned comfort-weighted problems.
+        prob.solve(solver="CLARABEL", tol_gap_abs=1e-10, tol_gap_rel=1e-10, tol_feas=1e-10, max_iter=400)
     else:
         prob.solve(solver=solver)
     if with_lmi:
