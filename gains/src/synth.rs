@@ -210,26 +210,8 @@ pub fn design(
     let mut iters = 0;
     // Stage one, minimise γ. Its optimum is γ_min: taken at the tightest margin where the solver
     // solves, certified or not (an interior-point solution meets LMI ≤ −δI only to ~1e-9).
-    let mut margin = settings.margin;
-    let mut first = None;
-    let mut last_status = None;
-    for _ in 0..5 {
-        let s1 = lmi::solve(&p, Objective::MinGamma, margin);
-        time += s1.solve_time_s;
-        iters += s1.iterations;
-        match accept(s1.status, "minimise gamma") {
-            Ok(()) => {
-                first = Some((layout.unpack(&s1.x), s1.status, margin));
-                break;
-            }
-            Err(e @ DesignError::Infeasible { .. }) => return Err(e),
-            Err(e) => last_status = Some(e),
-        }
-        margin *= 10.0;
-    }
-    let Some((v1, status1, margin1)) = first else {
-        return Err(last_status.unwrap_or(DesignError::SingularX));
-    };
+    let (v1, status1, margin1) =
+        solve_widening(&p, layout, Objective::MinGamma, settings.margin, "minimise gamma", &mut time, &mut iters)?;
     let gamma_min = v1.gamma;
     let mut failures = Vec::new();
     if settings.backoff == 0.0 {
@@ -294,6 +276,33 @@ pub fn design(
     })
 }
 
+/// Solves a γ-minimising stage at the tightest margin where the solver solves (widened tenfold,
+/// at most five tries): its solution, status and margin. Infeasibility is final.
+fn solve_widening(
+    p: &ScaledProblem,
+    layout: Layout,
+    objective: Objective,
+    margin0: f64,
+    stage: &'static str,
+    time: &mut f64,
+    iters: &mut u32,
+) -> Result<(lmi::Vars, SolverStatus, f64), DesignError> {
+    let mut margin = margin0;
+    let mut last = None;
+    for _ in 0..5 {
+        let s = lmi::solve(p, objective, margin);
+        *time += s.solve_time_s;
+        *iters += s.iterations;
+        match accept(s.status, stage) {
+            Ok(()) => return Ok((layout.unpack(&s.x), s.status, margin)),
+            Err(e @ DesignError::Infeasible { .. }) => return Err(e),
+            Err(e) => last = Some(e),
+        }
+        margin *= 10.0;
+    }
+    Err(last.unwrap_or(DesignError::SingularX))
+}
+
 /// A scheduled design (`settings.lpv_rho_high`): the vertex θ = 1 keeps the fixed design's γ at
 /// the model's ρ (stage one is that design, back-off included); stage two minimises the second
 /// vertex's γ₂ with one Lyapunov matrix for both and the cross term; stage three fixes γ₂ backed
@@ -310,24 +319,15 @@ fn design_lpv(
     let p = scaled(model, class, &settings);
     let layout = Layout { n: model.n(), m: model.m(), with_eps: class.is_some(), with_kappa: false, lpv: true };
     let (mut time, mut iters) = (base.solve_time_s, base.iterations);
-    let mut margin = settings.margin;
-    let mut stage2 = None;
-    let mut last = None;
-    for _ in 0..5 {
-        let s = lmi::solve(&p, Objective::MinGammaHigh(g1), margin);
-        time += s.solve_time_s;
-        iters += s.iterations;
-        match accept(s.status, "LPV: minimise gamma of the second vertex") {
-            Ok(()) => {
-                stage2 = Some((layout.unpack(&s.x), s.status, margin));
-                break;
-            }
-            Err(e @ DesignError::Infeasible { .. }) => return Err(e),
-            Err(e) => last = Some(e),
-        }
-        margin *= 10.0;
-    }
-    let Some((v2, status2, margin2)) = stage2 else { return Err(last.unwrap_or(DesignError::SingularX)) };
+    let (v2, status2, margin2) = solve_widening(
+        &p,
+        layout,
+        Objective::MinGammaHigh(g1),
+        settings.margin,
+        "LPV: minimise gamma of the second vertex",
+        &mut time,
+        &mut iters,
+    )?;
     let mut failures = Vec::new();
     if settings.backoff == 0.0 {
         return match certify(&p, &v2) {
