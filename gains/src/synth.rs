@@ -248,32 +248,60 @@ pub fn design(
         // Back-off: γ is fixed at (1 + back-off)·γ_min and only this stage's margin is widened.
         let target = gamma_min * (1.0 + settings.backoff);
         let layout2 = Layout { with_kappa: true, ..layout };
-        let mut margin = settings.margin;
-        for _ in 0..5 {
-            let s2 = lmi::solve(&p, Objective::MinGainBound(target), margin);
-            time += s2.solve_time_s;
-            iters += s2.iterations;
-            match accept(s2.status, "minimise gain bound") {
-                Ok(()) => {
-                    let v = layout2.unpack(&s2.x);
-                    match certify(&p, &v) {
-                        Ok(cert) => {
-                            let settings = SynthesisSettings { margin, ..settings };
-                            return finish(model, kind, class, settings, v, gamma_min, s2.status, time, iters, cert)
-                                .map(|d| Design { gamma_min_margin: margin1, ..d });
-                        }
-                        Err(e) => failures.push((margin, e)),
-                    }
-                }
-                Err(e) => failures.push((margin, e)),
-            }
-            margin *= 10.0;
+        let stage = Objective::MinGainBound(target);
+        if let Some((v, status, margin, cert)) = certified_stage(
+            &p,
+            layout2,
+            stage,
+            settings.margin,
+            "minimise gain bound",
+            &mut time,
+            &mut iters,
+            &mut failures,
+        ) {
+            let settings = SynthesisSettings { margin, ..settings };
+            return finish(model, kind, class, settings, v, gamma_min, status, time, iters, cert)
+                .map(|d| Design { gamma_min_margin: margin1, ..d });
         }
     }
     Err(DesignError::NotCertified {
         gamma_min,
         attempts: failures.iter().map(|(m, e)| format!("margin {m:.0e}: {e}")).collect::<Vec<_>>().join("; "),
     })
+}
+
+/// Solves a stage whose γ is fixed (the gain-bound stage) at margins widened tenfold, at most
+/// five tries, until its solution is certified: the solution, status, margin and certificate.
+/// Every failed attempt is recorded in `failures`.
+#[allow(clippy::too_many_arguments)]
+fn certified_stage(
+    p: &ScaledProblem,
+    layout: Layout,
+    objective: Objective,
+    margin0: f64,
+    stage: &'static str,
+    time: &mut f64,
+    iters: &mut u32,
+    failures: &mut Vec<(f64, DesignError)>,
+) -> Option<(lmi::Vars, SolverStatus, f64, Certificate)> {
+    let mut margin = margin0;
+    for _ in 0..5 {
+        let s = lmi::solve(p, objective, margin);
+        *time += s.solve_time_s;
+        *iters += s.iterations;
+        match accept(s.status, stage) {
+            Ok(()) => {
+                let v = layout.unpack(&s.x);
+                match certify(p, &v) {
+                    Ok(cert) => return Some((v, s.status, margin, cert)),
+                    Err(e) => failures.push((margin, e)),
+                }
+            }
+            Err(e) => failures.push((margin, e)),
+        }
+        margin *= 10.0;
+    }
+    None
 }
 
 /// Solves a γ-minimising stage at the tightest margin where the solver solves (widened tenfold,
@@ -341,26 +369,14 @@ fn design_lpv(
     }
     let g2 = v2.gamma2 * (1.0 + settings.backoff);
     let layout3 = Layout { with_kappa: true, ..layout };
-    let mut margin = settings.margin;
-    for _ in 0..5 {
-        let s3 = lmi::solve(&p, Objective::MinGainBoundLpv(g1, g2), margin);
-        time += s3.solve_time_s;
-        iters += s3.iterations;
-        match accept(s3.status, "LPV: minimise gain bound") {
-            Ok(()) => {
-                let v = layout3.unpack(&s3.x);
-                match certify(&p, &v) {
-                    Ok(cert) => {
-                        let settings = SynthesisSettings { margin, ..settings };
-                        return finish(model, kind, class, settings, v, base.gamma_min, s3.status, time, iters, cert)
-                            .map(|d| Design { gamma_min_margin: base.gamma_min_margin, ..d });
-                    }
-                    Err(e) => failures.push((margin, e)),
-                }
-            }
-            Err(e) => failures.push((margin, e)),
-        }
-        margin *= 10.0;
+    let stage = Objective::MinGainBoundLpv(g1, g2);
+    let what = "LPV: minimise gain bound";
+    if let Some((v, status, margin, cert)) =
+        certified_stage(&p, layout3, stage, settings.margin, what, &mut time, &mut iters, &mut failures)
+    {
+        let settings = SynthesisSettings { margin, ..settings };
+        return finish(model, kind, class, settings, v, base.gamma_min, status, time, iters, cert)
+            .map(|d| Design { gamma_min_margin: base.gamma_min_margin, ..d });
     }
     Err(DesignError::NotCertified {
         gamma_min: base.gamma_min,
