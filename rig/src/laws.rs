@@ -98,6 +98,8 @@ pub struct ShapedGains {
     pub k_c_yaw: [f64; MAX_COMFORT_STATES],
     /// Gains on the lateral comfort-filter states.
     pub k_c_lateral: [f64; MAX_COMFORT_STATES],
+    /// Number of comfort-filter states (kept here: the filter is not rebuilt in the loop).
+    pub n_c: usize,
     /// Depth of the damper below the CG, m, from the lateral model (A₀₂ / A₀w = h2).
     pub h2_m: f64,
 }
@@ -217,6 +219,7 @@ impl Law {
                     k_w: [yaw.K[(0, 2)], lateral.K[(0, 4)]],
                     k_c_yaw: [0.0; MAX_COMFORT_STATES],
                     k_c_lateral: [0.0; MAX_COMFORT_STATES],
+                    n_c: nc,
                     h2_m,
                 };
                 for i in 0..nc {
@@ -249,7 +252,7 @@ impl Law {
         y[..2].copy_from_slice(k_yaw);
         l[..4].copy_from_slice(k_lateral);
         let Some(s) = shaped else { return Some((y, 2, l, 4)) };
-        let nc = s.weighting.filter().n();
+        let nc = s.n_c;
         y[2] = s.k_w[0];
         l[4] = s.k_w[1];
         y[3..3 + nc].copy_from_slice(&s.k_c_yaw[..nc]);
@@ -269,7 +272,7 @@ impl Law {
             k_yaw.iter_mut().zip(yaw).for_each(|(d, s)| *d = *s);
             k_lateral.iter_mut().zip(lateral).for_each(|(d, s)| *d = *s);
             if let Some(s) = shaped {
-                let nc = s.weighting.filter().n();
+                let nc = s.n_c;
                 if let (Some(w), Some(cy)) = (yaw.get(2), yaw.get(3..3 + nc)) {
                     s.k_w[0] = *w;
                     s.k_c_yaw[..nc].copy_from_slice(cy);
