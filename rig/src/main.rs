@@ -76,6 +76,17 @@ enum Command {
         /// Stop after this many states.
         #[arg(long)]
         count: Option<u64>,
+        /// Start a new file every N MiB (NAME-0000.mcap, NAME-0001.mcap, ...; each complete and
+        /// indexed; a restarted logger continues the numbering).
+        #[arg(long)]
+        rotate_mb: Option<u64>,
+        /// Start a new file every N seconds.
+        #[arg(long)]
+        rotate_s: Option<f64>,
+        /// Keep at most N files of the rotation, deleting the oldest (the disk budget is about
+        /// N x --rotate-mb).
+        #[arg(long)]
+        keep: Option<usize>,
     },
     /// Fault-injection gateway: forwards frames between two buses both ways and applies EN 50159
     /// threats (repetition, deletion, insertion, resequencing, corruption, delay, masquerade) to
@@ -402,19 +413,30 @@ fn run(cli: Cli) -> anyhow::Result<()> {
             let d = duration_s.map(|d| secs_in("--for", d, 0.0)).transpose()?;
             rig::watch::run(&service, d.map(|d| d.as_secs_f64()), every, slow_us)
         }
-        Command::Log { out, service, config, duration_s, count } => {
+        Command::Log { out, service, config, duration_s, count, rotate_mb, rotate_s, keep } => {
+            anyhow::ensure!(rotate_mb != Some(0), "--rotate-mb must be at least 1");
+            anyhow::ensure!(
+                keep != Some(0) && (keep.is_none() || rotate_mb.is_some() || rotate_s.is_some()),
+                "--keep needs --rotate-mb or --rotate-s, and at least 1 file"
+            );
             let o = rig::recording::log::LogOptions {
                 out: &out,
                 service: service.as_deref(),
                 config: config.as_deref(),
                 duration: duration_s.map(|d| secs_in("--for", d, 0.0)).transpose()?,
                 max_states: count,
+                rotate_bytes: rotate_mb.map(|m| m.saturating_mul(1024 * 1024)),
+                rotate_every: rotate_s.map(|r| secs_in("--rotate-s", r, 1.0)).transpose()?,
+                keep,
             };
             let s = rig::recording::log::run(&o)?;
             eprintln!(
-                "rig log: {} states written to {}, {} missed, {} daemon restarts",
+                "rig log: {} states written to {} ({} file{}, {} old removed), {} missed, {} daemon restarts",
                 s.written,
                 out.display(),
+                s.files,
+                if s.files == 1 { "" } else { "s" },
+                s.removed,
                 s.missed,
                 s.restarts
             );

@@ -138,3 +138,69 @@ fn states_queued_when_the_logger_stops_reach_the_file() {
     assert!(c.states.iter().enumerate().all(|(k, (_, s))| s.cycle == k as u64));
     assert_eq!(counts["missed"], "0");
 }
+
+/// On a train the logger runs for months: files rotate (here by time), each complete and indexed, the
+/// states run on across them without a gap, a restarted logger continues the numbering instead
+/// of overwriting, and `--keep` deletes the oldest so the directory stays within its budget.
+#[test]
+fn a_rotated_log_is_complete_across_files_restarts_and_its_budget() {
+    let service = format!("railrig/test/logrotate/{}", std::process::id());
+    let d = dir().join("rotate");
+    let _ = std::fs::remove_dir_all(&d);
+    std::fs::create_dir_all(&d).unwrap();
+    let out = d.join("state.mcap");
+    let mut p = StatePublisher::new(&service).unwrap();
+    let files = |d: &std::path::Path| {
+        let mut v: Vec<String> =
+            std::fs::read_dir(d).unwrap().map(|e| e.unwrap().file_name().into_string().unwrap()).collect();
+        v.sort();
+        v
+    };
+    // 1 s files: 12 000 states at 2 kHz make about six.
+    let (mut child, mut err) = logger(&service, &out, &["--rotate-s", "1", "--count", "12000"]);
+    publish(&mut p, 0, 12_000, 2000.0);
+    let mut log = String::new();
+    err.read_to_string(&mut log).unwrap();
+    assert!(child.wait().unwrap().success(), "{log}");
+    let first_run = files(&d);
+    println!("first run: {first_run:?}; {}", log.trim());
+    assert!(first_run.len() >= 4, "{first_run:?}");
+    assert_eq!(first_run[0], "state-0000.mcap");
+    let mut cycles = Vec::new();
+    for f in &first_run {
+        let c = mcapfile::read(&d.join(f)).unwrap();
+        assert!(c.truncated.is_none(), "{f} is finished and indexed");
+        let counts = &c.metadata.iter().find(|(n, _)| n == "railrig.logger.counts").unwrap().1;
+        assert_eq!(counts["written"], c.states.len().to_string(), "{f}: its own count");
+        cycles.extend(c.states.iter().map(|(_, s)| s.cycle));
+    }
+    assert_eq!(cycles, (0..12_000).collect::<Vec<u64>>(), "every state once, in order, across the files");
+    // A restart continues the numbering; with --keep 2 only the newest two files remain.
+    let (mut child, mut err) = logger(&service, &out, &["--rotate-s", "1", "--keep", "2", "--count", "6000"]);
+    publish(&mut p, 12_000, 6000, 2000.0);
+    let mut log = String::new();
+    err.read_to_string(&mut log).unwrap();
+    assert!(child.wait().unwrap().success(), "{log}");
+    let second_run = files(&d);
+    println!("second run (--keep 2): {second_run:?}; {}", log.trim());
+    assert_eq!(second_run.len(), 2, "{second_run:?}");
+    let last_first: usize = first_run.last().unwrap()[6..10].parse().unwrap();
+    let newest: usize = second_run.last().unwrap()[6..10].parse().unwrap();
+    assert!(newest > last_first, "numbering continued: {second_run:?} after {first_run:?}");
+    let c = mcapfile::read(&d.join(second_run.last().unwrap())).unwrap();
+    assert!(c.truncated.is_none());
+    assert_eq!(c.states.last().unwrap().1.cycle, 17_999);
+}
+
+#[test]
+fn keep_without_rotation_is_refused() {
+    let out = dir().join("keep.mcap");
+    let o = Command::new(env!("CARGO_BIN_EXE_rig"))
+        .args(["log", "--out", out.to_str().unwrap(), "--keep", "3"])
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(!o.status.success());
+    assert!(err.contains("--keep needs --rotate-mb or --rotate-s"), "{err}");
+    assert_eq!(err.trim().lines().count(), 1, "{err}");
+}

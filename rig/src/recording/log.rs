@@ -1,14 +1,17 @@
 //! `rig log`: the `railrig/state` stream into MCAP. Starts before or after the daemon, follows
 //! it across restarts (a cycle number going back), counts lost samples and records the count,
 //! pushes a chunk to disk every second (a killed logger loses at most that), and on SIGINT or
-//! SIGTERM writes the summary and index.
+//! SIGTERM writes the summary and index. On a train it runs for months: `--rotate-mb`/`--rotate-s`
+//! start a new complete, indexed file, a restarted logger continues the numbering, and `--keep`
+//! bounds the disk it uses.
 
 use std::collections::BTreeMap;
-use std::path::Path;
+use std::path::{Path, PathBuf};
 use std::sync::atomic::Ordering;
 use std::time::{Duration, Instant};
 
 use super::mcapfile::McapOut;
+use super::rotation;
 use crate::publish::StateSubscriber;
 
 /// What a logging run did.
@@ -20,6 +23,10 @@ pub struct LogSummary {
     pub missed: u64,
     /// Daemon restarts seen.
     pub restarts: u64,
+    /// Files written (1 unless rotating).
+    pub files: u64,
+    /// Old files removed to stay within `keep`.
+    pub removed: u64,
 }
 
 /// Options of `rig log`.
@@ -35,6 +42,27 @@ pub struct LogOptions<'a> {
     pub duration: Option<Duration>,
     /// Stop after this many states.
     pub max_states: Option<u64>,
+    /// Start a new file after this many bytes.
+    pub rotate_bytes: Option<u64>,
+    /// Start a new file after this long.
+    pub rotate_every: Option<Duration>,
+    /// Keep at most this many files of the rotation (the oldest go first).
+    pub keep: Option<usize>,
+}
+
+impl LogOptions<'_> {
+    fn rotating(&self) -> bool {
+        self.rotate_bytes.is_some() || self.rotate_every.is_some()
+    }
+}
+
+/// The open file of a run and what went into it.
+struct OpenFile {
+    out: McapOut,
+    path: PathBuf,
+    index: usize,
+    opened: Instant,
+    written_before: u64,
 }
 
 /// Runs until SIGINT/SIGTERM, the duration or the count.
@@ -48,9 +76,6 @@ pub fn run(o: &LogOptions<'_>) -> anyhow::Result<LogSummary> {
         .unwrap_or(crate::state::STATE_SERVICE)
         .to_string();
     let mut sub = StateSubscriber::new(&service, "rig-log")?;
-    // Scripts start the daemon on this line: from here on no state is missed.
-    eprintln!("rig log: subscribed to {service}, writing {}", o.out.display());
-    let mut out = McapOut::create(o.out)?;
     let mut meta = BTreeMap::from([
         ("rig_version".to_string(), env!("CARGO_PKG_VERSION").to_string()),
         ("state_version".to_string(), crate::state::STATE_VERSION.to_string()),
@@ -65,15 +90,32 @@ pub fn run(o: &LogOptions<'_>) -> anyhow::Result<LogSummary> {
             meta.insert(format!("gains_{k}"), g.clone());
         }
     }
-    out.metadata("railrig.logger", meta)?;
+    let first = if o.rotating() { rotation::next_free(o.out) } else { 0 };
+    let mut file = open(o, &meta, first, 0)?;
+    // Scripts start the daemon on this line: from here on no state is missed.
+    eprintln!("rig log: subscribed to {service}, writing {}", file.path.display());
+    let mut summary = LogSummary { files: 1, ..Default::default() };
+    if let Some(keep) = o.keep {
+        summary.removed += rotation::prune(o.out, keep) as u64;
+    }
     let offset = super::wall_offset_ns();
     let start = Instant::now();
     let mut written = 0u64;
-    tracing::info!(out = %o.out.display(), service = o.service, "rig log started");
+    tracing::info!(out = %file.path.display(), service = o.service, "rig log started");
     let cap = o.max_states.unwrap_or(u64::MAX);
     while written < cap && !stop.load(Ordering::Relaxed) && o.duration.is_none_or(|d| start.elapsed() < d) {
-        let got = take(&mut sub, &mut out, offset, &mut written, cap)?;
-        out.flush_every(dbc::monotonic_ns(), 1_000_000_000)?;
+        let got = take(&mut sub, &mut file.out, offset, &mut written, cap)?;
+        file.out.flush_every(dbc::monotonic_ns(), 1_000_000_000)?;
+        if o.rotate_bytes.is_some_and(|b| file.out.bytes() >= b)
+            || o.rotate_every.is_some_and(|d| file.opened.elapsed() >= d)
+        {
+            let next = open(o, &meta, file.index + 1, written)?;
+            finish(std::mem::replace(&mut file, next), &sub, written)?;
+            summary.files += 1;
+            if let Some(keep) = o.keep {
+                summary.removed += rotation::prune(o.out, keep) as u64;
+            }
+        }
         if got == 0 {
             std::thread::sleep(Duration::from_micros(500));
         }
@@ -82,19 +124,39 @@ pub fn run(o: &LogOptions<'_>) -> anyhow::Result<LogSummary> {
     // file (the daemon's last states, taken even after its process is gone). At most one
     // buffer's worth, so a daemon still publishing cannot keep the logger from finishing.
     let queued = written.saturating_add(crate::publish::SUBSCRIBER_BUFFER as u64);
-    take(&mut sub, &mut out, offset, &mut written, cap.min(queued))?;
+    take(&mut sub, &mut file.out, offset, &mut written, cap.min(queued))?;
+    finish(file, &sub, written)?;
+    let (_, missed, restarts) = sub.counts();
+    Ok(LogSummary { written, missed, restarts, ..summary })
+}
+
+/// Creates file number `index` (the base name itself when not rotating) with the logger's metadata.
+fn open(o: &LogOptions<'_>, meta: &BTreeMap<String, String>, index: usize, written: u64) -> anyhow::Result<OpenFile> {
+    let path = rotation::numbered(o.out, index, o.rotating());
+    let mut out = McapOut::create(&path)?;
+    let mut meta = meta.clone();
+    meta.insert("file_started_unix_ns".into(), dbc::realtime_ns().to_string());
+    out.metadata("railrig.logger", meta)?;
+    Ok(OpenFile { out, path, index, opened: Instant::now(), written_before: written })
+}
+
+/// Records the counts (this file's states; the run's totals so far) and closes the file indexed.
+fn finish(f: OpenFile, sub: &StateSubscriber, written: u64) -> anyhow::Result<()> {
     let (received, missed, restarts) = sub.counts();
+    let mut out = f.out;
     out.metadata(
         "railrig.logger.counts",
         BTreeMap::from([
             ("received".to_string(), received.to_string()),
-            ("written".to_string(), written.to_string()),
+            ("written".to_string(), (written - f.written_before).to_string()),
+            ("written_total".to_string(), written.to_string()),
             ("missed".to_string(), missed.to_string()),
             ("daemon_restarts".to_string(), restarts.to_string()),
         ]),
     )?;
     out.finish()?;
-    Ok(LogSummary { written, missed, restarts })
+    tracing::info!(file = %f.path.display(), states = written - f.written_before, "recording closed");
+    Ok(())
 }
 
 /// Writes queued states until the queue is empty or `written` reaches `cap`; returns how many.

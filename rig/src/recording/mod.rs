@@ -6,6 +6,7 @@ pub mod log;
 pub mod mcapfile;
 pub mod record;
 pub mod replay;
+pub mod rotation;
 
 use std::path::Path;
 

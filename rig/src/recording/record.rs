@@ -11,6 +11,7 @@ use std::time::Duration;
 use dbc::{Bus, BusError};
 
 use super::mcapfile::{McapOut, Recorded};
+use super::rotation::numbered;
 use super::{Format, passes};
 
 /// Options of `rig record`.
@@ -52,15 +53,6 @@ pub struct RecordSummary {
 enum Sink {
     Mcap(Box<McapOut>),
     Candump(dbc::candump::CandumpWriter<BufWriter<std::fs::File>>, PathBuf),
-}
-
-fn numbered(base: &Path, k: usize, rotating: bool) -> PathBuf {
-    if !rotating {
-        return base.to_path_buf();
-    }
-    let stem = base.file_stem().map(|s| s.to_string_lossy().to_string()).unwrap_or_default();
-    let ext = base.extension().map(|e| format!(".{}", e.to_string_lossy())).unwrap_or_default();
-    base.with_file_name(format!("{stem}-{k:04}{ext}"))
 }
 
 impl Sink {
