@@ -2,7 +2,8 @@
 # The whole railrig test suite, from a fresh Debian machine: installs what it needs, then runs
 # formatting and lint checks, the Rust tests, and the cross-checks against tools nobody here
 # wrote (cantools, crcmod, python-can, CVXPY with Clarabel and SCS) in a pinned virtual environment of its own (.venv-test),
-# and the vcan suite on a real kernel CAN stack (inside a VM where this kernel has no CAN).
+# the vcan suite on a real kernel CAN stack (inside a VM where this kernel has no CAN), and the
+# README's deployment steps under systemd in a VM (tests/deploy).
 # Prints the time each part took. Exit status is non-zero if any part fails.
 set -euo pipefail
 cd "$(dirname "$0")/.."
@@ -75,3 +76,4 @@ part "cargo clippy -D warnings" cargo clippy --workspace --all-targets --quiet -
 part "cargo test (workspace)" cargo test --workspace
 part "interop (cantools, python-can)" interop
 part "vcan suite (kernel CAN, VM)" tests/vcan/run.sh
+part "deployment (systemd, VM)" tests/deploy/run.sh

@@ -26,6 +26,7 @@ enum Command {
     /// over the in-process bus, and the E2E check against every EN 50159 threat.
     ///
     /// Example: rig tour --bus socketcan:vcan0   (while `candump -L vcan0` watches)
+    #[cfg(feature = "tools")]
     Tour {
         /// Bus for the two parties: `mem:NAME` (default: a private in-process bus) or
         /// `socketcan:IFACE`.
@@ -93,6 +94,7 @@ enum Command {
     /// one protected message at planned positions. Prints one line per threat applied.
     ///
     /// Example: rig inject --from socketcan:vcan1 --to socketcan:vcan0 --plan repetition@1500,corruption*5@4000
+    #[cfg(feature = "tools")]
     Inject {
         /// Bus of the stream's sender (e.g. the plant emulator's).
         #[arg(long)]
@@ -200,6 +202,7 @@ enum Command {
     /// the same track seed; an MCAP per run, a report (Markdown, SVG, JSON), and the table.
     ///
     /// Example: rig sim --duration 120 --track high --controllers passive,nonfragile_hinf
+    #[cfg(feature = "study")]
     Sim {
         /// Controllers, comma-separated.
         #[arg(long, default_value = "passive,skyhook_on_off,skyhook_continuous,hinf,nonfragile_hinf", value_delimiter = ',', value_parser = rig::sim::parse_controller)]
@@ -256,6 +259,7 @@ enum Command {
     /// zeros with and without gain perturbation.
     ///
     /// Example: rig report sim-out/*.mcap --out sim-out
+    #[cfg(feature = "study")]
     Report {
         /// Runs (MCAP files written by rig sim).
         #[arg(required = true)]
@@ -292,7 +296,10 @@ enum Command {
 fn main() -> ExitCode {
     let cli = Cli::parse();
     // The study prints its table; the in-process daemons' mode changes would drown it.
+    #[cfg(feature = "study")]
     let default_filter = if matches!(cli.command, Command::Sim { .. }) { "error" } else { "info" };
+    #[cfg(not(feature = "study"))]
+    let default_filter = "info";
     tracing_subscriber::fmt()
         .with_writer(std::io::stderr)
         // Colour only for a terminal: journald and log files get plain text.
@@ -312,6 +319,7 @@ fn main() -> ExitCode {
         {
             ExitCode::SUCCESS
         }
+        #[cfg(feature = "study")]
         Err(e) if e.is::<UnstableRunning>() => {
             eprintln!("rig: {e}");
             ExitCode::from(plant_emulator::hunting::EXIT_UNSTABLE)
@@ -328,11 +336,13 @@ fn main() -> ExitCode {
     }
 }
 
+#[cfg(feature = "study")]
 /// `rig sim`: runs whose vehicle hunted (EN 14363 criteria or sustained flange contact).
 #[derive(Debug, thiserror::Error)]
 #[error("unstable running in the runs of {0} (report written; see the running-stability lines above)")]
 struct UnstableRunning(String);
 
+#[cfg(feature = "study")]
 fn parse_plant(s: &str) -> Result<plant_emulator::BodyModel, String> {
     match s {
         "full" | "17-dof" => Ok(plant_emulator::BodyModel::Full),
@@ -341,6 +351,7 @@ fn parse_plant(s: &str) -> Result<plant_emulator::BodyModel, String> {
     }
 }
 
+#[cfg(feature = "study")]
 fn parse_actuator(s: &str) -> Result<plant_emulator::vehicle::ActuatorKind, String> {
     plant_emulator::vehicle::ActuatorKind::parse(s)
         .ok_or_else(|| format!("unknown actuator {s:?} (semi-active, active or ideal)"))
@@ -375,6 +386,7 @@ fn run(cli: Cli) -> anyhow::Result<()> {
             }
             Ok(())
         }
+        #[cfg(feature = "tools")]
         Command::Tour { bus } => {
             let rt = tokio::runtime::Builder::new_current_thread().enable_all().build()?;
             let out = rt.block_on(async {
@@ -442,6 +454,7 @@ fn run(cli: Cli) -> anyhow::Result<()> {
             );
             Ok(())
         }
+        #[cfg(feature = "tools")]
         Command::Inject { from, to, message, plan, delay_ms, duration_s } => {
             let target =
                 dbc::message_by_name(&message).ok_or_else(|| anyhow::anyhow!("--message {message}: not in the DBC"))?;
@@ -528,6 +541,7 @@ fn run(cli: Cli) -> anyhow::Result<()> {
             Ok(())
         }
         Command::Decode { file } => rig::recording::convert::decode(&file),
+        #[cfg(feature = "study")]
         Command::Sim {
             controllers,
             speed,
@@ -655,6 +669,7 @@ fn run(cli: Cli) -> anyhow::Result<()> {
             }
             Ok(())
         }
+        #[cfg(feature = "study")]
         Command::Report { files, out, delta, gains } => {
             let loaded = rig::report::build(&files, &gains, delta)?;
             rig::report::write(&loaded, &out, &rerun_command())?;
@@ -666,6 +681,7 @@ fn run(cli: Cli) -> anyhow::Result<()> {
 }
 
 /// The command that reproduces this report, for its header.
+#[cfg(feature = "study")]
 fn rerun_command() -> String {
     format!("cargo run --release -p rig -- {}", std::env::args().skip(1).collect::<Vec<_>>().join(" "))
 }

@@ -15,6 +15,7 @@ CACHE=$ROOT/.cache/vcan
 CASES_DIR=$ROOT/tests/vcan/cases
 mkdir -p "$CACHE"
 . "$ROOT/scripts/apt.sh"
+. "$ROOT/tests/vcan/kernel.sh"
 
 if [ $# -gt 0 ]; then CASES=("$@"); else
   CASES=(); for f in "$CASES_DIR"/*.sh; do CASES+=("$(basename "$f" .sh)"); done
@@ -41,28 +42,13 @@ setup_vm() {
   apt_ensure qemu-system-x86_64 qemu-system-x86
   apt_ensure modprobe kmod
   apt_ensure busybox busybox-static
-  # The kernel package that linux-image-amd64 depends on today, unpacked into the cache (not
-  # installed), its modules made visible to the guest under /lib/modules.
-  if [ -z "${KPKG:-}" ]; then
-    [ -n "${APT_UPDATED:-}" ] || { apt_get update -qq; APT_UPDATED=1; }
-    KPKG=$(apt-cache depends linux-image-amd64 | awk '/Depends: linux-image-[0-9]/ {print $2; exit}')
-  fi
-  [ -n "$KPKG" ] || { log "cannot find the kernel package behind linux-image-amd64"; exit 1; }
-  KVER=${KPKG#linux-image-}
-  local kroot=$CACHE/$KVER
-  if [ ! -f "$kroot/boot/vmlinuz-$KVER" ]; then
-    log "fetching $KPKG"
-    rm -rf "$kroot" && mkdir -p "$kroot"
-    (cd "$CACHE" && rm -f "${KPKG}"_*.deb && apt_get download -qq "$KPKG" 2>/dev/null)
-    dpkg -x "$CACHE/${KPKG}"_*.deb "$kroot"
-  fi
+  fetch_kernel
   if [ ! -f "/lib/modules/$KVER/modules.dep" ]; then
     mkdir -p /lib/modules
     rm -rf "/lib/modules/$KVER"
-    cp -a "$kroot/lib/modules/$KVER" /lib/modules/
+    cp -a "$KROOT/lib/modules/$KVER" /lib/modules/
     depmod "$KVER"
   fi
-  VMLINUZ=$kroot/boot/vmlinuz-$KVER
   if [ ! -x "$CACHE/vng/bin/vng" ]; then
     log "installing virtme-ng"
     python3 -m venv "$CACHE/vng"

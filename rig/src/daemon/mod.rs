@@ -59,7 +59,8 @@ pub fn apply_realtime(rt: &config::Realtime) -> String {
 }
 
 /// systemd notification: READY at start, WATCHDOG=1 at 10 Hz from the loop (so a stalled loop
-/// gets the unit restarted), STOPPING at exit. Silent when not run by systemd.
+/// gets the unit restarted), the supervision mode as STATUS (`systemctl status rig` shows it),
+/// STOPPING at exit. Silent when not run by systemd.
 #[derive(Debug, Default)]
 pub struct Systemd {
     watchdog: bool,
@@ -73,7 +74,10 @@ impl Systemd {
     }
     /// Tells systemd the daemon is ready.
     pub fn ready(&self) {
-        let _ = sd_notify::notify(false, &[sd_notify::NotifyState::Ready]);
+        let _ = sd_notify::notify(
+            false,
+            &[sd_notify::NotifyState::Ready, sd_notify::NotifyState::Status(status_text(dbc::RigMode::Startup))],
+        );
     }
     /// Tells systemd the daemon is stopping.
     pub fn stopping(&self) {
@@ -86,6 +90,19 @@ impl run::Hooks for Systemd {
         if self.watchdog {
             let _ = sd_notify::notify(false, &[sd_notify::NotifyState::Watchdog]);
         }
+    }
+    fn mode_changed(&mut self, to: dbc::RigMode) {
+        let _ = sd_notify::notify(false, &[sd_notify::NotifyState::Status(status_text(to))]);
+    }
+}
+
+/// The unit's status line per mode (static: nothing is formatted in the loop).
+fn status_text(mode: dbc::RigMode) -> &'static str {
+    match mode {
+        dbc::RigMode::Startup => "mode Startup (waiting for sensors)",
+        dbc::RigMode::Passive => "mode Passive (warming up or recovering)",
+        dbc::RigMode::Active => "mode Active (controlling)",
+        dbc::RigMode::FailSafe => "mode FailSafe (passive-equivalent command; see the journal for the cause)",
     }
 }
 

@@ -20,6 +20,8 @@ use crate::state::fault;
 pub trait Hooks {
     /// Called at 10 Hz while the loop is alive (status frames sent).
     fn alive(&mut self) {}
+    /// Called off the latency path when the supervision mode changes.
+    fn mode_changed(&mut self, _to: dbc::RigMode) {}
 }
 
 /// No hooks.
@@ -113,6 +115,7 @@ impl<B: Bus, S: StateSink, H: Hooks> Loop<'_, B, S, H> {
         if let Some(t) = transition {
             fault::describe(t.cause, &mut self.describe);
             let cycle = self.core.counters().cycles;
+            self.hooks.mode_changed(t.to);
             if t.to == dbc::RigMode::FailSafe {
                 tracing::warn!(cycle, from = t.from.name(), to = t.to.name(), cause = %self.describe, "mode change");
             } else {
