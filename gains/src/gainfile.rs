@@ -83,6 +83,14 @@ pub enum GainFileError {
         /// Largest real part.
         max_real: f64,
     },
+    /// The stored certificate does not hold for the stored gain and model.
+    #[error("{path}: the certificate does not hold: {reason} (re-design it, or check it with `gains check`)")]
+    Certificate {
+        /// File path.
+        path: String,
+        /// What was measured against what the file claims.
+        reason: String,
+    },
     /// Designed for other vehicle parameters.
     #[error(
         "{path}: vehicle fingerprint {found} does not match {expected} (the gain was designed for another vehicle, or for the other actuator setting: semi-active and active designs keep different passive damping)"
@@ -333,6 +341,52 @@ pub struct LoadedGains {
     pub E: Option<DMatrix<f64>>,
     /// The file as stored.
     pub file: GainFile,
+}
+
+/// What [`LoadedGains::reverify`] measured.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Reverified {
+    /// The closed loop's H∞ norm (Hamiltonian), recomputed from the stored K and model.
+    pub hinf_norm: f64,
+    /// The frequency sweep's maximum, the independent check of that norm.
+    pub sweep_norm: f64,
+}
+
+impl LoadedGains {
+    /// Re-verifies the certificate from the stored gain and model, without the LMIs, as `gains
+    /// check` does: the closed loop's H∞ norm by the Hamiltonian method must be below the
+    /// certified γ, a 200-point frequency sweep (which shares nothing with it but σ_max(G(jω)))
+    /// must not find more, and the norm must be the one `[verification]` recorded when the file
+    /// was written (relative 1e-6) — so a gain or model edited after the design (K × 1000, a
+    /// changed row) is refused at load even where it would still be stable. For a scheduled
+    /// file the θ = 1 loop is checked here; its frozen loops are `gains check`'s.
+    pub fn reverify(&self, path: &str) -> Result<Reverified, GainFileError> {
+        let bad = |reason: String| GainFileError::Certificate { path: path.into(), reason };
+        let (a, b, c, d) = self.model.closed_loop(&self.K);
+        let norm = analysis::hinf_norm(&a, &b, &c, &d)
+            .ok_or_else(|| bad("the closed loop's H-inf norm cannot be computed (unstable or singular)".into()))?;
+        if !(norm.value <= self.gamma * (1.0 + 1e-9)) {
+            return Err(bad(format!(
+                "its H-inf norm is {:.6}, above the certified gamma {:.6}",
+                norm.value, self.gamma
+            )));
+        }
+        let sweep = analysis::sweep_norm(&a, &b, &c, &d, 200);
+        if !(sweep.value <= norm.value * (1.0 + 1e-6)) {
+            return Err(bad(format!(
+                "a frequency sweep finds {:.6} at {:.3} rad/s, above the Hamiltonian norm {:.6}",
+                sweep.value, sweep.peak_radps, norm.value
+            )));
+        }
+        let recorded = self.file.verification.hinf_norm;
+        if !((norm.value - recorded).abs() <= 1e-6 * recorded.abs().max(norm.value)) {
+            return Err(bad(format!(
+                "its loop's H-inf norm is {:.6}, the file recorded {recorded:.6} when it was verified: K or the model was changed after the design",
+                norm.value
+            )));
+        }
+        Ok(Reverified { hinf_norm: norm.value, sweep_norm: sweep.value })
+    }
 }
 
 impl GainFile {

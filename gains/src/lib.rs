@@ -38,7 +38,7 @@ pub mod synth;
 pub mod weighting;
 
 pub use class::{ControllerKind, PerturbationClass};
-pub use gainfile::{GainFile, GainFileError};
+pub use gainfile::{GainFile, GainFileError, LoadedGains, Reverified};
 pub use model::{DesignModel, Subsystem, Weights};
 pub use params::DesignParams;
 #[cfg(feature = "synthesis")]

@@ -87,6 +87,9 @@ fn checked_in_gain_files_are_valid_and_reproducible() {
             let path = root().join(folder).join(name);
             let checked_in = GainFile::load(&path, Some(&fp)).unwrap_or_else(|e| panic!("{e}"));
             assert_eq!((checked_in.kind, checked_in.model.subsystem), (kind, subsystem));
+            // What the daemon checks at load: the certificate, recomputed without the LMIs.
+            let r = checked_in.reverify(&path.display().to_string()).unwrap_or_else(|e| panic!("{e}"));
+            assert!(r.hinf_norm <= checked_in.gamma && r.sweep_norm <= r.hinf_norm * (1.0 + 1e-6), "{name}: {r:?}");
             assert_eq!(checked_in.file.vehicle.setting, setting.name());
             let fresh = GainFile::load(&dir.join(name), Some(&fp)).unwrap();
             let rel = (&fresh.K - &checked_in.K).amax() / checked_in.K.amax();

@@ -592,7 +592,12 @@ impl DaemonConfig {
                         value: "(missing)".into(),
                         reason: "an H-inf controller needs both gain files".into(),
                     })?;
-                    gains::GainFile::load(&p, Some(&fingerprint)).map_err(|e| file_err(field, &p, e.to_string()))
+                    // The certificate is re-verified, not trusted: a gain edited after its design
+                    // is refused here, not found by the gain-fault bound at run time.
+                    let g = gains::GainFile::load(&p, Some(&fingerprint))
+                        .map_err(|e| file_err(field, &p, e.to_string()))?;
+                    g.reverify(&p.display().to_string()).map_err(|e| file_err(field, &p, e.to_string()))?;
+                    Ok(g)
                 };
                 let gy = load("control.gains_yaw", &c.gains_yaw)?;
                 let gl = load("control.gains_lateral", &c.gains_lateral)?;
@@ -705,6 +710,37 @@ mod tests {
         assert!(matches!(&e, Err(ConfigError::Parse { message, .. }) if message.contains("not section.field")));
         let e = DaemonConfig::load_with(&default_toml(), &[("bus.nonsense", 1.into())]);
         assert!(matches!(e, Err(ConfigError::Parse { .. })), "unknown fields stay refused");
+    }
+
+    /// A gain file edited after its design is refused at load by its re-verified certificate,
+    /// also where the edited gain still stabilises the loop (K × 1000 was accepted before and
+    /// left to the run-time gain-fault bound); the checked-in file itself passes.
+    #[test]
+    fn a_gain_edited_after_its_design_is_refused() {
+        let src = Path::new(env!("CARGO_MANIFEST_DIR")).join("../gains/default/nonfragile_yaw.toml");
+        let dir = std::env::temp_dir().join(format!("railrig-reverify-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap_or_else(|e| panic!("{e}"));
+        let text = std::fs::read_to_string(&src).unwrap_or_else(|e| panic!("{e}"));
+        let ok = DaemonConfig::load_with(&default_toml(), &[("control.gains_yaw", src.display().to_string().into())]);
+        assert!(ok.is_ok(), "{:?}", ok.err());
+        for scale in [1000.0, 1.001] {
+            let mut v: toml::Table = toml::from_str(&text).unwrap_or_else(|e| panic!("{e}"));
+            let k = v.get_mut("K").and_then(|k| k.as_array_mut()).and_then(|r| r[0].as_array_mut());
+            for x in k.unwrap_or_else(|| panic!("no K")) {
+                *x = (x.as_float().unwrap_or_else(|| panic!("K entry")) * scale).into();
+            }
+            let edited = dir.join(format!("yaw_x{scale}.toml"));
+            std::fs::write(&edited, toml::to_string(&v).unwrap_or_else(|e| panic!("{e}")))
+                .unwrap_or_else(|e| panic!("{e}"));
+            let e =
+                DaemonConfig::load_with(&default_toml(), &[("control.gains_yaw", edited.display().to_string().into())])
+                    .map(|_| ())
+                    .unwrap_err()
+                    .to_string();
+            println!("K x {scale}: {e}");
+            assert!(e.contains("control.gains_yaw") && e.contains("the certificate does not hold"), "K x {scale}: {e}");
+        }
+        let _ = std::fs::remove_dir_all(&dir);
     }
 
     /// Every setting issue 16 found accepted although it disarms a safeguard is refused at load
