@@ -362,24 +362,26 @@ impl LoadedGains {
     /// file the θ = 1 loop is checked here; its frozen loops are `gains check`'s.
     pub fn reverify(&self, path: &str) -> Result<Reverified, GainFileError> {
         let bad = |reason: String| GainFileError::Certificate { path: path.into(), reason };
+        // False for NaN: a figure that is not a number never passes.
+        let within = |x: f64, bound: f64| x <= bound;
         let (a, b, c, d) = self.model.closed_loop(&self.K);
         let norm = analysis::hinf_norm(&a, &b, &c, &d)
             .ok_or_else(|| bad("the closed loop's H-inf norm cannot be computed (unstable or singular)".into()))?;
-        if !(norm.value <= self.gamma * (1.0 + 1e-9)) {
+        if !within(norm.value, self.gamma * (1.0 + 1e-9)) {
             return Err(bad(format!(
                 "its H-inf norm is {:.6}, above the certified gamma {:.6}",
                 norm.value, self.gamma
             )));
         }
         let sweep = analysis::sweep_norm(&a, &b, &c, &d, 200);
-        if !(sweep.value <= norm.value * (1.0 + 1e-6)) {
+        if !within(sweep.value, norm.value * (1.0 + 1e-6)) {
             return Err(bad(format!(
                 "a frequency sweep finds {:.6} at {:.3} rad/s, above the Hamiltonian norm {:.6}",
                 sweep.value, sweep.peak_radps, norm.value
             )));
         }
         let recorded = self.file.verification.hinf_norm;
-        if !((norm.value - recorded).abs() <= 1e-6 * recorded.abs().max(norm.value)) {
+        if !within((norm.value - recorded).abs(), 1e-6 * recorded.abs().max(norm.value)) {
             return Err(bad(format!(
                 "its loop's H-inf norm is {:.6}, the file recorded {recorded:.6} when it was verified: K or the model was changed after the design",
                 norm.value
