@@ -26,7 +26,6 @@ need() { # need CMD PACKAGE...
 need qemu-system-x86_64 qemu-system-x86
 need debootstrap debootstrap
 need mke2fs e2fsprogs
-need candump can-utils
 fetch_kernel
 
 # --- the root filesystem (cached by its recipe) ------------------------------------------------
