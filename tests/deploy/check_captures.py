@@ -55,6 +55,26 @@ for path in files:
 print(f"  rig-log.service (official mcap reader): {len(files)} file(s), {total} RigStates, every file finished and indexed")
 assert total > 1000, total
 
+# The watchdog restart from the journal's monotonic stamps (systemd's own account of it).
+stamps = {}
+for line in open(os.path.join(results, "journal-rig.txt")):
+    m = re.match(r"\[\s*([0-9.]+)\]", line)
+    if not m:
+        continue
+    t = float(m.group(1))
+    for key, pat in [("sigstop", "SIGSTOP to the daemon"), ("timeout", "Watchdog timeout"),
+                     ("killed", "Main process exited, code=killed"), ("scheduled", "Scheduled restart job")]:
+        if pat in line and key not in stamps:
+            stamps[key] = t
+    if "sigstop" in stamps and "scheduled" in stamps and "ready" not in stamps and "Started rig.service" in line:
+        stamps["ready"] = t
+missing = [k for k in ("sigstop", "timeout", "killed", "scheduled", "ready") if k not in stamps]
+assert not missing, f"the journal lacks {missing}"
+s0 = stamps["sigstop"]
+print(f"  watchdog restart (journal, monotonic): SIGSTOP -> watchdog timeout {stamps['timeout'] - s0:.2f} s "
+      f"(WatchdogSec 2 s after the last ping) -> killed (SIGABRT) {stamps['killed'] - s0:.2f} s -> restart scheduled "
+      f"{stamps['scheduled'] - s0:.2f} s (RestartSec 1 s) -> READY again {stamps['ready'] - s0:.2f} s (TCG VM)")
+
 emu = open(os.path.join(results, "emulator-summary.txt")).read()
 m = re.search(r"fail-safe ticks (\d+)", emu)
 assert m and int(m.group(1)) > 0, f"the emulated dampers never held the fail-safe current: {emu[:400]}"

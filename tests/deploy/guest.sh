@@ -99,6 +99,7 @@ wait_for 30 active || true
 old=$(prop rig MainPID)
 restarts=$(prop rig NRestarts)
 t0=$(date +%s%N)
+logger -t deploy-test "SIGSTOP to the daemon, pid $old"
 kill -STOP "$old"
 restarted() { local p; p=$(prop rig MainPID); [ "$p" != 0 ] && [ "$p" != "$old" ] && [ "$(systemctl is-active rig)" = active ]; }
 wait_for 30 restarted || fail "systemd did not restart the stopped daemon within 30 s"
@@ -116,5 +117,5 @@ journalctl -b -u rig-log --no-pager -o cat | tail -n 3 | sed 's/^/  rig-log: /'
 systemd-analyze security rig.service --no-pager > "$R/security-rig.txt" 2>&1
 systemd-analyze security rig-log.service --no-pager > "$R/security-rig-log.txt" 2>&1
 figure "systemd-analyze security: rig.service $(grep -o 'Overall exposure level.*' "$R/security-rig.txt" | sed 's/.*: //'), rig-log.service $(grep -o 'Overall exposure level.*' "$R/security-rig-log.txt" | sed 's/.*: //')"
-journalctl -b -u rig --no-pager -o short-monotonic > "$R/journal-rig.txt"
+journalctl -b -u rig -t deploy-test --no-pager -o short-monotonic > "$R/journal-rig.txt"
 finish 0
