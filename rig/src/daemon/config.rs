@@ -644,6 +644,28 @@ impl DaemonConfig {
                 "current limits must lie within the damper table",
             ));
         }
+        // The damper drivers' own range (the vehicle file's [mr_damper]): a limit outside it
+        // is a command the driver clips, so the law would not get what the daemon believes.
+        if a.kind.setting() == gains::params::Setting::SemiActive
+            && let Some((dmin, dmax)) = vehicle_damper_range(&vehicle)
+        {
+            for (field, v) in [("limits.min_current_a", l.min_current_a), ("limits.max_current_a", l.max_current_a)] {
+                if v < dmin - 1e-9 || v > dmax + 1e-9 {
+                    return Err(ConfigError::Value {
+                        path: path.into(),
+                        field,
+                        value: short(v),
+                        reason: format!(
+                            "must lie within the vehicle's damper range [{}, {}] A ([mr_damper] of {})",
+                            short(dmin),
+                            short(dmax),
+                            vehicle.display()
+                        )
+                        .into(),
+                    });
+                }
+            }
+        }
         Ok(Self {
             path: path.into(),
             bus: f.bus.spec.clone(),
@@ -678,6 +700,15 @@ impl DaemonConfig {
 pub fn dbc_force_range() -> (f64, f64) {
     use dbc::messages::ActuatorCommand as C;
     (C::FORCE_FRONT_N_MIN.max(C::FORCE_REAR_N_MIN), C::FORCE_FRONT_N_MAX.min(C::FORCE_REAR_N_MAX))
+}
+
+/// `[mr_damper] min_current_a, max_current_a` of a vehicle file, if it states both (the
+/// emulator's built-in range applies otherwise, which the DBC range already bounds).
+fn vehicle_damper_range(vehicle: &Path) -> Option<(f64, f64)> {
+    let t: toml::Table = toml::from_str(&std::fs::read_to_string(vehicle).ok()?).ok()?;
+    let d = t.get("mr_damper")?;
+    let get = |k: &str| d.get(k).and_then(|v| v.as_float().or_else(|| v.as_integer().map(|i| i as f64)));
+    Some((get("min_current_a")?, get("max_current_a")?))
 }
 
 /// The range both damper current signals of `DamperCommand` allow, from the generated codec.
@@ -741,6 +772,30 @@ mod tests {
             assert!(e.contains("control.gains_yaw") && e.contains("the certificate does not hold"), "K x {scale}: {e}");
         }
         let _ = std::fs::remove_dir_all(&dir);
+    }
+
+    /// The config's current limits must lie within the damper drivers' range in the vehicle file.
+    #[test]
+    fn current_limits_outside_the_vehicles_damper_range_are_refused() {
+        let src = Path::new(env!("CARGO_MANIFEST_DIR")).join("../plant-emulator/vehicles/default.toml");
+        let text = std::fs::read_to_string(&src).unwrap_or_else(|e| panic!("{e}"));
+        assert!(text.contains("\nmax_current_a = 2.0"), "the default vehicle's damper range changed");
+        let narrow = std::env::temp_dir().join(format!("railrig-vehicle-{}.toml", std::process::id()));
+        std::fs::write(&narrow, text.replace("\nmax_current_a = 2.0", "\nmax_current_a = 1.5"))
+            .unwrap_or_else(|e| panic!("{e}"));
+        let e = DaemonConfig::load_with(&default_toml(), &[("control.vehicle", narrow.display().to_string().into())])
+            .map(|_| ())
+            .unwrap_err()
+            .to_string();
+        println!("{e}");
+        assert!(e.contains("limits.max_current_a") && e.contains("damper range [0, 1.5] A"), "{e}");
+        let ok = DaemonConfig::load_with(
+            &default_toml(),
+            &[("control.vehicle", narrow.display().to_string().into()), ("limits.max_current_a", 1.5.into())],
+        );
+        let _ = std::fs::remove_file(&narrow);
+        // The gain files' fingerprint does not cover the damper's current range: only the limit fails.
+        assert!(ok.is_ok(), "{:?}", ok.err());
     }
 
     /// Every setting issue 16 found accepted although it disarms a safeguard is refused at load
