@@ -117,5 +117,7 @@ journalctl -b -u rig-log --no-pager -o cat | tail -n 3 | sed 's/^/  rig-log: /'
 systemd-analyze security rig.service --no-pager > "$R/security-rig.txt" 2>&1
 systemd-analyze security rig-log.service --no-pager > "$R/security-rig-log.txt" 2>&1
 figure "systemd-analyze security: rig.service $(grep -o 'Overall exposure level.*' "$R/security-rig.txt" | sed 's/.*: //'), rig-log.service $(grep -o 'Overall exposure level.*' "$R/security-rig-log.txt" | sed 's/.*: //')"
-journalctl -b -u rig -t deploy-test --no-pager -o short-monotonic > "$R/journal-rig.txt"
+# The unit's journal and the test's markers, in one time order (monotonic stamps, fixed width).
+{ journalctl -b -u rig --no-pager -o short-monotonic; journalctl -b -t deploy-test --no-pager -o short-monotonic; } |
+  grep '^\[' | sort -s > "$R/journal-rig.txt"
 finish 0
