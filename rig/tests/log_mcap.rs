@@ -156,12 +156,17 @@ fn a_rotated_log_is_complete_across_files_restarts_and_its_budget() {
         v.sort();
         v
     };
+    // One logger run: `n` states from cycle `first` at 2 kHz; its summary line.
+    let mut run = |args: &[&str], first: u64, n: u64| {
+        let (mut child, mut err) = logger(&service, &out, args);
+        publish(&mut p, first, n, 2000.0);
+        let mut log = String::new();
+        err.read_to_string(&mut log).unwrap();
+        assert!(child.wait().unwrap().success(), "{log}");
+        log
+    };
     // 1 s files: 12 000 states at 2 kHz make about six.
-    let (mut child, mut err) = logger(&service, &out, &["--rotate-s", "1", "--count", "12000"]);
-    publish(&mut p, 0, 12_000, 2000.0);
-    let mut log = String::new();
-    err.read_to_string(&mut log).unwrap();
-    assert!(child.wait().unwrap().success(), "{log}");
+    let log = run(&["--rotate-s", "1", "--count", "12000"], 0, 12_000);
     let first_run = files(&d);
     println!("first run: {first_run:?}; {}", log.trim());
     assert!(first_run.len() >= 4, "{first_run:?}");
@@ -176,11 +181,7 @@ fn a_rotated_log_is_complete_across_files_restarts_and_its_budget() {
     }
     assert_eq!(cycles, (0..12_000).collect::<Vec<u64>>(), "every state once, in order, across the files");
     // A restart continues the numbering; with --keep 2 only the newest two files remain.
-    let (mut child, mut err) = logger(&service, &out, &["--rotate-s", "1", "--keep", "2", "--count", "6000"]);
-    publish(&mut p, 12_000, 6000, 2000.0);
-    let mut log = String::new();
-    err.read_to_string(&mut log).unwrap();
-    assert!(child.wait().unwrap().success(), "{log}");
+    let log = run(&["--rotate-s", "1", "--keep", "2", "--count", "6000"], 12_000, 6000);
     let second_run = files(&d);
     println!("second run (--keep 2): {second_run:?}; {}", log.trim());
     assert_eq!(second_run.len(), 2, "{second_run:?}");
