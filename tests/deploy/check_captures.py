@@ -62,11 +62,16 @@ for line in open(os.path.join(results, "journal-rig.txt")):
     if not m:
         continue
     t = float(m.group(1))
-    for key, pat in [("sigstop", "SIGSTOP to the daemon"), ("timeout", "Watchdog timeout"),
-                     ("killed", "Main process exited, code=killed"), ("scheduled", "Scheduled restart job")]:
+    if "SIGSTOP to the daemon" in line:
+        stamps = {"sigstop": t}  # the last attempt's marker; what follows it is its account
+        continue
+    if "sigstop" not in stamps:
+        continue
+    for key, pat in [("timeout", "Watchdog timeout"), ("killed", "Main process exited, code=killed"),
+                     ("scheduled", "Scheduled restart job")]:
         if pat in line and key not in stamps:
             stamps[key] = t
-    if "sigstop" in stamps and "scheduled" in stamps and "ready" not in stamps and "Started rig.service" in line:
+    if "scheduled" in stamps and "ready" not in stamps and "Started rig.service" in line:
         stamps["ready"] = t
 missing = [k for k in ("sigstop", "timeout", "killed", "scheduled", "ready") if k not in stamps]
 assert not missing, f"the journal lacks {missing}"

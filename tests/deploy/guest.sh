@@ -14,6 +14,7 @@ finish() { echo "$1" > "$R/deploy.rc"; sync; systemctl poweroff --no-block; exit
 fail() { echo "FAILED: $*"; journalctl -b --no-pager -u rig -u rig-log -u systemd-networkd | tail -n 60; finish 1; }
 figure() { echo "FIGURE $*"; }
 prop() { systemctl show "$1" -p "$2" --value; }
+is_active_rig() { [ "$(systemctl is-active rig)" = active ] && [ "$(prop rig MainPID)" != 0 ]; }
 wait_for() { # wait_for SECONDS COMMAND...: by the clock (a check can take a second in the VM)
   local end=$((SECONDS + $1)); shift
   while [ $SECONDS -lt $end ]; do "$@" && return 0; sleep 0.2; done
@@ -96,15 +97,23 @@ kill "$dump"; wait "$dump" 2>/dev/null
 # Watchdog: a stopped loop (SIGSTOP) is killed and restarted by systemd.
 timeout 120 systemctl start rig || fail "rig did not start again within 120 s"
 wait_for 30 active || true
-old=$(prop rig MainPID)
-restarts=$(prop rig NRestarts)
-t0=$(date +%s%N)
-logger -t deploy-test "SIGSTOP to the daemon, pid $old"
-kill -STOP "$old"
+# The SIGSTOP must reach a running daemon: on a loaded host the VM can stall the daemon past its
+# watchdog on its own, and then the pid read a moment ago is gone; take the new one and retry.
+stopped=""
+for attempt in 1 2 3; do
+  wait_for 60 is_active_rig || fail "rig is not active before the SIGSTOP"
+  old=$(prop rig MainPID)
+  restarts=$(prop rig NRestarts)
+  t0=$(date +%s%N)
+  logger -t deploy-test "SIGSTOP to the daemon, pid $old (attempt $attempt)"
+  if kill -STOP "$old" 2>/dev/null; then stopped=$old; break; fi
+  echo "attempt $attempt: pid $old was gone before the SIGSTOP (restarts so far $restarts)"
+done
+[ -n "$stopped" ] || fail "could not SIGSTOP a running daemon in 3 attempts"
 restarted() { local p; p=$(prop rig MainPID); [ "$p" != 0 ] && [ "$p" != "$old" ] && [ "$(systemctl is-active rig)" = active ]; }
 wait_for 30 restarted || fail "systemd did not restart the stopped daemon within 30 s"
 t1=$(date +%s%N)
-figure "kill -STOP of the daemon: restarted by the watchdog in $(( (t1 - t0) / 1000000 )) ms (WatchdogSec 2 s + RestartSec 1 s + start), NRestarts $restarts -> $(prop rig NRestarts), result '$(journalctl -b -u rig --no-pager -o cat | grep -m1 -i 'watchdog' | cut -c1-100)'"
+figure "kill -STOP of the daemon: restarted by the watchdog in $(( (t1 - t0) / 1000000 )) ms (WatchdogSec 2 s + RestartSec 1 s + start), NRestarts $restarts -> $(prop rig NRestarts), result '$(journalctl -b -u rig --no-pager -o cat | grep -i 'watchdog' | tail -n 1 | cut -c1-100)'"
 wait "$emu" || true
 cp "$R/emulator.txt" "$R/emulator-summary.txt"
 sed 's/^/FIGURE emulator: /' "$R/emulator.txt" | grep -E "fail-safe|timeout|frames" || true
