@@ -293,10 +293,14 @@ fn bad_gain_files_are_refused_at_start() {
 
 /// The runtime itself (not the hand-driven core): emulator and daemon over the in-process bus
 /// with a relay between them that drops every sensor frame for a while. The daemon's timer
-/// must command fail-safe, keep commanding it, and recover.
+/// must command fail-safe, keep commanding it, and recover. The timer runs on the wall clock:
+/// with the default 3-cycle timeout a busy machine's scheduling gaps (> 3 ms) tripped it before
+/// the silence and kept it from recovering (seen in CI under load), so the timeout here is
+/// 100 cycles (100 ms) and the silence 200 sensor ticks (at least 1 s: the lockstep emulator
+/// waits 5 ms per tick for a command that does not come).
 #[test]
 fn runtime_timer_commands_failsafe_when_the_bus_goes_silent() {
-    let c = cfg(&[]);
+    let c = cfg(&[("supervision.sensor_timeout_cycles", toml::Value::from(100))]);
     let mut core = rig::daemon::controller(&c).unwrap();
     let v = Vehicle::default_vehicle();
     let plant = PlantConfig::new(v, TrackKind::parse("low").unwrap(), 5, 1.5, LateralDampers::SemiActive);
@@ -329,7 +333,7 @@ fn runtime_timer_commands_failsafe_when_the_bus_goes_silent() {
                         if tf.frame.id() == SensorFront::ID { sensor_frames += 1; }
                         let tick = sensor_frames;
                         let sensor = tf.frame.id() == SensorFront::ID || tf.frame.id() == dbc::SensorRear::ID;
-                        if !(sensor && (500..600).contains(&tick)) {
+                        if !(sensor && (500..700).contains(&tick)) {
                             relay_d.send(&tf.frame).await.unwrap();
                         }
                     }
