@@ -77,7 +77,7 @@ missing = [k for k in ("sigstop", "timeout", "killed", "scheduled", "ready") if 
 assert not missing, f"the journal lacks {missing}"
 s0 = stamps["sigstop"]
 print(f"  watchdog restart (journal, monotonic): SIGSTOP -> watchdog timeout {stamps['timeout'] - s0:.2f} s "
-      f"(WatchdogSec 2 s after the last ping) -> killed (SIGABRT) {stamps['killed'] - s0:.2f} s -> restart scheduled "
+      f"(WatchdogSec, 10 s in the VM, after the last ping) -> killed (SIGABRT) {stamps['killed'] - s0:.2f} s -> restart scheduled "
       f"{stamps['scheduled'] - s0:.2f} s (RestartSec 1 s) -> READY again {stamps['ready'] - s0:.2f} s (TCG VM)")
 
 emu = open(os.path.join(results, "emulator-summary.txt")).read()

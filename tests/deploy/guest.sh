@@ -37,7 +37,7 @@ if [ "$stage" = 1 ]; then
   mkdir -p /etc/systemd/system/rig.service.d
   cp /mnt/repo/tests/deploy/50-vm-timing.conf /etc/systemd/system/rig.service.d/
   systemctl daemon-reload
-  figure "VM drop-in: $(grep '^ExecStart=/' /etc/systemd/system/rig.service.d/50-vm-timing.conf | sed 's/.*--check//;s/.*rig.toml//')"
+  figure "VM drop-in: WatchdogSec=$(sed -n 's/^WatchdogSec=//p' /etc/systemd/system/rig.service.d/50-vm-timing.conf) s,$(grep '^ExecStart=/' /etc/systemd/system/rig.service.d/50-vm-timing.conf | sed 's/.*rig.toml//')"
   figure "boot 1: README steps done, rig $(systemctl is-active rig), rig-log $(systemctl is-active rig-log)"
   echo 2 > "$STAGE"; sync
   systemctl reboot --no-block
@@ -61,7 +61,8 @@ start_us=$(prop rig InactiveExitTimestampMonotonic)
 main_us=$(prop rig ExecMainStartTimestampMonotonic)
 figure "after reboot: rig.service active (running), READY $(( (boot_us - start_us) / 1000 )) ms after its start (--check included; $(( (boot_us - main_us) / 1000 )) ms after ExecStart), $(( boot_us / 1000 )) ms after the kernel started; NRestarts $(prop rig NRestarts)"
 journalctl -b -u rig --no-pager -o cat | grep -q "^Started rig.service\|Started railrig" || fail "no 'Started' (READY) in the journal"
-[ "$(prop rig WatchdogUSec)" = 2s ] || fail "WatchdogUSec $(prop rig WatchdogUSec)"
+# The unit says 2 s; the VM's drop-in 10 s (50-vm-timing.conf).
+[ "$(prop rig WatchdogUSec)" = 10s ] || fail "WatchdogUSec $(prop rig WatchdogUSec)"
 figure "systemctl show: WatchdogUSec=$(prop rig WatchdogUSec) StatusText='$(prop rig StatusText)' Type=$(prop rig Type)"
 # Watchdog pings while the bus is silent (no emulator yet): the last ping time moves on.
 w1=$(prop rig WatchdogTimestampMonotonic); sleep 1.5; w2=$(prop rig WatchdogTimestampMonotonic)
@@ -86,7 +87,8 @@ active() { journalctl -b -u rig --no-pager -o cat | grep -q 'to="Active"'; }
 wait_for 30 active || fail "the daemon did not go Active with the emulator on can0"
 figure "daemon went Active with the emulator on can0: $(journalctl -b -u rig --no-pager -o cat | grep -m1 'to="Active"' | cut -c1-120)"
 sleep 4
-# systemctl stop: the last command on the bus is the fail-safe one.
+# systemctl stop: the last command on the bus is the fail-safe one (of a running daemon).
+wait_for 60 is_active_rig || fail "rig is not active before the stop"
 t_stop=$(date +%s.%N)
 timeout 60 systemctl stop rig || fail "systemctl stop rig did not return within 60 s"
 t_stopped=$(date +%s.%N)
@@ -111,9 +113,9 @@ for attempt in 1 2 3; do
 done
 [ -n "$stopped" ] || fail "could not SIGSTOP a running daemon in 3 attempts"
 restarted() { local p; p=$(prop rig MainPID); [ "$p" != 0 ] && [ "$p" != "$old" ] && [ "$(systemctl is-active rig)" = active ]; }
-wait_for 30 restarted || fail "systemd did not restart the stopped daemon within 30 s"
+wait_for 60 restarted || fail "systemd did not restart the stopped daemon within 60 s"
 t1=$(date +%s%N)
-figure "kill -STOP of the daemon: restarted by the watchdog in $(( (t1 - t0) / 1000000 )) ms (WatchdogSec 2 s + RestartSec 1 s + start), NRestarts $restarts -> $(prop rig NRestarts), result '$(journalctl -b -u rig --no-pager -o cat | grep -i 'watchdog' | tail -n 1 | cut -c1-100)'"
+figure "kill -STOP of the daemon: restarted by the watchdog in $(( (t1 - t0) / 1000000 )) ms (WatchdogSec 10 s in the VM + RestartSec 1 s + start), NRestarts $restarts -> $(prop rig NRestarts), result '$(journalctl -b -u rig --no-pager -o cat | grep -i 'watchdog' | tail -n 1 | cut -c1-100)'"
 wait "$emu" || true
 cp "$R/emulator.txt" "$R/emulator-summary.txt"
 sed 's/^/FIGURE emulator: /' "$R/emulator.txt" | grep -E "fail-safe|timeout|frames" || true
