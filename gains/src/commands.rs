@@ -154,6 +154,11 @@ pub fn run_design(req: &DesignRequest) -> anyhow::Result<(GainFile, String)> {
                         "reference regular design (rho {}, back-off {}, same E): stability radius {:.1} N; class h = {f} x radius",
                         req.weights.rho, reference.backoff, r.radius
                     )?;
+                    // The open loop's own radius in the same norm: a class beyond it holds errors
+                    // that destabilise even K = 0, and only a stiffening gain can be nonfragile.
+                    if let Some(p) = analysis::stability_radius(&model, &DMatrix::zeros(1, model.n()), &e) {
+                        writeln!(out, "the model without control (K = 0): stability radius {:.1} N in the same norm", p.radius)?;
+                    }
                     (DMatrix::from_element(1, 1, f * r.radius), e)
                 }
                 ClassSize::Matrices { h, e } => {
@@ -380,13 +385,19 @@ pub const DEFAULT_SET: [(&str, ControllerKind, Subsystem); 4] = [
 ];
 
 /// The class of the active set, in multiples of the reference regular design's stability
-/// radius: at least 1, so that the class holds gain errors that destabilise the regular design
-/// (docs/gains.md, "The active setting").
-pub const ACTIVE_RADIUS_FACTOR: f64 = 1.2;
+/// radius: large enough that gain errors drawn from it destabilise the regular design in the
+/// 17-DOF closed loop, not only on its model (1.2 did on the model only; docs/study.md,
+/// "Fragility in the closed loop").
+pub const ACTIVE_RADIUS_FACTOR: f64 = 2.0;
 
-/// ρ of the active set: a force actuator beside the passive damper needs a cheaper force than
-/// the semi-active default to do anything (NOTES.md §3: about 2e-4 for tens of kN per m/s).
-pub const ACTIVE_RHO: f64 = 2e-4;
+/// ρ of the active set, comfort-weighted (Sperling) like the semi-active set: a force actuator
+/// beside the passive damper can afford a cheaper force (docs/gains.md, "The active setting").
+pub const ACTIVE_RHO: f64 = 1e-4;
+
+/// The back-off of the active set's nonfragile designs. At 1 % the gain-bound stage still sits at
+/// γ_min, where the nonfragile gain is not unique and runs to 1e7 N per state unit (demands above
+/// any actuator's range); 30 % of γ buys gains the actuator can follow (docs/gains.md).
+pub const ACTIVE_NONFRAGILE_BACKOFF: f64 = 0.3;
 
 /// ρ of the semi-active set: comfort-weighted (Sperling) designs, chosen by the sweep in
 /// docs/gains.md ("Comfort-weighted designs").
@@ -409,21 +420,19 @@ pub fn vehicle_speed_mps(vehicle: &Path) -> anyhow::Result<f64> {
 }
 
 /// `gains regenerate`: designs the checked-in set of a setting and writes it (all four, or none).
-/// Semi-active: comfort-weighted (Sperling) designs with the track shaping at the vehicle's run
-/// speed; active: the paper's unweighted models.
+/// Both settings: comfort-weighted (Sperling) designs with the track shaping at the vehicle's run
+/// speed (the paper's unweighted active models are `gains design --setting active` without
+/// `--comfort`; docs/gains.md has why they are not the checked-in set).
 pub fn run_regenerate(vehicle: &Path, out_dir: &Path, setting: Setting) -> anyhow::Result<String> {
     let mut out = String::new();
     let mut files = Vec::new();
+    let sperling = Some(crate::model::Shaping {
+        weighting: crate::weighting::ComfortWeighting::Sperling,
+        track: crate::weighting::TrackShaping::at_speed(vehicle_speed_mps(vehicle)?),
+    });
     let (factor, weights, shaping) = match setting {
-        Setting::SemiActive => (
-            SEMI_ACTIVE_RADIUS_FACTOR,
-            Weights { rho: SEMI_ACTIVE_RHO },
-            Some(crate::model::Shaping {
-                weighting: crate::weighting::ComfortWeighting::Sperling,
-                track: crate::weighting::TrackShaping::at_speed(vehicle_speed_mps(vehicle)?),
-            }),
-        ),
-        Setting::Active => (ACTIVE_RADIUS_FACTOR, Weights { rho: ACTIVE_RHO }, None),
+        Setting::SemiActive => (SEMI_ACTIVE_RADIUS_FACTOR, Weights { rho: SEMI_ACTIVE_RHO }, sperling),
+        Setting::Active => (ACTIVE_RADIUS_FACTOR, Weights { rho: ACTIVE_RHO }, sperling),
     };
     for (name, kind, subsystem) in DEFAULT_SET {
         let req = DesignRequest {
@@ -431,7 +440,12 @@ pub fn run_regenerate(vehicle: &Path, out_dir: &Path, setting: Setting) -> anyho
             kind,
             subsystem,
             weights,
-            settings: SynthesisSettings::default(),
+            settings: match (setting, kind) {
+                (Setting::Active, ControllerKind::NonfragileHInf) => {
+                    SynthesisSettings { backoff: ACTIVE_NONFRAGILE_BACKOFF, ..SynthesisSettings::default() }
+                }
+                _ => SynthesisSettings::default(),
+            },
             class: ClassSize::RadiusFactor(factor),
             weighting: ClassWeighting::Typical,
             x_typ: None,

@@ -19,8 +19,7 @@ run_loop() { # run_loop NAME CONTROLLER IFACE SECONDS ACTUATOR: emulator, rig ru
   # The file, not --set: rig log records the config's gain files beside the states.
   sed -i -e "s/^spec = .*/spec = \"socketcan:$3\"/" -e "s#^service = .*#service = \"railrig/$1\"#" "$RESULTS/$1.toml"
   if [ "$5" = active ]; then
-    sed -i -e 's/^kind = "semi_active"/kind = "active"/' -e "s#/gains/default/nonfragile_yaw#/gains/active/hinf_yaw#" \
-      -e "s#/gains/default/#/gains/active/#" "$RESULTS/$1.toml"
+    sed -i -e 's/^kind = "semi_active"/kind = "active"/' -e "s#/gains/default/#/gains/active/#" "$RESULTS/$1.toml"
     "$RIG_BIN" run --config "$RESULTS/$1.toml" --check | grep -q "Hz, active actuator"
   fi
   RUST_LOG=warn "$RIG_BIN" log --out "$RESULTS/$1.mcap" --config "$RESULTS/$1.toml" 2> "$RESULTS/$1-log.txt" &
