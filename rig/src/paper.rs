@@ -1,5 +1,6 @@
 //! The paper's Table 1 beside ours (`rig sim --paper-conditions`): passive against the paper's
-//! controller (conventional H∞ yaw, nonfragile H∞ lateral/roll) in four settings, from the
+//! controller (conventional H∞ yaw, nonfragile H∞ lateral/roll) and against nonfragile H∞ in
+//! both subsystems, in four settings, from the
 //! paper's own (an ideal force beside the passive damper, acting on its design models) to the
 //! rig's (an MR damper on the 17-DOF vehicle). Same track, seed and speed in every run.
 
@@ -20,14 +21,22 @@ pub const PAPER_PASSIVE: [f64; 4] = [0.2954, 1.7697, 0.0677, 0.2855];
 /// The paper's controlled values.
 pub const PAPER_CONTROLLED: [f64; 4] = [0.1441, 1.3896, 0.0438, 0.0780];
 
-/// One setting's row.
+/// The laws set against passive: the paper's pairing, then nonfragile in both subsystems.
+pub const LAWS: [(ControllerChoice, &str); 2] = [
+    (ControllerChoice::PaperPairing, "paper_pairing"),
+    (ControllerChoice::NonfragileHinf, "nonfragile_hinf"),
+];
+
+/// One setting's row for one law.
 #[derive(Debug, Clone, Serialize, PartialEq)]
 pub struct Row {
     /// Actuator and plant, as named in the table.
     pub setting: String,
+    /// The controller against passive ([`LAWS`]).
+    pub law: String,
     /// Passive figures ([`FIGURES`] order).
     pub passive: [f64; 4],
-    /// The paper's controller.
+    /// The law's figures.
     pub controlled: [f64; 4],
     /// Change, % (negative = better).
     pub change_pct: [f64; 4],
@@ -79,22 +88,24 @@ fn one(
     Ok((figures(&out.records)?, out.failsafe_entries.saturating_sub(1)))
 }
 
-/// Runs passive and the paper's pairing in every setting (two runs at a time).
+/// Runs passive and every law of [`LAWS`] in every setting (two runs at a time).
 pub fn run(o: &SimOptions) -> anyhow::Result<PaperTable> {
     let jobs: Vec<(usize, ControllerChoice)> = (0..SETTINGS.len())
-        .flat_map(|k| [(k, ControllerChoice::Passive), (k, ControllerChoice::PaperPairing)])
+        .flat_map(|k| std::iter::once((k, ControllerChoice::Passive)).chain(LAWS.iter().map(move |&(c, _)| (k, c))))
         .collect();
     let results = crate::sim::on_all_cores(&jobs, |&(k, c)| {
         let (a, b, _) = SETTINGS[k];
         one(o, a, b, c)
     });
     let mut it = results.into_iter();
-    let mut rows = Vec::new();
+    let mut rows = Vec::with_capacity(SETTINGS.len() * LAWS.len());
     for (_, _, name) in SETTINGS {
         let (passive, _) = it.next().ok_or_else(|| anyhow::anyhow!("missing run"))??;
-        let (controlled, failsafe_entries) = it.next().ok_or_else(|| anyhow::anyhow!("missing run"))??;
-        let change_pct = [0, 1, 2, 3].map(|i| crate::report::metrics::change(passive[i], controlled[i]));
-        rows.push(Row { setting: name.into(), passive, controlled, change_pct, failsafe_entries });
+        for (_, law) in LAWS {
+            let (controlled, failsafe_entries) = it.next().ok_or_else(|| anyhow::anyhow!("missing run"))??;
+            let change_pct = [0, 1, 2, 3].map(|i| crate::report::metrics::change(passive[i], controlled[i]));
+            rows.push(Row { setting: name.into(), law: law.into(), passive, controlled, change_pct, failsafe_entries });
+        }
     }
     Ok(PaperTable {
         conditions: format!(
@@ -113,14 +124,14 @@ pub fn run(o: &SimOptions) -> anyhow::Result<PaperTable> {
 /// The table in Markdown: per figure the paper's passive → controlled and change beside ours.
 pub fn table(t: &PaperTable) -> String {
     let mut s = format!(
-        "Passive against the paper's controller (conventional H∞ yaw, nonfragile H∞ lateral/roll); {}.\n\n",
+        "Passive against the paper's controller (paper_pairing: conventional H∞ yaw, nonfragile H∞ lateral/roll) and nonfragile H∞ in both (nonfragile_hinf); {}.\n\n",
         t.conditions
     );
-    s.push_str("| setting |");
+    s.push_str("| setting | law |");
     for f in FIGURES {
         s.push_str(&format!(" {f}: passive → controlled (change) |"));
     }
-    s.push_str(" fail-safe entries |\n|---|---|---|---|---|---|\n| **paper, Table 1** |");
+    s.push_str(" fail-safe entries |\n|---|---|---|---|---|---|---|\n| **paper, Table 1** | NF-H∞ |");
     for i in 0..4 {
         s.push_str(&format!(
             " {:.4} → {:.4} ({:+.2} %) |",
@@ -129,7 +140,7 @@ pub fn table(t: &PaperTable) -> String {
     }
     s.push_str(" — |\n");
     for r in &t.rows {
-        s.push_str(&format!("| {} |", r.setting));
+        s.push_str(&format!("| {} | {} |", r.setting, r.law));
         for i in 0..4 {
             s.push_str(&format!(" {:.4} → {:.4} ({:+.2} %) |", r.passive[i], r.controlled[i], r.change_pct[i]));
         }
