@@ -157,7 +157,11 @@ pub fn run_design(req: &DesignRequest) -> anyhow::Result<(GainFile, String)> {
                     // The open loop's own radius in the same norm: a class beyond it holds errors
                     // that destabilise even K = 0, and only a stiffening gain can be nonfragile.
                     if let Some(p) = analysis::stability_radius(&model, &DMatrix::zeros(1, model.n()), &e) {
-                        writeln!(out, "the model without control (K = 0): stability radius {:.1} N in the same norm", p.radius)?;
+                        writeln!(
+                            out,
+                            "the model without control (K = 0): stability radius {:.1} N in the same norm",
+                            p.radius
+                        )?;
                     }
                     (DMatrix::from_element(1, 1, f * r.radius), e)
                 }
@@ -426,10 +430,10 @@ pub fn vehicle_speed_mps(vehicle: &Path) -> anyhow::Result<f64> {
 pub fn run_regenerate(vehicle: &Path, out_dir: &Path, setting: Setting) -> anyhow::Result<String> {
     let mut out = String::new();
     let mut files = Vec::new();
-    let sperling = Some(crate::model::Shaping {
-        weighting: crate::weighting::ComfortWeighting::Sperling,
-        track: crate::weighting::TrackShaping::at_speed(vehicle_speed_mps(vehicle)?),
-    });
+    let sperling = Some(crate::model::Shaping::new(
+        crate::weighting::ComfortWeighting::Sperling,
+        crate::weighting::TrackShaping::at_speed(vehicle_speed_mps(vehicle)?),
+    ));
     let (factor, weights, shaping) = match setting {
         Setting::SemiActive => (SEMI_ACTIVE_RADIUS_FACTOR, Weights { rho: SEMI_ACTIVE_RHO }, sperling),
         Setting::Active => (ACTIVE_RADIUS_FACTOR, Weights { rho: ACTIVE_RHO }, sperling),

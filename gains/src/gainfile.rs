@@ -171,6 +171,13 @@ pub struct ShapingSection {
     pub weighting: String,
     /// Corner of the track-velocity shaping filter, rad/s.
     pub track_corner_radps: f64,
+    /// Weight of the unweighted-acceleration output z₃ (absent or 0: z = [W a, ρu]).
+    #[serde(default, skip_serializing_if = "is_zero")]
+    pub raw_accel_weight: f64,
+}
+
+fn is_zero(x: &f64) -> bool {
+    *x == 0.0
 }
 
 /// `[lpv]`: K(θ) = θ·K + (1 − θ)·K_high, the force weight ρ(θ) = θ·ρ + (1 − θ)·rho_high; γ
@@ -422,6 +429,7 @@ impl GainFile {
             shaping: d.model.shaping.map(|s| ShapingSection {
                 weighting: s.weighting.name().into(),
                 track_corner_radps: s.track.corner_radps,
+                raw_accel_weight: s.raw_accel_weight,
             }),
             synthesis: SynthesisSection {
                 u_scale: d.settings.u_scale,
@@ -512,9 +520,13 @@ impl GainFile {
                 if !(s.track_corner_radps.is_finite() && s.track_corner_radps > 0.0) {
                     return Err(GainFileError::NonFinite { path: path.into(), field: "shaping.track_corner_radps" });
                 }
+                if !(s.raw_accel_weight.is_finite() && (0.0..=100.0).contains(&s.raw_accel_weight)) {
+                    return Err(GainFileError::NonFinite { path: path.into(), field: "shaping.raw_accel_weight" });
+                }
                 Some(crate::model::Shaping {
                     weighting,
                     track: crate::weighting::TrackShaping { corner_radps: s.track_corner_radps },
+                    raw_accel_weight: s.raw_accel_weight,
                 })
             }
         };
@@ -542,14 +554,15 @@ impl GainFile {
             });
         }
         let K = matrix(path, "K", &self.k, 1, n)?;
+        let nz = shaping.map_or(2, |s| s.z_rows());
         let model = DesignModel {
             subsystem,
             A: matrix(path, "model.A", &self.model.a, n, n)?,
             B: matrix(path, "model.B", &self.model.b, n, 1)?,
             B1: matrix(path, "model.B1", &self.model.b1, n, 1)?,
-            C: matrix(path, "model.C", &self.model.c, 2, n)?,
-            D: matrix(path, "model.D", &self.model.d, 2, 1)?,
-            D1: matrix(path, "model.D1", &self.model.d1, 2, 1)?,
+            C: matrix(path, "model.C", &self.model.c, nz, n)?,
+            D: matrix(path, "model.D", &self.model.d, nz, 1)?,
+            D1: matrix(path, "model.D1", &self.model.d1, nz, 1)?,
             x_typ: self.synthesis.state_scale.clone(),
             shaping,
         };

@@ -81,6 +81,10 @@ enum Command {
         /// Run speed the track shaping of a comfort-weighted design is fitted at, km/h.
         #[arg(long, default_value_t = 300.0, requires = "comfort")]
         design_speed_kmh: f64,
+        /// Mixed criterion: add the unweighted acceleration, times this weight, as a third
+        /// performance output beside the comfort-weighted one (0: none; docs/gains.md).
+        #[arg(long, default_value_t = 0.0, requires = "comfort")]
+        raw_accel_weight: f64,
         /// Output gain file.
         #[arg(long)]
         out: PathBuf,
@@ -186,15 +190,21 @@ fn run(cli: Cli) -> anyhow::Result<String> {
             comfort,
             lpv_rho_high,
             design_speed_kmh,
+            raw_accel_weight,
             out,
         } => {
             anyhow::ensure!(
                 design_speed_kmh.is_finite() && (10.0..=600.0).contains(&design_speed_kmh),
                 "--design-speed-kmh must be in [10, 600], got {design_speed_kmh}"
             );
+            anyhow::ensure!(
+                raw_accel_weight.is_finite() && (0.0..=100.0).contains(&raw_accel_weight),
+                "--raw-accel-weight must be in [0, 100], got {raw_accel_weight}"
+            );
             let shaping = comfort.map(|weighting| gains::model::Shaping {
                 weighting,
                 track: gains::weighting::TrackShaping::at_speed(design_speed_kmh / 3.6),
+                raw_accel_weight,
             });
             anyhow::ensure!(rho.is_finite() && rho > 0.0, "--rho must be finite and > 0, got {rho}");
             if kind == ControllerKind::HInf {

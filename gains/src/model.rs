@@ -102,9 +102,23 @@ pub struct Shaping {
     pub weighting: ComfortWeighting,
     /// The track-velocity shaping.
     pub track: TrackShaping,
+    /// Weight α of a third output, the unweighted acceleration (0: none). The comfort weighting
+    /// alone leaves the broadband r.m.s. to the controller's discretion; z = [W a, ρu, α a]
+    /// trades Sperling against r.m.s. (`docs/gains.md`, "Mixed criterion").
+    pub raw_accel_weight: f64,
 }
 
 impl Shaping {
+    /// The comfort weighting and track shaping alone (no unweighted-acceleration output).
+    pub fn new(weighting: ComfortWeighting, track: TrackShaping) -> Self {
+        Self { weighting, track, raw_accel_weight: 0.0 }
+    }
+
+    /// Rows of the performance output z: 2, or 3 with the unweighted acceleration.
+    pub fn z_rows(&self) -> usize {
+        if self.raw_accel_weight > 0.0 { 3 } else { 2 }
+    }
+
     /// Number of states the shaping adds.
     pub fn extra_states(&self) -> usize {
         1 + self.weighting.filter().n()
@@ -177,6 +191,12 @@ impl DesignModel {
         if self.shaping.is_some() {
             return Err(crate::DesignError::BadSettings("the model is already shaped".into()));
         }
+        if !(shaping.raw_accel_weight.is_finite() && (0.0..=100.0).contains(&shaping.raw_accel_weight)) {
+            return Err(crate::DesignError::BadSettings(format!(
+                "unweighted-acceleration weight {}: must be in [0, 100]",
+                shaping.raw_accel_weight
+            )));
+        }
         if !(shaping.track.corner_radps.is_finite() && shaping.track.corner_radps > 0.0) {
             return Err(crate::DesignError::BadSettings(format!(
                 "track shaping corner {} rad/s: must be finite and > 0",
@@ -200,12 +220,22 @@ impl DesignModel {
         B.view_mut((n0 + nv, 0), (nc, 1)).copy_from(&(&c.B * d_1));
         let mut B1 = DMatrix::zeros(n, 1);
         B1.view_mut((n0, 0), (nv, 1)).copy_from(&v.B);
-        let mut C = DMatrix::zeros(2, n);
+        let nz = shaping.z_rows();
+        let mut C = DMatrix::zeros(nz, n);
         C.view_mut((0, 0), (1, n0)).copy_from(&(&c1 * c.D));
         C.view_mut((0, n0), (1, nv)).copy_from(&(&v.C * (c.D * d1_1)));
         C.view_mut((0, n0 + nv), (1, nc)).copy_from(&c.C);
-        let D = DMatrix::from_row_slice(2, 1, &[c.D * d_1, self.D[(1, 0)]]);
-        let D1 = DMatrix::zeros(2, 1);
+        let mut D = DMatrix::zeros(nz, 1);
+        D[(0, 0)] = c.D * d_1;
+        D[(1, 0)] = self.D[(1, 0)];
+        if nz == 3 {
+            // The acceleration itself: the base states, and the track velocity through B1.
+            let a = shaping.raw_accel_weight;
+            C.view_mut((2, 0), (1, n0)).copy_from(&(&c1 * a));
+            C.view_mut((2, n0), (1, nv)).copy_from(&(&v.C * (a * d1_1)));
+            D[(2, 0)] = a * d_1;
+        }
+        let D1 = DMatrix::zeros(nz, 1);
         // Typical amplitudes: the track-side velocity like the body's; the comfort states as
         // driven by 0.1 m/s² at 1 Hz (the ride band's middle).
         let mut x_typ = self.x_typ.clone();

@@ -18,7 +18,7 @@ fn base(sub: Subsystem, rho: f64) -> DesignModel {
 }
 
 fn shaping(w: ComfortWeighting) -> Shaping {
-    Shaping { weighting: w, track: TrackShaping::at_speed(300.0 / 3.6) }
+    Shaping::new(w, TrackShaping::at_speed(300.0 / 3.6))
 }
 
 fn siso(a: &DMatrix<f64>, b: &DMatrix<f64>, c: &DMatrix<f64>, d: f64, w: f64) -> f64 {
@@ -52,6 +52,41 @@ fn the_shaped_models_compose_their_filters() {
             assert_eq!(s.D[(1, 0)], 5e-4);
             assert!(s.C.row(1).iter().all(|x| *x == 0.0) && s.D1.iter().all(|x| *x == 0.0));
         }
+    }
+}
+
+/// The mixed criterion's third output is α × the unweighted acceleration: |z₃/n| = α·|G_aw|·|V|
+/// and |z₃/u| = α·|G_au|; the first two rows are those of the comfort-only model.
+#[test]
+fn the_unweighted_acceleration_output_is_the_acceleration_times_its_weight() {
+    for sub in [Subsystem::Yaw, Subsystem::Lateral] {
+        let m = base(sub, 3e-4);
+        let alpha = 1.5;
+        let plain = m.shaped(shaping(ComfortWeighting::Sperling)).unwrap();
+        let mixed = m.shaped(Shaping { raw_accel_weight: alpha, ..shaping(ComfortWeighting::Sperling) }).unwrap();
+        assert_eq!((plain.C.nrows(), mixed.C.nrows(), mixed.D.nrows(), mixed.D1.nrows()), (2, 3, 3, 3));
+        assert_eq!(mixed.C.rows(0, 2), plain.C.rows(0, 2));
+        assert_eq!(mixed.D.rows(0, 2), plain.D.rows(0, 2));
+        assert_eq!(mixed.A, plain.A);
+        let c1 = m.C.rows(0, 1).into_owned();
+        let c3 = mixed.C.rows(2, 1).into_owned();
+        for f in [0.3, 0.8, 1.5, 3.0, 8.0] {
+            let om = std::f64::consts::TAU * f;
+            let g_aw = siso(&m.A, &m.B1, &c1, m.D1[(0, 0)], om);
+            let g_au = siso(&m.A, &m.B, &c1, m.D[(0, 0)], om);
+            let vf = shaping(ComfortWeighting::Sperling).track.filter().gain_at_hz(f);
+            let z_n = siso(&mixed.A, &mixed.B1, &c3, mixed.D1[(2, 0)], om);
+            let z_u = siso(&mixed.A, &mixed.B, &c3, mixed.D[(2, 0)], om);
+            assert!((z_n / (alpha * g_aw * vf) - 1.0).abs() < 1e-9, "{sub:?} {f} Hz: z3/n {z_n}");
+            assert!((z_u / (alpha * g_au) - 1.0).abs() < 1e-9, "{sub:?} {f} Hz: z3/u {z_u}");
+        }
+        // A design on it is certified and its file round-trips the weight.
+        let d = design(&mixed, ControllerKind::HInf, None, SynthesisSettings::default()).unwrap();
+        let file = gains::GainFile::from_design(&d, "fnv1a64:test", "test", gains::params::Setting::SemiActive);
+        let text = toml::to_string(&file).unwrap();
+        assert!(text.contains("raw_accel_weight = 1.5"), "{text}");
+        let back: gains::GainFile = toml::from_str(&text).unwrap();
+        assert_eq!(back, file);
     }
 }
 

@@ -22,10 +22,8 @@ pub const PAPER_PASSIVE: [f64; 4] = [0.2954, 1.7697, 0.0677, 0.2855];
 pub const PAPER_CONTROLLED: [f64; 4] = [0.1441, 1.3896, 0.0438, 0.0780];
 
 /// The laws set against passive: the paper's pairing, then nonfragile in both subsystems.
-pub const LAWS: [(ControllerChoice, &str); 2] = [
-    (ControllerChoice::PaperPairing, "paper_pairing"),
-    (ControllerChoice::NonfragileHinf, "nonfragile_hinf"),
-];
+pub const LAWS: [(ControllerChoice, &str); 2] =
+    [(ControllerChoice::PaperPairing, "paper_pairing"), (ControllerChoice::NonfragileHinf, "nonfragile_hinf")];
 
 /// One setting's row for one law.
 #[derive(Debug, Clone, Serialize, PartialEq)]
