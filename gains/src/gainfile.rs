@@ -521,7 +521,12 @@ impl GainFile {
                     return Err(GainFileError::NonFinite { path: path.into(), field: "shaping.track_corner_radps" });
                 }
                 if !(s.raw_accel_weight.is_finite() && (0.0..=100.0).contains(&s.raw_accel_weight)) {
-                    return Err(GainFileError::NonFinite { path: path.into(), field: "shaping.raw_accel_weight" });
+                    return Err(GainFileError::Shape {
+                        path: path.into(),
+                        field: "shaping.raw_accel_weight",
+                        expected: "a weight in [0, 100]".into(),
+                        got: s.raw_accel_weight.to_string(),
+                    });
                 }
                 Some(crate::model::Shaping {
                     weighting,
