@@ -520,7 +520,7 @@ impl GainFile {
                 if !(s.track_corner_radps.is_finite() && s.track_corner_radps > 0.0) {
                     return Err(GainFileError::NonFinite { path: path.into(), field: "shaping.track_corner_radps" });
                 }
-                if !(s.raw_accel_weight.is_finite() && (0.0..=100.0).contains(&s.raw_accel_weight)) {
+                if !crate::model::Shaping::raw_accel_weight_ok(s.raw_accel_weight) {
                     return Err(GainFileError::Shape {
                         path: path.into(),
                         field: "shaping.raw_accel_weight",

@@ -198,7 +198,7 @@ fn run(cli: Cli) -> anyhow::Result<String> {
                 "--design-speed-kmh must be in [10, 600], got {design_speed_kmh}"
             );
             anyhow::ensure!(
-                raw_accel_weight.is_finite() && (0.0..=100.0).contains(&raw_accel_weight),
+                gains::model::Shaping::raw_accel_weight_ok(raw_accel_weight),
                 "--raw-accel-weight must be in [0, 100], got {raw_accel_weight}"
             );
             let shaping = comfort.map(|weighting| gains::model::Shaping {

@@ -114,6 +114,12 @@ impl Shaping {
         Self { weighting, track, raw_accel_weight: 0.0 }
     }
 
+    /// Whether `w` is an admissible unweighted-acceleration weight: finite, in [0, 100] (the CLI,
+    /// the model and the gain-file loader all ask here).
+    pub fn raw_accel_weight_ok(w: f64) -> bool {
+        w.is_finite() && (0.0..=100.0).contains(&w)
+    }
+
     /// Rows of the performance output z: 2, or 3 with the unweighted acceleration.
     pub fn z_rows(&self) -> usize {
         if self.raw_accel_weight > 0.0 { 3 } else { 2 }
@@ -191,7 +197,7 @@ impl DesignModel {
         if self.shaping.is_some() {
             return Err(crate::DesignError::BadSettings("the model is already shaped".into()));
         }
-        if !(shaping.raw_accel_weight.is_finite() && (0.0..=100.0).contains(&shaping.raw_accel_weight)) {
+        if !Shaping::raw_accel_weight_ok(shaping.raw_accel_weight) {
             return Err(crate::DesignError::BadSettings(format!(
                 "unweighted-acceleration weight {}: must be in [0, 100]",
                 shaping.raw_accel_weight

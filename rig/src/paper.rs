@@ -11,7 +11,7 @@ use serde::Serialize;
 
 use crate::daemon::config::ControllerChoice;
 use crate::publish::NoSink;
-use crate::sim::{SimOptions, closed_loop, gain_dir_for, run_config};
+use crate::sim::{SimOptions, closed_loop, controller_name, gain_dir_for, run_config};
 
 /// The four figures of Table 1: max lateral (m/s²), Sperling, max yaw (rad/s²), max roll (rad/s²).
 pub const FIGURES: [&str; 4] = ["max lateral m/s²", "Sperling", "max yaw rad/s²", "max roll rad/s²"];
@@ -22,8 +22,7 @@ pub const PAPER_PASSIVE: [f64; 4] = [0.2954, 1.7697, 0.0677, 0.2855];
 pub const PAPER_CONTROLLED: [f64; 4] = [0.1441, 1.3896, 0.0438, 0.0780];
 
 /// The laws set against passive: the paper's pairing, then nonfragile in both subsystems.
-pub const LAWS: [(ControllerChoice, &str); 2] =
-    [(ControllerChoice::PaperPairing, "paper_pairing"), (ControllerChoice::NonfragileHinf, "nonfragile_hinf")];
+pub const LAWS: [ControllerChoice; 2] = [ControllerChoice::PaperPairing, ControllerChoice::NonfragileHinf];
 
 /// One setting's row for one law.
 #[derive(Debug, Clone, Serialize, PartialEq)]
@@ -89,7 +88,7 @@ fn one(
 /// Runs passive and every law of [`LAWS`] in every setting (two runs at a time).
 pub fn run(o: &SimOptions) -> anyhow::Result<PaperTable> {
     let jobs: Vec<(usize, ControllerChoice)> = (0..SETTINGS.len())
-        .flat_map(|k| std::iter::once((k, ControllerChoice::Passive)).chain(LAWS.iter().map(move |&(c, _)| (k, c))))
+        .flat_map(|k| std::iter::once((k, ControllerChoice::Passive)).chain(LAWS.iter().map(move |&c| (k, c))))
         .collect();
     let results = crate::sim::on_all_cores(&jobs, |&(k, c)| {
         let (a, b, _) = SETTINGS[k];
@@ -99,10 +98,17 @@ pub fn run(o: &SimOptions) -> anyhow::Result<PaperTable> {
     let mut rows = Vec::with_capacity(SETTINGS.len() * LAWS.len());
     for (_, _, name) in SETTINGS {
         let (passive, _) = it.next().ok_or_else(|| anyhow::anyhow!("missing run"))??;
-        for (_, law) in LAWS {
+        for law in LAWS {
             let (controlled, failsafe_entries) = it.next().ok_or_else(|| anyhow::anyhow!("missing run"))??;
             let change_pct = [0, 1, 2, 3].map(|i| crate::report::metrics::change(passive[i], controlled[i]));
-            rows.push(Row { setting: name.into(), law: law.into(), passive, controlled, change_pct, failsafe_entries });
+            rows.push(Row {
+                setting: name.into(),
+                law: controller_name(law).into(),
+                passive,
+                controlled,
+                change_pct,
+                failsafe_entries,
+            });
         }
     }
     Ok(PaperTable {
