@@ -224,6 +224,19 @@ pub fn run_design(req: &DesignRequest) -> anyhow::Result<(GainFile, String)> {
             norms.join(", ")
         )?;
     }
+    if let (Some(bound), Some(norm)) = (d.h2_bound, d.h2_norm) {
+        // The H2 optimum on the same model (LQ, by the Riccati equation): how much of it the H∞
+        // certificate at this γ leaves.
+        let lq = crate::h2::lq_gain(&d.model).and_then(|k| {
+            let (a, b, c, _) = d.model.closed_loop(&k);
+            crate::h2::h2_norm(&a, &b, &c)
+        });
+        writeln!(
+            out,
+            "mixed H2/H-inf: H2 norm {norm:.6} (Gramian) <= certified bound {bound:.6}; the LQ optimum of this model {} (no H-inf bound)",
+            lq.map_or("does not exist".into(), |x| format!("{x:.6}"))
+        )?;
+    }
     if let (Some(e), Some(c)) = (d.epsilon, &d.class) {
         writeln!(
             out,
@@ -296,6 +309,9 @@ pub fn run_check(
             g.gamma, l.gamma_high
         ));
     }
+    // The loader's own re-verification too: for a mixed H2/H∞ file it adds the H2 norm by the
+    // Gramian against the certified bound, and by integration over frequency.
+    let reverified = g.reverify(&path.display().to_string())?;
     writeln!(out, "{}: {} {} — valid", path.display(), g.file.kind, g.file.subsystem)?;
     if let Some(l) = lpv_line {
         writeln!(out, "{l}")?;
@@ -306,6 +322,10 @@ pub fn run_check(
         "  H-inf norm (verified) {:.6} at {:.3} rad/s (dense sweep {:.6})",
         norm.value, norm.peak_radps, sweep.value
     )?;
+    if let (Some(bound), Some((gramian, by_frequency))) = (g.file.h2_bound, reverified.h2) {
+        writeln!(out, "  H2 bound (certified)  {bound:.6} (mixed H2/H-inf design, nominal loop)")?;
+        writeln!(out, "  H2 norm (verified)    {gramian:.6} (Gramian; by frequency {by_frequency:.6})")?;
+    }
     let passive = analysis::hinf_norm(&m.A, &m.B1, &m.C, &m.D1).map_or(f64::NAN, |h| h.value);
     writeln!(out, "  passive H-inf norm    {passive:.6}")?;
     writeln!(out, "  K                     {} N per ({})", fmt_row(&g.K), g.file.states.join(", "))?;
@@ -388,29 +408,63 @@ pub const DEFAULT_SET: [(&str, ControllerKind, Subsystem); 4] = [
     ("nonfragile_lateral.toml", ControllerKind::NonfragileHInf, Subsystem::Lateral),
 ];
 
-/// The class of the active set, in multiples of the reference regular design's stability
-/// radius: large enough that gain errors drawn from it destabilise the regular design in the
-/// 17-DOF closed loop, not only on its model (1.2 did on the model only; docs/study.md,
-/// "Fragility in the closed loop").
-pub const ACTIVE_RADIUS_FACTOR: f64 = 2.0;
+/// How a setting's checked-in set is designed; each figure's reason is at its constant.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Recipe {
+    /// ρ of the comfort-weighted (Sperling, track-shaped) models, (m/s²)/N.
+    pub rho: f64,
+    /// Weight of the unweighted acceleration as a third output (0: none).
+    pub raw_accel_weight: f64,
+    /// The nonfragile class, in multiples of the reference regular design's stability radius.
+    pub radius_factor: f64,
+    /// What stage two minimises at the fixed γ.
+    pub objective: crate::synth::SecondStage,
+    /// γ back-off of the regular designs.
+    pub backoff_regular: f64,
+    /// γ back-off of the nonfragile designs.
+    pub backoff_nonfragile: f64,
+}
 
-/// ρ of the active set, comfort-weighted (Sperling) like the semi-active set: a force actuator
-/// beside the passive damper can afford a cheaper force (docs/gains.md, "The active setting").
-pub const ACTIVE_RHO: f64 = 1e-4;
+/// The semi-active set (gains/default): mixed H2/H∞ designs on the mixed criterion
+/// (docs/gains.md, "Mixed H2/H∞ designs"). What rides is the r.m.s. response, so stage two
+/// minimises the H2 norm; the H∞ certificate is kept at γ = 2·γ_min (back-off 1), over the class
+/// for the nonfragile kind. ρ = 3e-5 with the unweighted acceleration at weight 1 rides best of the
+/// measured settings (ρ 1e-4 and 3e-4 ride behind continuous skyhook); the class is the 1.5 ×
+/// radius of the earlier semi-active set, in which regular designs lose their γ.
+pub const SEMI_ACTIVE: Recipe = Recipe {
+    rho: 3e-5,
+    raw_accel_weight: 1.0,
+    radius_factor: 1.5,
+    objective: crate::synth::SecondStage::H2,
+    backoff_regular: 1.0,
+    backoff_nonfragile: 1.0,
+};
 
-/// The back-off of the active set's nonfragile designs. At 1 % the gain-bound stage still sits at
+/// The active set (gains/active): Sperling-weighted gain-bound designs. ρ = 1e-4: a force
+/// actuator beside the passive damper can afford a cheaper force. The class is 2 × the radius:
+/// large enough that gain errors drawn from it destabilise the regular design in the 17-DOF
+/// closed loop, not only on its model (1.2 did on the model only; docs/study.md, "Fragility in
+/// the closed loop"). The nonfragile back-off is 0.3: at 1 % the gain-bound stage still sits at
 /// γ_min, where the nonfragile gain is not unique and runs to 1e7 N per state unit (demands above
 /// any actuator's range); 30 % of γ buys gains the actuator can follow (docs/gains.md).
-pub const ACTIVE_NONFRAGILE_BACKOFF: f64 = 0.3;
+pub const ACTIVE: Recipe = Recipe {
+    rho: 1e-4,
+    raw_accel_weight: 0.0,
+    radius_factor: 2.0,
+    objective: crate::synth::SecondStage::GainBound,
+    backoff_regular: 0.01,
+    backoff_nonfragile: 0.3,
+};
 
-/// ρ of the semi-active set: comfort-weighted (Sperling) designs, chosen by the sweep in
-/// docs/gains.md ("Comfort-weighted designs").
-pub const SEMI_ACTIVE_RHO: f64 = 3e-4;
-
-/// The class of the semi-active set, in multiples of the reference regular design's radius
-/// (docs/gains.md: the larger class rides better through the clipping and holds gain errors that
-/// destabilise the regular design on its model).
-pub const SEMI_ACTIVE_RADIUS_FACTOR: f64 = 1.5;
+impl Recipe {
+    /// The recipe of a setting.
+    pub fn of(setting: Setting) -> Self {
+        match setting {
+            Setting::SemiActive => SEMI_ACTIVE,
+            Setting::Active => ACTIVE,
+        }
+    }
+}
 
 /// The run speed of a vehicle file (`operation.speed_m_per_s`), m/s.
 pub fn vehicle_speed_mps(vehicle: &Path) -> anyhow::Result<f64> {
@@ -430,27 +484,26 @@ pub fn vehicle_speed_mps(vehicle: &Path) -> anyhow::Result<f64> {
 pub fn run_regenerate(vehicle: &Path, out_dir: &Path, setting: Setting) -> anyhow::Result<String> {
     let mut out = String::new();
     let mut files = Vec::new();
-    let sperling = Some(crate::model::Shaping::new(
-        crate::weighting::ComfortWeighting::Sperling,
-        crate::weighting::TrackShaping::at_speed(vehicle_speed_mps(vehicle)?),
-    ));
-    let (factor, weights, shaping) = match setting {
-        Setting::SemiActive => (SEMI_ACTIVE_RADIUS_FACTOR, Weights { rho: SEMI_ACTIVE_RHO }, sperling),
-        Setting::Active => (ACTIVE_RADIUS_FACTOR, Weights { rho: ACTIVE_RHO }, sperling),
-    };
+    let recipe = Recipe::of(setting);
+    let shaping = Some(crate::model::Shaping {
+        raw_accel_weight: recipe.raw_accel_weight,
+        ..crate::model::Shaping::new(
+            crate::weighting::ComfortWeighting::Sperling,
+            crate::weighting::TrackShaping::at_speed(vehicle_speed_mps(vehicle)?),
+        )
+    });
     for (name, kind, subsystem) in DEFAULT_SET {
+        let backoff = match kind {
+            ControllerKind::HInf => recipe.backoff_regular,
+            ControllerKind::NonfragileHInf => recipe.backoff_nonfragile,
+        };
         let req = DesignRequest {
             vehicle: vehicle.to_path_buf(),
             kind,
             subsystem,
-            weights,
-            settings: match (setting, kind) {
-                (Setting::Active, ControllerKind::NonfragileHInf) => {
-                    SynthesisSettings { backoff: ACTIVE_NONFRAGILE_BACKOFF, ..SynthesisSettings::default() }
-                }
-                _ => SynthesisSettings::default(),
-            },
-            class: ClassSize::RadiusFactor(factor),
+            weights: Weights { rho: recipe.rho },
+            settings: SynthesisSettings { backoff, objective: recipe.objective, ..SynthesisSettings::default() },
+            class: ClassSize::RadiusFactor(recipe.radius_factor),
             weighting: ClassWeighting::Typical,
             x_typ: None,
             setting,

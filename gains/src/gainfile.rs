@@ -124,6 +124,10 @@ pub struct GainFile {
     pub gamma: f64,
     /// Minimal γ before back-off.
     pub gamma_min: f64,
+    /// A mixed H2/H∞ design (`[synthesis] objective = "h2"`): the certified bound on the nominal
+    /// loop's ‖T_wz‖₂ (white track input of unit intensity).
+    #[serde(skip_serializing_if = "Option::is_none", default)]
+    pub h2_bound: Option<f64>,
     /// Petersen multiplier (nonfragile).
     #[serde(skip_serializing_if = "Option::is_none", default)]
     pub epsilon: Option<f64>,
@@ -211,6 +215,10 @@ pub struct SynthesisSection {
     /// files written before it was recorded.
     #[serde(skip_serializing_if = "Option::is_none", default)]
     pub gamma_min_margin: Option<f64>,
+    /// What stage two minimised at the fixed γ: `h2` (a mixed H2/H∞ design); absent: the gain
+    /// bound (`gain_bound`).
+    #[serde(skip_serializing_if = "Option::is_none", default)]
+    pub objective: Option<String>,
     /// The solver's state units: x = diag(state_scale)·x_s (typical amplitudes).
     pub state_scale: Vec<f64>,
 }
@@ -282,6 +290,9 @@ pub struct VerificationSection {
     /// Smallest destabilising gain error in the class's E-norm (ΔK = f E, least ‖f‖), N; for a
     /// regular design E = diag(1/x_typ) (unit-consistent stability radius).
     pub stability_radius_n: f64,
+    /// H2 norm of the nominal closed loop by its controllability Gramian (with `h2_bound`).
+    #[serde(skip_serializing_if = "Option::is_none", default)]
+    pub h2_norm: Option<f64>,
 }
 
 #[cfg(feature = "synthesis")]
@@ -357,6 +368,9 @@ pub struct Reverified {
     pub hinf_norm: f64,
     /// The frequency sweep's maximum, the independent check of that norm.
     pub sweep_norm: f64,
+    /// A mixed H2/H∞ file: the nominal loop's H2 norm by its Gramian (≤ the certified bound)
+    /// and by integration over frequency (the check that shares nothing with it).
+    pub h2: Option<(f64, f64)>,
 }
 
 impl LoadedGains {
@@ -394,7 +408,30 @@ impl LoadedGains {
                 norm.value
             )));
         }
-        Ok(Reverified { hinf_norm: norm.value, sweep_norm: sweep.value })
+        let h2 = match self.file.h2_bound {
+            None => None,
+            Some(bound) => {
+                let gramian = crate::h2::h2_norm(&a, &b, &c)
+                    .ok_or_else(|| bad("the closed loop's H2 norm cannot be computed".into()))?;
+                if !within(gramian, bound * (1.0 + 1e-9)) {
+                    return Err(bad(format!("its H2 norm is {gramian:.6}, above the certified bound {bound:.6}")));
+                }
+                let by_frequency = crate::h2::h2_norm_by_frequency(&a, &b, &c, 400);
+                if !within((by_frequency / gramian - 1.0).abs(), 1e-3) {
+                    return Err(bad(format!(
+                        "its H2 norm is {gramian:.6} by the Gramian but {by_frequency:.6} by integration over frequency"
+                    )));
+                }
+                let recorded = self.file.verification.h2_norm.unwrap_or(f64::NAN);
+                if !within((gramian - recorded).abs(), 1e-6 * gramian) {
+                    return Err(bad(format!(
+                        "its loop's H2 norm is {gramian:.6}, the file recorded {recorded:.6}: K or the model was changed after the design"
+                    )));
+                }
+                Some((gramian, by_frequency))
+            }
+        };
+        Ok(Reverified { hinf_norm: norm.value, sweep_norm: sweep.value, h2 })
     }
 }
 
@@ -416,6 +453,7 @@ impl GainFile {
             k: rows(&d.K),
             gamma: d.gamma,
             gamma_min: d.gamma_min,
+            h2_bound: d.h2_bound,
             epsilon: d.epsilon,
             h: d.class.as_ref().map(|c| rows(&c.H)),
             lpv: d.K_high.as_ref().map(|k| LpvSection {
@@ -436,6 +474,8 @@ impl GainFile {
                 margin: d.settings.margin,
                 backoff: d.settings.backoff,
                 gamma_min_margin: Some(d.gamma_min_margin),
+                objective: (d.settings.objective != crate::synth::SecondStage::GainBound)
+                    .then(|| d.settings.objective.name().into()),
                 state_scale: d.model.x_typ.clone(),
             },
             vehicle: VehicleSection {
@@ -464,6 +504,7 @@ impl GainFile {
                 peak_radps: norm.map_or(0.0, |n| n.peak_radps),
                 poles,
                 stability_radius_n: radius,
+                h2_norm: d.h2_norm,
             },
         }
     }
@@ -581,6 +622,27 @@ impl GainFile {
                 expected: format!("{n} finite values > 0"),
                 got: format!("{:?}", model.x_typ),
             });
+        }
+        match (self.synthesis.objective.as_deref(), self.h2_bound) {
+            (None | Some("gain_bound"), None) => {}
+            (Some("h2"), Some(b)) if b.is_finite() && b > 0.0 && model.D1.iter().all(|x| *x == 0.0) => {}
+            (Some("h2"), _) => {
+                return Err(GainFileError::Shape {
+                    path: path.into(),
+                    field: "h2_bound",
+                    expected: "a finite bound > 0 on a model with D1 = 0 (objective = \"h2\")".into(),
+                    got: format!("{:?}", self.h2_bound),
+                });
+            }
+            (None | Some("gain_bound"), Some(_)) => {
+                return Err(GainFileError::Shape {
+                    path: path.into(),
+                    field: "h2_bound",
+                    expected: "absent (synthesis.objective is not \"h2\")".into(),
+                    got: "present".into(),
+                });
+            }
+            (Some(other), _) => return Err(unknown("synthesis.objective", other)),
         }
         for (field, v) in [("gamma", self.gamma), ("gamma_min", self.gamma_min)] {
             if !(v.is_finite() && v > 0.0) {

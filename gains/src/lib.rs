@@ -28,6 +28,7 @@ pub mod class;
 #[cfg(feature = "synthesis")]
 pub mod commands;
 pub mod gainfile;
+pub mod h2;
 #[cfg(feature = "synthesis")]
 pub mod lmi;
 pub mod model;
@@ -42,7 +43,7 @@ pub use gainfile::{GainFile, GainFileError, LoadedGains, Reverified};
 pub use model::{DesignModel, Subsystem, Weights};
 pub use params::DesignParams;
 #[cfg(feature = "synthesis")]
-pub use synth::{Design, SynthesisSettings, design};
+pub use synth::{Design, SecondStage, SynthesisSettings, design};
 
 /// Why a design failed. The CLI prints these and writes no file.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
@@ -67,6 +68,14 @@ pub enum DesignError {
     /// Nonfragile design without a perturbation class.
     #[error("a nonfragile design needs a perturbation class (H, E)")]
     MissingClass,
+    /// The H2 norm of the loop with the gain as written is above the bound the LMIs certified.
+    #[error("the closed loop's H2 norm {norm:.6} (Gramian) is above the certified bound {bound:.6}")]
+    H2AboveBound {
+        /// Measured.
+        norm: f64,
+        /// Certified.
+        bound: f64,
+    },
     /// Settings out of range.
     #[error("bad synthesis settings: {0}")]
     BadSettings(String),

@@ -79,6 +79,8 @@ pub struct Vars {
     pub kappa: f64,
     /// κ of the second vertex (LPV gain-bound stage; 0 otherwise).
     pub kappa2: f64,
+    /// The H2 stage's bound Z ⪰ (CX + DY) X⁻¹ (CX + DY)ᵀ, nz × nz (0 × 0 otherwise).
+    pub Z: DMatrix<f64>,
 }
 
 /// How the flat variable vector maps onto the variables.
@@ -94,6 +96,8 @@ pub struct Layout {
     pub with_kappa: bool,
     /// With a second Y (LPV).
     pub lpv: bool,
+    /// Outputs of the H2 stage's Z (0: no H2 stage).
+    pub h2: usize,
 }
 
 impl Layout {
@@ -120,9 +124,13 @@ impl Layout {
     pub fn kappa2(&self) -> usize {
         self.kappa() + 1
     }
+    /// Index of Z's first entry (H2 stage).
+    pub fn z(&self) -> usize {
+        self.kappa() + usize::from(self.with_kappa) * (1 + usize::from(self.lpv))
+    }
     /// Number of scalar variables.
     pub fn len(&self) -> usize {
-        self.kappa() + usize::from(self.with_kappa) * (1 + usize::from(self.lpv))
+        self.z() + self.h2 * (self.h2 + 1) / 2
     }
     /// True if there are no variables (never, for a model with states).
     pub fn is_empty(&self) -> bool {
@@ -132,15 +140,8 @@ impl Layout {
     /// Variables from a flat vector.
     pub fn unpack(&self, v: &[f64]) -> Vars {
         let n = self.n;
-        let mut x = DMatrix::zeros(n, n);
-        let mut k = 0;
-        for j in 0..n {
-            for i in 0..=j {
-                x[(i, j)] = v[k];
-                x[(j, i)] = v[k];
-                k += 1;
-            }
-        }
+        let x = sym(&v[..self.nx()], n);
+        let k = self.nx();
         let y = DMatrix::from_row_slice(self.m, n, &v[k..k + self.m * n]);
         let y2 = if self.lpv {
             DMatrix::from_row_slice(self.m, n, &v[k + self.m * n..k + 2 * self.m * n])
@@ -156,8 +157,23 @@ impl Layout {
             eps: if self.with_eps { v[self.eps()] } else { 0.0 },
             kappa: if self.with_kappa { v[self.kappa()] } else { 0.0 },
             kappa2: if self.with_kappa && self.lpv { v[self.kappa2()] } else { 0.0 },
+            Z: sym(&v[self.z()..self.len()], self.h2),
         }
     }
+}
+
+/// A symmetric n × n matrix from its upper triangle, column by column.
+fn sym(v: &[f64], n: usize) -> DMatrix<f64> {
+    let mut x = DMatrix::zeros(n, n);
+    let mut k = 0;
+    for j in 0..n {
+        for i in 0..=j {
+            x[(i, j)] = v[k];
+            x[(j, i)] = v[k];
+            k += 1;
+        }
+    }
+    x
 }
 
 /// The bounded-real LMI matrix (regular, or nonfragile when the problem has a class) at `v`.
@@ -245,6 +261,38 @@ fn brl_parts(
     M
 }
 
+/// The H2 stage's two conditions on the nominal loop (no perturbation: the H2 figure is the
+/// nominal design's, the class is the H∞ LMI's business), on the Lyapunov matrix the H∞ LMI
+/// certifies with, at its fixed γ:
+///
+/// ```text
+/// L = γ(AX + XAᵀ + BY + YᵀBᵀ) + B1B1ᵀ < 0,    [ Z             γ(CX + DY) ]
+///                                             [ γ(CX + DY)ᵀ   γX         ] ⪰ 0.
+/// ```
+///
+/// The bounded-real LMI's X is γ·P⁻¹ with P its Riccati inequality's solution, so γX is the
+/// H2 Lyapunov matrix: L < 0 (implied by the H∞ LMI, kept as a certificate) makes γX an upper
+/// bound of the closed loop's controllability Gramian W, and
+/// ‖T_wz‖₂² = tr((C + DK) W (C + DK)ᵀ) ≤ γ·tr((CX + DY) X⁻¹ (CX + DY)ᵀ) ≤ tr Z (D1 = 0 needed:
+/// the stage refuses a model with a direct feedthrough). One Lyapunov matrix for both criteria is
+/// Khargonekar and Rotea's mixed H2/H∞ state feedback: conservative, but every bound it states
+/// holds, and as γ grows it tends to the LQ optimum. `gamma` is the stage's fixed γ (a constant,
+/// so the conditions stay affine in the variables).
+#[allow(non_snake_case)]
+pub fn h2_matrices(p: &ScaledProblem, v: &Vars, gamma: f64) -> [DMatrix<f64>; 2] {
+    let n = p.A.nrows();
+    let lyap = (&p.A * &v.X + &v.X * p.A.transpose() + &p.B * &v.Y + v.Y.transpose() * p.B.transpose()) * gamma
+        + &p.B1 * p.B1.transpose();
+    let cxdy = (&p.C * &v.X + &p.D * &v.Y) * gamma;
+    let nz = cxdy.nrows();
+    let mut g = DMatrix::zeros(nz + n, nz + n);
+    g.view_mut((0, 0), (nz, nz)).copy_from(&v.Z);
+    g.view_mut((0, nz), (nz, n)).copy_from(&cxdy);
+    g.view_mut((nz, 0), (n, nz)).copy_from(&cxdy.transpose());
+    g.view_mut((nz, nz), (n, n)).copy_from(&(&v.X * gamma));
+    [lyap, g]
+}
+
 /// The gain-bound matrix [[κI, Y], [Yᵀ, X]] ⪰ 0, i.e. κ ≥ K X Kᵀ.
 fn gain_bound_matrix(v: &Vars) -> DMatrix<f64> {
     gain_bound_of(v.kappa, v, &v.Y)
@@ -298,6 +346,8 @@ pub enum Objective {
     MinGammaHigh(f64),
     /// LPV: γ₁ and γ₂ fixed, minimise κ ≥ K X Kᵀ of both vertices.
     MinGainBoundLpv(f64, f64),
+    /// γ fixed at the value, minimise the nominal loop's H2 bound tr Z ([`h2_matrices`]).
+    MinH2(f64),
 }
 
 /// One PSD constraint as a function of the variables (affine).
@@ -312,6 +362,7 @@ pub fn solve(p: &ScaledProblem, objective: Objective, margin: f64) -> SolveOutco
         with_eps: p.class.is_some(),
         with_kappa: matches!(objective, Objective::MinGainBound(_) | Objective::MinGainBoundLpv(..)),
         lpv: p.lpv.is_some(),
+        h2: if matches!(objective, Objective::MinH2(_)) { p.C.nrows() } else { 0 },
     };
     let nv = layout.len();
     let zero = vec![0.0; nv];
@@ -332,6 +383,15 @@ pub fn solve(p: &ScaledProblem, objective: Objective, margin: f64) -> SolveOutco
         if layout.lpv {
             blocks.push(Box::new(|v| gain_bound_of(v.kappa2, v, &v.Y2)));
         }
+    }
+    if let Objective::MinH2(g) = objective {
+        let pc = p.clone();
+        blocks.push(Box::new(move |v| {
+            let [l, _] = h2_matrices(&pc, v, g);
+            -l - DMatrix::identity(n, n) * margin
+        }));
+        let pc = p.clone();
+        blocks.push(Box::new(move |v| h2_matrices(&pc, v, g)[1].clone()));
     }
 
     let mut rows_b: Vec<f64> = Vec::new();
@@ -358,7 +418,9 @@ pub fn solve(p: &ScaledProblem, objective: Objective, margin: f64) -> SolveOutco
     // Fixed γs: γ − g = 0.
     let fixed: Vec<(usize, f64)> = match objective {
         Objective::MinGamma => vec![],
-        Objective::MinGainBound(g) | Objective::MinGammaHigh(g) => vec![(layout.gamma(), g)],
+        Objective::MinGainBound(g) | Objective::MinGammaHigh(g) | Objective::MinH2(g) => {
+            vec![(layout.gamma(), g)]
+        }
         Objective::MinGainBoundLpv(g1, g2) => vec![(layout.gamma(), g1), (layout.gamma2(), g2)],
     };
     for (i, g) in fixed {
@@ -387,6 +449,16 @@ pub fn solve(p: &ScaledProblem, objective: Objective, margin: f64) -> SolveOutco
         Objective::MinGainBoundLpv(..) => {
             q[layout.kappa()] = 1.0;
             q[layout.kappa2()] = 1.0;
+        }
+        // tr Z: the diagonal entries of Z's upper triangle (column j's diagonal is the last of
+        // its j + 1 entries).
+        Objective::MinH2(_) => {
+            let mut k = layout.z();
+            for j in 0..layout.h2 {
+                k += j;
+                q[k] = 1.0;
+                k += 1;
+            }
         }
     }
     let settings = DefaultSettings::<f64> {

@@ -41,9 +41,14 @@ enum Command {
         /// Weight on the control force in z, (m/s^2) per N.
         #[arg(long, default_value_t = Weights::default().rho)]
         rho: f64,
-        /// Fraction by which gamma is backed off before the gain is minimised, in [0, 1).
+        /// Fraction by which gamma is backed off before stage two, in [0, 100]: gamma = (1 + back-off) gamma_min.
         #[arg(long, default_value_t = SynthesisSettings::default().backoff)]
         backoff: f64,
+        /// What stage two minimises at that gamma: gain_bound (the smallest gain) or h2 (the
+        /// nominal loop's H2 norm, one Lyapunov matrix with the H-inf certificate: a mixed
+        /// H2/H-inf design; needs --comfort).
+        #[arg(long, default_value = "gain_bound", value_parser = parse_objective)]
+        objective: gains::SecondStage,
         /// Refuse a gain whose force at the typical state amplitudes, |K diag(x_typ)|, exceeds this (N).
         #[arg(long, default_value_t = SynthesisSettings::default().max_typical_force_n)]
         max_typical_force: f64,
@@ -138,6 +143,10 @@ fn parse_kind(s: &str) -> Result<ControllerKind, String> {
     ControllerKind::parse(s).ok_or_else(|| format!("unknown kind {s:?} (hinf or nonfragile)"))
 }
 
+fn parse_objective(s: &str) -> Result<gains::SecondStage, String> {
+    gains::SecondStage::parse(s).ok_or_else(|| format!("unknown objective {s:?} (gain_bound or h2)"))
+}
+
 fn parse_weighting(s: &str) -> Result<ClassWeighting, String> {
     match s {
         "typical" => Ok(ClassWeighting::Typical),
@@ -180,6 +189,7 @@ fn run(cli: Cli) -> anyhow::Result<String> {
             subsystem,
             rho,
             backoff,
+            objective,
             max_typical_force,
             h,
             h_radius,
@@ -226,6 +236,7 @@ fn run(cli: Cli) -> anyhow::Result<String> {
                 backoff,
                 max_typical_force_n: max_typical_force,
                 lpv_rho_high,
+                objective,
                 ..Default::default()
             };
             settings.validate()?;

@@ -38,7 +38,7 @@ pub enum RiccatiError {
 
 /// The stabilising solution of Fᵀ P + P F + P Q P + S = 0, if it exists and is ⪰ 0.
 #[allow(non_snake_case)]
-fn stabilising_psd_solution(F: &DMatrix<f64>, Q: &DMatrix<f64>, S: &DMatrix<f64>) -> Option<DMatrix<f64>> {
+pub(crate) fn stabilising_psd_solution(F: &DMatrix<f64>, Q: &DMatrix<f64>, S: &DMatrix<f64>) -> Option<DMatrix<f64>> {
     let n = F.nrows();
     let mut h = DMatrix::zeros(2 * n, 2 * n);
     h.view_mut((0, 0), (n, n)).copy_from(F);
@@ -95,7 +95,7 @@ fn stabilising_psd_solution(F: &DMatrix<f64>, Q: &DMatrix<f64>, S: &DMatrix<f64>
 
 /// Solves Aᵀ X + X A = R for X (Kronecker form; the models have at most a handful of states).
 #[allow(non_snake_case)]
-fn lyapunov(A: &DMatrix<f64>, R: &DMatrix<f64>) -> Option<DMatrix<f64>> {
+pub(crate) fn lyapunov(A: &DMatrix<f64>, R: &DMatrix<f64>) -> Option<DMatrix<f64>> {
     let n = A.nrows();
     let at = A.transpose();
     let i = DMatrix::<f64>::identity(n, n);

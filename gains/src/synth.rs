@@ -37,6 +37,34 @@ pub struct SynthesisSettings {
     /// model's ρ. The law uses K(θ) = θK + (1 − θ)K_high with θ chosen per cycle so that the
     /// demand stays dissipative (`docs/gains.md`). `None`: one gain.
     pub lpv_rho_high: Option<f64>,
+    /// What stage two minimises once γ is fixed at (1 + back-off)·γ_min.
+    pub objective: SecondStage,
+}
+
+/// What a design minimises once γ is fixed (stage two).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum SecondStage {
+    /// The gain bound κ ≥ K X Kᵀ: the smallest gain that keeps γ (the paper's setting).
+    #[default]
+    GainBound,
+    /// The nominal loop's H2 norm (the r.m.s. response to white track input) with the same
+    /// Lyapunov matrix as the H∞ certificate: a mixed H2/H∞ design, which for a nonfragile kind
+    /// is the H2-best gain among those certified nonfragile at γ ([`lmi::h2_matrices`]).
+    H2,
+}
+
+impl SecondStage {
+    /// Name in gain files and on the command line.
+    pub fn name(self) -> &'static str {
+        match self {
+            Self::GainBound => "gain_bound",
+            Self::H2 => "h2",
+        }
+    }
+    /// From [`Self::name`].
+    pub fn parse(s: &str) -> Option<Self> {
+        [Self::GainBound, Self::H2].into_iter().find(|o| o.name() == s)
+    }
 }
 
 impl Default for SynthesisSettings {
@@ -48,9 +76,14 @@ impl Default for SynthesisSettings {
             max_typical_force_n: 1e6,
             form: lmi::LmiForm::Corrected,
             lpv_rho_high: None,
+            objective: SecondStage::GainBound,
         }
     }
 }
+
+/// The largest back-off: γ up to 101 × γ_min (an H2 design that lets the H∞ bound go far to
+/// approach the LQ optimum; beyond that the H∞ certificate says nothing).
+pub const MAX_BACKOFF: f64 = 100.0;
 
 /// Stage one's γ may rise by at most this fraction when its margin is widened for a certificate
 /// (back-off 0 only: with a back-off, stage one's γ is kept and only stage two is re-solved).
@@ -67,8 +100,26 @@ impl SynthesisSettings {
         if !(self.margin.is_finite() && (0.0..=1e-3).contains(&self.margin)) {
             return bad("margin", self.margin, "in [0, 1e-3]");
         }
-        if !(self.backoff.is_finite() && (0.0..1.0).contains(&self.backoff)) {
-            return bad("back-off", self.backoff, "in [0, 1) (a fraction of gamma_min; 0.01 is the default)");
+        if !(self.backoff.is_finite() && (0.0..=MAX_BACKOFF).contains(&self.backoff)) {
+            return bad(
+                "back-off",
+                self.backoff,
+                "in [0, 100] (a fraction of gamma_min: gamma = (1 + back-off) gamma_min; 0.01 is the default)",
+            );
+        }
+        if self.objective == SecondStage::H2 {
+            if self.backoff == 0.0 {
+                return bad(
+                    "back-off",
+                    self.backoff,
+                    "> 0 for an H2 second stage (at gamma_min no gain is left to choose)",
+                );
+            }
+            if self.lpv_rho_high.is_some() {
+                return Err(DesignError::BadSettings(
+                    "an H2 second stage is for one gain; a scheduled (LPV) design minimises its gain bound".into(),
+                ));
+            }
         }
         if !(self.max_typical_force_n.is_finite() && self.max_typical_force_n > 0.0) {
             return bad("max typical force", self.max_typical_force_n, "finite and > 0 N");
@@ -101,6 +152,10 @@ pub struct Design {
     pub gamma_high: Option<f64>,
     /// Certified bound: ‖T_wz‖∞ < γ (for every F in the class, if nonfragile).
     pub gamma: f64,
+    /// H2 second stage: the certified bound √tr Z ≥ ‖T_wz‖₂ of the nominal loop.
+    pub h2_bound: Option<f64>,
+    /// H2 second stage: the nominal loop's H2 norm by its Gramian (no LMI), ≤ `h2_bound`.
+    pub h2_norm: Option<f64>,
     /// The minimal γ of stage one.
     pub gamma_min: f64,
     /// The constraint margin stage one's γ_min was solved at (the final stage's is in
@@ -204,8 +259,13 @@ pub fn design(
     if settings.lpv_rho_high.is_some() {
         return design_lpv(model, kind, class, settings);
     }
+    if settings.objective == SecondStage::H2 && model.D1.iter().any(|x| *x != 0.0) {
+        return Err(DesignError::BadSettings(
+            "an H2 second stage needs D1 = 0 (no direct path from the track input to z: a comfort-weighted, track-shaped model)".into(),
+        ));
+    }
     let p = scaled(model, class, &settings);
-    let layout = Layout { n: model.n(), m: model.m(), with_eps: class.is_some(), with_kappa: false, lpv: false };
+    let layout = Layout { n: model.n(), m: model.m(), with_eps: class.is_some(), with_kappa: false, lpv: false, h2: 0 };
     let mut time = 0.0;
     let mut iters = 0;
     // Stage one, minimise γ. Its optimum is γ_min: taken at the tightest margin where the solver
@@ -247,18 +307,17 @@ pub fn design(
     } else {
         // Back-off: γ is fixed at (1 + back-off)·γ_min and only this stage's margin is widened.
         let target = gamma_min * (1.0 + settings.backoff);
-        let layout2 = Layout { with_kappa: true, ..layout };
-        let stage = Objective::MinGainBound(target);
-        if let Some((v, status, margin, cert)) = certified_stage(
-            &p,
-            layout2,
-            stage,
-            settings.margin,
-            "minimise gain bound",
-            &mut time,
-            &mut iters,
-            &mut failures,
-        ) {
+        let (layout2, stage, what) = match settings.objective {
+            SecondStage::GainBound => {
+                (Layout { with_kappa: true, ..layout }, Objective::MinGainBound(target), "minimise gain bound")
+            }
+            SecondStage::H2 => {
+                (Layout { h2: model.C.nrows(), ..layout }, Objective::MinH2(target), "minimise H2 bound")
+            }
+        };
+        if let Some((v, status, margin, cert)) =
+            certified_stage(&p, layout2, stage, settings.margin, what, &mut time, &mut iters, &mut failures)
+        {
             let settings = SynthesisSettings { margin, ..settings };
             return finish(model, kind, class, settings, v, gamma_min, status, time, iters, cert)
                 .map(|d| Design { gamma_min_margin: margin1, ..d });
@@ -345,7 +404,7 @@ fn design_lpv(
     let base = design(model, kind, class, SynthesisSettings { lpv_rho_high: None, ..settings })?;
     let g1 = base.gamma;
     let p = scaled(model, class, &settings);
-    let layout = Layout { n: model.n(), m: model.m(), with_eps: class.is_some(), with_kappa: false, lpv: true };
+    let layout = Layout { n: model.n(), m: model.m(), with_eps: class.is_some(), with_kappa: false, lpv: true, h2: 0 };
     let (mut time, mut iters) = (base.solve_time_s, base.iterations);
     let (v2, status2, margin2) = solve_widening(
         &p,
@@ -407,6 +466,14 @@ fn certify(p: &ScaledProblem, v: &lmi::Vars) -> Result<Certificate, DesignError>
         certified &= e < -floor(&m);
         lmi_max_eig = lmi_max_eig.max(e);
     }
+    // An H2 stage: its Lyapunov inequality strict, its bound block positive semidefinite (the
+    // bound itself is checked against the Gramian's norm in `finish`, independently of this).
+    if v.Z.nrows() > 0 {
+        let [l, g] = lmi::h2_matrices(p, v, v.gamma);
+        let e = lmi::max_eig(&l);
+        certified &= e < -floor(&l) && lmi::min_eig(&g) > -floor(&g);
+        lmi_max_eig = lmi_max_eig.max(e);
+    }
     if !certified {
         return Err(DesignError::Uncertified { lmi_max_eig, x_min_eig });
     }
@@ -453,6 +520,18 @@ fn finish(
         }
     };
     check(model, &K, v.gamma)?;
+    // H2: the bound √tr Z the LMIs certify, against the norm of the loop with the gain as written,
+    // by its controllability Gramian (a Lyapunov equation, no LMI, no solver).
+    let (h2_bound, h2_norm) = if v.Z.nrows() > 0 {
+        let bound = v.Z.trace().max(0.0).sqrt();
+        let (a, b, c, _) = model.closed_loop(&K);
+        match crate::h2::h2_norm(&a, &b, &c) {
+            Some(n) if n <= bound * (1.0 + 1e-9) => (Some(bound), Some(n)),
+            other => return Err(DesignError::H2AboveBound { norm: other.unwrap_or(f64::INFINITY), bound }),
+        }
+    } else {
+        (None, None)
+    };
     // LPV: the second vertex's gain, and the frozen loops across θ, each verified by the
     // Hamiltonian norm (independent of the LMIs) against the one γ.
     let (K_high, lpv_norms) = match settings.lpv_rho_high {
@@ -488,6 +567,8 @@ fn finish(
         lpv_norms,
         gamma_high: settings.lpv_rho_high.map(|_| v.gamma2),
         gamma: v.gamma,
+        h2_bound,
+        h2_norm,
         gamma_min,
         gamma_min_margin: settings.margin,
         epsilon: class.map(|_| v.eps),

@@ -42,6 +42,7 @@ const UNBOUNDED: SynthesisSettings = SynthesisSettings {
     max_typical_force_n: 1e300,
     form: gains::lmi::LmiForm::Corrected,
     lpv_rho_high: None,
+    objective: gains::SecondStage::GainBound,
 };
 
 fn regular_radius(model: &DesignModel) -> f64 {
@@ -306,8 +307,10 @@ fn bad_arguments_get_one_clear_line() {
     let o = out.to_str().unwrap();
     let base = ["design", "--vehicle", v, "--subsystem", "yaw", "--out", o];
     for (extra, want) in [
-        (vec!["--kind", "nonfragile", "--backoff", "1"], "back-off = 1: must be in [0, 1)"),
-        (vec!["--kind", "nonfragile", "--backoff", "nan"], "back-off = NaN: must be in [0, 1)"),
+        (vec!["--kind", "nonfragile", "--backoff", "101"], "back-off = 101: must be in [0, 100]"),
+        (vec!["--kind", "nonfragile", "--backoff", "nan"], "back-off = NaN: must be in [0, 100]"),
+        (vec!["--kind", "hinf", "--objective", "h2", "--backoff", "0"], "> 0 for an H2 second stage"),
+        (vec!["--kind", "hinf", "--objective", "h2"], "needs D1 = 0"),
         (vec!["--kind", "nonfragile", "--h-radius", "-1"], "--h-radius must be finite and > 0, got -1"),
         (vec!["--kind", "nonfragile", "--h", "0"], "--h must be finite and > 0 N"),
         (vec!["--kind", "hinf", "--h", "100"], "a regular (hinf) design has none"),

@@ -138,8 +138,9 @@ fn a_scheduled_design_needs_a_higher_second_weight() {
 
 /// The regular comfort-weighted optimum by the Riccati γ-iteration (no LMI, no solver) against
 /// the LMI's γ_min: equal from the checked-in semi-active ρ (3e-4) up; below it the LMI solve
-/// stops short of the optimum (cheap-control regime, printed; docs/gains.md), which is why the
-/// checked-in set is not designed there.
+/// stops short of the optimum (cheap-control regime, printed; docs/gains.md): there γ_min is
+/// only the smallest γ the solver reached, which is why the checked-in mixed H2/H∞ set at ρ = 3e-5
+/// uses it only as the reference of its certified γ = 2·γ_min, never as a minimum it claims.
 #[test]
 fn comfort_weighted_gamma_min_against_riccati() {
     for rho in [1e-5, 1e-4, 2e-4, 3e-4, 5e-4] {
@@ -152,9 +153,112 @@ fn comfort_weighted_gamma_min_against_riccati() {
                 "rho {rho:e} {sub:?}: LMI gamma_min {:.6} ({}), Riccati {ric:.6}, rel {rel:.1e}",
                 d.gamma_min, d.status
             );
-            if rho >= gains::commands::SEMI_ACTIVE_RHO {
+            if rho >= 3e-4 {
                 assert!(rel < 1e-4, "rho {rho:e} {sub:?}: LMI {} vs Riccati {ric}", d.gamma_min);
             }
         }
     }
+}
+
+fn mixed(sub: Subsystem) -> DesignModel {
+    base(sub, 3e-5).shaped(Shaping { raw_accel_weight: 1.0, ..shaping(ComfortWeighting::Sperling) }).unwrap()
+}
+
+fn h2_settings(backoff: f64) -> SynthesisSettings {
+    SynthesisSettings { backoff, objective: gains::SecondStage::H2, ..Default::default() }
+}
+
+fn lq_norm(m: &DesignModel) -> f64 {
+    let k = gains::h2::lq_gain(m).expect("an LQ gain");
+    let (a, b, c, _) = m.closed_loop(&k);
+    gains::h2::h2_norm(&a, &b, &c).expect("stable")
+}
+
+/// A mixed H2/H∞ design (regular kind) on the checked-in semi-active models: the H2 norm of the
+/// loop with the gain as written, by the Gramian and by integration over frequency, is below the
+/// bound the LMIs certify and above the LQ optimum (Riccati, no LMI); the H∞ norm is below γ;
+/// relaxing γ lowers the bound, and at γ = 11·γ_min the design is the LQ law to 0.1 %.
+#[test]
+fn a_mixed_design_certifies_its_h2_bound_and_tends_to_the_lq_optimum() {
+    for sub in [Subsystem::Yaw, Subsystem::Lateral] {
+        let m = mixed(sub);
+        let lq = lq_norm(&m);
+        let mut last_bound = f64::INFINITY;
+        for backoff in [0.3, 1.0, 10.0] {
+            let d = design(&m, ControllerKind::HInf, None, h2_settings(backoff)).unwrap();
+            let (bound, norm) = (d.h2_bound.unwrap(), d.h2_norm.unwrap());
+            let (a, b, c, dd) = m.closed_loop(&d.K);
+            let by_frequency = gains::h2::h2_norm_by_frequency(&a, &b, &c, 400);
+            let hinf = hinf_norm(&a, &b, &c, &dd).unwrap().value;
+            println!(
+                "{sub:?} back-off {backoff}: gamma {:.4}, H-inf {hinf:.4}; H2 {norm:.6} (by frequency {by_frequency:.6}) <= bound {bound:.6}; LQ {lq:.6}",
+                d.gamma
+            );
+            assert!(hinf <= d.gamma, "{sub:?}: H-inf norm {hinf} above gamma {}", d.gamma);
+            assert!(norm <= bound * (1.0 + 1e-9), "{sub:?}: H2 {norm} above its bound {bound}");
+            assert!((by_frequency / norm - 1.0).abs() < 1e-3, "{sub:?}: Gramian {norm}, by frequency {by_frequency}");
+            assert!(norm >= lq * (1.0 - 1e-9), "{sub:?}: H2 {norm} below the LQ optimum {lq}");
+            assert!(
+                bound <= last_bound * (1.0 + 1e-6),
+                "{sub:?}: a larger gamma raised the bound: {bound} > {last_bound}"
+            );
+            last_bound = bound;
+            if backoff == 10.0 {
+                assert!(norm <= lq * 1.001, "{sub:?}: at gamma = 11 gamma_min the H2 norm {norm} is not the LQ {lq}");
+            }
+        }
+    }
+}
+
+/// The nonfragile mixed design: its γ holds for gain errors drawn from the class and for the
+/// worst one the search finds (Hamiltonian norms, no LMI), its H2 norm is below its bound, and
+/// it pays for the nonfragility in H2 against the regular design at the same back-off (printed).
+#[test]
+fn a_nonfragile_mixed_design_keeps_gamma_over_its_class() {
+    for sub in [Subsystem::Yaw, Subsystem::Lateral] {
+        let m = mixed(sub);
+        let e = PerturbationClass::weighting(&m);
+        let reg = design(&m, ControllerKind::HInf, None, SynthesisSettings::default()).unwrap();
+        let radius = gains::analysis::stability_radius(&m, &reg.K, &e).unwrap().radius;
+        let class = PerturbationClass { H: DMatrix::from_element(1, 1, 1.5 * radius), E: e };
+        let d = design(&m, ControllerKind::NonfragileHInf, Some(&class), h2_settings(1.0)).unwrap();
+        let r = design(&m, ControllerKind::HInf, None, h2_settings(1.0)).unwrap();
+        let (bound, norm) = (d.h2_bound.unwrap(), d.h2_norm.unwrap());
+        assert!(norm <= bound * (1.0 + 1e-9), "{sub:?}: H2 {norm} above its bound {bound}");
+        let f = gains::analysis::fragility(&m, &d.K, &class.H, &class.E, 300, 1);
+        assert!(f.stable_fraction == 1.0 && f.worst_max_real < 0.0, "{sub:?}: {f:?}");
+        assert!(f.worst_norm <= d.gamma, "{sub:?}: a class member's norm {} is above gamma {}", f.worst_norm, d.gamma);
+        let fr = gains::analysis::fragility(&m, &r.K, &class.H, &class.E, 300, 1);
+        println!(
+            "{sub:?}: nonfragile H2 {norm:.4} (bound {bound:.4}, gamma {:.4}, worst class norm {:.4}); regular H2 {:.4}, worst pole in the class {:+.4}; LQ {:.4}",
+            d.gamma,
+            f.worst_norm,
+            r.h2_norm.unwrap(),
+            fr.worst_max_real,
+            lq_norm(&m)
+        );
+        assert!(norm >= r.h2_norm.unwrap() * (1.0 - 1e-6), "{sub:?}: nonfragility came free in H2?");
+    }
+}
+
+/// A mixed file round-trips, re-verifies at load with its H2 figures, and is refused when its
+/// certified bound is edited below the loop's norm or its objective is dropped.
+#[test]
+fn a_mixed_gain_file_reverifies_its_h2_bound() {
+    let m = mixed(Subsystem::Yaw);
+    let d = design(&m, ControllerKind::HInf, None, h2_settings(1.0)).unwrap();
+    let f = gains::GainFile::from_design(&d, "fp", "v.toml", gains::params::Setting::SemiActive);
+    let text = f.to_toml().unwrap();
+    let g = gains::GainFile::parse(&text, "t.toml", None).unwrap();
+    let r = g.reverify("t.toml").unwrap();
+    let (gramian, by_frequency) = r.h2.unwrap();
+    assert!((gramian - d.h2_norm.unwrap()).abs() <= 1e-9 * gramian && (by_frequency / gramian - 1.0).abs() < 1e-3);
+    let mut low = f.clone();
+    low.h2_bound = Some(gramian * 0.99);
+    let e = gains::GainFile::parse(&low.to_toml().unwrap(), "t.toml", None).unwrap().reverify("t.toml").unwrap_err();
+    assert!(e.to_string().contains("above the certified bound"), "{e}");
+    let mut dropped = f.clone();
+    dropped.synthesis.objective = None;
+    let e = gains::GainFile::parse(&dropped.to_toml().unwrap(), "t.toml", None).unwrap_err();
+    assert!(e.to_string().contains("h2_bound"), "{e}");
 }
