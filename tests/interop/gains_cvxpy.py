@@ -44,15 +44,18 @@ def scaled(g):
     return p
 
 
-def problem(g):
+def problem(g, h2=False):
+    """Stage one (minimise gamma) or, h2, the mixed H2/H-inf stage: gamma fixed at the file's,
+    minimise tr Z with Z >= gamma (CX + DY) X^-1 (CX + DY)' and gamma (AX + XA' + BY + Y'B') +
+    B1 B1' < 0 on the same X (gains/src/lmi.rs, h2_matrices)."""
     p = scaled(g)
     # gamma_min was solved at stage one's margin; `margin` is the final (back-off) stage's.
-    delta = g["synthesis"].get("gamma_min_margin", g["synthesis"]["margin"])
+    delta = g["synthesis"]["margin"] if h2 else g["synthesis"].get("gamma_min_margin", g["synthesis"]["margin"])
     A, B, B1, C, D, D1 = (p[k] for k in ("A", "B", "B1", "C", "D", "D1"))
     n, nw, nz = A.shape[0], B1.shape[1], C.shape[0]
     X = cp.Variable((n, n), symmetric=True)
     Y = cp.Variable((B.shape[1], n))
-    gamma = cp.Variable()
+    gamma = g["gamma"] if h2 else cp.Variable()
     psi = A @ X + X @ A.T + B @ Y + Y.T @ B.T
     cxdy = C @ X + D @ Y
     z = np.zeros
@@ -76,7 +79,23 @@ def problem(g):
     size = M.shape[0]
     Ms = (M + M.T) / 2
     cons = [Ms << -delta * np.eye(size), X >> delta * np.eye(n)]
-    return cp.Problem(cp.Minimize(gamma), cons), gamma, Ms
+    if not h2:
+        return cp.Problem(cp.Minimize(gamma), cons), gamma, Ms
+    Z = cp.Variable((nz, nz), symmetric=True)
+    L = gamma * psi + B1 @ B1.T
+    G = cp.bmat([[Z, gamma * cxdy], [gamma * cxdy.T, gamma * X]])
+    cons += [(L + L.T) / 2 << -delta * np.eye(n), (G + G.T) / 2 >> 0]
+    return cp.Problem(cp.Minimize(cp.trace(Z)), cons), Z, Ms
+
+
+def solve_h2(g, solver="CLARABEL"):
+    """The mixed stage's bound sqrt(tr Z) at the file's gamma: (status, bound)."""
+    prob, Z, _ = problem(g, h2=True)
+    if solver == "CLARABEL":
+        prob.solve(solver="CLARABEL", tol_gap_abs=1e-10, tol_gap_rel=1e-10, tol_feas=1e-10, max_iter=400)
+    else:
+        prob.solve(solver=solver, eps_abs=1e-9, eps_rel=1e-9, max_iters=500000)
+    return prob.status, float(np.sqrt(max(np.trace(Z.value), 0.0)))
 
 
 def solve(g, solver, with_lmi=False):
@@ -93,6 +112,24 @@ def solve(g, solver, with_lmi=False):
     if with_lmi:
         return prob.status, float(gamma.value), float(np.linalg.eigvalsh(Ms.value).max())
     return prob.status, float(gamma.value)
+
+
+def h2_figures(g):
+    """The stored gain's closed-loop H2 norm by SciPy's Lyapunov solver, and the LQ optimum of
+    the stored model by SciPy's Riccati solver (physical units; D1 = 0)."""
+    import scipy.linalg as sl
+    m = g["model"]
+    A, B, B1, C, D = (np.array(m[k]) for k in ("A", "B", "B1", "C", "D"))
+    K = np.array(g["K"])
+    Acl, Ccl = A + B @ K, C + D @ K
+    W = sl.solve_continuous_lyapunov(Acl, -B1 @ B1.T)
+    norm = float(np.sqrt(np.trace(Ccl @ W @ Ccl.T)))
+    R, N = D.T @ D, C.T @ D
+    P = sl.solve_continuous_are(A, B, C.T @ C, R, s=N)
+    Klq = -np.linalg.solve(R, B.T @ P + N.T)
+    Alq, Clq = A + B @ Klq, C + D @ Klq
+    Wlq = sl.solve_continuous_lyapunov(Alq, -B1 @ B1.T)
+    return norm, float(np.sqrt(np.trace(Clq @ Wlq @ Clq.T)))
 
 
 def bench(paths, n):

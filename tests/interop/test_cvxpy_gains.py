@@ -1,5 +1,7 @@
 """The LMIs of `gains`, solved by CVXPY with its Clarabel and SCS backends, give the same minimal
-gamma as our Clarabel solve, for regular and nonfragile designs of both subsystems."""
+gamma as our Clarabel solve, for regular and nonfragile designs of both subsystems; the mixed
+H2/H-inf stage of the checked-in semi-active set gives the same H2 bound, and the stored gains'
+H2 norms agree with SciPy's Lyapunov solver and lie above SciPy's LQ optimum."""
 
 import subprocess
 
@@ -13,12 +15,54 @@ FILES = ["hinf_yaw.toml", "hinf_lateral.toml", "nonfragile_yaw.toml", "nonfragil
 
 @pytest.fixture(scope="module")
 def fresh(tmp_path_factory):
+    """Gain-bound designs at rho = 3e-4 (Sperling, class 1.5 x radius), where stage one's
+    minimum is reliable (gains/tests/comfort.rs checks it against the Riccati iteration). The
+    checked-in mixed set sits at rho = 3e-5, in the cheap-control regime where an interior-point
+    solve (ours or CVXPY's) stops short of the infimum; its gamma_min is only the reference of
+    its certified gamma, and its H2 stage is checked below. The track shaping is fitted at the
+    vehicle file's run speed (83.333333 m/s), as `gains regenerate` fits it: these solves are
+    ill-conditioned enough that at 300 km/h exactly the nonfragile yaw stage one lands at 19.865
+    and CVXPY stops "inaccurate" at 20.830 (measured), against 20.402 / 20.451 here."""
     out = tmp_path_factory.mktemp("gains")
+    vehicle = str(ROOT / "plant-emulator/vehicles/default.toml")
+    for name in FILES:
+        kind, sub = name.removesuffix(".toml").split("_")
+        args = ["--kind", "nonfragile", "--h-radius", "1.5"] if kind == "nonfragile" else ["--kind", "hinf"]
+        subprocess.run(
+            [binary("gains"), "design", "--vehicle", vehicle, "--subsystem", sub, "--comfort", "sperling",
+             "--rho", "3e-4", "--design-speed-kmh", "299.9999988", *args, "--out", str(out / name)],
+            cwd=ROOT, check=True, capture_output=True, text=True,
+        )
+    return out
+
+
+@pytest.fixture(scope="module")
+def checked_in(tmp_path_factory):
+    """The semi-active set as `gains regenerate` writes it (the mixed H2/H-inf recipe)."""
+    out = tmp_path_factory.mktemp("gains-default")
     subprocess.run(
         [binary("gains"), "regenerate", "--out-dir", str(out)],
         cwd=ROOT, check=True, capture_output=True, text=True,
     )
     return out
+
+
+@pytest.mark.parametrize("name", FILES)
+def test_h2_stage_via_cvxpy_matches(checked_in, name):
+    """CVXPY's Clarabel, on the H2 stage rebuilt from the file at its gamma, finds the same bound
+    (measured: rel 1e-9 .. 7.5e-4; the largest, regular yaw, is CVXPY lower); SciPy's Lyapunov
+    solver gives the stored gain's H2 norm (the file's Gramian figure) and SciPy's Riccati
+    solver an LQ optimum no larger."""
+    g = gains_cvxpy.load(checked_in / name)
+    assert g["synthesis"]["objective"] == "h2"
+    status, bound = gains_cvxpy.solve_h2(g)
+    rel = abs(bound - g["h2_bound"]) / g["h2_bound"]
+    norm, lq = gains_cvxpy.h2_figures(g)
+    print(f"{name}: bound ours {g['h2_bound']:.6f}, cvxpy/clarabel {bound:.6f} ({status}), rel {rel:.1e}; "
+          f"H2 scipy {norm:.6f}, file {g['verification']['h2_norm']:.6f}, scipy LQ {lq:.6f}")
+    assert status in ("optimal", "optimal_inaccurate") and rel < 2e-3
+    assert abs(norm - g["verification"]["h2_norm"]) <= 1e-6 * norm
+    assert norm <= g["h2_bound"] * (1 + 1e-9) and lq <= norm * (1 + 1e-9)
 
 
 @pytest.mark.parametrize("name", FILES)
