@@ -1,6 +1,6 @@
-//! The H2 (LQ) state feedback on the same design models, and its H2 norm by two independent
-//! routes: the baseline a reviewer expects beside the H∞ laws (issue 18), and the first step to
-//! a nonfragile H2 / mixed H2/H∞ design. Work in progress: not yet a gain-file kind.
+//! The H2 (LQ) state feedback on the design models, and the H2 norm by two independent routes:
+//! the optimum a mixed H2/H∞ design is measured against (`gains design` prints it), and the
+//! checks of a mixed design's certified bound (at design, in `gains check` and at load).
 //!
 //! With z = C x + D u and w white of unit intensity, the H2-optimal state feedback minimises
 //! ‖T_wz‖₂² = E[zᵀz]: u = K x, K = −R⁻¹(Bᵀ P + Nᵀ) with R = DᵀD, N = CᵀD and P the stabilising
@@ -53,7 +53,7 @@ pub fn h2_norm_by_frequency(A: &DMatrix<f64>, B: &DMatrix<f64>, C: &DMatrix<f64>
     let n = A.nrows();
     let g2 = |w: f64| -> f64 {
         let m = DMatrix::<Complex<f64>>::from_fn(n, n, |i, j| {
-            Complex::new(if i == j { 0.0 } else { 0.0 }, if i == j { w } else { 0.0 }) - Complex::new(A[(i, j)], 0.0)
+            Complex::new(0.0, if i == j { w } else { 0.0 }) - Complex::new(A[(i, j)], 0.0)
         });
         let bc = B.map(|x| Complex::new(x, 0.0));
         let x = m.lu().solve(&bc).unwrap_or_else(|| DMatrix::from_element(n, B.ncols(), Complex::new(f64::NAN, 0.0)));

@@ -6,6 +6,7 @@
 //!   [`lmi`] and `docs/gains.md`);
 //! - [`analysis`]: poles, zeros, H∞ norm by Hamiltonian iteration, stability radius, fragility;
 //! - [`riccati`]: the regular state-feedback optimum by a Riccati γ-iteration (no LMI, no solver);
+//! - [`h2`]: the LQ optimum and the H2 norm (Gramian, frequency integral) of mixed H2/H∞ designs;
 //! - [`gainfile`]: the versioned TOML gain files the daemon loads.
 //!
 //! The solver (Clarabel, which links OpenBLAS) sits behind the default feature `synthesis`;

@@ -97,27 +97,48 @@ fn checked_in_gain_files_are_valid_and_reproducible() {
             assert!((fresh.gamma - checked_in.gamma).abs() < 1e-6 * checked_in.gamma, "{folder}/{name}");
             let report = run_check(&path, Some(&vehicle), 100, 1, None).unwrap();
             // Each file in its own class (the nonfragile file's, or 0.2 x a regular design's
-            // radius): both stay stable, only the nonfragile design keeps its certified gamma.
+            // radius): both stay stable and the nonfragile design keeps its certified gamma. A
+            // regular gain-bound design (the active set) sits at gamma_min and loses it; a mixed
+            // H2/H-inf one (the semi-active set, gamma = 2 gamma_min) keeps it in so small a class.
             let worst = worst_norm(&report);
             assert!(report.contains("valid") && report.contains("stable 100.0 %"), "{report}");
-            assert_eq!(worst <= checked_in.gamma, kind == ControllerKind::NonfragileHInf, "{name}: {report}");
+            match (kind, checked_in.file.synthesis.objective.as_deref()) {
+                (ControllerKind::NonfragileHInf, _) | (ControllerKind::HInf, Some("h2")) => {
+                    assert!(worst <= checked_in.gamma, "{name}: {report}")
+                }
+                (ControllerKind::HInf, _) => assert!(worst > checked_in.gamma, "{name}: {report}"),
+            }
+            if checked_in.file.synthesis.objective.as_deref() == Some("h2") {
+                assert!(report.contains("H2 norm (verified)"), "{name}: {report}");
+            }
         }
-        // Both sets' classes are sized past the regular design's stability radius (active 1.2x,
-        // semi-active 1.5x): drawn from them, some gain errors destabilise the regular design
-        // (docs/gains.md), none the nonfragile one (checked above: stable 100 %).
+        // Both sets' classes are sized past the regular design's stability radius (active 2x,
+        // semi-active 1.5x): they hold gain errors that destabilise the regular design
+        // (docs/gains.md), none that destabilise the nonfragile one (checked above). For the
+        // active set some of 2000 uniform draws already do; for the mixed semi-active set none of
+        // the draws does, and the worst-case search on the class's sphere finds one.
         {
             for sub in ["yaw", "lateral"] {
                 let nf = GainFile::load(&root().join(folder).join(format!("nonfragile_{sub}.toml")), None).unwrap();
                 let h = nf.H.as_ref().map(gains::analysis::norm2).unwrap();
                 let reg = root().join(folder).join(format!("hinf_{sub}.toml"));
                 let report = run_check(&reg, Some(&vehicle), 2000, 1, Some(h)).unwrap();
-                let unstable: f64 = report
-                    .split("unstable ")
-                    .nth(1)
-                    .and_then(|t| t.split_whitespace().next())
-                    .and_then(|t| t.parse().ok())
-                    .unwrap_or_else(|| panic!("no unstable fraction in {report}"));
-                assert!(unstable > 0.0, "{sub}: {report}");
+                let figure = |after: &str| -> f64 {
+                    report
+                        .split(after)
+                        .nth(1)
+                        .and_then(|t| t.split_whitespace().next())
+                        .and_then(|t| t.trim_end_matches(',').parse().ok())
+                        .unwrap_or_else(|| panic!("no {after:?} in {report}"))
+                };
+                let (unstable, worst_pole) = (figure("unstable "), figure("worst pole real part "));
+                println!(
+                    "{folder} hinf_{sub} in the nonfragile class: unstable {unstable} % of draws, worst pole {worst_pole:+}"
+                );
+                assert!(worst_pole > 0.0, "{sub}: {report}");
+                if setting == Setting::Active {
+                    assert!(unstable > 0.0, "{sub}: {report}");
+                }
             }
         }
     }
