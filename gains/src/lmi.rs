@@ -79,7 +79,7 @@ pub struct Vars {
     pub kappa: f64,
     /// κ of the second vertex (LPV gain-bound stage; 0 otherwise).
     pub kappa2: f64,
-    /// The H2 stage's bound Z ⪰ (CX + DY) X⁻¹ (CX + DY)ᵀ, nz × nz (0 × 0 otherwise).
+    /// The H2 stage's bound Z ⪰ γ(CX + DY) X⁻¹ (CX + DY)ᵀ, nz × nz (0 × 0 otherwise).
     pub Z: DMatrix<f64>,
 }
 

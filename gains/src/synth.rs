@@ -2,8 +2,10 @@
 //!
 //! Each design solves two SDPs with Clarabel: (1) minimise γ; (2) with γ backed off by a small
 //! fraction, minimise the gain bound κ ≥ K X Kᵀ (the peak control force per unit disturbance
-//! energy is at most √(γκ)). At γ_min the gain is not unique and can grow without bound; the
-//! back-off buys a well-conditioned gain for a stated loss of γ. After each solve the LMI is
+//! energy is at most √(γκ)) — or, for a mixed H2/H∞ design ([`SecondStage::H2`]), the nominal
+//! loop's H2 bound on the same Lyapunov matrix. At γ_min the gain is not unique and can grow
+//! without bound; the back-off buys a well-conditioned gain (or room for the H2 criterion) for a
+//! stated loss of γ. After each solve the LMI is
 //! rebuilt from the solution and its largest eigenvalue must be negative: an uncertified,
 //! infeasible or failed solve is an error, never a gain.
 
