@@ -23,19 +23,28 @@ fn main() {
         let path = root.join("gains/default").join(name);
         let g = GainFile::load(&path, None).unwrap();
         let class = g.H.as_ref().map(|h| PerturbationClass { H: h.clone(), E: g.E.clone().unwrap() });
-        let time = |settings: SynthesisSettings| {
+        // Stage one alone (back-off 0) is what CVXPY solves; at the checked-in semi-active ρ it
+        // need not certify at γ_min (docs/gains.md), so its time is taken whatever it returns.
+        // The full design is the file's own recipe (its back-off and second stage).
+        let time = |settings: SynthesisSettings, must_succeed: bool| {
             median(
                 (0..runs)
                     .map(|_| {
                         let t0 = Instant::now();
-                        design(&g.model, kind, class.as_ref(), settings).unwrap();
+                        let r = design(&g.model, kind, class.as_ref(), settings);
+                        assert!(!must_succeed || r.is_ok(), "{name}: {r:?}");
                         t0.elapsed().as_secs_f64()
                     })
                     .collect(),
             )
         };
-        let stage1 = time(SynthesisSettings { backoff: 0.0, max_typical_force_n: 1e300, ..Default::default() });
-        let full = time(SynthesisSettings::default());
+        let stage1 = time(SynthesisSettings { backoff: 0.0, max_typical_force_n: 1e300, ..Default::default() }, false);
+        let objective = match g.file.synthesis.objective.as_deref() {
+            Some(o) => gains::SecondStage::parse(o).unwrap(),
+            None => gains::SecondStage::GainBound,
+        };
+        let recipe = SynthesisSettings { backoff: g.file.synthesis.backoff, objective, ..Default::default() };
+        let full = time(recipe, true);
         ours.push((name, path, stage1, full));
     }
     let py = root.join(".venv-test/bin/python");
@@ -57,7 +66,7 @@ fn main() {
     };
     println!(
         "{:<26} {:>16} {:>18} {:>16} {:>8}",
-        "design", "ours: min gamma", "ours: + gain bound", "cvxpy/clarabel", "ratio"
+        "design", "ours: min gamma", "ours: + stage two", "cvxpy/clarabel", "ratio"
     );
     for ((name, _, s1, full), cv) in ours.iter().zip(cvxpy.iter().chain(std::iter::repeat(&None))) {
         let (c, ratio) = match cv {
