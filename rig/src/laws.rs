@@ -54,7 +54,22 @@ pub enum Law {
         /// Depth of the damper below the car-body CG, m.
         h2_m: f64,
     },
-    /// H∞ state feedback (conventional or nonfragile) from a yaw and a lateral gain file.
+    /// Hybrid skyhook–groundhook (continuous): the body-side force
+    /// α·(−c_sky·v_body) + (1 − α)·(c_gnd·v_bogie) when dissipative, else none. α = 1 is the
+    /// continuous skyhook, α = 0 groundhook (damps the bogie, whose motion the body then feels
+    /// less of through the secondary springs).
+    HybridSkyhookGroundhook {
+        /// Skyhook damping, N·s/m.
+        c_sky: f64,
+        /// Groundhook damping, N·s/m.
+        c_gnd: f64,
+        /// Skyhook share α in [0, 1].
+        alpha: f64,
+        /// Depth of the damper below the car-body CG, m.
+        h2_m: f64,
+    },
+    /// H∞ state feedback (conventional or nonfragile) from a yaw and a lateral gain file, or
+    /// the LQ (H2-optimal) gains on the same design models.
     HInf {
         /// Which design, lateral/roll.
         kind: GainKind,
@@ -70,6 +85,9 @@ pub enum Law {
         shaped: Option<ShapedGains>,
         /// A scheduled (LPV) design's second vertex.
         lpv: Option<LpvGains>,
+        /// The gains are the LQ (H2-optimal) ones of the files' design models, not the files'
+        /// certified H∞ gains (the `lq` baseline, [`Law::lq_from_gains`]).
+        lq: bool,
     },
 }
 
@@ -121,6 +139,15 @@ pub fn dissipative_theta(f0: [f64; 2], f1: [f64; 2], v: [f64; 2]) -> f64 {
     if lo <= hi && hi.is_finite() { hi } else { 0.0 }
 }
 
+/// The closed-loop norms of an LQ baseline's design loop.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct LqFigures {
+    /// H2 norm (controllability Gramian).
+    pub h2_norm: f64,
+    /// H∞ norm (Hamiltonian), to compare with the H∞ design's γ.
+    pub hinf_norm: f64,
+}
+
 /// Why a pair of gain files cannot make a law.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum LawError {
@@ -155,6 +182,9 @@ pub enum LawError {
     /// A shaped model the law cannot run.
     #[error("comfort-weighted gain file: {0}")]
     Shaped(String),
+    /// The LQ baseline cannot be built from these files.
+    #[error("LQ baseline: {0}")]
+    Lq(String),
     /// The two designs kept different passive damping in their models.
     #[error(
         "the yaw design kept C2y = {yaw} N·s/m, the lateral one {lateral} N·s/m: design both from one vehicle file"
@@ -241,7 +271,47 @@ impl Law {
             }
             _ => None,
         };
-        Ok(Law::HInf { kind: lateral.kind, yaw_kind: yaw.kind, k_yaw, k_lateral, c2y, shaped, lpv })
+        Ok(Law::HInf { kind: lateral.kind, yaw_kind: yaw.kind, k_yaw, k_lateral, c2y, shaped, lpv, lq: false })
+    }
+
+    /// The LQ baseline: the H2-optimal state feedback of the two files' design models (the same
+    /// comfort weighting, track filter and control weight ρ as the H∞ designs), realised exactly
+    /// as the H∞ law is. The files must be regular, unscheduled designs; the LQ loops' norms are
+    /// returned (H2 by the Gramian, H∞ by the Hamiltonian), yaw then lateral, for the record.
+    pub fn lq_from_gains(yaw: &LoadedGains, lateral: &LoadedGains) -> Result<(Self, [LqFigures; 2]), LawError> {
+        let mut figures = [LqFigures::default(); 2];
+        let mut lq_of = |g: &LoadedGains, slot: usize| -> Result<LoadedGains, LawError> {
+            if g.kind != GainKind::HInf || g.K_high.is_some() {
+                return Err(LawError::Lq(format!(
+                    "the {} file is a {}{} design: the LQ baseline takes the regular H-inf files' models",
+                    g.model.subsystem.name(),
+                    if g.K_high.is_some() { "scheduled " } else { "" },
+                    g.kind.name()
+                )));
+            }
+            let k = gains::h2::lq_gain(&g.model).ok_or_else(|| {
+                LawError::Lq(format!(
+                    "the {} model has no LQ gain (control weight D not of full rank, D1 not zero, or no stabilising Riccati solution)",
+                    g.model.subsystem.name()
+                ))
+            })?;
+            let (a, b, c, d) = g.model.closed_loop(&k);
+            let h2 = gains::h2::h2_norm(&a, &b, &c);
+            let hinf = gains::analysis::hinf_norm(&a, &b, &c, &d).map(|n| n.value);
+            let (Some(h2_norm), Some(hinf_norm)) = (h2, hinf) else {
+                return Err(LawError::Lq(format!("the {} LQ loop is not stable", g.model.subsystem.name())));
+            };
+            figures[slot] = LqFigures { h2_norm, hinf_norm };
+            let mut out = g.clone();
+            out.K = k;
+            Ok(out)
+        };
+        let (y, l) = (lq_of(yaw, 0)?, lq_of(lateral, 1)?);
+        let mut law = Law::from_gains(&y, &l)?;
+        if let Law::HInf { lq, .. } = &mut law {
+            *lq = true;
+        }
+        Ok((law, figures))
     }
 
     /// An H∞ law's full gain rows, yaw then lateral, in the gain files' state order (the paper's
@@ -318,6 +388,8 @@ impl Law {
             Law::Passive { .. } => dbc::ControllerKind::Passive,
             Law::SkyhookOnOff { .. } => dbc::ControllerKind::SkyhookOnOff,
             Law::SkyhookContinuous { .. } => dbc::ControllerKind::SkyhookContinuous,
+            Law::HybridSkyhookGroundhook { .. } => dbc::ControllerKind::HybridSkyhookGroundhook,
+            Law::HInf { lq: true, .. } => dbc::ControllerKind::Lq,
             Law::HInf { kind: GainKind::HInf, .. } => dbc::ControllerKind::HInf,
             Law::HInf { kind: GainKind::NonfragileHInf, yaw_kind: GainKind::HInf, .. } => {
                 dbc::ControllerKind::HInfYawNonfragileLateral
@@ -340,6 +412,14 @@ impl Law {
             Law::SkyhookContinuous { c_sky, h2_m } => {
                 let vb = body(h2_m);
                 Demand::Force([0, 1].map(|i| if vb[i] * v_rel[i] > 0.0 { -c_sky * vb[i] } else { 0.0 }))
+            }
+            Law::HybridSkyhookGroundhook { c_sky, c_gnd, alpha, h2_m } => {
+                let vb = body(h2_m);
+                // Stroke velocity is body minus bogie at the damper.
+                Demand::Force([0, 1].map(|i| {
+                    let f = -alpha * c_sky * vb[i] + (1.0 - alpha) * c_gnd * (vb[i] - v_rel[i]);
+                    if f * v_rel[i] < 0.0 { f } else { 0.0 }
+                }))
             }
             Law::HInf { c2y, shaped, lpv, .. } => {
                 // The states in the gain rows' layout: the paper's, then w and the comfort states.
@@ -393,6 +473,7 @@ mod tests {
             c2y: 26000.0,
             shaped: None,
             lpv: None,
+            lq: false,
         };
         let Demand::Force(f) = law.demand(&est()) else { panic!() };
         let u_y = -1000.0 * 0.01 - 2000.0 * 0.002;
@@ -426,5 +507,19 @@ mod tests {
         let Demand::Force(f) = cont.demand(&est()) else { panic!() };
         assert!((f[0] + 40_000.0 * 0.03).abs() < 1e-9 && f[1] == 0.0);
         assert_eq!(Law::Passive { current_a: 0.6 }.demand(&est()), Demand::Current([0.6, 0.6]));
+    }
+
+    #[test]
+    fn hybrid_blends_skyhook_and_groundhook() {
+        // Body at the dampers 0.03 / 0.01 m/s, strokes 0.03 / −0.05: bogies 0 / 0.06 m/s.
+        let hybrid = |alpha| Law::HybridSkyhookGroundhook { c_sky: 40_000.0, c_gnd: 40_000.0, alpha, h2_m: 0.0 };
+        let sky = Law::SkyhookContinuous { c_sky: 40_000.0, h2_m: 0.0 };
+        assert_eq!(hybrid(1.0).demand(&est()), sky.demand(&est()));
+        // Groundhook: the front bogie is at rest (no force); the rear one gets +2400 N on the
+        // body side (−c_gnd·v_bogie on the bogie), dissipative against the −0.05 m/s stroke.
+        let Demand::Force(f) = hybrid(0.0).demand(&est()) else { panic!() };
+        assert_eq!(f, [0.0, 2400.0]);
+        let Demand::Force(f) = hybrid(0.5).demand(&est()) else { panic!() };
+        assert!((f[0] + 600.0).abs() < 1e-9 && (f[1] - 1000.0).abs() < 1e-9, "{f:?}");
     }
 }

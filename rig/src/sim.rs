@@ -182,6 +182,8 @@ pub fn controller_name(c: ControllerChoice) -> &'static str {
         ControllerChoice::Hinf => "hinf",
         ControllerChoice::NonfragileHinf => "nonfragile_hinf",
         ControllerChoice::PaperPairing => "paper_pairing",
+        ControllerChoice::Lq => "lq",
+        ControllerChoice::HybridSkyhookGroundhook => "hybrid_skyhook_groundhook",
     }
 }
 
@@ -194,9 +196,11 @@ pub fn parse_controller(s: &str) -> Result<ControllerChoice, String> {
         "hinf" | "h-inf" => ControllerChoice::Hinf,
         "nonfragile_hinf" | "nonfragile" => ControllerChoice::NonfragileHinf,
         "paper_pairing" | "paper-pairing" => ControllerChoice::PaperPairing,
+        "lq" | "h2" => ControllerChoice::Lq,
+        "hybrid_skyhook_groundhook" | "hybrid" => ControllerChoice::HybridSkyhookGroundhook,
         _ => {
             return Err(format!(
-                "unknown controller {s:?} (passive, skyhook_on_off, skyhook_continuous, hinf, nonfragile_hinf, paper_pairing)"
+                "unknown controller {s:?} (passive, skyhook_on_off, skyhook_continuous, hybrid_skyhook_groundhook, hinf, nonfragile_hinf, paper_pairing, lq)"
             ));
         }
     })
@@ -293,15 +297,21 @@ pub fn on_all_cores<J: Sync, R: Send>(jobs: &[J], f: impl Fn(&J) -> R + Sync) ->
     all.into_iter().map(|(_, r)| r).collect()
 }
 
-/// Whether a controller runs from gain files.
+/// Whether a controller runs from gain files (the LQ baseline from the conventional files' models).
 pub fn is_hinf(c: ControllerChoice) -> bool {
-    matches!(c, ControllerChoice::Hinf | ControllerChoice::NonfragileHinf | ControllerChoice::PaperPairing)
+    matches!(
+        c,
+        ControllerChoice::Hinf
+            | ControllerChoice::NonfragileHinf
+            | ControllerChoice::PaperPairing
+            | ControllerChoice::Lq
+    )
 }
 
 /// The checked-in gain file of an H∞ controller for a subsystem (`yaw` or `lateral`).
 pub fn gain_file_name(c: ControllerChoice, subsystem: &str) -> String {
     let kind = match (c, subsystem) {
-        (ControllerChoice::Hinf, _) | (ControllerChoice::PaperPairing, "yaw") => "hinf",
+        (ControllerChoice::Hinf | ControllerChoice::Lq, _) | (ControllerChoice::PaperPairing, "yaw") => "hinf",
         _ => "nonfragile",
     };
     format!("{kind}_{subsystem}.toml")

@@ -94,8 +94,16 @@ fn an_unstable_gain_is_caught_by_the_divergence_rule_within_its_cycles() {
     let Law::HInf { kind, yaw_kind, k_yaw, c2y, .. } = cfg.law.clone() else { panic!("an H-inf law") };
     // Positive feedback of the body's lateral velocity, twice the passive damping: the loop
     // injects energy at the body mode, as a badly broken gain would.
-    let unstable =
-        Law::HInf { kind, yaw_kind, k_yaw, k_lateral: [4.0 * c2y, 0.0, 0.0, 0.0], c2y, shaped: None, lpv: None };
+    let unstable = Law::HInf {
+        kind,
+        yaw_kind,
+        k_yaw,
+        k_lateral: [4.0 * c2y, 0.0, 0.0, 0.0],
+        c2y,
+        shaped: None,
+        lpv: None,
+        lq: false,
+    };
     let mut keep = common::Keep::default();
     rig::sim::closed_loop(&cfg, unstable, active_plant(8.0), &mut keep).unwrap();
     let s = &keep.0;

@@ -10,7 +10,15 @@ use common::{NoSinkKeep, closed_loop, config};
 #[test]
 fn every_controller_closes_the_loop_and_hinf_beats_passive() {
     let mut rows = Vec::new();
-    for c in ["passive", "skyhook_on_off", "skyhook_continuous", "hinf", "nonfragile_hinf"] {
+    for c in [
+        "passive",
+        "skyhook_on_off",
+        "skyhook_continuous",
+        "hinf",
+        "nonfragile_hinf",
+        "lq",
+        "hybrid_skyhook_groundhook",
+    ] {
         let cfg = config(c, &[]);
         let run = closed_loop(&cfg, 60.0, 11, &mut NoSinkKeep);
         let (rms, max) = run.lateral(3.0);
@@ -52,4 +60,14 @@ fn every_controller_closes_the_loop_and_hinf_beats_passive() {
     assert!(rows[3].1 < 0.97 * passive, "H-inf {} vs passive {passive}", rows[3].1);
     assert!(rows[4].1 < 0.97 * passive, "nonfragile H-inf {} vs passive {passive}", rows[4].1);
     assert!(rows[2].1 < 0.9 * passive, "continuous skyhook {} vs passive {passive}", rows[2].1);
+    // The baselines: the LQ gains of the H∞ designs' models, through the same realisation, beat
+    // the passive car; the hybrid skyhook–groundhook at α = 0.5 rides worse than the pure skyhook
+    // (α = 1) — its groundhook half damps the bogie by pushing on the body, the trade the
+    // literature states (measured: worse than passive too, docs/daemon.md).
+    assert!(rows[5].1 < 0.97 * passive, "LQ {} vs passive {passive}", rows[5].1);
+    assert!(rows[6].1 > rows[2].1, "hybrid skyhook-groundhook {} vs continuous skyhook {}", rows[6].1, rows[2].1);
+    // The ranking against continuous skyhook, printed (docs/study.md).
+    for (c, rms, _) in &rows[3..] {
+        println!("{c:<26} vs continuous skyhook: r.m.s. {:+.1} %", 100.0 * (rms / rows[2].1 - 1.0));
+    }
 }

@@ -54,3 +54,50 @@ fn mismatched_gain_files_are_refused() {
     let paired = Law::from_gains(&load("hinf_yaw.toml"), &load("nonfragile_lateral.toml")).unwrap();
     assert_eq!(paired.bus_kind(), dbc::ControllerKind::HInfYawNonfragileLateral);
 }
+
+#[test]
+fn the_lq_baseline_is_the_h2_optimum_of_the_hinf_files_models() {
+    let (gy, gl) = (load("hinf_yaw.toml"), load("hinf_lateral.toml"));
+    let (law, figures) = Law::lq_from_gains(&gy, &gl).unwrap();
+    assert_eq!(law.bus_kind(), dbc::ControllerKind::Lq);
+    let (ky, ny, kl, nl) = law.gain_rows().unwrap();
+    for (g, k, n, f) in [(&gy, &ky[..], ny, figures[0]), (&gl, &kl[..], nl, figures[1])] {
+        assert_eq!(n, g.K.ncols());
+        let k = nalgebra::DMatrix::from_row_slice(1, n, &k[..n]);
+        let h2 = |k: &nalgebra::DMatrix<f64>| {
+            let (a, b, c, _) = g.model.closed_loop(k);
+            gains::h2::h2_norm(&a, &b, &c).unwrap_or(f64::INFINITY)
+        };
+        // The law runs the gain whose loop has the reported H2 norm; no other gain of the file's
+        // model does better: not the file's own mixed H2/H∞ design, and no nearby gain (checked
+        // along every coordinate, both ways, without the Riccati equation that produced it).
+        assert!((h2(&k) - f.h2_norm).abs() < 1e-9 * f.h2_norm, "{} vs {}", h2(&k), f.h2_norm);
+        assert!(f.h2_norm <= h2(&g.K), "LQ {} vs the file's design {}", f.h2_norm, h2(&g.K));
+        for i in 0..n {
+            for s in [-1.0, 1.0] {
+                let mut kp = k.clone();
+                kp[(0, i)] += s * 1e-3 * k[(0, i)].abs().max(1.0);
+                assert!(
+                    h2(&kp) >= f.h2_norm * (1.0 - 1e-12),
+                    "{} at state {i}: {} < {}",
+                    g.model.subsystem.name(),
+                    h2(&kp),
+                    f.h2_norm
+                );
+            }
+        }
+        // An LQ law has no γ: its loop's H∞ norm is reported beside the H∞ design's.
+        assert!(f.hinf_norm.is_finite() && f.hinf_norm > 0.0);
+        println!(
+            "{}: LQ H2 {:.6} (file's design {:.6}), H-inf {:.4} (file's gamma {:.4})",
+            g.model.subsystem.name(),
+            f.h2_norm,
+            h2(&g.K),
+            f.hinf_norm,
+            g.gamma
+        );
+    }
+    // The baseline takes the regular designs' models only.
+    let e = Law::lq_from_gains(&load("nonfragile_yaw.toml"), &load("nonfragile_lateral.toml")).unwrap_err();
+    assert!(matches!(e, LawError::Lq(_)), "{e}");
+}

@@ -249,7 +249,7 @@ fn a_law_with_broken_gains_never_acts() {
     let c = cfg(&[]);
     let Law::HInf { kind, yaw_kind, k_yaw, mut k_lateral, c2y, .. } = c.law.clone() else { panic!() };
     k_lateral[0] = f64::NAN;
-    let law = Law::HInf { kind, yaw_kind, k_yaw, k_lateral, c2y, shaped: None, lpv: None };
+    let law = Law::HInf { kind, yaw_kind, k_yaw, k_lateral, c2y, shaped: None, lpv: None, lq: false };
     let mut core = Controller::new(CoreSettings::from_config(&c), law, c.table.clone(), c.limits).unwrap();
     let seen = drive(&mut core, 600, |_, _| {});
     let fs = first(&seen, 0, RigMode::FailSafe).unwrap();

@@ -70,6 +70,10 @@ pub enum ControllerChoice {
     NonfragileHinf,
     /// The paper's pairing: conventional H∞ for yaw, nonfragile for lateral/roll.
     PaperPairing,
+    /// The LQ (H2-optimal) state feedback on the conventional H∞ files' design models.
+    Lq,
+    /// Hybrid skyhook–groundhook.
+    HybridSkyhookGroundhook,
 }
 
 /// The file as written.
@@ -124,10 +128,18 @@ struct SkyhookSection {
     c_on_ns_per_m: f64,
     c_off_ns_per_m: f64,
     c_sky_ns_per_m: f64,
+    c_gnd_ns_per_m: f64,
+    hybrid_alpha: f64,
 }
 impl Default for SkyhookSection {
     fn default() -> Self {
-        Self { c_on_ns_per_m: 60_000.0, c_off_ns_per_m: 2_000.0, c_sky_ns_per_m: 60_000.0 }
+        Self {
+            c_on_ns_per_m: 60_000.0,
+            c_off_ns_per_m: 2_000.0,
+            c_sky_ns_per_m: 60_000.0,
+            c_gnd_ns_per_m: 60_000.0,
+            hybrid_alpha: 0.5,
+        }
     }
 }
 
@@ -567,10 +579,14 @@ impl DaemonConfig {
             ("skyhook.c_on_ns_per_m", sky.c_on_ns_per_m),
             ("skyhook.c_off_ns_per_m", sky.c_off_ns_per_m),
             ("skyhook.c_sky_ns_per_m", sky.c_sky_ns_per_m),
+            ("skyhook.c_gnd_ns_per_m", sky.c_gnd_ns_per_m),
         ] {
             if !(v.is_finite() && (0.0..=MAX_SKYHOOK_NS_PER_M).contains(&v)) {
                 return Err(value(field, v, "must be in [0, 1e6] N s/m"));
             }
+        }
+        if !(0.0..=1.0).contains(&sky.hybrid_alpha) {
+            return Err(value("skyhook.hybrid_alpha", sky.hybrid_alpha, "must be in [0, 1] (1 skyhook, 0 groundhook)"));
         }
         if sky.c_off_ns_per_m > sky.c_on_ns_per_m {
             return Err(value("skyhook.c_off_ns_per_m", sky.c_off_ns_per_m, "must not exceed skyhook.c_on_ns_per_m"));
@@ -584,13 +600,22 @@ impl DaemonConfig {
             ControllerChoice::SkyhookContinuous => {
                 Law::SkyhookContinuous { c_sky: sky.c_sky_ns_per_m, h2_m: params.h2 }
             }
-            ControllerChoice::Hinf | ControllerChoice::NonfragileHinf | ControllerChoice::PaperPairing => {
+            ControllerChoice::HybridSkyhookGroundhook => Law::HybridSkyhookGroundhook {
+                c_sky: sky.c_sky_ns_per_m,
+                c_gnd: sky.c_gnd_ns_per_m,
+                alpha: sky.hybrid_alpha,
+                h2_m: params.h2,
+            },
+            ControllerChoice::Hinf
+            | ControllerChoice::NonfragileHinf
+            | ControllerChoice::PaperPairing
+            | ControllerChoice::Lq => {
                 let load = |field: &'static str, p: &Option<PathBuf>| {
                     let p = p.as_ref().map(|p| resolve(p)).ok_or_else(|| ConfigError::Value {
                         path: path.into(),
                         field,
                         value: "(missing)".into(),
-                        reason: "an H-inf controller needs both gain files".into(),
+                        reason: "an H-inf or LQ controller needs both gain files".into(),
                     })?;
                     // The certificate is re-verified, not trusted: a gain edited after its design
                     // is refused here, not found by the gain-fault bound at run time.
@@ -603,7 +628,7 @@ impl DaemonConfig {
                 let gl = load("control.gains_lateral", &c.gains_lateral)?;
                 use gains::ControllerKind as K;
                 let (want_yaw, want_lateral) = match c.controller {
-                    ControllerChoice::Hinf => (K::HInf, K::HInf),
+                    ControllerChoice::Hinf | ControllerChoice::Lq => (K::HInf, K::HInf),
                     ControllerChoice::PaperPairing => (K::HInf, K::NonfragileHInf),
                     _ => (K::NonfragileHInf, K::NonfragileHInf),
                 };
@@ -619,21 +644,32 @@ impl DaemonConfig {
                         ));
                     }
                 }
-                for (name, g, p) in [("yaw", &gy, &c.gains_yaw), ("lateral", &gl, &c.gains_lateral)] {
-                    let p = p.as_deref().map(|p| resolve(p).display().to_string()).unwrap_or_default();
-                    gain_fingerprints.push(format!(
-                        "{name}: {p} ({}, gamma {}, vehicle {fingerprint})",
-                        g.kind.name(),
-                        g.gamma
-                    ));
-                }
-                Law::from_gains(&gy, &gl).map_err(|e| {
+                let law_err = |e: crate::laws::LawError| {
                     file_err(
                         "control.gains_lateral",
                         &resolve(c.gains_lateral.as_deref().unwrap_or(Path::new(""))),
                         e.to_string(),
                     )
-                })?
+                };
+                let (law, lq) = if c.controller == ControllerChoice::Lq {
+                    let (law, figures) = crate::laws::Law::lq_from_gains(&gy, &gl).map_err(law_err)?;
+                    (law, Some(figures))
+                } else {
+                    (Law::from_gains(&gy, &gl).map_err(law_err)?, None)
+                };
+                for (k, (name, g, p)) in
+                    [("yaw", &gy, &c.gains_yaw), ("lateral", &gl, &c.gains_lateral)].into_iter().enumerate()
+                {
+                    let p = p.as_deref().map(|p| resolve(p).display().to_string()).unwrap_or_default();
+                    gain_fingerprints.push(match lq {
+                        None => format!("{name}: {p} ({}, gamma {}, vehicle {fingerprint})", g.kind.name(), g.gamma),
+                        Some(f) => format!(
+                            "{name}: LQ on the model of {p} (H2 {:.6}, H-inf {:.6} against the file's gamma {}, vehicle {fingerprint})",
+                            f[k].h2_norm, f[k].hinf_norm, g.gamma
+                        ),
+                    });
+                }
+                law
             }
         };
         let (tmin, tmax) = table.current_range();

@@ -18,7 +18,8 @@ pub fn root() -> PathBuf {
 
 /// The default config with `edits` applied (dotted keys), publishing off, on `mem:`.
 pub fn config(controller: &str, edits: &[(&str, toml::Value)]) -> DaemonConfig {
-    let kind = if controller == "hinf" { "hinf" } else { "nonfragile" };
+    // The LQ baseline takes the conventional designs' models.
+    let kind = if matches!(controller, "hinf" | "lq") { "hinf" } else { "nonfragile" };
     let mut all: Vec<(&str, toml::Value)> = vec![
         ("bus.spec", "mem:test".into()),
         ("publish.enabled", false.into()),
