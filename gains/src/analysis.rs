@@ -237,7 +237,24 @@ pub fn hinf_norm(a: &DMatrix<f64>, b: &DMatrix<f64>, c: &DMatrix<f64>, d: &DMatr
                 improved = true;
             }
         }
+        // Before stopping, climb the peak found: in a stiff loop (gains of 1e11) the crossing
+        // pair at the top of a sharp peak can be lost to the eigenvalue filter, leaving the
+        // bound a few 1e-6 low (34 t lateral at ρ = 1e-5, gains/tests/certificates.rs).
+        let polish = |lb: &mut f64, peak: &mut f64| {
+            if peak.is_finite() && *peak > 0.0 {
+                let (w, s) = local_max(a, b, c, d, *peak);
+                if s > *lb * (1.0 + TOL) {
+                    *lb = s;
+                    *peak = w;
+                    return true;
+                }
+            }
+            false
+        };
         if ws.is_empty() && !improved {
+            if polish(&mut lb, &mut peak) {
+                continue;
+            }
             return Some(HinfNorm { value: gamma, peak_radps: peak });
         }
         ws.sort_by(f64::total_cmp);
@@ -258,6 +275,9 @@ pub fn hinf_norm(a: &DMatrix<f64>, b: &DMatrix<f64>, c: &DMatrix<f64>, d: &DMatr
             }
         }
         if !improved {
+            if polish(&mut lb, &mut peak) {
+                continue;
+            }
             // Numerically at the peak already.
             return Some(HinfNorm { value: gamma, peak_radps: peak });
         }

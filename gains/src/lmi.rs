@@ -467,6 +467,11 @@ pub fn solve(p: &ScaledProblem, objective: Objective, margin: f64) -> SolveOutco
         tol_gap_rel: 1e-10,
         tol_feas: 1e-10,
         max_iter: 400,
+        // Ruiz equilibration off: on these LMIs (already in solver units, `synth::scaled`) it
+        // let the solver stop "Solved" up to 8e-4 above the optimum, by amounts that changed
+        // with the BLAS build; without it γ_min meets the Riccati optimum to ~1e-8 from ρ = 2e-4
+        // up, in half the iterations (gains/tests/comfort.rs, docs/gains.md).
+        equilibrate_enable: false,
         ..Default::default()
     };
     let mut solver = match DefaultSolver::new(&pmat, &q, &a, &rows_b, &cones, settings) {

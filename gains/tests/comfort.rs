@@ -137,24 +137,24 @@ fn a_scheduled_design_needs_a_higher_second_weight() {
 }
 
 /// The regular comfort-weighted optimum by the Riccati γ-iteration (no LMI, no solver) against
-/// the LMI's γ_min: equal from the checked-in semi-active ρ (3e-4) up; below it the LMI solve
-/// stops short of the optimum (cheap-control regime, printed; docs/gains.md): there γ_min is
-/// only the smallest γ the solver reached, which is why the checked-in mixed H2/H∞ set at ρ = 3e-5
-/// uses it only as the reference of its certified γ = 2·γ_min, never as a minimum it claims.
+/// the LMI's γ_min: equal (1e-6) from ρ = 2e-4 up; below it the LMI solve stops short of the
+/// optimum (cheap-control regime, printed; docs/gains.md): there γ_min is only the smallest γ
+/// the solver reached, which is why the checked-in mixed H2/H∞ set at ρ = 3e-5 uses it only as
+/// the reference of its certified γ = 2·γ_min, never as a minimum it claims.
 #[test]
 fn comfort_weighted_gamma_min_against_riccati() {
-    for rho in [1e-5, 1e-4, 2e-4, 3e-4, 5e-4] {
+    for rho in [1e-5, 3e-5, 1e-4, 2e-4, 3e-4, 5e-4] {
         for sub in [Subsystem::Yaw, Subsystem::Lateral] {
             let m = base(sub, rho).shaped(shaping(ComfortWeighting::Sperling)).unwrap();
             let d = design(&m, ControllerKind::HInf, None, SynthesisSettings::default()).unwrap();
             let ric = gains::riccati::optimal_gamma(&m).unwrap();
             let rel = (d.gamma_min - ric).abs() / ric;
             println!(
-                "rho {rho:e} {sub:?}: LMI gamma_min {:.6} ({}), Riccati {ric:.6}, rel {rel:.1e}",
-                d.gamma_min, d.status
+                "rho {rho:e} {sub:?}: LMI gamma_min {:.6} ({}, margin {:e}, {} iterations), Riccati {ric:.6}, rel {rel:.1e}",
+                d.gamma_min, d.status, d.gamma_min_margin, d.iterations
             );
-            if rho >= 3e-4 {
-                assert!(rel < 1e-4, "rho {rho:e} {sub:?}: LMI {} vs Riccati {ric}", d.gamma_min);
+            if rho >= 2e-4 {
+                assert!(rel < 1e-6, "rho {rho:e} {sub:?}: LMI {} vs Riccati {ric}", d.gamma_min);
             }
         }
     }

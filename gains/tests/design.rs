@@ -203,7 +203,11 @@ fn error_paths() {
     // A class far too large: infeasible, said so.
     let huge = PerturbationClass::scaled_ball(&model, 1e9);
     let e = design(&model, ControllerKind::NonfragileHInf, Some(&huge), SynthesisSettings::default()).unwrap_err();
-    assert!(matches!(e, DesignError::Infeasible { .. } | DesignError::SolverFailed { .. }), "{e}");
+    // Refused at stage one, or (when the solver reaches some huge γ there) at every margin of
+    // the second stage, saying the class is too large.
+    let said = matches!(e, DesignError::Infeasible { .. } | DesignError::SolverFailed { .. })
+        || matches!(e, DesignError::NotCertified { .. } if e.to_string().contains("try a smaller perturbation class"));
+    assert!(said, "{e}");
     assert_eq!(
         design(&model, ControllerKind::NonfragileHInf, None, SynthesisSettings::default()).unwrap_err(),
         DesignError::MissingClass
