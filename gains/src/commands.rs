@@ -427,8 +427,10 @@ pub struct Recipe {
 
 /// The semi-active set (gains/default): mixed H2/H∞ designs on the mixed criterion
 /// (docs/gains.md, "Mixed H2/H∞ designs"). What rides is the r.m.s. response, so stage two
-/// minimises the H2 norm; the H∞ certificate is kept at γ = 2·γ_min (back-off 1), over the class
-/// for the nonfragile kind. ρ = 3e-5 with the unweighted acceleration at weight 1 rides best of the
+/// minimises the H2 norm; the H∞ certificate is kept at γ = 2·γ_min (back-off 1) for the regular
+/// kind and at γ = 5·γ_min (back-off 4) over the class for the nonfragile kind: at 2·γ_min the
+/// class leaves its H2 stage so little room that it rode 0.9–3.0 % r.m.s. worse in 16 of the 18 sweep
+/// cases (docs/study.md). ρ = 3e-5 with the unweighted acceleration at weight 1 rides best of the
 /// measured settings (ρ 1e-4 and 3e-4 ride behind continuous skyhook); the class is the 1.5 ×
 /// radius of the earlier semi-active set, in which regular designs lose their γ.
 pub const SEMI_ACTIVE: Recipe = Recipe {
@@ -437,7 +439,7 @@ pub const SEMI_ACTIVE: Recipe = Recipe {
     radius_factor: 1.5,
     objective: crate::synth::SecondStage::H2,
     backoff_regular: 1.0,
-    backoff_nonfragile: 1.0,
+    backoff_nonfragile: 4.0,
 };
 
 /// The active set (gains/active): Sperling-weighted gain-bound designs. ρ = 1e-4: a force
