@@ -92,7 +92,7 @@ def solve_h2(g, solver="CLARABEL"):
     """The mixed stage's bound sqrt(tr Z) at the file's gamma: (status, bound)."""
     prob, Z, _ = problem(g, h2=True)
     if solver == "CLARABEL":
-        prob.solve(solver="CLARABEL", tol_gap_abs=1e-10, tol_gap_rel=1e-10, tol_feas=1e-10, max_iter=400)
+        prob.solve(solver="CLARABEL", tol_gap_abs=1e-10, tol_gap_rel=1e-10, tol_feas=1e-10, max_iter=400, equilibrate_enable=False)
     else:
         prob.solve(solver=solver, eps_abs=1e-9, eps_rel=1e-9, max_iters=500000)
     return prob.status, float(np.sqrt(max(np.trace(Z.value), 0.0)))
@@ -106,7 +106,7 @@ def solve(g, solver, with_lmi=False):
     elif solver == "CLARABEL":
         # The tolerances `gains` gives Clarabel (gains/src/lmi.rs): CVXPY's defaults (1e-8) stop
         # short of the optimum on the ill-conditioned comfort-weighted problems.
-        prob.solve(solver="CLARABEL", tol_gap_abs=1e-10, tol_gap_rel=1e-10, tol_feas=1e-10, max_iter=400)
+        prob.solve(solver="CLARABEL", tol_gap_abs=1e-10, tol_gap_rel=1e-10, tol_feas=1e-10, max_iter=400, equilibrate_enable=False)
     else:
         prob.solve(solver=solver)
     if with_lmi:

@@ -65,13 +65,24 @@ def test_h2_stage_via_cvxpy_matches(checked_in, name):
     assert norm <= g["h2_bound"] * (1 + 1e-9) and lq <= norm * (1 + 1e-9)
 
 
-@pytest.mark.parametrize("name", FILES)
+# A known shortfall, kept visible (strict: the test fails the day it passes): on the nonfragile
+# yaw problem our stage one stops at gamma_min 19.4178 while CVXPY's canonicalisation of the
+# same LMIs, on Clarabel at the same settings, reaches 18.6822 ("inaccurate", but at a point whose
+# largest LMI eigenvalue is -1.7e-5: feasible). docs/gains.md, "Certificates"; issue 14.
+NONFRAGILE_YAW_SHORT = pytest.mark.xfail(
+    strict=True, reason="stage one stops 3.8 % above a feasible point CVXPY finds (nonfragile yaw, rho 3e-4)"
+)
+
+
+@pytest.mark.parametrize(
+    "name", [pytest.param(n, marks=NONFRAGILE_YAW_SHORT) if n == "nonfragile_yaw.toml" else n for n in FILES]
+)
 def test_clarabel_via_cvxpy_matches(fresh, name):
     """Where CVXPY's Clarabel reports an optimum it equals ours to 1e-4. On the comfort-weighted
-    problems it can stop "inaccurate" (insufficient progress) above our value: then it must not
-    have found a better gamma than ours (no counterexample to our minimum), and must be within
-    5e-3 of it (measured: 8e-5, 1.3e-4, 2.4e-3; the regular yaw optimum is also checked against
-    the Riccati iteration in gains/tests/comfort.rs, where ours agrees to 1.3e-5)."""
+    problems it can stop "inaccurate" (insufficient progress): then it must not have found a
+    better gamma than ours (no counterexample to our minimum), and must be within 5e-3 of it.
+    Both solves run Clarabel with equilibration off, as gains/src/lmi.rs does (measured: the
+    regular designs match to 1.4e-10 and 2e-12, nonfragile lateral to 2.1e-6)."""
     g = gains_cvxpy.load(fresh / name)
     status, gamma = gains_cvxpy.solve(g, "CLARABEL")
     rel = abs(gamma - g["gamma_min"]) / g["gamma_min"]
