@@ -780,9 +780,9 @@ mod tests {
     }
 
     /// A gain file edited after its design is refused at load by its re-verified certificate,
-    /// also where the edited gain still stabilises the loop (K × 6: stable, H∞ norm 36.5 against
-    /// γ 16.8 for the checked-in nonfragile yaw file; a scaled gain was once accepted and left to
-    /// the run-time gain-fault bound); the checked-in file itself passes.
+    /// also where the edited gain still stabilises the loop (K × 6, K × 1.001 of the checked-in
+    /// nonfragile yaw file; a scaled gain was once accepted and left to the run-time gain-fault
+    /// bound); the checked-in file itself passes.
     #[test]
     fn a_gain_edited_after_its_design_is_refused() {
         let src = Path::new(env!("CARGO_MANIFEST_DIR")).join("../gains/default/nonfragile_yaw.toml");
@@ -854,6 +854,9 @@ mod tests {
             ("supervision.max_state_roll_rad", 5e-324.into(), "must be in"),
             ("skyhook.c_on_ns_per_m", 1e308.into(), "[0, 1e6] N s/m"),
             ("skyhook.c_off_ns_per_m", 70_000.0.into(), "must not exceed skyhook.c_on_ns_per_m"),
+            ("skyhook.c_gnd_ns_per_m", 1e308.into(), "[0, 1e6] N s/m"),
+            ("skyhook.hybrid_alpha", 1.5.into(), "must be in [0, 1]"),
+            ("skyhook.hybrid_alpha", f64::NAN.into(), "must be in [0, 1]"),
             ("control.deadline_fraction", 1e-300.into(), "[0.01, 100]"),
             ("limits.min_current_a", 1e308.into(), "limits.min_current_a"),
         ];
@@ -863,5 +866,33 @@ mod tests {
             assert!(e.contains(field) && e.contains(want), "{field} = {v}: {e}");
             assert!(e.len() < 300 && !e.contains("1000000000000000000000"), "{field}: too long: {e}");
         }
+    }
+
+    /// The LQ baseline loads from the conventional files (their models, re-verified), reports
+    /// its loops' norms in the gain line, and refuses nonfragile files naming the field.
+    #[test]
+    fn the_lq_controller_takes_the_conventional_files_models() {
+        let gains = Path::new(env!("CARGO_MANIFEST_DIR")).join("../gains/default");
+        let file = |n: &str| toml::Value::from(gains.join(n).display().to_string());
+        let c = DaemonConfig::load_with(
+            &default_toml(),
+            &[
+                ("control.controller", "lq".into()),
+                ("control.gains_yaw", file("hinf_yaw.toml")),
+                ("control.gains_lateral", file("hinf_lateral.toml")),
+            ],
+        )
+        .unwrap_or_else(|e| panic!("{e}"));
+        assert_eq!(c.law.bus_kind(), dbc::ControllerKind::Lq);
+        assert!(
+            c.gain_fingerprints.iter().all(|l| l.contains("LQ on the model of") && l.contains("H2 ")),
+            "{:?}",
+            c.gain_fingerprints
+        );
+        let e = DaemonConfig::load_with(&default_toml(), &[("control.controller", "lq".into())])
+            .map(|_| ())
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("control.gains_yaw") && e.contains("needs hinf here"), "{e}");
     }
 }
