@@ -299,13 +299,7 @@ pub fn on_all_cores<J: Sync, R: Send>(jobs: &[J], f: impl Fn(&J) -> R + Sync) ->
 
 /// Whether a controller runs from gain files (the LQ baseline from the conventional files' models).
 pub fn is_hinf(c: ControllerChoice) -> bool {
-    matches!(
-        c,
-        ControllerChoice::Hinf
-            | ControllerChoice::NonfragileHinf
-            | ControllerChoice::PaperPairing
-            | ControllerChoice::Lq
-    )
+    c.uses_gain_files()
 }
 
 /// The checked-in gain file of an H∞ controller for a subsystem (`yaw` or `lateral`).

@@ -76,6 +76,13 @@ pub enum ControllerChoice {
     HybridSkyhookGroundhook,
 }
 
+impl ControllerChoice {
+    /// Whether the law runs from gain files (the LQ baseline from the conventional files' models).
+    pub fn uses_gain_files(self) -> bool {
+        matches!(self, Self::Hinf | Self::NonfragileHinf | Self::PaperPairing | Self::Lq)
+    }
+}
+
 /// The file as written.
 #[derive(Debug, Clone, Deserialize)]
 #[serde(deny_unknown_fields)]
