@@ -137,6 +137,75 @@ fn bad_files_are_clear_errors() {
     assert!(e.contains(":2") || e.contains("line 2"), "{e}");
 }
 
+/// Offset of the first chunk record (opcode 0x06) in an MCAP file, walking the records.
+fn first_chunk(bytes: &[u8]) -> usize {
+    let mut at = 8;
+    while bytes[at] != 0x06 {
+        let len = u64::from_le_bytes(bytes[at + 1..at + 9].try_into().unwrap()) as usize;
+        at += 9 + len;
+    }
+    at
+}
+
+/// Issue 16: length fields are corruption-checked before anything is allocated. Each of these
+/// files aborted the process (`memory allocation of … bytes failed`, SIGABRT in the mcap crate)
+/// or decoded a damaged chunk's bytes as messages before the reader was bounded.
+#[test]
+fn corrupt_length_fields_are_errors_not_aborts() {
+    let frames = traffic(300);
+    let path = tmp("lengths.mcap");
+    let mut m = McapOut::create(&path).unwrap();
+    for r in &frames {
+        m.frame(r, true).unwrap();
+    }
+    m.finish().unwrap();
+    let bytes = std::fs::read(&path).unwrap();
+    let chunk = first_chunk(&bytes);
+    let bad = tmp("lengths-bad.mcap");
+    let check = |what: &str, b: &[u8]| {
+        std::fs::write(&bad, b).unwrap();
+        let c = mcapfile::read(&bad).unwrap();
+        let why = c.truncated.clone().unwrap_or_else(|| panic!("{what}: read as whole"));
+        assert_eq!(c.frames[..], frames[..c.frames.len()], "{what}: a prefix of the truth");
+        println!("{what}: {} of {} frames kept, then: {why}", c.frames.len(), frames.len());
+    };
+    // The chunk's uncompressed size (after opcode, length, start and end time): 3.7e18 bytes.
+    let mut b = bytes.clone();
+    b[chunk + 25..chunk + 33].copy_from_slice(&0x3434_3434_3434_3434u64.to_le_bytes());
+    check("uncompressed size 3.7e18", &b);
+    // The chunk record's own length.
+    let mut b = bytes.clone();
+    b[chunk + 1..chunk + 9].copy_from_slice(&(u64::MAX / 3).to_le_bytes());
+    check("chunk length 6e18", &b);
+    // One bit inside the compressed records: the chunk's CRC refuses it.
+    let mut b = bytes.clone();
+    b[chunk + 200] ^= 0x08;
+    check("bit flip in the zstd data", &b);
+    // One flipped bit at every 29th byte of the file (the old reader aborted on several: a
+    // garbage record length inside a damaged chunk): never an abort, and what is read back is a
+    // prefix of the truth.
+    let (mut damaged, mut whole) = (0, 0);
+    for at in (8..bytes.len()).step_by(29) {
+        let mut b = bytes.clone();
+        b[at] ^= 1 << (at % 8);
+        std::fs::write(&bad, &b).unwrap();
+        match mcapfile::read(&bad) {
+            Ok(c) => {
+                assert_eq!(c.frames[..], frames[..c.frames.len()], "flip at {at}: a prefix of the truth");
+                if c.truncated.is_some() {
+                    damaged += 1
+                } else {
+                    assert_eq!(c.frames.len(), frames.len(), "flip at {at}: frames lost without a word");
+                    whole += 1
+                }
+            }
+            Err(e) => assert!(!e.to_string().is_empty()),
+        }
+    }
+    println!("single-bit flips: {damaged} reported damaged, {whole} read whole (outside the chunks' data)");
+    assert!(mcapfile::record_length_limit(b.len() as u64) <= 1 << 30);
+}
+
 /// Records `mem:NAME` in a thread until `n` frames have arrived.
 fn recorder(name: &str, out: PathBuf, n: u64) -> std::thread::JoinHandle<RecordSummary> {
     rotating_recorder(name, out, n, None, None)

@@ -448,22 +448,81 @@ pub struct McapContent {
     pub truncated: Option<String>,
 }
 
+/// The largest record or decompressed chunk a file of `file_len` bytes may hold: 256 times the
+/// file (our zstd chunks of JSON compress 5–15×; a chunk of repeated bytes reaches a few hundred),
+/// at least 16 MiB, at most 1 GiB. A length field above it is corruption, refused before anything
+/// is allocated: the mcap crate sizes its buffers from the file's length fields, and one flipped
+/// bit there once asked for 3.7e18 bytes (issue 16).
+pub fn record_length_limit(file_len: u64) -> usize {
+    const FLOOR: u64 = 16 << 20;
+    const CEILING: u64 = 1 << 30;
+    usize::try_from(file_len.saturating_mul(256).clamp(FLOOR, CEILING)).unwrap_or(usize::MAX)
+}
+
+/// The reader options every railrig MCAP read uses: stop at the data end (a cut file has no end
+/// magic), check each chunk's CRC — after its messages (`whole_chunks` false: a cut chunk's
+/// complete messages are recovered) or before any of them (`whole_chunks`: a damaged chunk gives
+/// nothing) — and bound every record by [`record_length_limit`].
+fn reader_options(file_len: u64, whole_chunks: bool) -> mcap::sans_io::LinearReaderOptions {
+    let o = mcap::sans_io::LinearReaderOptions::default()
+        .with_skip_end_magic(true)
+        .with_record_length_limit(record_length_limit(file_len));
+    if whole_chunks { o.with_prevalidate_chunk_crcs(true) } else { o.with_validate_chunk_crcs(true) }
+}
+
 /// Reads a railrig MCAP file. A file cut short (a killed writer) gives back every complete
-/// message before the cut, with `truncated` set; a file that is not MCAP at all is an error.
+/// message before the cut, with `truncated` set; a damaged file gives back the chunks before the
+/// damaged one, with `truncated` saying what was wrong; a file that is not MCAP at all is an
+/// error. The file is streamed, never held whole, and no length field in it can make the reader
+/// allocate more than [`record_length_limit`].
 pub fn read(path: &Path) -> Result<McapContent, FileError> {
-    let bytes = std::fs::read(path).map_err(|error| FileError::Io { path: path.into(), error })?;
-    if bytes.len() < 8 || &bytes[..8] != mcap::MAGIC {
+    // One pass that keeps a cut chunk's complete messages. Anything but a clean end or a cut
+    // (a CRC or decompression error, a message that does not parse) means damage: then the
+    // damaged chunk's messages are not to be trusted, and a second pass that checks every chunk
+    // before using it stops in front of it.
+    match read_pass(path, false) {
+        Ok((c, Ending::CleanOrCut)) => Ok(c),
+        first @ (Ok((_, Ending::Damage)) | Err(FileError::Foreign { .. })) => match read_pass(path, true) {
+            Ok((c, _)) => Ok(c),
+            Err(_) => first.map(|(c, _)| c),
+        },
+        Err(e) => Err(e),
+    }
+}
+
+/// How a read pass ended.
+enum Ending {
+    /// At the data end, or at the end of a file cut short.
+    CleanOrCut,
+    /// At a damaged record or chunk.
+    Damage,
+}
+
+fn read_pass(path: &Path, whole_chunks: bool) -> Result<(McapContent, Ending), FileError> {
+    let io_err = |error| FileError::Io { path: path.into(), error };
+    let open = || -> Result<(std::io::BufReader<File>, u64), FileError> {
+        let f = File::open(path).map_err(io_err)?;
+        let len = f.metadata().map_err(io_err)?.len();
+        Ok((std::io::BufReader::with_capacity(1 << 16, f), len))
+    };
+    let (mut file, len) = open()?;
+    let mut magic = [0u8; 8];
+    use std::io::Read as _;
+    if len < 8 || file.read_exact(&mut magic).is_err() || &magic != mcap::MAGIC {
         return Err(FileError::Foreign { path: path.into(), message: "not an MCAP file (bad magic)".into() });
     }
+    let (file, len) = open()?;
     let mut out = McapContent::default();
+    let mut ending = Ending::CleanOrCut;
     let mut n = 0usize;
     // Linear read of the data section: needs no summary, so it works on cut files.
-    let stream = mcap::MessageStream::new_with_options(&bytes, mcap::read::Options::IgnoreEndMagic.into())
-        .map_err(|e| mcap_err(path, e))?;
-    for m in stream {
+    for m in mcap::io::MessageReader::new_with_options(file, reader_options(len, whole_chunks)) {
         let m = match m {
             Ok(m) => m,
             Err(e) => {
+                if !matches!(e, mcap::McapError::UnexpectedEof) {
+                    ending = Ending::Damage;
+                }
                 out.truncated = Some(e.to_string());
                 break;
             }
@@ -502,17 +561,32 @@ pub fn read(path: &Path) -> Result<McapContent, FileError> {
             _ => out.other_messages += 1,
         }
     }
-    // Metadata: from the summary when the file is complete, else by a linear record scan.
-    for rec in mcap::read::LinearReader::new_with_options(&bytes, mcap::read::Options::IgnoreEndMagic.into())
-        .map_err(|e| mcap_err(path, e))?
-    {
-        match rec {
-            Ok(mcap::records::Record::Metadata(md)) => out.metadata.push((md.name, md.metadata)),
-            Ok(_) => {}
+    // Metadata records sit outside chunks: a second linear pass that yields chunks whole
+    // (undecompressed) and stops at the first damaged record.
+    let (mut file, len) = open()?;
+    let mut reader = mcap::sans_io::LinearReader::new_with_options(reader_options(len, false).with_emit_chunks(true));
+    while let Some(event) = reader.next_event() {
+        match event {
+            Ok(mcap::sans_io::LinearReadEvent::ReadRequest(need)) => {
+                let got = loop {
+                    match file.read(reader.insert(need)) {
+                        Err(e) if e.kind() == std::io::ErrorKind::Interrupted => continue,
+                        r => break r.map_err(io_err)?,
+                    }
+                };
+                reader.notify_read(got);
+            }
+            Ok(mcap::sans_io::LinearReadEvent::Record { opcode, data }) => {
+                if opcode == mcap::records::op::METADATA
+                    && let Ok(mcap::records::Record::Metadata(md)) = mcap::parse_record(opcode, data)
+                {
+                    out.metadata.push((md.name, md.metadata));
+                }
+            }
             Err(_) => break,
         }
     }
-    Ok(out)
+    Ok((out, ending))
 }
 
 /// The error for a cut file, if the content says so (for tools that want to report it).
