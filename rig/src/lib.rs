@@ -6,6 +6,7 @@
 #![deny(missing_docs)]
 
 pub mod active;
+pub mod cli;
 pub mod daemon;
 pub mod decode;
 pub mod estimate;

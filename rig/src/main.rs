@@ -48,7 +48,7 @@ enum Command {
         bus: Option<String>,
         /// Override a config field, validated like the file: section.field=VALUE (a TOML value;
         /// a bare word is a string), e.g. --set actuator.kind=active. Repeatable.
-        #[arg(long = "set", value_name = "KEY=VALUE", value_parser = parse_set)]
+        #[arg(long = "set", value_name = "KEY=VALUE", value_parser = rig::cli::parse_set)]
         set: Vec<(String, toml::Value)>,
         /// Validate the config and exit.
         #[arg(long)]
@@ -357,21 +357,6 @@ fn parse_actuator(s: &str) -> Result<plant_emulator::vehicle::ActuatorKind, Stri
         .ok_or_else(|| format!("unknown actuator {s:?} (semi-active, active or ideal)"))
 }
 
-/// `section.field=VALUE`: VALUE as TOML (number, bool, string, array), a bare word as a string.
-fn parse_set(s: &str) -> Result<(String, toml::Value), String> {
-    let (key, value) = s.split_once('=').ok_or_else(|| format!("{s:?}: expected section.field=VALUE"))?;
-    let key = key.trim();
-    if key.split('.').count() != 2 || key.split('.').any(str::is_empty) {
-        return Err(format!("{key:?}: expected section.field"));
-    }
-    let value = value.trim();
-    let parsed = toml::from_str::<toml::Table>(&format!("v = {value}"))
-        .ok()
-        .and_then(|mut t| t.remove("v"))
-        .unwrap_or_else(|| toml::Value::String(value.to_string()));
-    Ok((key.to_string(), parsed))
-}
-
 fn run(cli: Cli) -> anyhow::Result<()> {
     match cli.command {
         Command::Busload { bitrates } => {
@@ -422,7 +407,7 @@ fn run(cli: Cli) -> anyhow::Result<()> {
             Ok(())
         }
         Command::Watch { service, duration_s, every, slow_us } => {
-            let d = duration_s.map(|d| secs_in("--for", d, 0.0)).transpose()?;
+            let d = duration_s.map(|d| rig::cli::secs_in("--for", d, 0.0)).transpose()?;
             rig::watch::run(&service, d.map(|d| d.as_secs_f64()), every, slow_us)
         }
         Command::Log { out, service, config, duration_s, count, rotate_mb, rotate_s, keep } => {
@@ -435,10 +420,10 @@ fn run(cli: Cli) -> anyhow::Result<()> {
                 out: &out,
                 service: service.as_deref(),
                 config: config.as_deref(),
-                duration: duration_s.map(|d| secs_in("--for", d, 0.0)).transpose()?,
+                duration: duration_s.map(|d| rig::cli::secs_in("--for", d, 0.0)).transpose()?,
                 max_states: count,
                 rotate_bytes: rotate_mb.map(|m| m.saturating_mul(1024 * 1024)),
-                rotate_every: rotate_s.map(|r| secs_in("--rotate-s", r, 1.0)).transpose()?,
+                rotate_every: rotate_s.map(|r| rig::cli::secs_in("--rotate-s", r, 1.0)).transpose()?,
                 keep,
             };
             let s = rig::recording::log::run(&o)?;
@@ -460,7 +445,7 @@ fn run(cli: Cli) -> anyhow::Result<()> {
                 dbc::message_by_name(&message).ok_or_else(|| anyhow::anyhow!("--message {message}: not in the DBC"))?;
             let steps = rig::inject::parse_plan(&plan).map_err(|e| anyhow::anyhow!("--plan: {e}"))?;
             let mut inj = rig::inject::Injector::new(target, steps, std::time::Duration::from_millis(delay_ms))?;
-            let limit = duration_s.map(|d| secs_in("--for", d, 0.0)).transpose()?;
+            let limit = duration_s.map(|d| rig::cli::secs_in("--for", d, 0.0)).transpose()?;
             let rt = tokio::runtime::Builder::new_current_thread().enable_all().build()?;
             let s = rt.block_on(async {
                 let mut sigterm = tokio::signal::unix::signal(tokio::signal::unix::SignalKind::terminate())?;
@@ -498,27 +483,41 @@ fn run(cli: Cli) -> anyhow::Result<()> {
                 decoded,
                 filter: filter.as_deref().map(rig::recording::parse_filter).transpose()?.unwrap_or_default(),
                 rotate_bytes: rotate_mb.map(|m| m * 1024 * 1024),
-                rotate_every: rotate_s.map(|r| secs_in("--rotate-s", r, 1.0)).transpose()?,
-                duration: duration_s.map(|d| secs_in("--for", d, 0.0)).transpose()?,
+                rotate_every: rotate_s.map(|r| rig::cli::secs_in("--rotate-s", r, 1.0)).transpose()?,
+                duration: duration_s.map(|d| rig::cli::secs_in("--for", d, 0.0)).transpose()?,
                 max_frames: count,
                 rcvbuf,
             };
             let rt = tokio::runtime::Builder::new_current_thread().enable_all().build()?;
             let s = rt.block_on(rig::recording::record::run(&o))?;
             eprintln!(
-                "rig record: {} frames, {} filtered out, {} lost in the receive path, files: {}",
+                "rig record: {} frames, {} filtered out, {} lost in the receive path, {} remote or error frames not recorded, {} stamps held back to keep time increasing, files: {}",
                 s.frames,
                 s.filtered,
                 s.lost,
+                s.not_data,
+                s.held_stamps,
                 s.files.iter().map(|p| p.display().to_string()).collect::<Vec<_>>().join(" ")
             );
+            if s.frames == 0 {
+                eprintln!(
+                    "rig record: warning: no frame recorded{}",
+                    if s.link_down { " (the interface was down)" } else { "" }
+                );
+            }
             Ok(())
         }
         Command::Replay { file, bus, map, speed, loops, filter, ignore_timestamps, gap_ms } => {
             let (frames, warn) = rig::recording::read_frames(&file)?;
-            if let Some(w) = warn {
+            if let Some(w) = &warn {
                 eprintln!("rig replay: warning: {w}");
             }
+            anyhow::ensure!(
+                !frames.is_empty(),
+                "{}: no frame to replay{}",
+                file.display(),
+                if warn.is_some() { " (none recovered before the damage above)" } else { "" }
+            );
             let o = rig::recording::replay::ReplayOptions {
                 bus,
                 map,
@@ -526,7 +525,7 @@ fn run(cli: Cli) -> anyhow::Result<()> {
                 loops,
                 filter: filter.as_deref().map(rig::recording::parse_filter).transpose()?.unwrap_or_default(),
                 ignore_timestamps,
-                gap: secs_in("--gap-ms / 1000", gap_ms / 1000.0, 0.0)?,
+                gap: rig::cli::secs_in("--gap-ms / 1000", gap_ms / 1000.0, 0.0)?,
             };
             let s = rig::recording::replay::run(&frames, &o)?;
             eprintln!("rig replay: {s}");
@@ -557,19 +556,7 @@ fn run(cli: Cli) -> anyhow::Result<()> {
             plant,
             paper_conditions,
         } => {
-            let perturbation = perturb
-                .as_deref()
-                .map(|p| match p.strip_prefix("class:") {
-                    Some(n) => n
-                        .parse()
-                        .map(rig::sim::Perturbation::ClassDraws)
-                        .map_err(|_| anyhow::anyhow!("--perturb {p}: class:N with N the number of draws")),
-                    None => p
-                        .parse()
-                        .map(rig::sim::Perturbation::Scale)
-                        .map_err(|_| anyhow::anyhow!("--perturb {p}: a number or class:N")),
-                })
-                .transpose()?;
+            let perturbation = perturb.as_deref().map(rig::cli::parse_perturbation).transpose()?;
             let o = rig::sim::SimOptions {
                 config: config.clone(),
                 controllers,
@@ -684,18 +671,4 @@ fn run(cli: Cli) -> anyhow::Result<()> {
 #[cfg(feature = "study")]
 fn rerun_command() -> String {
     format!("cargo run --release -p rig -- {}", std::env::args().skip(1).collect::<Vec<_>>().join(" "))
-}
-
-/// The longest duration any option takes: a year, far beyond any run, far below what
-/// `Duration` and `Instant` arithmetic overflow at (~5.8e11 years).
-const MAX_DURATION_S: f64 = 365.0 * 24.0 * 3600.0;
-
-/// A duration option's value: finite, at least `min_s`, at most [`MAX_DURATION_S`].
-fn secs_in(what: &str, s: f64, min_s: f64) -> anyhow::Result<std::time::Duration> {
-    anyhow::ensure!(
-        s.is_finite() && s >= min_s && s <= MAX_DURATION_S,
-        "{what} must be in [{min_s}, {MAX_DURATION_S}] s, got {}",
-        rig::daemon::config::short(s)
-    );
-    Ok(std::time::Duration::from_secs_f64(s))
 }

@@ -80,3 +80,39 @@ fn a_closed_pipe_ends_decode_quietly() {
     assert!(!err.contains("Broken pipe"), "{err}");
     std::fs::remove_file(&log).ok();
 }
+
+/// Issue 16: `rig replay` of a file with nothing recoverable, and `rig record` that got nothing,
+/// exited 0 without a word.
+#[test]
+fn nothing_to_replay_or_recorded_is_said() {
+    let dir = std::env::temp_dir().join(format!("railrig-empty-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let empty = dir.join("empty.log");
+    std::fs::write(&empty, "").unwrap();
+    let (code, err) = rig(&["replay", empty.to_str().unwrap(), "--bus", "mem:nothing"]);
+    assert_eq!(code, 1, "{err}");
+    assert!(err.contains("empty.log: no frame to replay"), "{err}");
+    // An MCAP whose only chunk is damaged: the warning names the damage, then the refusal.
+    let mcap = dir.join("damaged.mcap");
+    let mut m = rig::recording::mcapfile::McapOut::create(&mcap).unwrap();
+    let frame = dbc::CanFrame::new(dbc::CanId::standard(0x100).unwrap(), &[1, 2, 3]).unwrap();
+    for k in 0..100 {
+        m.frame(&rig::recording::mcapfile::Recorded { t_ns: k * 1000, iface: "vcan0".into(), frame }, false).unwrap();
+    }
+    m.finish().unwrap();
+    let mut bytes = std::fs::read(&mcap).unwrap();
+    // Inside the zstd data: past the chunk header's compression name.
+    let zstd = bytes.windows(4).position(|w| w == b"zstd").unwrap();
+    bytes[zstd + 40] ^= 0x40;
+    std::fs::write(&mcap, &bytes).unwrap();
+    let (code, err) = rig(&["replay", mcap.to_str().unwrap(), "--bus", "mem:nothing"]);
+    println!("{err}");
+    assert_eq!(code, 1, "{err}");
+    assert!(err.contains("no frame to replay (none recovered before the damage above)"), "{err}");
+    let (code, err) =
+        rig(&["record", "--bus", "mem:silent", "--out", dir.join("r.log").to_str().unwrap(), "--for", "0.2"]);
+    assert_eq!(code, 0, "{err}");
+    assert!(err.contains("0 remote or error frames not recorded"), "{err}");
+    assert!(err.contains("warning: no frame recorded"), "{err}");
+    std::fs::remove_dir_all(&dir).ok();
+}

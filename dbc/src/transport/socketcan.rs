@@ -27,6 +27,8 @@ pub struct SocketCanBus {
     kernel_drops: u32,
     /// A frame received together with news of earlier drops: the drops are reported first.
     pending: Option<TimedFrame>,
+    /// How the kernel's receive stamps (`CLOCK_REALTIME`) map onto `CLOCK_MONOTONIC`.
+    clocks: ClockMap,
 }
 
 /// Receive buffer asked for: room for about a second of the default schedule. The kernel caps it
@@ -140,6 +142,7 @@ impl SocketCanBus {
             stats: BusStats::default(),
             kernel_drops: 0,
             pending: None,
+            clocks: ClockMap::measured(),
         })
     }
 
@@ -160,7 +163,10 @@ impl SocketCanBus {
     /// Turns a raw receive into a frame, or `None` (counted) for remote and error frames; drop
     /// news becomes an overflow error with the frame kept for the next call.
     fn accept(&mut self, r: Received) -> Result<Option<TimedFrame>, BusError> {
-        let t_ns = r.kernel_time.map_or_else(monotonic_ns, kernel_time_to_monotonic);
+        let t_ns = match r.kernel_time {
+            Some(t) => self.clocks.stamp(t),
+            None => monotonic_ns(),
+        };
         let frame = if r.can_id & (libc::CAN_RTR_FLAG | libc::CAN_ERR_FLAG) != 0 {
             None
         } else if r.can_id & libc::CAN_EFF_FLAG != 0 {
@@ -200,11 +206,59 @@ pub fn probe_af_can() -> std::io::Result<()> {
     Ok(())
 }
 
-/// A kernel receive time (`CLOCK_REALTIME`) moved onto `CLOCK_MONOTONIC`.
-fn kernel_time_to_monotonic(t: libc::timespec) -> u64 {
-    let rt = (t.tv_sec as u64).saturating_mul(1_000_000_000).saturating_add(t.tv_nsec as u64);
-    let (now_rt, now_mono) = (realtime_ns(), monotonic_ns());
-    now_mono.saturating_sub(now_rt.saturating_sub(rt))
+/// The kernel stamps a received frame with `CLOCK_REALTIME`; the daemon and the recorder work on
+/// `CLOCK_MONOTONIC`. Reading both clocks afresh per frame let a preemption between the two reads
+/// shift one frame by milliseconds, and recorded stamps went backwards (issue 16: −2.0 ms on an
+/// idle VM, 1–3 places per 5000 frames). Instead one offset is measured robustly (the tightest of
+/// several monotonic–realtime–monotonic bracketings), refreshed once a second to follow clock
+/// slewing, and the stamps handed out never decrease.
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct ClockMap {
+    /// `CLOCK_REALTIME − CLOCK_MONOTONIC`, ns.
+    offset_ns: i128,
+    /// When it was measured, monotonic ns.
+    measured_at_ns: u64,
+    /// The last stamp handed out.
+    last_ns: u64,
+}
+
+impl ClockMap {
+    /// Refresh period of the offset.
+    const REFRESH_NS: u64 = 1_000_000_000;
+
+    pub(crate) fn measured() -> Self {
+        let (offset_ns, measured_at_ns) = measure_offset(realtime_ns, monotonic_ns);
+        Self { offset_ns, measured_at_ns, last_ns: 0 }
+    }
+
+    /// A kernel receive stamp on the monotonic clock, never before the previous one.
+    fn stamp(&mut self, t: libc::timespec) -> u64 {
+        let now = monotonic_ns();
+        if now.saturating_sub(self.measured_at_ns) >= Self::REFRESH_NS {
+            (self.offset_ns, self.measured_at_ns) = measure_offset(realtime_ns, monotonic_ns);
+        }
+        let rt = i128::from(t.tv_sec) * 1_000_000_000 + i128::from(t.tv_nsec);
+        let mono = u64::try_from((rt - self.offset_ns).max(0)).unwrap_or(u64::MAX);
+        self.last_ns = self.last_ns.max(mono);
+        self.last_ns
+    }
+}
+
+/// `realtime − monotonic` from the tightest of 8 bracketings `m0, r, m1` (the one least likely
+/// to have been preempted), and the monotonic time of the measurement.
+pub(crate) fn measure_offset(realtime: impl Fn() -> u64, monotonic: impl Fn() -> u64) -> (i128, u64) {
+    let mut best = (u64::MAX, 0i128, 0u64);
+    for _ in 0..8 {
+        let m0 = monotonic();
+        let r = realtime();
+        let m1 = monotonic();
+        let width = m1.saturating_sub(m0);
+        if width < best.0 {
+            let mid = m0 + width / 2;
+            best = (width, i128::from(r) - i128::from(mid), mid);
+        }
+    }
+    (best.1, best.2)
 }
 
 impl Bus for SocketCanBus {
@@ -263,5 +317,44 @@ impl Bus for SocketCanBus {
 
     fn stats(&self) -> BusStats {
         self.stats
+    }
+}
+
+#[cfg(test)]
+mod clock_tests {
+    use super::*;
+    use std::cell::Cell;
+
+    #[test]
+    fn the_offset_comes_from_the_unpreempted_bracketing() {
+        // Monotonic reads at 0, 10 | 5000 (preempted), 5010 | 5020, 5021 | ...; realtime is
+        // monotonic + 1e9 exactly, read after the first monotonic read of each bracketing.
+        let t = Cell::new(0u64);
+        let reads = Cell::new(0u32);
+        let mono = || {
+            let k = reads.get();
+            reads.set(k + 1);
+            // The first bracketing is preempted for 4990 ns between its reads.
+            let step = if k == 1 { 4990 } else { 1 };
+            t.set(t.get() + step);
+            t.get()
+        };
+        let rt = || t.get() + 1_000_000_000;
+        let (offset, _) = measure_offset(rt, mono);
+        assert!((offset - 1_000_000_000).abs() <= 1, "offset {offset}");
+    }
+
+    #[test]
+    fn stamps_never_go_backwards() {
+        let mut c = ClockMap::measured();
+        let now_rt = realtime_ns();
+        let ts = |ns: u64| libc::timespec { tv_sec: (ns / 1_000_000_000) as i64, tv_nsec: (ns % 1_000_000_000) as i64 };
+        let a = c.stamp(ts(now_rt));
+        let b = c.stamp(ts(now_rt - 2_000_000)); // a stamp 2 ms older than the last
+        let d = c.stamp(ts(now_rt + 1_000_000));
+        assert!(b >= a && d > b, "{a} {b} {d}");
+        assert!(d - a >= 999_000 && d - a <= 1_001_000, "1 ms later maps to 1 ms later: {}", d - a);
+        let mono = monotonic_ns();
+        assert!(a.abs_diff(mono) < 50_000_000, "a stamp of now maps near now: {a} vs {mono}");
     }
 }

@@ -508,7 +508,7 @@ fn read_pass(path: &Path, whole_chunks: bool) -> Result<(McapContent, Ending), F
     let (mut file, len) = open()?;
     let mut magic = [0u8; 8];
     use std::io::Read as _;
-    if len < 8 || file.read_exact(&mut magic).is_err() || &magic != mcap::MAGIC {
+    if len < 8 || file.read_exact(&mut magic).is_err() || magic != mcap::MAGIC {
         return Err(FileError::Foreign { path: path.into(), message: "not an MCAP file (bad magic)".into() });
     }
     let (file, len) = open()?;

@@ -46,6 +46,12 @@ pub struct RecordSummary {
     pub filtered: u64,
     /// Frames the receive path lost (kernel overflow), exactly.
     pub lost: u64,
+    /// Remote (RTR) and error frames received: not recorded (both formats here keep data frames).
+    pub not_data: u64,
+    /// Stamps that would have gone backwards, written as the previous one instead.
+    pub held_stamps: u64,
+    /// Set when the interface was down at the start (nothing arrives until it is up).
+    pub link_down: bool,
     /// Files written.
     pub files: Vec<PathBuf>,
 }
@@ -141,13 +147,30 @@ pub async fn run(o: &RecordOptions) -> anyhow::Result<RecordSummary> {
         _ => dbc::open(&o.bus)?,
     };
     let iface = iface_name(&o.bus);
+    let link_down =
+        matches!(dbc::transport::parse_spec(&o.bus), Ok(dbc::transport::Spec::SocketCan(n)) if !link_is_up(n));
+    if link_down {
+        tracing::warn!(iface, "interface is down: nothing will be recorded until it is up");
+        eprintln!("rig record: warning: {iface} is down; nothing arrives until it is up");
+    }
     let rotating = o.rotate_bytes.is_some() || o.rotate_every.is_some();
     let first = numbered(&o.out, 0, rotating);
     let mut sink = Sink::open(&first, &o.bus)?;
+    let offset = super::wall_offset_ns();
     // Scripts start the sender on this line: from here on no frame is missed.
     eprintln!("rig record: recording {iface} to {}", first.display());
-    let mut s = RecordSummary { files: vec![first], ..Default::default() };
-    let offset = super::wall_offset_ns();
+    let mut s = RecordSummary { files: vec![first], link_down, ..Default::default() };
+    // The last stamp written: a file's log times never decrease (the official mcap reader sorts
+    // by log time, and a candump log is read as a time series).
+    let mut last_t = 0u64;
+    let mut stamp = |t_mono: u64, s: &mut RecordSummary| {
+        let t = super::to_wall(t_mono, offset);
+        if t < last_t {
+            s.held_stamps += 1;
+        }
+        last_t = last_t.max(t);
+        last_t
+    };
     let start = tokio::time::Instant::now();
     let mut file = FileCounts { start, frames: 0, lost: 0 };
     let mut tick = tokio::time::interval(Duration::from_millis(50));
@@ -165,7 +188,7 @@ pub async fn run(o: &RecordOptions) -> anyhow::Result<RecordSummary> {
                         s.filtered += 1;
                         continue;
                     }
-                    let rec = Recorded { t_ns: super::to_wall(tf.t_ns, offset), iface: iface.clone(), frame: tf.frame };
+                    let rec = Recorded { t_ns: stamp(tf.t_ns, &mut s), iface: iface.clone(), frame: tf.frame };
                     sink.write(&rec, o.decoded)?;
                     s.frames += 1;
                     file.frames += 1;
@@ -193,16 +216,24 @@ pub async fn run(o: &RecordOptions) -> anyhow::Result<RecordSummary> {
     // Frames still queued in the socket when told to stop are part of the recording.
     while let Ok(Some(tf)) = bus.try_recv() {
         if passes(&o.filter, tf.frame.id()) {
-            sink.write(
-                &Recorded { t_ns: super::to_wall(tf.t_ns, offset), iface: iface.clone(), frame: tf.frame },
-                o.decoded,
-            )?;
+            let rec = Recorded { t_ns: stamp(tf.t_ns, &mut s), iface: iface.clone(), frame: tf.frame };
+            sink.write(&rec, o.decoded)?;
             s.frames += 1;
             file.frames += 1;
         }
     }
     sink.finish(file.lost, file.frames)?;
+    s.not_data = bus.stats().rx_ignored;
     Ok(s)
+}
+
+/// Whether a network interface is administratively up (`IFF_UP` in sysfs); true when that
+/// cannot be read (not Linux sysfs, or no such interface: the open reports that).
+fn link_is_up(iface: &str) -> bool {
+    std::fs::read_to_string(format!("/sys/class/net/{iface}/flags"))
+        .ok()
+        .and_then(|f| u32::from_str_radix(f.trim().trim_start_matches("0x"), 16).ok())
+        .is_none_or(|flags| flags & 1 != 0)
 }
 
 /// What the open file of a rotation holds (its counts go into its own metadata).

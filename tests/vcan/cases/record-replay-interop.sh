@@ -60,3 +60,35 @@ cangen vcan0 -g 0.5 -n 10000 -I 100 -L 8 -D i
 wait "$rec"
 grep -v "recording" "$RESULTS/rec3.txt" | sed 's/^/FIGURE cangen -> rig record: /'
 grep -q "rig record: 10000 frames, .* 0 lost" "$RESULTS/rec3.txt"
+
+# Recorded stamps never go backwards (issue 16: the per-frame clock conversion did, 1-3 times per
+# 5000 frames): the emulator's source log and the cangen recording.
+"$RIG_BIN" convert "$RESULTS/cangen.mcap" "$RESULTS/cangen.log"
+"$PY" - "$src" "$RESULTS/cangen.log" <<'PY'
+import sys
+for p in sys.argv[1:]:
+    t = [int(l.split()[0].strip("()").replace(".", "")) for l in open(p) if l.strip()]
+    back = [(k, a - b) for k, (a, b) in enumerate(zip(t, t[1:])) if b < a]
+    print(f"FIGURE {p.rsplit('/', 1)[1]}: {len(t)} stamps, {len(back)} going backwards")
+    assert not back, back[:5]
+PY
+
+# Remote (RTR) frames: counted and reported, not silently dropped (both formats keep data frames).
+"$RIG_BIN" record --bus socketcan:vcan0 --out "$RESULTS/rtr.log" --count 2 --for 60 2> "$RESULTS/rec4.txt" &
+rec=$!
+recorder_ready "$RESULTS/rec4.txt"
+cansend vcan0 123#R
+cansend vcan0 123#11
+cansend vcan0 456#R
+cansend vcan0 456#22
+wait "$rec"
+grep -v "recording" "$RESULTS/rec4.txt" | sed 's/^/FIGURE RTR: /'
+grep -q "rig record: 2 frames, 0 filtered out, 0 lost in the receive path, 2 remote or error frames not recorded" "$RESULTS/rec4.txt"
+
+# A downed interface: a warning at the start and at the end, not a silent empty recording.
+ip link set vcan1 down
+"$RIG_BIN" record --bus socketcan:vcan1 --out "$RESULTS/down.log" --for 1 2> "$RESULTS/rec5.txt" || true
+ip link set vcan1 up
+sed 's/^/FIGURE link down: /' "$RESULTS/rec5.txt"
+grep -q "warning: vcan1 is down" "$RESULTS/rec5.txt"
+grep -q "warning: no frame recorded (the interface was down)" "$RESULTS/rec5.txt"

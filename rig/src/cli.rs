@@ -1,0 +1,49 @@
+//! Values the command line takes that are more than a clap type: parsed and bounded here, in the
+//! library, so the binary stays thin and the fuzz target `cli_values` reaches them.
+
+use std::time::Duration;
+
+/// The longest duration any option takes: a year, far beyond any run, far below what
+/// `Duration` and `Instant` arithmetic overflow at (~5.8e11 years).
+pub const MAX_DURATION_S: f64 = 365.0 * 24.0 * 3600.0;
+
+/// A duration option's value: finite, at least `min_s`, at most [`MAX_DURATION_S`].
+pub fn secs_in(what: &str, s: f64, min_s: f64) -> anyhow::Result<Duration> {
+    anyhow::ensure!(
+        s.is_finite() && s >= min_s && s <= MAX_DURATION_S,
+        "{what} must be in [{min_s}, {MAX_DURATION_S}] s, got {}",
+        crate::daemon::config::short(s)
+    );
+    Ok(Duration::from_secs_f64(s))
+}
+
+/// `section.field=VALUE`: VALUE as TOML (number, bool, string, array), a bare word as a string.
+pub fn parse_set(s: &str) -> Result<(String, toml::Value), String> {
+    let (key, value) = s.split_once('=').ok_or_else(|| format!("{s:?}: expected section.field=VALUE"))?;
+    let key = key.trim();
+    if key.split('.').count() != 2 || key.split('.').any(str::is_empty) {
+        return Err(format!("{key:?}: expected section.field"));
+    }
+    let value = value.trim();
+    let parsed = toml::from_str::<toml::Table>(&format!("v = {value}"))
+        .ok()
+        .and_then(|mut t| t.remove("v"))
+        .unwrap_or_else(|| toml::Value::String(value.to_string()));
+    Ok((key.to_string(), parsed))
+}
+
+/// `rig sim --perturb`: a gain scale factor or `class:N` draws (ranges checked by
+/// [`crate::sim::SimOptions::validate`]).
+#[cfg(feature = "study")]
+pub fn parse_perturbation(p: &str) -> anyhow::Result<crate::sim::Perturbation> {
+    match p.strip_prefix("class:") {
+        Some(n) => n
+            .parse()
+            .map(crate::sim::Perturbation::ClassDraws)
+            .map_err(|_| anyhow::anyhow!("--perturb {p}: class:N with N the number of draws")),
+        None => p
+            .parse()
+            .map(crate::sim::Perturbation::Scale)
+            .map_err(|_| anyhow::anyhow!("--perturb {p}: a number or class:N")),
+    }
+}
