@@ -3,7 +3,8 @@
 # formatting and lint checks, the Rust tests, and the cross-checks against tools nobody here
 # wrote (cantools, crcmod, python-can, CVXPY with Clarabel and SCS) in a pinned virtual environment of its own (.venv-test),
 # the vcan suite on a real kernel CAN stack (inside a VM where this kernel has no CAN), and the
-# README's deployment steps under systemd in a VM (tests/deploy).
+# README's deployment steps under systemd in a VM (tests/deploy), and a bounded libFuzzer run of
+# every fuzz target (fuzz/).
 # Prints the time each part took. Exit status is non-zero if any part fails.
 set -euo pipefail
 cd "$(dirname "$0")/.."
@@ -64,6 +65,15 @@ toolchain() {
   rustup component add clippy rustfmt >/dev/null 2>&1 || true
 }
 
+fuzz_all() {
+  # cargo-fuzz from crates.io, pinned; the fuzz targets build on nightly or, without one, on
+  # stable with RUSTC_BOOTSTRAP (scripts/fuzz.sh). A bounded run per target: crashes fail CI,
+  # the 10-minute campaigns are run by hand (`scripts/fuzz.sh 600`, docs/fuzzing.md).
+  need_cmd cargo-fuzz || cargo install cargo-fuzz --version 0.13.2 --locked --quiet
+  cargo fuzz --version
+  scripts/fuzz.sh "${FUZZ_SECONDS:-20}"
+}
+
 interop() {
   "$ROOT/.venv-test/bin/pytest" -q tests/interop
 }
@@ -74,6 +84,10 @@ part "python cross-check tools" python_env
 part "cargo fmt --check" cargo fmt --all -- --check
 part "cargo clippy -D warnings" cargo clippy --workspace --all-targets --quiet -- -D warnings
 part "cargo test (workspace)" cargo test --workspace
+# The soak and the long closed-loop studies, #[ignore]d so that `cargo test` stays quick (the
+# other ignored tests need a vcan interface: the vcan suite runs them).
+part "cargo test (soak, long loops)" cargo test -p rig --test log_mcap --test daemon_loop --test closed_loop -- --ignored
 part "interop (cantools, python-can)" interop
+part "fuzz (libFuzzer, every target)" fuzz_all
 part "vcan suite (kernel CAN, VM)" tests/vcan/run.sh
 part "deployment (systemd, VM)" tests/deploy/run.sh

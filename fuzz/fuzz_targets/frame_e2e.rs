@@ -25,8 +25,11 @@ fuzz_target!(|data: &[u8]| {
             let mut values = vec![0.0; spec.signals.len()];
             if dbc::codec::decode_physical(spec, &frame, &mut values).is_ok() {
                 assert!(values.iter().all(|v| v.is_finite()), "{}: {values:?}", spec.name);
+                // Bits no signal covers are not kept: the round trip is on the values.
                 let again = dbc::codec::encode_physical(spec, &values).expect("a decoded frame re-encodes");
-                assert_eq!(again.data(), frame.data(), "{}", spec.name);
+                let mut back = vec![0.0; spec.signals.len()];
+                dbc::codec::decode_physical(spec, &again, &mut back).expect("our own frame decodes");
+                assert_eq!(back, values, "{}", spec.name);
             }
         }
         let tf = TimedFrame { t_ns, frame };

@@ -59,6 +59,7 @@ fn run(law: Option<&Law>, table: &DamperTable, seconds: f64) -> f64 {
 }
 
 #[test]
+#[ignore = "study: 6 plant runs of 30 s (scripts/test.sh runs it: cargo test -- --ignored)"]
 fn control_chain_reduces_body_acceleration() {
     let v = Vehicle::default_vehicle();
     let d = Damper::new(&v.mr_damper);
@@ -80,21 +81,26 @@ fn control_chain_reduces_body_acceleration() {
             Some(Law::from_gains(&load("nonfragile_yaw.toml"), &load("nonfragile_lateral.toml")).unwrap()),
         ),
     ];
-    let mut out = Vec::new();
+    let mut out = std::collections::BTreeMap::new();
     for (name, law) in &laws {
         let r = run(law.as_ref(), &table, 30.0);
         println!("{name:<20} car-body lateral acceleration r.m.s. {r:.4} m/s^2");
-        out.push(r);
+        out.insert(*name, r);
     }
+    let passive = out["passive C2y"];
     // The MR damper at its fail-safe current is passive-equivalent (the calibration of
     // force_scale), and continuous skyhook through the whole chain beats the passive car.
-    assert!((out[1] / out[0] - 1.0).abs() < 0.1, "MR at 0.6 A {} vs passive {}", out[1], out[0]);
-    assert!(out[3] < 0.9 * out[0], "skyhook {} vs passive {}", out[3], out[0]);
+    assert!(
+        (out["MR at 0.6 A"] / passive - 1.0).abs() < 0.1,
+        "MR at 0.6 A {} vs passive {passive}",
+        out["MR at 0.6 A"]
+    );
+    let skyhook = out["skyhook continuous"];
+    assert!(skyhook < 0.9 * passive, "skyhook {skyhook} vs passive {passive}");
     // Both H∞ laws, designed on the damper's minimum-current damping, beat the passive car.
-    assert!(out[4] < 0.97 * out[0], "H-inf {} vs passive {}", out[4], out[0]);
-    assert!(out[5] < 0.97 * out[0], "nonfragile H-inf {} vs passive {}", out[5], out[0]);
-    // The ranking against continuous skyhook, printed (docs/study.md: skyhook still leads on r.m.s.).
-    for (i, name) in [(4, "H-inf"), (5, "nonfragile H-inf")] {
-        println!("{name} against continuous skyhook: {:+.1} % r.m.s.", 100.0 * (out[i] / out[3] - 1.0));
+    for name in ["H-inf", "nonfragile H-inf"] {
+        assert!(out[name] < 0.97 * passive, "{name} {} vs passive {passive}", out[name]);
+        // The ranking against continuous skyhook, printed (docs/study.md).
+        println!("{name} against continuous skyhook: {:+.1} % r.m.s.", 100.0 * (out[name] / skyhook - 1.0));
     }
 }

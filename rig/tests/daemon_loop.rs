@@ -8,6 +8,7 @@ mod common;
 use common::{NoSinkKeep, closed_loop, config};
 
 #[test]
+#[ignore = "study: 7 closed loops of 60 s (scripts/test.sh runs it: cargo test -- --ignored)"]
 fn every_controller_closes_the_loop_and_hinf_beats_passive() {
     let mut rows = Vec::new();
     for c in [
@@ -49,25 +50,33 @@ fn every_controller_closes_the_loop_and_hinf_beats_passive() {
         assert!(run.commands[1000..60_000].iter().all(|(m, _)| *m == want as u8), "{c}");
         rows.push((c, rms, max));
     }
-    let passive = rows[0].1;
-    for (c, rms, max) in &rows[1..] {
+    let rms = |name: &str| rows.iter().find(|r| r.0 == name).map(|r| r.1).unwrap();
+    let passive = rms("passive");
+    let passive_max = rows.iter().find(|r| r.0 == "passive").map(|r| r.2).unwrap();
+    for (c, rms, max) in rows.iter().filter(|r| r.0 != "passive") {
         println!(
             "{c:<20} vs passive: r.m.s. {:+.1} %, max {:+.1} %",
             100.0 * (rms / passive - 1.0),
-            100.0 * (max / rows[0].2 - 1.0)
+            100.0 * (max / passive_max - 1.0)
         );
     }
-    assert!(rows[3].1 < 0.97 * passive, "H-inf {} vs passive {passive}", rows[3].1);
-    assert!(rows[4].1 < 0.97 * passive, "nonfragile H-inf {} vs passive {passive}", rows[4].1);
-    assert!(rows[2].1 < 0.9 * passive, "continuous skyhook {} vs passive {passive}", rows[2].1);
+    assert!(rms("hinf") < 0.97 * passive, "H-inf {} vs passive {passive}", rms("hinf"));
+    assert!(
+        rms("nonfragile_hinf") < 0.97 * passive,
+        "nonfragile H-inf {} vs passive {passive}",
+        rms("nonfragile_hinf")
+    );
+    let skyhook = rms("skyhook_continuous");
+    assert!(skyhook < 0.9 * passive, "continuous skyhook {skyhook} vs passive {passive}");
     // The baselines: the LQ gains of the H∞ designs' models, through the same realisation, beat
     // the passive car; the hybrid skyhook–groundhook at α = 0.5 rides worse than the pure skyhook
     // (α = 1) — its groundhook half damps the bogie by pushing on the body, the trade the
     // literature states (measured: worse than passive too, docs/daemon.md).
-    assert!(rows[5].1 < 0.97 * passive, "LQ {} vs passive {passive}", rows[5].1);
-    assert!(rows[6].1 > rows[2].1, "hybrid skyhook-groundhook {} vs continuous skyhook {}", rows[6].1, rows[2].1);
+    assert!(rms("lq") < 0.97 * passive, "LQ {} vs passive {passive}", rms("lq"));
+    let hybrid = rms("hybrid_skyhook_groundhook");
+    assert!(hybrid > skyhook, "hybrid skyhook-groundhook {hybrid} vs continuous skyhook {skyhook}");
     // The ranking against continuous skyhook, printed (docs/study.md).
-    for (c, rms, _) in &rows[3..] {
-        println!("{c:<26} vs continuous skyhook: r.m.s. {:+.1} %", 100.0 * (rms / rows[2].1 - 1.0));
+    for c in ["hinf", "nonfragile_hinf", "lq", "hybrid_skyhook_groundhook"] {
+        println!("{c:<26} vs continuous skyhook: r.m.s. {:+.1} %", 100.0 * (rms(c) / skyhook - 1.0));
     }
 }

@@ -62,6 +62,7 @@ fn dir() -> std::path::PathBuf {
 }
 
 #[test]
+#[ignore = "soak: 60 s of wall-clock time (scripts/test.sh runs it: cargo test -- --ignored)"]
 fn sixty_seconds_at_one_kilohertz_lose_nothing() {
     let service = format!("railrig/test/log60/{}", std::process::id());
     let out = dir().join("sixty.mcap");
