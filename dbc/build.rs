@@ -5,6 +5,8 @@
 //! unique data IDs) and writes `$OUT_DIR/messages.rs`: a static table of message and signal specs
 //! plus one struct per message whose fields are the physical values in SI units. A malformed DBC
 //! fails the build with the file and line it was found on.
+// A build script reports a failure by panicking: cargo prints the message and stops the build.
+#![allow(clippy::panic, clippy::expect_used)]
 
 use std::path::PathBuf;
 

@@ -411,7 +411,8 @@ fn emit(messages: &[Msg], enums: &BTreeMap<String, Vec<(i64, String)>>) -> Strin
                 FieldKind::Int(t) => t.to_string(),
                 FieldKind::Enum(e) => e.clone(),
                 FieldKind::Float => "f64".into(),
-                FieldKind::E2eCrc | FieldKind::E2eCounter => unreachable!(),
+                // Filtered out just above; the generator runs at build time only.
+                FieldKind::E2eCrc | FieldKind::E2eCounter => continue,
             };
             let _ = writeln!(o, "    pub {}: {ty},", s.name);
         }

@@ -53,7 +53,7 @@ fn main() {
     });
     report("SensorFront encode + decode", &codec);
 
-    let mut tx = E2eTx::for_message::<SensorFront>().unwrap();
+    let mut tx = E2eTx::for_message::<SensorFront>();
     let mut rx = E2eRx::new(SensorFront::spec(), u64::MAX).unwrap();
     let base = msg.encode().unwrap();
     let e2e = sample(2000, 1000, |i| {

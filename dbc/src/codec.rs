@@ -91,6 +91,15 @@ impl MessageSpec {
 /// Why a value could not be encoded.
 #[derive(Debug, Clone, Copy, PartialEq, thiserror::Error)]
 pub enum EncodeError {
+    /// The message's length is above 8 bytes. The generator refuses such a DBC, so this is never
+    /// returned for a generated message; it keeps the codec free of a panic path.
+    #[error("message {message}: length {len} above 8 bytes")]
+    FrameLength {
+        /// Message name.
+        message: &'static str,
+        /// Its length.
+        len: u8,
+    },
     /// The physical value is outside the DBC's `[min, max]`, or not finite.
     #[error("signal {signal}: value {value} outside [{min}, {max}]")]
     OutOfRange {
@@ -153,6 +162,14 @@ pub trait TypedMessage: Sized {
     const ID: CanId = crate::MESSAGES[Self::INDEX].id;
     /// Payload length.
     const LEN: usize = crate::MESSAGES[Self::INDEX].len as usize;
+    /// E2E header layout. The generator refuses a DBC with an unprotected message, and were one
+    /// ever generated, using this constant would fail to compile (the panic runs in constant
+    /// evaluation), never at run time.
+    #[allow(clippy::panic)]
+    const E2E: E2eLayout = match crate::MESSAGES[Self::INDEX].e2e {
+        Some(layout) => layout,
+        None => panic!("message without an E2E header"),
+    };
 
     /// The static description of this message.
     fn spec() -> &'static MessageSpec {
@@ -169,8 +186,9 @@ pub trait TypedMessage: Sized {
     fn encode(&self) -> Result<CanFrame, EncodeError> {
         let mut data = [0u8; 8];
         self.encode_payload(&mut data)?;
-        // LEN <= 8 is enforced by the generator, so this cannot fail.
-        Ok(CanFrame::from_padded(Self::ID, Self::LEN as u8, data).unwrap_or_else(|| unreachable!()))
+        // LEN <= 8 is enforced by the generator, so this does not fail.
+        CanFrame::from_padded(Self::ID, Self::LEN as u8, data)
+            .ok_or(EncodeError::FrameLength { message: Self::spec().name, len: Self::LEN as u8 })
     }
 
     /// Decodes a frame of this message: checks ID and length, then every signal's range.
@@ -198,7 +216,7 @@ pub fn encode_physical(spec: &MessageSpec, values: &[f64]) -> Result<CanFrame, E
     for (sig, &v) in spec.signals.iter().zip(values) {
         set_physical(sig, &mut data, v)?;
     }
-    Ok(CanFrame::from_padded(spec.id, spec.len, data).unwrap_or_else(|| unreachable!()))
+    CanFrame::from_padded(spec.id, spec.len, data).ok_or(EncodeError::FrameLength { message: spec.name, len: spec.len })
 }
 
 /// Decodes every signal of a frame into physical values (signal order), range-checked.

@@ -84,9 +84,9 @@ impl E2eTx {
     }
 
     /// A sender for a generated message type. Every message of `railrig.dbc` is protected (the
-    /// generator enforces it), so this cannot fail for them.
-    pub fn for_message<M: TypedMessage>() -> Option<Self> {
-        Self::new(M::spec())
+    /// generator enforces it; [`TypedMessage::E2E`] is checked at compile time).
+    pub fn for_message<M: TypedMessage>() -> Self {
+        Self { spec: M::spec(), layout: M::E2E, counter: 0 }
     }
 
     /// The counter the next frame will carry.
@@ -198,6 +198,21 @@ impl E2eRx {
             resync_candidate: None,
             counters: E2eCounters::default(),
         })
+    }
+
+    /// A receiver for a generated message type (protected by construction, as
+    /// [`E2eTx::for_message`]).
+    pub fn for_message<M: TypedMessage>(timeout_ns: u64) -> Self {
+        Self {
+            spec: M::spec(),
+            layout: M::E2E,
+            timeout_ns,
+            max_lost: 7,
+            last_counter: None,
+            last_ok_ns: None,
+            resync_candidate: None,
+            counters: E2eCounters::default(),
+        }
     }
 
     /// The message this receiver checks.

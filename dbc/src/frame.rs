@@ -22,7 +22,10 @@ impl CanId {
         if id <= 0x1FFF_FFFF { Some(Self { raw: id, extended: true }) } else { None }
     }
 
-    /// For generated constants: a standard identifier, checked at compile time.
+    /// For generated constants: a standard identifier, checked at compile time. The panic is a
+    /// compile error in a `const` item (where the generated code uses it), never a run-time path
+    /// for input: run-time identifiers go through [`CanId::standard`].
+    #[allow(clippy::panic)]
     pub const fn standard_const(id: u16) -> Self {
         match Self::standard(id) {
             Some(id) => id,
@@ -30,7 +33,9 @@ impl CanId {
         }
     }
 
-    /// For generated constants: an extended identifier, checked at compile time.
+    /// For generated constants: an extended identifier, checked at compile time (as
+    /// [`CanId::standard_const`]).
+    #[allow(clippy::panic)]
     pub const fn extended_const(id: u32) -> Self {
         match Self::extended(id) {
             Some(id) => id,

@@ -16,7 +16,7 @@
 //! # tokio_test_block(async {
 //! let mut emulator = MemBus::new(64, MemClock::Monotonic);
 //! let mut rig = emulator.join();
-//! let mut tx = E2eTx::for_message::<SensorFront>().unwrap();
+//! let mut tx = E2eTx::for_message::<SensorFront>();
 //! let sample = SensorFront { body_accel_front_mps2: 0.125, ..Default::default() };
 //! emulator.send(&tx.encode(&sample).unwrap()).await.unwrap();
 //!

@@ -1,5 +1,5 @@
 //! Our candump reader and writer against the `socketcan` crate's independent candump parser.
-#![allow(clippy::unwrap_used, clippy::expect_used)] // test and tool code: a panic is a failed check
+#![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)] // test and tool code: a panic is a failed check
 
 use dbc::candump::{CandumpReader, CandumpWriter};
 use dbc::{CanFrame, CanId};

@@ -1,6 +1,6 @@
 //! Every message of the DBC round-trips at its signals' minimum, maximum and random values,
 //! through both the run-time codec and the generated typed API.
-#![allow(clippy::unwrap_used, clippy::expect_used)] // test and tool code: a panic is a failed check
+#![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)] // test and tool code: a panic is a failed check
 
 use dbc::codec::{self, MessageSpec, SignalSpec};
 use dbc::{CanFrame, DecodeError, MESSAGES, Message};

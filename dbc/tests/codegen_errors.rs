@@ -1,6 +1,6 @@
 //! A malformed DBC fails the build naming the line: the generator's error paths, driven with
 //! broken copies of `railrig.dbc`.
-#![allow(clippy::unwrap_used, clippy::expect_used)] // test and tool code: a panic is a failed check
+#![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)] // test and tool code: a panic is a failed check
 
 #[path = "../codegen.rs"]
 #[allow(dead_code)]

@@ -1,5 +1,5 @@
 //! Every EN 50159 threat, built as faulty frames, is detected and classified.
-#![allow(clippy::unwrap_used, clippy::expect_used)] // test and tool code: a panic is a failed check
+#![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)] // test and tool code: a panic is a failed check
 
 use dbc::e2e::{self, E2eStatus};
 use dbc::{CanFrame, CanId, E2eRx, E2eTx, SensorFront, TimedFrame, TypedMessage};
@@ -9,7 +9,7 @@ const TIMEOUT_NS: u64 = 3 * PERIOD_NS;
 
 /// A stream of `n` protected SensorFront frames at 1 kHz with distinct payloads.
 fn stream(n: usize) -> Vec<TimedFrame> {
-    let mut tx = E2eTx::for_message::<SensorFront>().unwrap();
+    let mut tx = E2eTx::for_message::<SensorFront>();
     (0..n)
         .map(|k| {
             let msg = SensorFront { body_accel_front_mps2: 0.001 * k as f64, ..Default::default() };
@@ -147,7 +147,7 @@ fn masquerade() {
 #[test]
 fn restarted_sender_is_resynchronised() {
     let f = stream(4);
-    let mut fresh = E2eTx::for_message::<SensorFront>().unwrap();
+    let mut fresh = E2eTx::for_message::<SensorFront>();
     // The sender restarts (counter back to 0) after counter 3, without a silence.
     let restarted: Vec<TimedFrame> = (0..3)
         .map(|k| TimedFrame {

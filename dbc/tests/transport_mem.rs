@@ -1,6 +1,6 @@
 //! The transport conformance module on the in-process backend, plus what only it does
 //! (bounded queues with counted overflow, the manual lockstep clock).
-#![allow(clippy::unwrap_used, clippy::expect_used)] // test and tool code: a panic is a failed check
+#![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)] // test and tool code: a panic is a failed check
 
 mod common;
 

@@ -2,7 +2,7 @@
 //! the `#[ignore]`d cases run the conformance module on a real vcan interface:
 //! `RAILRIG_VCAN=vcan0 cargo test -p dbc --test transport_socketcan -- --ignored --test-threads=1`.
 //! Without CAN support, the error that says so is tested (this runs everywhere).
-#![allow(clippy::unwrap_used, clippy::expect_used)] // test and tool code: a panic is a failed check
+#![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)] // test and tool code: a panic is a failed check
 
 mod common;
 

@@ -162,35 +162,45 @@ impl ComfortWeighting {
 
 const TAU: f64 = std::f64::consts::TAU;
 
+/// The standard weights below are built from constant coefficients whose denominators lead with
+/// a non-zero term and are at least the numerators' degree, so `Filter::from_tf` cannot refuse
+/// them; the tests `wd_full_matches_the_iso_table…` and `sperling_realisation_equals_the_formula`
+/// build every one.
+const PROPER: &str = "constant proper transfer function";
+
 /// Band-limiting high-pass of W_d: s²/(s² + ω1/Q1 s + ω1²), f1 = 0.4 Hz, Q1 = 1/√2.
+#[allow(clippy::expect_used)] // see PROPER
 fn wd_high_pass() -> Filter {
     let w1 = TAU * 0.4;
-    Filter::from_tf(&[1.0, 0.0, 0.0], &[1.0, w1 * std::f64::consts::SQRT_2, w1 * w1]).expect("proper")
+    Filter::from_tf(&[1.0, 0.0, 0.0], &[1.0, w1 * std::f64::consts::SQRT_2, w1 * w1]).expect(PROPER)
 }
 
 /// Acceleration–velocity transition of W_d: (1 + s/ω3)/(1 + s/(Q4ω4) + s²/ω4²), 2 Hz, Q4 0.63.
+#[allow(clippy::expect_used)] // see PROPER
 fn wd_transition() -> Filter {
     let (w3, w4, q4) = (TAU * 2.0, TAU * 2.0, 0.63);
     let k = w4 * w4 / w3;
-    Filter::from_tf(&[k, k * w3], &[1.0, w4 / q4, w4 * w4]).expect("proper")
+    Filter::from_tf(&[k, k * w3], &[1.0, w4 / q4, w4 * w4]).expect(PROPER)
 }
 
 /// The complete W_d of ISO 2631-1, with the 100 Hz low-pass band limit (6 states).
+#[allow(clippy::expect_used)] // see PROPER
 pub fn wd_full() -> Filter {
     let w2 = TAU * 100.0;
-    let low = Filter::from_tf(&[w2 * w2], &[1.0, w2 * std::f64::consts::SQRT_2, w2 * w2]).expect("proper");
+    let low = Filter::from_tf(&[w2 * w2], &[1.0, w2 * std::f64::consts::SQRT_2, w2 * w2]).expect(PROPER);
     low.then(&wd_high_pass()).then(&wd_transition())
 }
 
 /// Sperling's lateral frequency correction B(f) = 1.25 · 0.588 · |N(jf)/D(jf)| (see the module
 /// documentation) as a filter in s = 2π p.
+#[allow(clippy::expect_used)] // see PROPER
 pub fn sperling_lateral() -> Filter {
     // N(p) = 0.25 p² + √1.911 p, D(p) = 0.0368 p³ + 0.277 p² + 1.563 p + 1, p = s/(2π).
     let k = 1.25 * 0.588;
     let (t, t2, t3) = (1.0 / TAU, 1.0 / (TAU * TAU), 1.0 / (TAU * TAU * TAU));
     let num = [k * 0.25 * t2, k * 1.911f64.sqrt() * t, 0.0];
     let den = [0.0368 * t3, 0.277 * t2, 1.563 * t, 1.0];
-    Filter::from_tf(&num, &den).expect("proper")
+    Filter::from_tf(&num, &den).expect(PROPER)
 }
 
 /// Sperling's B(f), lateral, by the published formula.

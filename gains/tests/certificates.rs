@@ -2,7 +2,7 @@
 //! γ is never inflated silently, the certificate states the margin it holds with, the class is
 //! the user's, the regular optimum agrees with a Riccati γ-iteration, bad arguments get clear
 //! messages.
-#![allow(clippy::unwrap_used, clippy::expect_used)] // test code: a panic is a failed check
+#![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)] // test code: a panic is a failed check
 
 use std::process::Command;
 

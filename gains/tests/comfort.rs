@@ -1,7 +1,7 @@
 //! Comfort-weighted and scheduled (LPV) designs, checked with numbers: the augmented models
 //! against the frequency responses of their parts composed by hand, the LPV certificate
 //! against frozen-θ eigenvalue and norm checks that do not use the LMIs.
-#![allow(clippy::unwrap_used, clippy::expect_used)] // test code: a panic is a failed check
+#![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)] // test code: a panic is a failed check
 
 use gains::analysis::{hinf_norm, sigma_max, spectral_abscissa};
 use gains::model::Shaping;

@@ -1,6 +1,6 @@
 //! Synthesis and analysis, checked with real numbers: models against hand derivation, γ against
 //! the independent Hamiltonian norm, certificates against worst-case searches, every error path.
-#![allow(clippy::unwrap_used, clippy::expect_used)] // test code: a panic is a failed check
+#![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)] // test code: a panic is a failed check
 
 use gains::analysis::{self, eigenvalues, fragility, hinf_norm, spectral_abscissa, stability_radius};
 use gains::{

@@ -1,6 +1,6 @@
 //! Gain files: round trip, every validation failure, the checked-in set, and the CLI's refusal
 //! to write a file on error.
-#![allow(clippy::unwrap_used, clippy::expect_used)] // test code: a panic is a failed check
+#![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)] // test code: a panic is a failed check
 
 use std::path::Path;
 

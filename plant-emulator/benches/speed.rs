@@ -50,7 +50,7 @@ fn main() {
                     let mut emu_bus = MemBus::new(1 << 12, MemClock::Monotonic);
                     let mut ctl = emu_bus.join();
                     let ctl = tokio::spawn(async move {
-                        let mut tx = E2eTx::for_message::<DamperCommand>().unwrap();
+                        let mut tx = E2eTx::for_message::<DamperCommand>();
                         while let Ok(tf) = ctl.recv().await {
                             if tf.frame.is_empty() {
                                 break;

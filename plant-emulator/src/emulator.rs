@@ -171,7 +171,7 @@ pub struct Emulator {
 
 fn tx<M: TypedMessage>() -> E2eTx {
     // Every message of railrig.dbc is E2E-protected (the generator enforces it).
-    E2eTx::for_message::<M>().unwrap_or_else(|| unreachable!("railrig.dbc protects every message"))
+    E2eTx::for_message::<M>()
 }
 
 impl Emulator {
@@ -180,14 +180,19 @@ impl Emulator {
         let v = &cfg.plant.vehicle;
         let rate = cfg.plant.rate_hz;
         let sensors = SensorModel::new(&v.sensors, v.geometry.secondary_spring_half_span_m, rate, cfg.plant.seed);
-        let (spec, timeout_s, failsafe_command) = if cfg.plant.lateral.is_force_commanded() {
+        let force_commanded = cfg.plant.lateral.is_force_commanded();
+        let (spec, timeout_s, failsafe_command) = if force_commanded {
             (ActuatorCommand::spec(), v.actuator.command_timeout_s, 0.0)
         } else {
             (DamperCommand::spec(), v.mr_damper.command_timeout_s, v.mr_damper.failsafe_current_a)
         };
+        let timeout_ns = (timeout_s * 1e9) as u64;
         let drivers = Drivers {
-            rx: E2eRx::new(spec, (timeout_s * 1e9) as u64)
-                .unwrap_or_else(|| unreachable!("railrig.dbc protects every message")),
+            rx: if force_commanded {
+                E2eRx::for_message::<ActuatorCommand>(timeout_ns)
+            } else {
+                E2eRx::for_message::<DamperCommand>(timeout_ns)
+            },
             command_id: spec.id,
             commands: [failsafe_command; 2],
             last_valid_tick: None,

@@ -464,7 +464,10 @@ impl Vehicle {
 
     /// The default vehicle shipped with railrig.
     pub fn default_vehicle() -> Self {
-        // The file is part of this crate and tested; failing here is a build defect.
+        // The file is compiled in and range-checked like any vehicle file; that it loads is
+        // tested (`default_vehicle_loads_with_the_notes_values`), so this panic is a build defect caught by the tests,
+        // never a path for input.
+        #[allow(clippy::panic)]
         Self::from_toml_str(DEFAULT_VEHICLE_TOML, "vehicles/default.toml").unwrap_or_else(|e| panic!("{e}"))
     }
 }

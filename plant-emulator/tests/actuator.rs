@@ -1,6 +1,6 @@
 //! The active actuator: its force loop against the first-order lag it claims, its force and
 //! rate limits, the passive damper beside it, and its driver's timeout to zero force.
-#![allow(clippy::unwrap_used, clippy::expect_used)] // test code: a panic is a failed check
+#![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)] // test code: a panic is a failed check
 
 use dbc::e2e::E2eTx;
 use dbc::{ActuatorCommand, ActuatorFeedback, Bus, CanFrame, MemBus, MemClock, RigMode, TimedFrame, TypedMessage};
@@ -89,9 +89,9 @@ async fn the_driver_takes_force_commands_and_goes_to_zero_force_when_they_stop()
     let timeout_ticks = (v.actuator.command_timeout_s * 1000.0).round() as u64;
     let plant = PlantConfig::new(v, TrackKind::Straight, 1, 1.0, LateralDampers::Active);
     let mut emu = Emulator::new(EmulatorConfig::new(plant, Clock::Lockstep));
-    let mut tx = E2eTx::for_message::<ActuatorCommand>().unwrap();
+    let mut tx = E2eTx::for_message::<ActuatorCommand>();
     // A current command is not the actuator's frame.
-    let mut dtx = E2eTx::for_message::<dbc::DamperCommand>().unwrap();
+    let mut dtx = E2eTx::for_message::<dbc::DamperCommand>();
     let d = dtx
         .encode(&dbc::DamperCommand { rig_mode: RigMode::Active, current_front_a: 1.0, current_rear_a: 1.0 })
         .unwrap();
@@ -131,7 +131,7 @@ async fn an_active_vehicle_on_the_bus_answers_to_actuator_commands_only() {
     let mut emu_bus = MemBus::new(1 << 12, MemClock::Monotonic);
     let mut ctl = emu_bus.join();
     let task = tokio::spawn(async move {
-        let mut tx = E2eTx::for_message::<ActuatorCommand>().unwrap();
+        let mut tx = E2eTx::for_message::<ActuatorCommand>();
         let mut feedback = 0;
         while let Ok(tf) = ctl.recv().await {
             if tf.frame.id() == dbc::SensorRear::ID {

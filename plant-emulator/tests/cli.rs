@@ -1,6 +1,6 @@
 //! The emulator's reports on the command line: bad values refused in one line, and unstable
 //! running a verdict with its figures and exit code 3, never NaN.
-#![allow(clippy::unwrap_used, clippy::expect_used)] // test code: a panic is a failed check
+#![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)] // test code: a panic is a failed check
 
 use std::process::Command;
 

@@ -1,6 +1,6 @@
 //! The emulator process over the in-process bus: deterministic lockstep, the damper drivers'
 //! E2E checks and fail-safe, and a CLI that refuses bad input before sending anything.
-#![allow(clippy::unwrap_used, clippy::expect_used)] // test code: a panic is a failed check
+#![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)] // test code: a panic is a failed check
 
 use dbc::e2e::E2eTx;
 use dbc::{Bus, CanFrame, DamperCommand, DamperFeedback, MemBus, MemClock, RigMode, SensorFront, TypedMessage};
@@ -22,7 +22,7 @@ fn config(seed: u64, seconds: f64) -> EmulatorConfig {
 /// A stand-in controller: answers every SensorFront/SensorRear pair with a command whose
 /// currents follow the measured body acceleration, so the loop is closed and nontrivial.
 async fn controller(mut bus: MemBus, corrupt_every: Option<u64>) -> Vec<CanFrame> {
-    let mut tx = E2eTx::for_message::<DamperCommand>().unwrap();
+    let mut tx = E2eTx::for_message::<DamperCommand>();
     let mut seen = Vec::new();
     let mut pending_front = None;
     let mut n = 0u64;

@@ -1,7 +1,7 @@
 //! The plant model checked with numbers: linear model against a finite-difference linearisation
 //! of the full right-hand side, integrator against the exact solution, free decay against
 //! eigenvalues, the paper's car-body equations, track spectra, axle delays, dampers.
-#![allow(clippy::unwrap_used, clippy::expect_used)] // test code: a panic is a failed check
+#![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)] // test code: a panic is a failed check
 
 use nalgebra::{DMatrix, DVector};
 use plant_emulator::damper::{Damper, characterise, loop_energy, sine_loop};

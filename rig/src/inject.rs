@@ -393,7 +393,7 @@ mod tests {
     use dbc::{E2eRx, E2eStatus, E2eTx, SensorFront, SensorRear, TimedFrame, TypedMessage};
 
     fn stream(n: usize) -> Vec<CanFrame> {
-        let mut tx = E2eTx::for_message::<SensorFront>().unwrap();
+        let mut tx = E2eTx::for_message::<SensorFront>();
         (0..n)
             .map(|k| tx.encode(&SensorFront { body_accel_front_mps2: 0.01 * k as f64, ..Default::default() }).unwrap())
             .collect()
@@ -451,7 +451,7 @@ mod tests {
     fn other_frames_pass_untouched() {
         let steps = vec![Step { threat: Threat::Deletion, at: 0, count: 100 }];
         let mut inj = Injector::new(SensorFront::spec(), steps, Duration::ZERO).unwrap();
-        let rear = E2eTx::for_message::<SensorRear>().unwrap().encode(&SensorRear::default()).unwrap();
+        let rear = E2eTx::for_message::<SensorRear>().encode(&SensorRear::default()).unwrap();
         let mut out = Vec::new();
         assert_eq!(inj.feed(&rear, &mut out), None);
         assert_eq!(out, vec![Emit::Frame(rear)]);
@@ -503,7 +503,7 @@ mod tests {
         }
         assert!(t[1] - t[0] >= 40_000_000, "held {} ns", t[1] - t[0]);
         // Back upstream, unchanged.
-        let cmd = E2eTx::for_message::<dbc::DamperCommand>().unwrap().encode(&dbc::DamperCommand::default()).unwrap();
+        let cmd = E2eTx::for_message::<dbc::DamperCommand>().encode(&dbc::DamperCommand::default()).unwrap();
         receiver.send(&cmd).await.unwrap();
         assert_eq!(sender.recv().await.unwrap().frame, cmd);
         stop_tx.send(()).unwrap();

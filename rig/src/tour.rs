@@ -64,7 +64,7 @@ pub async fn run_on(mut vehicle: dbc::AnyBus, mut rig: dbc::AnyBus) -> anyhow::R
 
 fn sample_cycle() -> anyhow::Result<Vec<CanFrame>> {
     fn protect<M: TypedMessage>(m: &M) -> anyhow::Result<CanFrame> {
-        let mut tx = E2eTx::for_message::<M>().ok_or_else(|| anyhow::anyhow!("unprotected"))?;
+        let mut tx = E2eTx::for_message::<M>();
         Ok(tx.encode(m)?)
     }
     Ok(vec![
@@ -111,7 +111,7 @@ fn sample_cycle() -> anyhow::Result<Vec<CanFrame>> {
 }
 
 fn clean_stream(n: usize) -> anyhow::Result<Vec<TimedFrame>> {
-    let mut tx = E2eTx::for_message::<SensorFront>().ok_or_else(|| anyhow::anyhow!("unprotected"))?;
+    let mut tx = E2eTx::for_message::<SensorFront>();
     (0..n)
         .map(|k| {
             let m = SensorFront { body_accel_front_mps2: 0.01 * k as f64, ..Default::default() };

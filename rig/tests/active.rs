@@ -1,7 +1,7 @@
 //! The daemon with an active actuator (issue 17): force commands within the configured range
 //! and rate, zero force outside Active, the active setting's gain files only, and the
 //! divergence rule catching an unstable gain on the in-process bus within its stated cycles.
-#![allow(clippy::unwrap_used, clippy::expect_used)] // test code: a panic is a failed check
+#![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)] // test code: a panic is a failed check
 
 mod common;
 

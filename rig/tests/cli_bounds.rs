@@ -1,6 +1,6 @@
 //! Bad command-line values are refused at once with one line naming the option and its range:
 //! no panic, no allocation abort, no hang, no silent success (issue 16's findings).
-#![allow(clippy::unwrap_used, clippy::expect_used)] // test code: a panic is a failed check
+#![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)] // test code: a panic is a failed check
 
 use std::process::Command;
 

@@ -2,7 +2,7 @@
 //! realisation → MR dampers, 30 s at 300 km/h on German low-interference track, same seed for
 //! every law. (The daemon over the bus, with supervision, is the next step; this checks the
 //! pieces it will wire together.)
-#![allow(clippy::unwrap_used, clippy::expect_used)] // test code: a panic is a failed check
+#![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)] // test code: a panic is a failed check
 
 use std::path::Path;
 

@@ -1,7 +1,7 @@
 //! The daemon in closed loop with the plant emulator over the in-process bus (the same encoded
 //! frames as on vcan), lockstep, 60 s at 300 km/h on German low-interference track, the same
 //! track seed for every controller.
-#![allow(clippy::unwrap_used, clippy::expect_used)] // test code: a panic is a failed check
+#![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)] // test code: a panic is a failed check
 
 mod common;
 

@@ -1,7 +1,7 @@
 //! The inverse damper model calibrated from the emulated damper's test-bench table, the way the
 //! daemon will use it: the table parses, is monotone, and inverting it recovers the current that
 //! produced each measured force.
-#![allow(clippy::unwrap_used, clippy::expect_used)] // test code: a panic is a failed check
+#![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)] // test code: a panic is a failed check
 
 use plant_emulator::Vehicle;
 use plant_emulator::damper::{Damper, characterise, table_csv};

@@ -1,7 +1,7 @@
 //! The design-model plant (`rig sim --plant design-models`) against the gains crate's design
 //! models: the same matrices from two independent derivations, and the plant's car body moving
 //! as those matrices say under a force, with its bogies' motion as the disturbance.
-#![allow(clippy::unwrap_used, clippy::expect_used)] // test code: a panic is a failed check
+#![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)] // test code: a panic is a failed check
 
 use gains::model::{DesignModel, Subsystem, Weights};
 use gains::params::{DesignParams, Setting};

@@ -1,6 +1,6 @@
 //! The estimator against the plant emulator's true states: 30 s at 300 km/h on German
 //! low-interference track, sensors with noise, bias and DBC quantisation.
-#![allow(clippy::unwrap_used, clippy::expect_used)] // test code: a panic is a failed check
+#![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)] // test code: a panic is a failed check
 
 use dbc::TypedMessage;
 use plant_emulator::sensors::SensorModel;

@@ -1,5 +1,5 @@
 //! The H∞ laws from the checked-in gain files, and the refusal of mismatched files.
-#![allow(clippy::unwrap_used, clippy::expect_used)] // test code: a panic is a failed check
+#![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)] // test code: a panic is a failed check
 
 use std::path::Path;
 

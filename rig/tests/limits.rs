@@ -2,7 +2,7 @@
 //! with limits below the DBC range, each law's commands stay in [min, max] and move at most
 //! `max_current_step_a` per active cycle. Before, a law that asked for currents directly
 //! (`Demand::Current`) was only clamped to the DBC's 0 … 2 A.
-#![allow(clippy::unwrap_used, clippy::expect_used)] // test code: a panic is a failed check
+#![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)] // test code: a panic is a failed check
 
 mod common;
 

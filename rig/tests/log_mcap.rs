@@ -1,6 +1,6 @@
 //! `rig log` as a process: 60 s of 1 kHz RigState with zero lost samples, and a logger killed
 //! with SIGKILL leaves a file whose complete records are all recoverable.
-#![allow(clippy::unwrap_used, clippy::expect_used)] // test code: a panic is a failed check
+#![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)] // test code: a panic is a failed check
 
 use std::io::{BufRead, BufReader, Read};
 use std::process::{Child, ChildStderr, Command, Stdio};

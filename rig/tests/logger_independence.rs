@@ -2,7 +2,7 @@
 //! command sequence, bit for bit, with no subscriber, a slow one, one killed mid-run, and a
 //! `rig log` killed and restarted mid-run. The subscribers are real processes (`rig watch`,
 //! `rig log`) on the real iceoryx2 service; cycle latencies are printed side by side.
-#![allow(clippy::unwrap_used, clippy::expect_used)] // test code: a panic is a failed check
+#![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)] // test code: a panic is a failed check
 
 mod common;
 

@@ -1,7 +1,7 @@
 //! Recordings: MCAP round trips bit-exactly, bad files give clear errors and never panic, and
 //! record → replay → record over the in-process bus gives back the same frames in the same
 //! order with the original timing (figures printed).
-#![allow(clippy::unwrap_used, clippy::expect_used)] // test code: a panic is a failed check
+#![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)] // test code: a panic is a failed check
 
 use std::path::PathBuf;
 use std::time::Duration;

@@ -1,6 +1,6 @@
 //! The report's figures against hand computations and known properties, and the JSON layout
 //! pinned by a golden file (`UPDATE_GOLDEN=1` rewrites it after a deliberate change).
-#![allow(clippy::unwrap_used, clippy::expect_used)] // test code: a panic is a failed check
+#![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)] // test code: a panic is a failed check
 
 use std::f64::consts::PI;
 

@@ -1,7 +1,7 @@
 //! Supervision: every fail-safe trigger reaches fail-safe within its stated number of cycles,
 //! the daemon commands the passive-equivalent current meanwhile, and recovers after
 //! `recovery_cycles` valid cycles. Faults are injected into the emulator's real frames.
-#![allow(clippy::unwrap_used, clippy::expect_used)] // test code: a panic is a failed check
+#![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)] // test code: a panic is a failed check
 
 mod common;
 

@@ -226,7 +226,7 @@ fn rx(spec: &'static dbc::MessageSpec, timeout_ns: u64) -> Result<E2eRx, CoreErr
 }
 
 fn tx<M: TypedMessage>() -> Result<E2eTx, CoreError> {
-    E2eTx::for_message::<M>().ok_or(CoreError::E2e(M::spec().name))
+    Ok(E2eTx::for_message::<M>())
 }
 
 impl Controller {
