@@ -37,6 +37,7 @@ pub mod codec;
 pub mod e2e;
 pub mod frame;
 pub mod messages;
+pub mod shutdown;
 pub mod transport;
 
 pub use codec::{DecodeError, EncodeError, MessageSpec, SignalSpec, TypedMessage};

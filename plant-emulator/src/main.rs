@@ -323,15 +323,11 @@ fn run(cli: Cli) -> anyhow::Result<()> {
     }
 }
 
-/// SIGINT or SIGTERM, registered now (not when first polled).
+/// SIGINT or SIGTERM, registered now (not when first polled): the one stop of every railrig
+/// process ([`dbc::shutdown`]).
 fn shutdown_signal() -> anyhow::Result<impl std::future::Future<Output = ()>> {
-    use tokio::signal::unix::{SignalKind, signal};
-    let mut term = signal(SignalKind::terminate())?;
-    let mut int = signal(SignalKind::interrupt())?;
+    let stopped = dbc::shutdown::signal()?;
     Ok(async move {
-        tokio::select! {
-            _ = term.recv() => {}
-            _ = int.recv() => {}
-        }
+        stopped.await;
     })
 }

@@ -22,7 +22,6 @@ pub mod recording;
 #[cfg(feature = "study")]
 pub mod report;
 pub mod semiactive;
-pub mod signals;
 #[cfg(feature = "study")]
 pub mod sim;
 pub mod state;

@@ -448,13 +448,12 @@ fn run(cli: Cli) -> anyhow::Result<()> {
             let limit = duration_s.map(|d| rig::cli::secs_in("--for", d, 0.0)).transpose()?;
             let rt = tokio::runtime::Builder::new_current_thread().enable_all().build()?;
             let s = rt.block_on(async {
-                let mut sigterm = tokio::signal::unix::signal(tokio::signal::unix::SignalKind::terminate())?;
+                let stopped = dbc::shutdown::signal()?;
                 let (mut up, mut down) = (dbc::open(&from)?, dbc::open(&to)?);
                 eprintln!("rig inject: {from} -> {to}, attacking {} ({plan})", target.name);
                 let stop = async {
                     tokio::select! {
-                        _ = tokio::signal::ctrl_c() => {}
-                        _ = sigterm.recv() => {}
+                        _ = stopped => {}
                         () = async { match limit { Some(d) => tokio::time::sleep(d).await, None => std::future::pending().await } } => {}
                     }
                 };

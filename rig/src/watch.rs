@@ -1,7 +1,6 @@
 //! `rig watch`: a live view of the RigState stream (and, with a delay, the slow subscriber of
 //! the logger-independence tests).
 
-use std::sync::atomic::Ordering;
 use std::time::{Duration, Instant};
 
 use crate::publish::StateSubscriber;
@@ -30,13 +29,13 @@ fn line(s: &RigState, faults: &mut String) -> String {
 
 /// Subscribes and prints until `duration_s` or SIGINT/SIGTERM. Ends with the counts.
 pub fn run(service: &str, duration_s: Option<f64>, every: bool, slow_us: u64) -> anyhow::Result<()> {
-    let stop = crate::signals::stop_flag()?;
+    let stop = dbc::shutdown::stop_flag()?;
     let mut sub = StateSubscriber::new(service, "rig-watch")?;
     let start = Instant::now();
     let mut last_print = Instant::now();
     let mut last: Option<RigState> = None;
     let mut faults = String::new();
-    while !stop.load(Ordering::Relaxed) && duration_s.is_none_or(|d| start.elapsed().as_secs_f64() < d) {
+    while !stop.is_set() && duration_s.is_none_or(|d| start.elapsed().as_secs_f64() < d) {
         match sub.try_next()? {
             Some(s) => {
                 if every {

@@ -116,3 +116,34 @@ fn nothing_to_replay_or_recorded_is_said() {
     assert!(err.contains("warning: no frame recorded"), "{err}");
     std::fs::remove_dir_all(&dir).ok();
 }
+
+/// Issue 15: one stop path. `rig record` on a silent bus ends on SIGINT at once (the shutdown
+/// future is selected beside the bus; before, a static flag was seen on the next frame or the
+/// 50 ms tick), writes its summary and exits 0. The time is printed, not asserted beyond "ends".
+#[test]
+fn record_stops_on_sigint_without_waiting_for_a_frame() {
+    use std::io::{BufRead, BufReader};
+    let out = std::env::temp_dir().join(format!("railrig-stop-{}.mcap", std::process::id()));
+    let mut child = Command::new(env!("CARGO_BIN_EXE_rig"))
+        .args(["record", "--bus", "mem:silent-stop", "--out", out.to_str().unwrap()])
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    let mut err = BufReader::new(child.stderr.take().unwrap());
+    let mut line = String::new();
+    err.read_line(&mut line).unwrap();
+    assert!(line.starts_with("rig record: recording"), "{line}");
+    let t0 = std::time::Instant::now();
+    // SAFETY: a signal to our own child process.
+    unsafe { libc::kill(child.id() as i32, libc::SIGINT) };
+    let status = child.wait().unwrap();
+    let took = t0.elapsed();
+    let mut rest = String::new();
+    std::io::Read::read_to_string(&mut err, &mut rest).unwrap();
+    println!("rig record stopped {took:?} after SIGINT: {}", rest.trim());
+    assert_eq!(status.code(), Some(0), "{rest}");
+    assert!(rest.contains("rig record: 0 frames"), "{rest}");
+    assert!(took < std::time::Duration::from_secs(10), "did not end: {took:?}");
+    assert!(rig::recording::mcapfile::read(&out).unwrap().truncated.is_none(), "the file is finished");
+    std::fs::remove_file(&out).ok();
+}

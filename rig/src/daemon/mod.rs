@@ -106,21 +106,13 @@ fn status_text(mode: dbc::RigMode) -> &'static str {
     }
 }
 
-/// Resolves on SIGINT or SIGTERM.
-pub async fn termination() {
-    use tokio::signal::unix::{SignalKind, signal};
-    match (signal(SignalKind::terminate()), signal(SignalKind::interrupt())) {
-        (Ok(mut term), Ok(mut int)) => {
-            tokio::select! {
-                _ = term.recv() => tracing::info!("SIGTERM: commanding fail-safe and exiting"),
-                _ = int.recv() => tracing::info!("SIGINT: commanding fail-safe and exiting"),
-            }
-        }
-        _ => {
-            tracing::error!("cannot install signal handlers; stopping only on ctrl-c");
-            let _ = tokio::signal::ctrl_c().await;
-        }
-    }
+/// Resolves on SIGINT or SIGTERM ([`dbc::shutdown`], registered when this is called).
+pub fn termination() -> std::io::Result<impl std::future::Future<Output = ()>> {
+    let stopped = dbc::shutdown::signal()?;
+    Ok(async move {
+        let which = stopped.await;
+        tracing::info!("{}: commanding fail-safe and exiting", which.name());
+    })
 }
 
 /// The end-of-run summary, as printed.
@@ -202,7 +194,7 @@ pub async fn serve(cfg: &DaemonConfig) -> anyhow::Result<String> {
     );
     let mut sd = Systemd::new();
     sd.ready();
-    run::run(&mut core, &mut bus, &mut SinkRef(sink.as_mut()), &mut sd, termination()).await;
+    run::run(&mut core, &mut bus, &mut SinkRef(sink.as_mut()), &mut sd, termination()?).await;
     sd.stopping();
     // No linger for subscribers: a state already delivered stays receivable after this
     // process (the publisher) is gone (rig/tests/log_mcap.rs checks it).

@@ -7,7 +7,6 @@
 
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
-use std::sync::atomic::Ordering;
 use std::time::{Duration, Instant};
 
 use super::mcapfile::McapOut;
@@ -67,7 +66,7 @@ struct OpenFile {
 
 /// Runs until SIGINT/SIGTERM, the duration or the count.
 pub fn run(o: &LogOptions<'_>) -> anyhow::Result<LogSummary> {
-    let stop = crate::signals::stop_flag()?;
+    let stop = dbc::shutdown::stop_flag()?;
     let cfg = o.config.map(|c| crate::daemon::config::DaemonConfig::load(c).map(|cfg| (c, cfg))).transpose()?;
     // The daemon this logger is for publishes where its config says: follow it unless told.
     let service = o
@@ -103,7 +102,7 @@ pub fn run(o: &LogOptions<'_>) -> anyhow::Result<LogSummary> {
     let mut written = 0u64;
     tracing::info!(out = %file.path.display(), service = o.service, "rig log started");
     let cap = o.max_states.unwrap_or(u64::MAX);
-    while written < cap && !stop.load(Ordering::Relaxed) && o.duration.is_none_or(|d| start.elapsed() < d) {
+    while written < cap && !stop.is_set() && o.duration.is_none_or(|d| start.elapsed() < d) {
         let got = take(&mut sub, &mut file.out, offset, &mut written, cap)?;
         file.out.flush_every(dbc::monotonic_ns(), 1_000_000_000)?;
         if o.rotate_bytes.is_some_and(|b| file.out.bytes() >= b)

@@ -5,7 +5,6 @@
 use std::collections::BTreeMap;
 use std::io::{BufWriter, Write};
 use std::path::{Path, PathBuf};
-use std::sync::atomic::Ordering;
 use std::time::Duration;
 
 use dbc::{Bus, BusError};
@@ -139,7 +138,9 @@ pub fn iface_name(spec: &str) -> String {
 
 /// Records until SIGINT/SIGTERM, the duration or the count.
 pub async fn run(o: &RecordOptions) -> anyhow::Result<RecordSummary> {
-    let stop = crate::signals::stop_flag()?;
+    // Registered before the bus opens: a stop sent right after the ready line is not lost.
+    let stopped = dbc::shutdown::signal()?;
+    tokio::pin!(stopped);
     let mut bus = match dbc::transport::parse_spec(&o.bus) {
         Ok(dbc::transport::Spec::SocketCan(name)) if o.rcvbuf > 0 => {
             dbc::AnyBus::SocketCan(dbc::SocketCanBus::open_with_rcvbuf(name, o.rcvbuf)?)
@@ -175,13 +176,12 @@ pub async fn run(o: &RecordOptions) -> anyhow::Result<RecordSummary> {
     let mut file = FileCounts { start, frames: 0, lost: 0 };
     let mut tick = tokio::time::interval(Duration::from_millis(50));
     loop {
-        if stop.load(Ordering::Relaxed)
-            || o.duration.is_some_and(|d| start.elapsed() >= d)
-            || o.max_frames.is_some_and(|m| s.frames >= m)
-        {
+        if o.duration.is_some_and(|d| start.elapsed() >= d) || o.max_frames.is_some_and(|m| s.frames >= m) {
             break;
         }
         tokio::select! {
+            // A stop ends the recording at once, not on the next frame or tick.
+            _ = &mut stopped => break,
             r = bus.recv() => match r {
                 Ok(tf) => {
                     if !passes(&o.filter, tf.frame.id()) {

@@ -4,7 +4,6 @@
 //! fixed gap, and timing-error statistics at the end.
 
 use std::collections::BTreeMap;
-use std::sync::atomic::Ordering;
 use std::time::{Duration, Instant};
 
 use dbc::Bus;
@@ -114,7 +113,7 @@ pub fn parse_map(s: &str) -> anyhow::Result<(String, String)> {
 /// Replays `frames` (sorted by time as recorded).
 pub fn run(frames: &[Recorded], o: &ReplayOptions) -> anyhow::Result<ReplaySummary> {
     anyhow::ensure!(o.speed.is_finite() && o.speed > 0.0, "--speed must be > 0");
-    let stop = crate::signals::stop_flag()?;
+    let stop = dbc::shutdown::stop_flag()?;
     let rt = tokio::runtime::Builder::new_current_thread().enable_all().build()?;
     // SocketCAN buses register with the runtime's reactor when opened.
     let _inside = rt.enter();
@@ -154,7 +153,7 @@ pub fn run(frames: &[Recorded], o: &ReplayOptions) -> anyhow::Result<ReplaySumma
                 s.backwards += 1;
             }
             t_mono = t_mono.max(r.t_ns);
-            if stop.load(Ordering::Relaxed) {
+            if stop.is_set() {
                 break 'outer;
             }
             let Some(Some(target)) = route.get(&r.iface) else {
