@@ -75,7 +75,7 @@ impl EmulatorConfig {
 }
 
 /// What a run did.
-#[derive(Debug, Clone, Copy, Default, PartialEq)]
+#[derive(Debug, Clone, Copy, Default, PartialEq, serde::Serialize)]
 pub struct Summary {
     /// Ticks simulated.
     pub ticks: u64,

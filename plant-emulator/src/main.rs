@@ -72,6 +72,9 @@ enum Command {
         /// actuators beside the passive dampers, ActuatorCommand). Default: the vehicle file's.
         #[arg(long, value_parser = parse_actuator)]
         actuator: Option<ActuatorKind>,
+        /// Also write the summary and the ride figures as JSON to this file (for scripts).
+        #[arg(long, value_name = "FILE")]
+        summary_json: Option<std::path::PathBuf>,
     },
     /// Passive run: car-body lateral acceleration r.m.s., Sperling index, and the linear model's
     /// hunting critical speed.
@@ -154,9 +157,31 @@ fn plant_config(c: &Common, lateral: LateralDampers) -> anyhow::Result<PlantConf
     Ok(PlantConfig::new(v, track, c.seed, c.duration, lateral))
 }
 
+/// `run --summary-json`: the run's counts and the ride it gave.
+#[derive(serde::Serialize)]
+struct RunReport {
+    #[serde(flatten)]
+    summary: plant_emulator::emulator::Summary,
+    /// After 3 s of start-up; absent for a run of 3 s or less.
+    ride: Option<Ride>,
+}
+
+/// The car body's lateral ride after start-up.
+#[derive(serde::Serialize)]
+struct Ride {
+    lateral_rms_mps2: f64,
+    lateral_max_mps2: f64,
+    /// Ticks it is computed over.
+    ticks: u64,
+    /// semi-active, active or ideal.
+    drivers: &'static str,
+    /// Of those, ticks with a driver in fail-safe.
+    failsafe_ticks: u64,
+}
+
 fn run(cli: Cli) -> anyhow::Result<()> {
     match cli.command {
-        Command::Run { common, bus, clock, lockstep_wait_ms, actuator } => {
+        Command::Run { common, bus, clock, lockstep_wait_ms, actuator, summary_json } => {
             let mut cfg = plant_config(&common, LateralDampers::SemiActive)?;
             if let Some(kind) = actuator {
                 cfg.vehicle.actuator.kind = kind;
@@ -181,15 +206,24 @@ fn run(cli: Cli) -> anyhow::Result<()> {
                 println!("{summary}");
                 // The ride the controller gave (after 3 s of start-up), for comparisons.
                 let lat: Vec<f64> = emu.records().iter().skip(3000).map(|r| r.body.lateral_mps2).collect();
-                if !lat.is_empty() {
-                    let failsafe = emu.records().iter().filter(|r| r.failsafe).count();
+                let drivers = emu.config().plant.vehicle.actuator.kind.name();
+                let ride = (!lat.is_empty()).then(|| Ride {
+                    lateral_rms_mps2: plant_emulator::comfort::rms(&lat),
+                    lateral_max_mps2: plant_emulator::comfort::max_abs(&lat),
+                    ticks: lat.len() as u64,
+                    drivers,
+                    failsafe_ticks: emu.records().iter().filter(|r| r.failsafe).count() as u64,
+                });
+                if let Some(r) = &ride {
                     println!(
-                        "ride: car-body lateral acceleration r.m.s. {:.4} m/s^2, max {:.4} m/s^2 over {} ticks after 3 s; {} drivers in fail-safe {failsafe} ticks",
-                        plant_emulator::comfort::rms(&lat),
-                        plant_emulator::comfort::max_abs(&lat),
-                        lat.len(),
-                        emu.config().plant.vehicle.actuator.kind.name()
+                        "ride: car-body lateral acceleration r.m.s. {:.4} m/s^2, max {:.4} m/s^2 over {} ticks after 3 s; {} drivers in fail-safe {} ticks",
+                        r.lateral_rms_mps2, r.lateral_max_mps2, r.ticks, r.drivers, r.failsafe_ticks
                     );
+                }
+                if let Some(path) = &summary_json {
+                    let text = serde_json::to_string_pretty(&RunReport { summary, ride })?;
+                    std::fs::write(path, text + "\n")
+                        .map_err(|e| anyhow::anyhow!("--summary-json {}: {e}", path.display()))?;
                 }
                 anyhow::Ok(())
             })

@@ -1,9 +1,11 @@
 //! `cargo bench -p rig --bench cycle`: what a control cycle costs, measured side by side in one
 //! run (timings on shared machines are comparable only within a run).
 //!
-//! - compute per cycle for every controller, semi-active and active: offer both sensor frames
-//!   (E2E check, decode, plausibility) + estimate + law + realisation + encode of the command,
-//!   on 20 000 real frames from the emulator; median and p99 over single cycles;
+//! - sensor in -> command out per cycle for every controller, semi-active and active: offer
+//!   both sensor frames (E2E check, decode, plausibility) + harvest, estimate, law, supervise,
+//!   realise, encode of the command, on 20 000 real frames from the emulator; median and p99
+//!   over single cycles; beside it what comes after the send (the next cycle's early frame,
+//!   latency, the 10 Hz status frames with the latency window's quantiles);
 //! - end-to-end in-process latency: last sensor frame in → command handed to the bus, the
 //!   emulator and the daemon as two tasks on one thread (lockstep, `rig sim`) and on two
 //!   worker threads (the shape of two processes).
@@ -40,7 +42,9 @@ fn q(sorted: &[u64], p: f64) -> f64 {
 
 fn main() {
     let ticks = frames(20_000);
-    println!("compute per cycle (offer 2 frames + estimate + law + realise + encode), 20000 cycles each:");
+    println!(
+        "sensor in -> command out per cycle (offer 2 frames + harvest, estimate, law, supervise, realise, encode), 20000 cycles each:"
+    );
     // The active cycle: the same frames, force commands (ActuatorCommand) through the active
     // realisation and the divergence rule, the active setting's gain files.
     let active: [(&str, toml::Value); 3] = [
@@ -63,23 +67,36 @@ fn main() {
         edits.extend(extra.iter().cloned());
         let cfg = common::config(c, &edits);
         let mut core = rig::daemon::controller(&cfg).unwrap();
+        // Sensor in -> command out: the frames offered and the cycle up to its command. After
+        // the send (next frame, latency, 10 Hz status frames, state): timed apart.
         let mut per = Vec::with_capacity(ticks.len());
+        let mut post = Vec::with_capacity(ticks.len());
         for (k, fs) in ticks.iter().enumerate() {
             let t = k as u64 * 1_000_000;
             let t0 = Instant::now();
+            let mut ran = false;
             for f in fs {
                 if core.offer(&TimedFrame { t_ns: t, frame: *f }) {
-                    std::hint::black_box(core.run_cycle(t));
+                    std::hint::black_box(core.run_cycle(t).command);
+                    ran = true;
                 }
             }
             per.push(t0.elapsed().as_nanos() as u64);
-            core.after_send(t + 1000);
+            if ran {
+                let t1 = Instant::now();
+                std::hint::black_box(core.after_send(t + 1000).status_frames().len());
+                post.push(t1.elapsed().as_nanos() as u64);
+            }
         }
         per.sort_unstable();
+        post.sort_unstable();
         println!(
-            "  {name:<20} median {:>7.0} ns   p99 {:>7.0} ns   (mode at end: {})",
+            "  {name:<20} to command: median {:>6.0} ns  p99 {:>6.0} ns   after send: median {:>5.0} ns  p99 {:>5.0} ns  max {:>6.0} ns   (mode at end: {})",
             q(&per, 0.5),
             q(&per, 0.99),
+            q(&post, 0.5),
+            q(&post, 0.99),
+            q(&post, 1.0),
             core.mode().name()
         );
     }

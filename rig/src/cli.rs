@@ -32,6 +32,13 @@ pub fn parse_set(s: &str) -> Result<(String, toml::Value), String> {
     Ok((key.to_string(), parsed))
 }
 
+/// `--summary-json FILE`: the summary as pretty JSON, the file named in any error.
+pub fn write_json(path: &std::path::Path, value: &impl serde::Serialize) -> anyhow::Result<()> {
+    use anyhow::Context as _;
+    let text = serde_json::to_string_pretty(value).context("summary as JSON")?;
+    std::fs::write(path, text + "\n").with_context(|| format!("--summary-json {}", path.display()))
+}
+
 /// `rig sim --perturb`: a gain scale factor or `class:N` draws (ranges checked by
 /// [`crate::sim::SimOptions::validate`]).
 #[cfg(feature = "study")]

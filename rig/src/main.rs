@@ -53,6 +53,10 @@ enum Command {
         /// Validate the config and exit.
         #[arg(long)]
         check: bool,
+        /// Also write the end-of-run summary as JSON to this file (counts, E2E verdicts by
+        /// kind, latency and compute quantiles in µs; for scripts).
+        #[arg(long, value_name = "FILE")]
+        summary_json: Option<std::path::PathBuf>,
     },
     /// Log the daemon's RigState stream to MCAP (zstd chunks, JSON schema'd channel /rig/state).
     ///
@@ -71,6 +75,9 @@ enum Command {
         /// The daemon's config, recorded as metadata with its gain files.
         #[arg(long)]
         config: Option<std::path::PathBuf>,
+        /// The daemon's --set overrides, so that the config recorded is the one it ran.
+        #[arg(long = "set", value_name = "KEY=VALUE", value_parser = rig::cli::parse_set, requires = "config")]
+        set: Vec<(String, toml::Value)>,
         /// Stop after this many seconds.
         #[arg(long = "for")]
         duration_s: Option<f64>,
@@ -383,7 +390,7 @@ fn run(cli: Cli) -> anyhow::Result<()> {
             print!("{out}");
             Ok(())
         }
-        Command::Run { config, bus, set, check } => {
+        Command::Run { config, bus, set, check, summary_json } => {
             let edits: Vec<(&str, toml::Value)> = set.iter().map(|(k, v)| (k.as_str(), v.clone())).collect();
             let mut cfg = rig::daemon::config::DaemonConfig::load_with(&config, &edits)?;
             if let Some(b) = bus {
@@ -404,13 +411,16 @@ fn run(cli: Cli) -> anyhow::Result<()> {
             let rt = tokio::runtime::Builder::new_current_thread().enable_all().build()?;
             let summary = rt.block_on(rig::daemon::serve(&cfg))?;
             eprint!("{summary}");
+            if let Some(path) = summary_json {
+                rig::cli::write_json(&path, &summary)?;
+            }
             Ok(())
         }
         Command::Watch { service, duration_s, every, slow_us } => {
             let d = duration_s.map(|d| rig::cli::secs_in("--for", d, 0.0)).transpose()?;
             rig::watch::run(&service, d.map(|d| d.as_secs_f64()), every, slow_us)
         }
-        Command::Log { out, service, config, duration_s, count, rotate_mb, rotate_s, keep } => {
+        Command::Log { out, service, config, set, duration_s, count, rotate_mb, rotate_s, keep } => {
             anyhow::ensure!(rotate_mb != Some(0), "--rotate-mb must be at least 1");
             anyhow::ensure!(
                 keep != Some(0) && (keep.is_none() || rotate_mb.is_some() || rotate_s.is_some()),
@@ -420,6 +430,7 @@ fn run(cli: Cli) -> anyhow::Result<()> {
                 out: &out,
                 service: service.as_deref(),
                 config: config.as_deref(),
+                set: &set,
                 duration: duration_s.map(|d| rig::cli::secs_in("--for", d, 0.0)).transpose()?,
                 max_states: count,
                 rotate_bytes: rotate_mb.map(|m| m.saturating_mul(1024 * 1024)),

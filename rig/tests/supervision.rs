@@ -12,7 +12,7 @@ use plant_emulator::emulator::{Clock, Emulator, EmulatorConfig};
 use plant_emulator::track::TrackKind;
 use plant_emulator::{LateralDampers, PlantConfig, Vehicle};
 use rig::daemon::config::DaemonConfig;
-use rig::daemon::core::{Controller, CoreSettings};
+use rig::daemon::core::{Controller, CoreSettings, CycleOutput};
 use rig::laws::Law;
 use rig::state::fault;
 
@@ -60,15 +60,15 @@ fn drive(core: &mut Controller, ticks: u64, mut mutate: impl FnMut(u64, &mut Vec
         let mut any = false;
         for tf in &list {
             if core.offer(tf) {
-                core.run_cycle(t);
+                let out = core.run_cycle(t);
                 any = true;
-                report(core, &mut emu, tick, t, &mut seen);
+                report(core, out, &mut emu, tick, t, &mut seen);
             }
         }
         silent = if any { 0 } else { silent + 1 };
         if silent >= 3 {
-            core.timeout_cycle(t);
-            report(core, &mut emu, tick, t, &mut seen);
+            let out = core.timeout_cycle(t);
+            report(core, out, &mut emu, tick, t, &mut seen);
             silent = 0;
         }
         emu.advance();
@@ -76,9 +76,9 @@ fn drive(core: &mut Controller, ticks: u64, mut mutate: impl FnMut(u64, &mut Vec
     seen
 }
 
-fn report(core: &mut Controller, emu: &mut Emulator, tick: u64, t: u64, seen: &mut Vec<Seen>) {
-    let cmd = core.last_frames()[0];
-    let st = *core.after_send(t + 10_000);
+fn report(core: &mut Controller, out: CycleOutput, emu: &mut Emulator, tick: u64, t: u64, seen: &mut Vec<Seen>) {
+    let cmd = out.command.unwrap();
+    let st = core.after_send(t + 10_000).state;
     assert!(emu.offer(&TimedFrame { t_ns: t, frame: cmd }));
     let d = dbc::DamperCommand::decode(&cmd).unwrap();
     assert_eq!(d.rig_mode as u8, st.mode);
@@ -452,4 +452,41 @@ fn runtime_behind_the_injection_gateway_sees_every_threat() {
     assert_eq!(changes[3], (fs, fault::E2E), "{changes:?}");
     assert_eq!(changes[4].0, a);
     assert_eq!(changes[5], (fs, fault::SHUTDOWN), "{changes:?}");
+}
+
+/// The latency path ends at the command: `run_cycle` gives the command alone; the 10 Hz status
+/// frames, the latency and the next cycle's early frame come after the send (`after_send`), and
+/// the timing frame's window already holds the cycle just sent.
+#[test]
+fn the_command_comes_first_and_the_status_after_the_send() {
+    let mut core = rig::daemon::controller(&cfg(&[])).unwrap();
+    let mut emu = emulator(1.0);
+    let mut frames = Vec::new();
+    let mut with_status = Vec::new();
+    for tick in 0..250u64 {
+        emu.tick_frames(&mut frames).unwrap();
+        let t = tick * 1_000_000;
+        for &frame in &frames {
+            if !core.offer(&TimedFrame { t_ns: t, frame }) {
+                continue;
+            }
+            let out = core.run_cycle(t);
+            let cmd = out.command.unwrap();
+            assert_eq!(cmd.id(), dbc::DamperCommand::ID);
+            let after = *core.after_send(t + 50_000 + tick * 10);
+            assert_eq!(after.state.latency_ns, 50_000 + tick * 10);
+            assert_eq!(after.state.t_command_ns, t + 50_000 + tick * 10);
+            if !after.status_frames().is_empty() {
+                let ids: Vec<_> = after.status_frames().iter().map(|f| f.id()).collect();
+                assert_eq!(ids, [dbc::RigStatus::ID, dbc::RigTiming::ID]);
+                let timing = dbc::RigTiming::decode(&after.status_frames()[1]).unwrap();
+                let this_cycle_s = (50_000 + tick * 10) as f64 * 1e-9;
+                assert!((timing.cycle_latency_max_s - this_cycle_s).abs() < 2e-6, "{timing:?} vs {this_cycle_s}");
+                with_status.push(after.state.cycle);
+            }
+            assert!(emu.offer(&TimedFrame { t_ns: t, frame: cmd }));
+        }
+        emu.advance();
+    }
+    assert_eq!(with_status, [0, 100, 200]);
 }

@@ -4,7 +4,6 @@ no sample missed; with --active, force commands and no currents in the controlle
 
 Usage: check_loop.py RESULTS BASELINE CONTROLLED TICKS MAX_RATIO [--active]"""
 import json
-import re
 import sys
 from pathlib import Path
 
@@ -16,17 +15,14 @@ active = "--active" in sys.argv[6:]
 
 
 def emulator(name):
-    t = (res / f"{name}-emulator.txt").read_text()
-    ticks = int(re.search(r"(\d+) ticks", t).group(1))
-    ok = int(re.search(r"commands ok (\d+)", t).group(1))
-    rejected = int(re.search(r"rejected (\d+)", t).group(1))
-    rms = float(re.search(r"r\.m\.s\. ([0-9.]+)", t).group(1))
-    return ticks, ok, rejected, rms
+    """The emulator's --summary-json: ticks, commands, and the ride after 3 s."""
+    e = json.loads((res / f"{name}-emulator.json").read_text())
+    return e["ticks"], e["commands_ok"], e["commands_rejected"], e["ride"]["lateral_rms_mps2"]
 
 
 def daemon_cycles(name):
-    t = (res / f"{name}-daemon.txt").read_text()
-    return int(re.search(r"^cycles (\d+)", t, re.M).group(1))
+    """The daemon's --summary-json: cycles run."""
+    return json.loads((res / f"{name}-daemon.json").read_text())["cycles"]
 
 
 for name in (baseline, controlled):
@@ -51,7 +47,7 @@ for name in (baseline, controlled):
         on = [s for s in states if s["mode"] == 2]
         assert on and all(s["current_cmd_a"] == [0.0, 0.0] for s in states), f"{name}: currents with an active actuator"
         assert max(abs(f) for s in on for f in s["force_cmd_n"]) > 100.0, f"{name}: no force commanded"
-    print(f"{name}: {len(states)} RigStates for {cycles} cycles, none missed; lateral r.m.s. {rms}")
+    print(f"{name}: {len(states)} RigStates for {cycles} cycles, none missed; lateral r.m.s. {rms:.4f} m/s^2")
 
 p, c = emulator(baseline)[3], emulator(controlled)[3]
 print(f"FIGURE {controlled} vs {baseline} on vcan: r.m.s. {c:.4f} vs {p:.4f} m/s^2 ({(c / p - 1) * 100:+.1f} %)")

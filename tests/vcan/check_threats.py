@@ -23,9 +23,8 @@ for line in (res / "th-inject.txt").read_text().splitlines():
 with open(res / "th.mcap", "rb") as f:
     states = sorted((json.loads(m.data) for _, _, m in make_reader(f).iter_messages(topics=["/rig/state"])),
                     key=lambda s: s["cycle"])
-daemon = (res / "th-daemon.txt").read_text()
-kinds = dict((k, int(v)) for k, v in re.findall(r"(crc|repeated|out of order|wrong length|lost|late) (\d+)",
-                                                 re.search(r"^E2E by kind.*$", daemon, re.M).group(0)))
+# The daemon's --summary-json: E2E verdicts by kind, front and rear together.
+kinds = json.loads((res / "th-daemon.json").read_text())["e2e_by_kind"]
 
 # Burst steps are logged frame by frame: keep the first of each run.
 steps = []
@@ -71,9 +70,9 @@ for k, (name, t, frame, count) in enumerate(steps):
 # reports as lost: deletion 1, resequencing 1 (the overtaking frame), corruption 1, masquerade 1,
 # the burst 5.
 assert kinds["repeated"] == 1, kinds
-assert kinds["out of order"] == 1, kinds
+assert kinds["out_of_order"] == 1, kinds
 assert kinds["crc"] == 1 + 1 + 1 + 5, kinds      # insertion, corruption, masquerade, burst
-assert kinds["wrong length"] == 0, kinds
+assert kinds["wrong_length"] == 0, kinds
 assert kinds["lost"] == 1 + 1 + 1 + 1 + 5, kinds
 assert kinds["late"] >= 2, kinds                 # the delay holds both streams back; a VM pause past the timeout adds more
 print(f"FIGURE daemon E2E verdicts: {kinds}")

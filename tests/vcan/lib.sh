@@ -1,39 +1,50 @@
-# Helpers for the cases: a daemon config for vcan0 with absolute paths in $RESULTS, and waiting.
-# Lockstep in a TCG VM: a few ms of silence between ticks is the VM, not a fault, so the
-# loop cases raise the sensor timeout, the deadline (20 periods: an overrun is a VM pause, not the
-# loop) and the overrun budget.
-loop_config() { # loop_config OUT CONTROLLER [TIMEOUT_CYCLES]
-  sed -e "s#\.\./\.\./#$ROOT/#g" \
-      -e "s#\"damper_table.csv\"#\"$ROOT/rig/config/damper_table.csv\"#" \
-      -e "s/^controller = .*/controller = \"$2\"/" \
-      -e "s/^sensor_timeout_cycles = [0-9]*/sensor_timeout_cycles = ${3:-200}/" \
-      -e "s/^overruns_per_100_to_failsafe = [0-9]*/overruns_per_100_to_failsafe = 100/" \
-      -e "s/^deadline_fraction = [0-9.]*/deadline_fraction = 20/" \
-      "$ROOT/rig/config/default.toml" > "$1"
-  "$RIG_BIN" run --config "$1" --check
+# Helpers for the cases: the loop cases' daemon config, waiting for readiness, reading summaries.
+#
+# The loop cases run rig/config/default.toml as checked in (its relative paths resolve from its
+# own folder), with overrides given to `rig run` and `rig log` alike as --set (validated like the
+# file; the logger records the config as the daemon ran it). Lockstep in a TCG VM: a few ms of
+# silence between ticks is the VM, not a fault, so they raise the sensor timeout, the deadline
+# (20 periods: an overrun is a VM pause, not the loop) and the overrun budget.
+LOOP_CONFIG=$ROOT/rig/config/default.toml
+loop_config() { # loop_config CONTROLLER [TIMEOUT_CYCLES] [KEY=VALUE...]: sets the array SET, checks it
+  local controller=$1 timeout=${2:-200}
+  shift; if [ $# -gt 0 ]; then shift; fi
+  SET=(--set "control.controller=$controller" --set "supervision.sensor_timeout_cycles=$timeout"
+       --set supervision.overruns_per_100_to_failsafe=100 --set control.deadline_fraction=20)
+  local kv
+  for kv in "$@"; do SET+=(--set "$kv"); done
+  "$RIG_BIN" run --config "$LOOP_CONFIG" "${SET[@]}" --check
+}
+json_field() { # json_field FILE KEY[.KEY...]: one value of a --summary-json file
+  "$PY" - "$@" <<'PY'
+import json, sys
+v = json.load(open(sys.argv[1]))
+for k in sys.argv[2].split("."):
+    v = v[k]
+print(v)
+PY
 }
 run_loop() { # run_loop NAME CONTROLLER IFACE SECONDS ACTUATOR: emulator, rig run and rig log on IFACE,
   # lockstep, in a background subshell that cleans up after itself; ACTUATOR semi-active or active
   trap 'kill $(jobs -p) 2>/dev/null || true' EXIT
-  loop_config "$RESULTS/$1.toml" "$2"
-  # The file, not --set: rig log records the config's gain files beside the states.
-  sed -i -e "s/^spec = .*/spec = \"socketcan:$3\"/" -e "s#^service = .*#service = \"railrig/$1\"#" "$RESULTS/$1.toml"
+  local extra=("bus.spec=socketcan:$3" "publish.service=railrig/$1")
   if [ "$5" = active ]; then
-    sed -i -e 's/^kind = "semi_active"/kind = "active"/' -e "s#/gains/default/#/gains/active/#" "$RESULTS/$1.toml"
-    "$RIG_BIN" run --config "$RESULTS/$1.toml" --check | grep -q "Hz, active actuator"
+    extra+=(actuator.kind=active control.gains_yaw=../../gains/active/nonfragile_yaw.toml
+            control.gains_lateral=../../gains/active/nonfragile_lateral.toml)
   fi
-  RUST_LOG=warn "$RIG_BIN" log --out "$RESULTS/$1.mcap" --config "$RESULTS/$1.toml" 2> "$RESULTS/$1-log.txt" &
+  loop_config "$2" 200 "${extra[@]}"
+  RUST_LOG=warn "$RIG_BIN" log --out "$RESULTS/$1.mcap" --config "$LOOP_CONFIG" "${SET[@]}" 2> "$RESULTS/$1-log.txt" &
   local logger=$!
   logger_ready "$RESULTS/$1-log.txt"
-  "$RIG_BIN" run --config "$RESULTS/$1.toml" 2> "$RESULTS/$1-daemon.txt" &
+  "$RIG_BIN" run --config "$LOOP_CONFIG" "${SET[@]}" --summary-json "$RESULTS/$1-daemon.json" 2> "$RESULTS/$1-daemon.txt" &
   local daemon=$!
   daemon_ready "$RESULTS/$1-daemon.txt"
   "$PLANT_BIN" run --bus "socketcan:$3" --clock lockstep --duration "$4" --seed 5 --actuator "$5" \
-    --vehicle "$ROOT/plant-emulator/vehicles/default.toml" > "$RESULTS/$1-emulator.txt"
+    --vehicle "$ROOT/plant-emulator/vehicles/default.toml" --summary-json "$RESULTS/$1-emulator.json" > "$RESULTS/$1-emulator.txt"
   kill -TERM "$daemon"; wait "$daemon"
   kill -INT "$logger"; wait "$logger"
   sed "s/^/FIGURE $1: /" "$RESULTS/$1-emulator.txt"
-  grep -E "^cycles|latency|sensor frames" "$RESULTS/$1-daemon.txt" | sed "s/^/FIGURE $1 daemon: /"
+  sed "s/^/FIGURE $1 daemon: /" "$RESULTS/$1-daemon.txt" | grep -E "daemon: (cycles|latency|sensor frames)" || true
   sed "s/^/FIGURE $1 /" "$RESULTS/$1-log.txt" | grep "states written" || true
 }
 wait_for() { # wait_for SECONDS COMMAND...: polls every 0.2 s
@@ -69,8 +80,11 @@ candump_start() { # candump_start OUT IFACE[,FILTER]...
   listener_ready "$iface" "$before"
 }
 candump_stop() { kill "$DUMP"; wait "$DUMP" 2>/dev/null || true; }
-frames_sent() { # frames_sent FILE: N of the emulator summary's "frames sent N"
-  sed -n 's/.*frames sent \([0-9]*\).*/\1/p' "$1"
+frames_sent() { # frames_sent FILE: frames the emulator sent, from its --summary-json FILE
+  json_field "$1" frames_sent
+}
+stamped_after() { # stamped_after FILE T N: FILE (candump -L) has N frames stamped at or after T (s)
+  [ "$(awk -v t="$2" '{ s = substr($1, 2, length($1) - 2); if (s + 0 >= t + 0) n++ } END { print n + 0 }' "$1")" -ge "$3" ]
 }
 has_lines() { [ "$(wc -l < "$1")" -ge "$2" ]; }
 caught_up() { # caught_up SECONDS FILE N: FILE has N lines (a capture caught up with its sender)

@@ -119,31 +119,55 @@ enum Slot<T> {
     Invalid(u16, u64),
 }
 
-/// What a cycle produced: the frames to send (command first) and the state to publish.
-#[derive(Debug, Clone)]
+/// What a cycle produced, by value: the command to send at once and the mode change.
+///
+/// Everything else the cycle owes — the next cycle's early frame, the latency, the 10 Hz
+/// status frames, the state to publish — comes after the command is out
+/// ([`Controller::after_send`], [`Controller::skipped`]).
+#[derive(Debug, Clone, Copy)]
 pub struct CycleOutput {
-    frames: [dbc::CanFrame; 3],
-    n: usize,
-    /// The cycle's state (latency filled in by [`Controller::after_send`]).
-    pub state: RigState,
+    /// The command frame (`DamperCommand` or `ActuatorCommand`); `None` only if it could not be
+    /// encoded, which the clamped values rule out.
+    pub command: Option<dbc::CanFrame>,
     /// The mode change of this cycle, if any.
     pub transition: Option<Transition>,
 }
 
-impl CycleOutput {
-    /// Frames to send, in order.
-    pub fn frames(&self) -> &[dbc::CanFrame] {
-        &self.frames[..self.n]
-    }
+/// What follows a sent command: the status frames due this cycle and the state to publish.
+#[derive(Debug, Clone, Copy)]
+pub struct AfterSend {
+    status: [dbc::CanFrame; 2],
+    n_status: usize,
+    /// The cycle's state, latency included.
+    pub state: RigState,
+}
 
-    /// The frames by value (for sending while the core is borrowed again).
-    pub fn copy_frames(&self) -> ([dbc::CanFrame; 3], usize) {
-        (self.frames, self.n)
+impl AfterSend {
+    /// `RigStatus` and `RigTiming` at 10 Hz and on every timeout or shutdown cycle; else empty.
+    pub fn status_frames(&self) -> &[dbc::CanFrame] {
+        &self.status[..self.n_status]
     }
 }
 
+/// The sensor side of a cycle: what the two slots delivered.
+#[derive(Debug, Clone, Copy)]
+struct Harvest {
+    faults: u16,
+    valid: [bool; 2],
+    /// The latest sensor frame's receive time, ns (0: none).
+    t_sensor_ns: u64,
+}
+
+/// The actuator side of a cycle: what the realisation commands.
+#[derive(Debug, Clone, Copy, Default)]
+struct Commanded {
+    force_demand_n: [f64; 2],
+    currents_a: [f64; 2],
+    forces_n: [f64; 2],
+}
+
 /// Counters over the run.
-#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, serde::Serialize)]
 pub struct Counters {
     /// Cycles run.
     pub cycles: u64,
@@ -171,6 +195,8 @@ pub struct Counters {
     pub timeouts: u64,
     /// Mode changes.
     pub transitions: u64,
+    /// Bus send or receive failures (interface down or gone).
+    pub bus_errors: u64,
 }
 
 /// The controller core.
@@ -207,7 +233,8 @@ pub struct Controller {
     latency: Histogram,
     compute: Histogram,
     window: Window,
-    out: CycleOutput,
+    /// The last cycle's state and status frames, completed after its command was sent.
+    after: AfterSend,
 }
 
 /// Why the core refused to start.
@@ -283,7 +310,7 @@ impl Controller {
             latency: Histogram::default(),
             compute: Histogram::default(),
             window: Window::new(status_every as usize),
-            out: CycleOutput { frames: [placeholder; 3], n: 0, state: RigState::default(), transition: None },
+            after: AfterSend { status: [placeholder; 2], n_status: 0, state: RigState::default() },
             law,
             table,
             s,
@@ -315,16 +342,6 @@ impl Controller {
         &self.compute
     }
 
-    /// The frames of the last cycle.
-    pub fn last_frames(&self) -> &[dbc::CanFrame] {
-        self.out.frames()
-    }
-
-    /// The last cycle's output.
-    pub fn last_output(&self) -> &CycleOutput {
-        &self.out
-    }
-
     /// Sensor timeout, ns.
     pub fn sensor_timeout_ns(&self) -> u64 {
         self.s.sensor_timeout_ns()
@@ -348,6 +365,7 @@ impl Controller {
 
     /// The bus reported an error (interface down, send refused): the next cycle is invalid.
     pub fn note_bus_error(&mut self) {
+        self.counters.bus_errors += 1;
         self.pending_faults |= fault::BUS;
     }
 
@@ -423,70 +441,100 @@ impl Controller {
         self.classify(true, self.held_rear, tf)
     }
 
-    /// Runs the ready cycle. `now_ns`: the time compute starts (for the compute histogram).
-    pub fn run_cycle(&mut self, now_ns: u64) -> &CycleOutput {
-        self.cycle_inner(now_ns, 0)
+    /// Runs the ready cycle up to its command. `now_ns`: the time compute starts (for the
+    /// compute histogram). Send the command, then call [`Self::after_send`] (or
+    /// [`Self::skipped`] if it was not sent).
+    pub fn run_cycle(&mut self, now_ns: u64) -> CycleOutput {
+        self.cycle(now_ns, 0)
     }
 
     /// Runs a cycle because nothing arrived for the sensor timeout: fail-safe, status frames.
-    pub fn timeout_cycle(&mut self, now_ns: u64) -> &CycleOutput {
+    pub fn timeout_cycle(&mut self, now_ns: u64) -> CycleOutput {
         self.counters.timeouts += 1;
         self.since_valid = self.since_valid.map(|c| c.max(self.s.supervision.sensor_timeout_cycles));
-        self.cycle_inner(now_ns, fault::SENSOR_TIMEOUT)
+        self.cycle(now_ns, fault::SENSOR_TIMEOUT)
     }
 
     /// The last cycle before exit: fail-safe current, mode FailSafe, status frames.
-    pub fn shutdown_cycle(&mut self, now_ns: u64) -> &CycleOutput {
-        self.cycle_inner(now_ns, fault::SHUTDOWN)
+    pub fn shutdown_cycle(&mut self, now_ns: u64) -> CycleOutput {
+        self.cycle(now_ns, fault::SHUTDOWN)
     }
 
-    fn cycle_inner(&mut self, now_ns: u64, forced: u16) -> &CycleOutput {
+    /// The phases of the latency path, in order; nothing here that can wait until the command
+    /// is out.
+    fn cycle(&mut self, now_ns: u64, forced: u16) -> CycleOutput {
         let t0 = dbc::monotonic_ns();
+        let mut h = self.harvest(forced);
+        let estimate = self.estimate(&mut h.faults);
+        let (demand, force_demand_n) = self.law_demand(estimate.as_ref(), &mut h.faults);
+        if self.s.actuator == ActuatorChoice::Active {
+            self.watch_divergence(estimate.as_ref(), &mut h.faults);
+        }
+        let health =
+            CycleHealth { sensors_valid: h.valid[0] && h.valid[1], faults: h.faults, overrun: self.last_overrun };
+        let (faults, transition) = self.sup.step(health);
+        let mode = self.sup.mode();
+        let cmd = self.realise(mode, demand, force_demand_n, estimate.as_ref());
+        let command = self.encode_command(mode, &cmd);
+        self.window_faults |= faults;
+        self.fill_state(now_ns, h.t_sensor_ns, faults, mode, estimate.unwrap_or_default(), &cmd);
+        self.last_forced = forced != 0;
+        self.counters.cycles += 1;
+        let compute = dbc::monotonic_ns().saturating_sub(t0);
+        self.after.state.compute_ns = compute;
+        self.compute.record(compute);
+        CycleOutput { command, transition }
+    }
+
+    /// Harvest: empties both slots into the cycle's faults, validity and sensor time; holds
+    /// the valid samples; counts a missing stream and the sensor timeout.
+    fn harvest(&mut self, forced: u16) -> Harvest {
         let sup = self.s.supervision;
-        let mut faults = forced | std::mem::take(&mut self.pending_faults);
-        let mut t_sensor = 0;
+        let mut h =
+            Harvest { faults: forced | std::mem::take(&mut self.pending_faults), valid: [false; 2], t_sensor_ns: 0 };
         let (front, rear) =
             (std::mem::replace(&mut self.front, Slot::Empty), std::mem::replace(&mut self.rear, Slot::Empty));
-        let mut valid = [false; 2];
+        if forced == 0 && (matches!(front, Slot::Empty) || matches!(rear, Slot::Empty)) {
+            self.counters.missing += 1;
+        }
         match front {
             Slot::Valid(m, t) => {
                 self.held_front = Some(m);
-                valid[0] = true;
-                t_sensor = t_sensor.max(t);
+                h.valid[0] = true;
+                h.t_sensor_ns = h.t_sensor_ns.max(t);
             }
             Slot::Invalid(f, t) => {
-                faults |= f;
-                t_sensor = t_sensor.max(t);
+                h.faults |= f;
+                h.t_sensor_ns = h.t_sensor_ns.max(t);
             }
             Slot::Empty => {}
         }
         match rear {
             Slot::Valid(m, t) => {
                 self.held_rear = Some(m);
-                valid[1] = true;
-                t_sensor = t_sensor.max(t);
+                h.valid[1] = true;
+                h.t_sensor_ns = h.t_sensor_ns.max(t);
             }
             Slot::Invalid(f, t) => {
-                faults |= f;
-                t_sensor = t_sensor.max(t);
+                h.faults |= f;
+                h.t_sensor_ns = h.t_sensor_ns.max(t);
             }
             Slot::Empty => {}
         }
-        if forced == 0 && (matches!(front, Slot::Empty) || matches!(rear, Slot::Empty)) {
-            self.counters.missing += 1;
-        }
-        for (since, ok) in self.since_valid.iter_mut().zip(valid) {
+        for (since, ok) in self.since_valid.iter_mut().zip(h.valid) {
             *since = if ok { 0 } else { since.saturating_add(1) };
             if *since >= sup.sensor_timeout_cycles {
-                faults |= fault::SENSOR_TIMEOUT;
+                h.faults |= fault::SENSOR_TIMEOUT;
             }
         }
+        h
+    }
 
-        // Estimation (on held values for a bad frame: zero-order hold); a sensor outage
-        // restarts the estimator.
-        let mut estimate = Estimate::default();
-        let mut have_estimate = false;
-        if faults & fault::SENSOR_TIMEOUT != 0 {
+    /// Estimate: on held values for a bad frame (zero-order hold); a sensor outage restarts
+    /// the estimator, a non-finite or implausibly large state is a fault and restarts it too.
+    fn estimate(&mut self, faults: &mut u16) -> Option<Estimate> {
+        let sup = self.s.supervision;
+        if *faults & fault::SENSOR_TIMEOUT != 0 {
             self.estimator.reset();
             // Nothing held across an outage: the first frames after it start afresh.
             if self.since_valid[0] > 0 {
@@ -495,149 +543,134 @@ impl Controller {
             if self.since_valid[1] > 0 {
                 self.held_rear = None;
             }
-        } else if let (Some(f), Some(r)) = (self.held_front, self.held_rear) {
-            estimate = self.estimator.update(&SensorSample::from_frames(&f, &r));
-            have_estimate = true;
-            let finite =
-                estimate.x_y.iter().chain(&estimate.x_l).chain(&estimate.stroke_velocity_mps).all(|x| x.is_finite());
-            let bounded = estimate.x_y[0].abs() <= sup.max_state_velocity_mps
-                && estimate.x_l[0].abs() <= sup.max_state_velocity_mps
-                && estimate.x_y[1].abs() <= sup.max_state_displacement_m
-                && estimate.x_l[1].abs() <= sup.max_state_displacement_m
-                && estimate.x_l[3].abs() <= sup.max_state_roll_rad;
-            if !(finite && bounded) {
-                faults |= fault::ESTIMATOR;
-                self.estimator.reset();
-                have_estimate = false;
-            }
+            return None;
         }
+        let (f, r) = (self.held_front?, self.held_rear?);
+        let e = self.estimator.update(&SensorSample::from_frames(&f, &r));
+        let finite = e.x_y.iter().chain(&e.x_l).chain(&e.stroke_velocity_mps).all(|x| x.is_finite());
+        let bounded = e.x_y[0].abs() <= sup.max_state_velocity_mps
+            && e.x_l[0].abs() <= sup.max_state_velocity_mps
+            && e.x_y[1].abs() <= sup.max_state_displacement_m
+            && e.x_l[1].abs() <= sup.max_state_displacement_m
+            && e.x_l[3].abs() <= sup.max_state_roll_rad;
+        if finite && bounded {
+            Some(e)
+        } else {
+            *faults |= fault::ESTIMATOR;
+            self.estimator.reset();
+            None
+        }
+    }
 
-        // The law runs whenever there is an estimate, so a broken law is seen before it acts.
-        let demand = if have_estimate { Some(self.law.demand(&estimate)) } else { None };
+    /// Law: runs whenever there is an estimate, so a broken law is seen before it acts; a
+    /// non-finite or implausible demand is a gain fault (and no force).
+    fn law_demand(&mut self, estimate: Option<&Estimate>, faults: &mut u16) -> (Option<Demand>, [f64; 2]) {
+        let demand = estimate.map(|e| self.law.demand(e));
         let mut force = [0.0; 2];
         match demand {
             Some(Demand::Force(f)) => {
                 if f.iter().any(|x| !x.is_finite() || x.abs() > self.s.max_force_n) {
-                    faults |= fault::GAIN;
+                    *faults |= fault::GAIN;
                 } else {
                     force = f;
                 }
             }
-            Some(Demand::Current(c)) if c.iter().any(|x| !x.is_finite()) => faults |= fault::GAIN,
+            Some(Demand::Current(c)) if c.iter().any(|x| !x.is_finite()) => *faults |= fault::GAIN,
             Some(Demand::Current(_)) | None => {}
         }
+        (demand, force)
+    }
 
-        // An active loop running away: last cycle's command at its limit, the state not coming
-        // back (crate::active::Divergence).
-        if self.s.actuator == ActuatorChoice::Active {
-            if self.sup.mode() == RigMode::Active && have_estimate {
+    /// Supervise (active actuators): last cycle's command at its limit and the state not
+    /// coming back is a loop running away ([`crate::active::Divergence`]).
+    fn watch_divergence(&mut self, estimate: Option<&Estimate>, faults: &mut u16) {
+        let sup = self.s.supervision;
+        match estimate {
+            Some(e) if self.sup.mode() == RigMode::Active => {
                 let saturated = self.force_realisers.iter().any(ForceRealiser::saturated);
                 let size = [
-                    estimate.x_y[0].abs() / sup.max_state_velocity_mps,
-                    estimate.x_l[0].abs() / sup.max_state_velocity_mps,
-                    estimate.x_y[1].abs() / sup.max_state_displacement_m,
-                    estimate.x_l[1].abs() / sup.max_state_displacement_m,
-                    estimate.x_l[3].abs() / sup.max_state_roll_rad,
+                    e.x_y[0].abs() / sup.max_state_velocity_mps,
+                    e.x_l[0].abs() / sup.max_state_velocity_mps,
+                    e.x_y[1].abs() / sup.max_state_displacement_m,
+                    e.x_l[1].abs() / sup.max_state_displacement_m,
+                    e.x_l[3].abs() / sup.max_state_roll_rad,
                 ]
                 .into_iter()
                 .fold(0.0, f64::max);
                 if self.divergence.update(saturated, size) {
-                    faults |= fault::DIVERGENCE;
+                    *faults |= fault::DIVERGENCE;
                 }
-            } else {
-                self.divergence.reset();
             }
+            _ => self.divergence.reset(),
         }
+    }
 
-        let health = CycleHealth { sensors_valid: valid[0] && valid[1], faults, overrun: self.last_overrun };
-        let (faults, transition) = self.sup.step(health);
-        let mode = self.sup.mode();
+    /// Realise: the mode's command through the configured limits, whatever law made it.
+    fn realise(
+        &mut self,
+        mode: RigMode,
+        demand: Option<Demand>,
+        force: [f64; 2],
+        estimate: Option<&Estimate>,
+    ) -> Commanded {
+        let stroke_velocity_mps = estimate.map_or([0.0; 2], |e| e.stroke_velocity_mps);
+        let mut c = Commanded { force_demand_n: force, ..Commanded::default() };
+        if self.s.actuator == ActuatorChoice::Active {
+            c.forces_n = match (mode, demand) {
+                (RigMode::Active, Some(Demand::Force(_))) => {
+                    [0, 1].map(|i| self.force_realisers[i].realise(force[i], stroke_velocity_mps[i]))
+                }
+                // The passive law, start-up, passive and fail-safe: zero force at once, the
+                // passive damper alone.
+                _ => {
+                    self.force_realisers.iter_mut().for_each(|r| r.hold(0.0));
+                    [0.0; 2]
+                }
+            };
+            return c;
+        }
         let passive = self.s.passive_current_a;
-        let active = self.s.actuator == ActuatorChoice::Active;
-        let forces_cmd = match (active, mode, demand) {
-            (false, ..) => [0.0; 2],
-            (true, RigMode::Active, Some(Demand::Force(_))) => {
-                [0, 1].map(|i| self.force_realisers[i].realise(force[i], estimate.stroke_velocity_mps[i]))
+        c.currents_a = match (mode, demand) {
+            (RigMode::Active, Some(Demand::Force(_))) => {
+                [0, 1].map(|i| self.realisers[i].realise(&self.table, force[i], stroke_velocity_mps[i]).current_a)
             }
-            // The passive law, start-up, passive and fail-safe: zero force at once, the passive
-            // damper alone.
-            (true, ..) => {
-                self.force_realisers.iter_mut().for_each(|r| r.hold(0.0));
-                [0.0; 2]
-            }
-        };
-        let currents = match (mode, demand) {
-            _ if active => [0.0; 2],
-            (RigMode::Active, Some(Demand::Force(_))) => [0, 1]
-                .map(|i| self.realisers[i].realise(&self.table, force[i], estimate.stroke_velocity_mps[i]).current_a),
             // A law that asks for currents gets them through the same limits as one that asks
             // for forces: the configured range and rate, never only the DBC's.
-            (RigMode::Active, Some(Demand::Current(c))) => [0, 1].map(|i| self.realisers[i].command(c[i])),
+            (RigMode::Active, Some(Demand::Current(i_a))) => [0, 1].map(|i| self.realisers[i].command(i_a[i])),
             _ => {
                 // Passive, start-up and fail-safe: the passive-equivalent current, at once.
                 self.realisers.iter_mut().for_each(|r| r.hold(passive));
                 [passive; 2]
             }
         };
-        self.window_faults |= faults;
+        c
+    }
 
-        // Frames: the command, then at 10 Hz (and on every timeout/shutdown) status and timing.
-        let mut n = 0;
-        let encoded = if active {
+    /// Encode: the command frame of the configured actuator.
+    fn encode_command(&mut self, mode: RigMode, c: &Commanded) -> Option<dbc::CanFrame> {
+        let encoded = if self.s.actuator == ActuatorChoice::Active {
             self.tx_cmd.encode(&ActuatorCommand {
                 rig_mode: mode,
-                force_front_n: forces_cmd[0],
-                force_rear_n: forces_cmd[1],
+                force_front_n: c.forces_n[0],
+                force_rear_n: c.forces_n[1],
             })
         } else {
             self.tx_cmd.encode(&DamperCommand {
                 rig_mode: mode,
-                current_front_a: currents[0],
-                current_rear_a: currents[1],
+                current_front_a: c.currents_a[0],
+                current_rear_a: c.currents_a[1],
             })
         };
-        if let Ok(f) = encoded {
-            self.out.frames[n] = f;
-            n += 1;
-        }
-        let cycle = self.counters.cycles;
-        if forced != 0 || cycle.is_multiple_of(self.status_every) {
-            let (p50, p99, max) = self.window.take();
-            let w = self.window_faults;
-            let status = RigStatus {
-                rig_mode: mode,
-                controller_kind: self.law.bus_kind(),
-                fault_sensor_timeout: w & fault::SENSOR_TIMEOUT != 0,
-                fault_e2e: w & fault::E2E != 0,
-                fault_implausible: w & fault::IMPLAUSIBLE != 0,
-                fault_estimator: w & fault::ESTIMATOR != 0,
-                fault_overrun: w & fault::OVERRUN != 0,
-                fault_gain: w & fault::GAIN != 0,
-                fault_bus: w & fault::BUS != 0,
-                fault_shutdown: w & fault::SHUTDOWN != 0,
-                fault_divergence: w & fault::DIVERGENCE != 0,
-                // Saturating, as the DBC says (the generated field type is the signal's width).
-                overrun_count: u16::try_from(self.counters.overruns).unwrap_or(u16::MAX),
-                failsafe_entries: u16::try_from(self.sup.failsafe_entries()).unwrap_or(u16::MAX),
-            };
-            // Saturate at the DBC's range instead of failing the encode.
-            let us = |ns: u64| (ns as f64 * 1e-9).min(RigTiming::CYCLE_LATENCY_MAX_S_MAX);
-            let timing =
-                RigTiming { cycle_latency_p50_s: us(p50), cycle_latency_p99_s: us(p99), cycle_latency_max_s: us(max) };
-            for f in [self.tx_status.encode(&status), self.tx_timing.encode(&timing)].into_iter().flatten() {
-                self.out.frames[n] = f;
-                n += 1;
-            }
-            self.window_faults = 0;
-        }
-        self.out.n = n;
+        encoded.ok()
+    }
 
+    /// The cycle's state as it will be published (latency filled in after the send).
+    fn fill_state(&mut self, now_ns: u64, t_sensor_ns: u64, faults: u16, mode: RigMode, e: Estimate, c: &Commanded) {
         let (hf, hr) = (self.held_front.unwrap_or_default(), self.held_rear.unwrap_or_default());
-        let e2e_errors = self.counters.e2e_errors;
-        let st = &mut self.out.state;
-        *st = RigState {
-            cycle,
-            t_sensor_ns: if t_sensor == 0 { now_ns } else { t_sensor },
+        self.after.n_status = 0;
+        self.after.state = RigState {
+            cycle: self.counters.cycles,
+            t_sensor_ns: if t_sensor_ns == 0 { now_ns } else { t_sensor_ns },
             t_command_ns: 0,
             body_accel_front_mps2: hf.body_accel_front_mps2,
             body_accel_rear_mps2: hr.body_accel_rear_mps2,
@@ -647,17 +680,17 @@ impl Controller {
             lat_stroke_rear_m: hr.lat_stroke_rear_m,
             roll_stroke_front_m: hf.roll_stroke_front_m,
             body_roll_rate_radps: hr.body_roll_rate_radps,
-            x_yaw: estimate.x_y,
-            x_lateral: estimate.x_l,
-            stroke_velocity_mps: estimate.stroke_velocity_mps,
-            force_demand_n: force,
-            current_cmd_a: currents,
-            force_cmd_n: forces_cmd,
+            x_yaw: e.x_y,
+            x_lateral: e.x_l,
+            stroke_velocity_mps: e.stroke_velocity_mps,
+            force_demand_n: c.force_demand_n,
+            current_cmd_a: c.currents_a,
+            force_cmd_n: c.forces_n,
             latency_ns: 0,
             compute_ns: 0,
             overruns: self.counters.overruns,
             skipped_cycles: self.counters.skipped,
-            e2e_errors,
+            e2e_errors: self.counters.e2e_errors,
             bus_lost_frames: self.counters.bus_lost,
             failsafe_entries: self.sup.failsafe_entries(),
             mode: mode as u8,
@@ -666,14 +699,48 @@ impl Controller {
             version: STATE_VERSION,
             reserved: 0,
         };
-        self.out.transition = transition;
-        self.last_forced = forced != 0;
-        self.counters.cycles += 1;
-        let compute = dbc::monotonic_ns().saturating_sub(t0);
-        self.out.state.compute_ns = compute;
-        self.compute.record(compute);
+    }
 
-        // A frame that arrived early opens the next cycle.
+    /// The cycle's command reached the bus at `t_ns`: records the latency and the overrun,
+    /// opens the next cycle with a frame that arrived early, and encodes the status frames
+    /// due. Returns them with the state to publish.
+    pub fn after_send(&mut self, t_ns: u64) -> &AfterSend {
+        self.after.state.t_command_ns = t_ns;
+        if self.last_forced {
+            // No sensor frame started this cycle: there is no latency to measure.
+            self.last_overrun = false;
+        } else {
+            let latency = t_ns.saturating_sub(self.after.state.t_sensor_ns);
+            self.after.state.latency_ns = latency;
+            self.latency.record(latency);
+            self.window.record(latency);
+            self.last_overrun = latency > self.s.deadline_ns;
+            if self.last_overrun {
+                self.counters.overruns += 1;
+            }
+            self.after.state.overruns = self.counters.overruns;
+        }
+        self.open_next();
+        // The cycle just counted is `cycles - 1`: status at 10 Hz and on every forced cycle.
+        let cycle = self.counters.cycles.saturating_sub(1);
+        if self.last_forced || cycle.is_multiple_of(self.status_every) {
+            self.encode_status();
+        }
+        &self.after
+    }
+
+    /// The cycle was computed but not sent (the loop was behind): counted, no latency, no
+    /// status frames (the faults stay in the window for the next status).
+    pub fn skipped(&mut self) -> &AfterSend {
+        self.counters.skipped += 1;
+        self.last_overrun = true;
+        self.after.state.skipped_cycles = self.counters.skipped;
+        self.open_next();
+        &self.after
+    }
+
+    /// A frame that arrived while its slot was full opens the next cycle.
+    fn open_next(&mut self) {
         if let Some(tf) = self.carry.take() {
             if tf.frame.id() == SensorFront::ID {
                 self.front = self.classify_front(&tf);
@@ -681,36 +748,41 @@ impl Controller {
                 self.rear = self.classify_rear(&tf);
             }
         }
-        &self.out
     }
 
-    /// The cycle's command reached the bus at `t_ns`: records the latency and the overrun.
-    pub fn after_send(&mut self, t_ns: u64) -> &RigState {
-        let st = &mut self.out.state;
-        st.t_command_ns = t_ns;
-        if self.last_forced {
-            // No sensor frame started this cycle: there is no latency to measure.
-            self.last_overrun = false;
-            return st;
+    /// `RigStatus` (mode, the faults since the last status, counts) and `RigTiming` (latency
+    /// quantiles of the window).
+    fn encode_status(&mut self) {
+        let (p50, p99, max) = self.window.take();
+        let w = self.window_faults;
+        let mode = self.sup.mode();
+        let status = RigStatus {
+            rig_mode: mode,
+            controller_kind: self.law.bus_kind(),
+            fault_sensor_timeout: w & fault::SENSOR_TIMEOUT != 0,
+            fault_e2e: w & fault::E2E != 0,
+            fault_implausible: w & fault::IMPLAUSIBLE != 0,
+            fault_estimator: w & fault::ESTIMATOR != 0,
+            fault_overrun: w & fault::OVERRUN != 0,
+            fault_gain: w & fault::GAIN != 0,
+            fault_bus: w & fault::BUS != 0,
+            fault_shutdown: w & fault::SHUTDOWN != 0,
+            fault_divergence: w & fault::DIVERGENCE != 0,
+            // Saturating, as the DBC says (the generated field type is the signal's width).
+            overrun_count: u16::try_from(self.counters.overruns).unwrap_or(u16::MAX),
+            failsafe_entries: u16::try_from(self.sup.failsafe_entries()).unwrap_or(u16::MAX),
+        };
+        // Saturate at the DBC's range instead of failing the encode.
+        let s = |ns: u64| (ns as f64 * 1e-9).min(RigTiming::CYCLE_LATENCY_MAX_S_MAX);
+        let timing =
+            RigTiming { cycle_latency_p50_s: s(p50), cycle_latency_p99_s: s(p99), cycle_latency_max_s: s(max) };
+        let mut n = 0;
+        for f in [self.tx_status.encode(&status), self.tx_timing.encode(&timing)].into_iter().flatten() {
+            self.after.status[n] = f;
+            n += 1;
         }
-        let latency = t_ns.saturating_sub(st.t_sensor_ns);
-        st.latency_ns = latency;
-        self.latency.record(latency);
-        self.window.record(latency);
-        self.last_overrun = latency > self.s.deadline_ns;
-        if self.last_overrun {
-            self.counters.overruns += 1;
-        }
-        st.overruns = self.counters.overruns;
-        st
-    }
-
-    /// The cycle was computed but not sent (the loop was behind): counted, no latency.
-    pub fn skipped(&mut self) -> &RigState {
-        self.counters.skipped += 1;
-        self.last_overrun = true;
-        self.out.state.skipped_cycles = self.counters.skipped;
-        &self.out.state
+        self.after.n_status = n;
+        self.window_faults = 0;
     }
 }
 

@@ -115,59 +115,120 @@ pub fn termination() -> std::io::Result<impl std::future::Future<Output = ()>> {
     })
 }
 
-/// The end-of-run summary, as printed.
-pub fn summary(core: &Controller, sink: &dyn StateSink) -> String {
-    let c = core.counters();
-    let (l, k) = (core.latency(), core.compute());
-    let us = |ns: u64| ns as f64 / 1000.0;
-    let (published, failed) = sink.counts();
-    let mut s = String::new();
-    let _ = writeln!(
-        s,
-        "cycles {} (missing a stream {}, skipped {}, timeouts {}), mode {} , fail-safe entries {}, transitions {}",
-        c.cycles,
-        c.missing,
-        c.skipped,
-        c.timeouts,
-        core.mode().name(),
-        core.failsafe_entries(),
-        c.transitions
-    );
-    let _ = writeln!(
-        s,
-        "sensor frames: E2E refused {}, lost by counter {}, late {}, implausible {}; bus lost {}; foreign commands {}",
-        c.e2e_errors, c.lost_by_counter, c.late, c.implausible, c.bus_lost, c.foreign_commands
-    );
+/// Latency or compute quantiles, µs.
+#[derive(Debug, Clone, Copy, Default, PartialEq, serde::Serialize)]
+pub struct Quantiles {
+    /// Median.
+    pub p50_us: f64,
+    /// 99th percentile.
+    pub p99_us: f64,
+    /// Largest.
+    pub max_us: f64,
+}
+
+impl Quantiles {
+    fn of(h: &timing::Histogram) -> Self {
+        let us = |ns: u64| ns as f64 / 1000.0;
+        Self { p50_us: us(h.quantile_ns(0.5)), p99_us: us(h.quantile_ns(0.99)), max_us: us(h.max_ns()) }
+    }
+}
+
+/// E2E verdicts on both sensor streams, by kind.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, serde::Serialize)]
+pub struct E2eByKind {
+    /// CRC mismatch (corruption, insertion, masquerade).
+    pub crc: u64,
+    /// The same counter twice (repetition).
+    pub repeated: u64,
+    /// A counter behind the last (resequencing).
+    pub out_of_order: u64,
+    /// Wrong length.
+    pub wrong_length: u64,
+    /// Frames missing by the counter (deletion).
+    pub lost: u64,
+    /// Accepted after a silence (delay).
+    pub late: u64,
+}
+
+/// The end of a `rig run`: printed as text, written as JSON with `--summary-json`.
+#[derive(Debug, Clone, PartialEq, serde::Serialize)]
+pub struct Summary {
+    /// The mode at exit (after the shutdown cycle: FailSafe).
+    pub mode: &'static str,
+    /// Fail-safe entries over the run.
+    pub failsafe_entries: u32,
+    /// Counts over the run.
+    #[serde(flatten)]
+    pub counters: core::Counters,
+    /// E2E verdicts by kind, front and rear together.
+    pub e2e_by_kind: E2eByKind,
+    /// Sensor in -> command out.
+    pub latency: Quantiles,
+    /// Compute per cycle up to the command.
+    pub compute: Quantiles,
+    /// RigState samples published.
+    pub states_published: u64,
+    /// RigState samples that could not be published.
+    pub states_failed: u64,
+}
+
+/// The end-of-run summary of a core and its state sink.
+pub fn summary(core: &Controller, sink: &dyn StateSink) -> Summary {
     let [f, r] = core.e2e_counters();
-    let _ = writeln!(
-        s,
-        "E2E by kind (front+rear): crc {}, repeated {}, out of order {}, wrong length {}, lost {}, late {}",
-        f.crc_mismatch + r.crc_mismatch,
-        f.repeated + r.repeated,
-        f.out_of_order + r.out_of_order,
-        f.wrong_length + r.wrong_length,
-        f.lost + r.lost,
-        f.late + r.late
-    );
-    let _ = writeln!(
-        s,
-        "latency (sensor in -> command out): p50 {:.1} us, p99 {:.1} us, max {:.1} us; overruns {}",
-        us(l.quantile_ns(0.5)),
-        us(l.quantile_ns(0.99)),
-        us(l.max_ns()),
-        c.overruns
-    );
-    let _ = writeln!(
-        s,
-        "compute per cycle: p50 {:.2} us, p99 {:.2} us; RigState published {published}, failed {failed}",
-        us(k.quantile_ns(0.5)),
-        us(k.quantile_ns(0.99)),
-    );
-    s
+    let (states_published, states_failed) = sink.counts();
+    Summary {
+        mode: core.mode().name(),
+        failsafe_entries: core.failsafe_entries(),
+        counters: core.counters(),
+        e2e_by_kind: E2eByKind {
+            crc: f.crc_mismatch + r.crc_mismatch,
+            repeated: f.repeated + r.repeated,
+            out_of_order: f.out_of_order + r.out_of_order,
+            wrong_length: f.wrong_length + r.wrong_length,
+            lost: f.lost + r.lost,
+            late: f.late + r.late,
+        },
+        latency: Quantiles::of(core.latency()),
+        compute: Quantiles::of(core.compute()),
+        states_published,
+        states_failed,
+    }
+}
+
+impl std::fmt::Display for Summary {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        let c = &self.counters;
+        writeln!(
+            f,
+            "cycles {} (missing a stream {}, skipped {}, timeouts {}), mode {} , fail-safe entries {}, transitions {}",
+            c.cycles, c.missing, c.skipped, c.timeouts, self.mode, self.failsafe_entries, c.transitions
+        )?;
+        writeln!(
+            f,
+            "sensor frames: E2E refused {}, lost by counter {}, late {}, implausible {}; bus lost {}; foreign commands {}; bus errors {}",
+            c.e2e_errors, c.lost_by_counter, c.late, c.implausible, c.bus_lost, c.foreign_commands, c.bus_errors
+        )?;
+        let k = &self.e2e_by_kind;
+        writeln!(
+            f,
+            "E2E by kind (front+rear): crc {}, repeated {}, out of order {}, wrong length {}, lost {}, late {}",
+            k.crc, k.repeated, k.out_of_order, k.wrong_length, k.lost, k.late
+        )?;
+        writeln!(
+            f,
+            "latency (sensor in -> command out): p50 {:.1} us, p99 {:.1} us, max {:.1} us; overruns {}",
+            self.latency.p50_us, self.latency.p99_us, self.latency.max_us, c.overruns
+        )?;
+        writeln!(
+            f,
+            "compute per cycle (to the command): p50 {:.2} us, p99 {:.2} us; RigState published {}, failed {}",
+            self.compute.p50_us, self.compute.p99_us, self.states_published, self.states_failed
+        )
+    }
 }
 
 /// `rig run`: everything after the config was validated. Returns the summary.
-pub async fn serve(cfg: &DaemonConfig) -> anyhow::Result<String> {
+pub async fn serve(cfg: &DaemonConfig) -> anyhow::Result<Summary> {
     let rt = apply_realtime(&cfg.realtime);
     let mut core = controller(cfg)?;
     let mut bus = dbc::open(&cfg.bus).map_err(|e| anyhow::anyhow!("bus {}: {e}", cfg.bus))?;

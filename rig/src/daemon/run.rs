@@ -65,54 +65,47 @@ struct Loop<'a, B: Bus, S: StateSink, H: Hooks> {
     describe: String,
 }
 
+/// What starts a cycle.
+#[derive(Debug, Clone, Copy)]
+enum CycleKind {
+    /// Both sensor frames are in.
+    Sensors,
+    /// Nothing arrived for the sensor timeout.
+    Timeout,
+    /// The last cycle before exit.
+    Shutdown,
+}
+
 /// Cycles skipped in a row at most before one is sent regardless (see `on_frame`).
 const MAX_SKIPPED: u32 = 3;
 
 impl<B: Bus, S: StateSink, H: Hooks> Loop<'_, B, S, H> {
-    async fn emit(&mut self, send: bool) {
-        let out_frames = {
-            let out = self.core.run_cycle(dbc::monotonic_ns());
-            (out.frames().len(), out.transition)
+    /// One cycle of `kind`: the command goes out first; then the next cycle's early frame,
+    /// the latency, the status frames due and the state; logs last, off the latency path.
+    async fn emit(&mut self, kind: CycleKind, send: bool) {
+        let now = dbc::monotonic_ns();
+        let out = match kind {
+            CycleKind::Sensors => self.core.run_cycle(now),
+            CycleKind::Timeout => self.core.timeout_cycle(now),
+            CycleKind::Shutdown => self.core.shutdown_cycle(now),
         };
-        self.finish(send, out_frames.0, out_frames.1).await;
-    }
-
-    async fn emit_timeout(&mut self) {
-        let (n, t) = {
-            let out = self.core.timeout_cycle(dbc::monotonic_ns());
-            (out.frames().len(), out.transition)
-        };
-        self.finish(true, n, t).await;
-    }
-
-    async fn finish(&mut self, send: bool, n_frames: usize, transition: Option<super::supervisor::Transition>) {
-        let mut status_sent = false;
-        if send {
-            let (frames, n) = self.core.last_output().copy_frames();
-            let mut t_cmd = 0;
-            for (k, f) in frames.iter().take(n.min(n_frames)).enumerate() {
-                if let Err(e) = self.bus.send(f).await {
-                    self.core.note_bus_error();
-                    if let Some(sup) = self.bus_log.allow(dbc::monotonic_ns()) {
-                        tracing::error!(error = %e, suppressed = sup, "sending a frame failed");
-                    }
-                }
-                if k == 0 {
-                    t_cmd = dbc::monotonic_ns();
-                }
-                status_sent |= k > 0;
+        let after = if send {
+            if let Some(f) = &out.command {
+                self.send(f).await;
             }
-            let state = *self.core.after_send(t_cmd);
-            self.sink.publish(&state);
+            let after = *self.core.after_send(dbc::monotonic_ns());
+            for f in after.status_frames() {
+                self.send(f).await;
+            }
+            if !after.status_frames().is_empty() {
+                self.hooks.alive();
+            }
+            after
         } else {
-            let state = *self.core.skipped();
-            self.sink.publish(&state);
-        }
-        if status_sent {
-            self.hooks.alive();
-        }
-        // Off the latency path: logs.
-        if let Some(t) = transition {
+            *self.core.skipped()
+        };
+        self.sink.publish(&after.state);
+        if let Some(t) = out.transition {
             fault::describe(t.cause, &mut self.describe);
             let cycle = self.core.counters().cycles;
             self.hooks.mode_changed(t.to);
@@ -133,6 +126,16 @@ impl<B: Bus, S: StateSink, H: Hooks> Loop<'_, B, S, H> {
                 "cycles over their deadline"
             );
             self.last_overruns = overruns;
+        }
+    }
+
+    /// Sends one frame; a failure is counted (bus fault) and logged at most once a second.
+    async fn send(&mut self, f: &dbc::CanFrame) {
+        if let Err(e) = self.bus.send(f).await {
+            self.core.note_bus_error();
+            if let Some(sup) = self.bus_log.allow(dbc::monotonic_ns()) {
+                tracing::error!(error = %e, suppressed = sup, "sending a frame failed");
+            }
         }
     }
 
@@ -158,7 +161,7 @@ impl<B: Bus, S: StateSink, H: Hooks> Loop<'_, B, S, H> {
                     if is_sensor(a) && is_sensor(b) && a.frame.id() != b.frame.id());
                 let behind = pair && self.skipped_in_a_row < MAX_SKIPPED;
                 self.skipped_in_a_row = if behind { self.skipped_in_a_row + 1 } else { 0 };
-                self.emit(!behind).await;
+                self.emit(CycleKind::Sensors, !behind).await;
             }
             current = ahead[0].take().or_else(|| self.poll());
             ahead.swap(0, 1);
@@ -242,15 +245,11 @@ pub async fn run<B: Bus, S: StateSink, H: Hooks>(
             },
             () = tokio::time::sleep_until(backoff), if !can_recv => {}
             () = tokio::time::sleep_until(deadline) => {
-                lp.emit_timeout().await;
+                lp.emit(CycleKind::Timeout, true).await;
                 deadline = Instant::now() + status_period;
             }
         }
     }
-    let (n, t) = {
-        let out = lp.core.shutdown_cycle(dbc::monotonic_ns());
-        (out.frames().len(), out.transition)
-    };
-    lp.finish(true, n, t).await;
+    lp.emit(CycleKind::Shutdown, true).await;
     Exit::Shutdown
 }

@@ -37,6 +37,8 @@ pub struct LogOptions<'a> {
     pub service: Option<&'a str>,
     /// The daemon's config, recorded as metadata (with the gain files it names).
     pub config: Option<&'a Path>,
+    /// The daemon's `--set` overrides of that config (recorded as the daemon ran it).
+    pub set: &'a [(String, toml::Value)],
     /// Stop after this long.
     pub duration: Option<Duration>,
     /// Stop after this many states.
@@ -67,7 +69,9 @@ struct OpenFile {
 /// Runs until SIGINT/SIGTERM, the duration or the count.
 pub fn run(o: &LogOptions<'_>) -> anyhow::Result<LogSummary> {
     let stop = dbc::shutdown::stop_flag()?;
-    let cfg = o.config.map(|c| crate::daemon::config::DaemonConfig::load(c).map(|cfg| (c, cfg))).transpose()?;
+    let edits: Vec<(&str, toml::Value)> = o.set.iter().map(|(k, v)| (k.as_str(), v.clone())).collect();
+    let cfg =
+        o.config.map(|c| crate::daemon::config::DaemonConfig::load_with(c, &edits).map(|cfg| (c, cfg))).transpose()?;
     // The daemon this logger is for publishes where its config says: follow it unless told.
     let service = o
         .service

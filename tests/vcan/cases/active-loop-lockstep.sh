@@ -3,7 +3,7 @@
 # rig log; 10 s simulated, zero force (passive law, vcan0) against the paper's law, nonfragile
 # H-inf from gains/active (vcan1), on the same track seed: every tick commanded by force, the
 # ride better, one RigState per cycle in the MCAP.
-set -eu
+set -euo pipefail
 trap 'kill $(jobs -p) 2>/dev/null || true' EXIT
 . "$ROOT/tests/vcan/lib.sh"
 run_loop active-passive passive vcan0 10 active > "$RESULTS/active-passive-figures.txt" &

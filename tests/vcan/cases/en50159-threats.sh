@@ -3,15 +3,15 @@
 # planned frames, one threat at a time once the daemon is Active, then a burst of corruptions.
 # Lockstep, with a short emulator wait (30 ms) so that a frame the gateway withholds is seen as
 # deleted (counter jump), not as a sensor timeout. check_threats.py holds the expectations.
-set -eu
+set -euo pipefail
 trap 'kill $(jobs -p) 2>/dev/null || true' EXIT
 . "$ROOT/tests/vcan/lib.sh"
-loop_config "$RESULTS/th.toml" nonfragile_hinf 200
+loop_config nonfragile_hinf 200
 PLAN="repetition@1500,deletion@1800,insertion@2100,resequencing@2400,corruption@2700,masquerade@3000,delay@3300,corruption*5@3900"
-RUST_LOG=warn "$RIG_BIN" log --out "$RESULTS/th.mcap" --config "$RESULTS/th.toml" 2> "$RESULTS/th-log.txt" &
+RUST_LOG=warn "$RIG_BIN" log --out "$RESULTS/th.mcap" --config "$LOOP_CONFIG" "${SET[@]}" 2> "$RESULTS/th-log.txt" &
 logger=$!
 logger_ready "$RESULTS/th-log.txt"
-RUST_LOG=info "$RIG_BIN" run --config "$RESULTS/th.toml" 2> "$RESULTS/th-daemon.txt" &
+RUST_LOG=info "$RIG_BIN" run --config "$LOOP_CONFIG" "${SET[@]}" --summary-json "$RESULTS/th-daemon.json" 2> "$RESULTS/th-daemon.txt" &
 daemon=$!
 "$RIG_BIN" inject --from socketcan:vcan1 --to socketcan:vcan0 --plan "$PLAN" --delay-ms 400 \
   > "$RESULTS/th-inject.txt" 2> "$RESULTS/th-inject-err.txt" &
@@ -25,6 +25,6 @@ kill -TERM "$daemon"; wait "$daemon"
 kill -INT "$logger"; wait "$logger"
 sed 's/^/FIGURE emulator: /' "$RESULTS/th-emulator.txt"
 sed 's/^/FIGURE /' "$RESULTS/th-inject-err.txt"
-grep -E "^cycles|^sensor frames|^E2E by kind" "$RESULTS/th-daemon.txt" | sed 's/^/FIGURE daemon: /'
+sed 's/^/FIGURE daemon: /' "$RESULTS/th-daemon.txt" | grep -E "daemon: (cycles|sensor frames|E2E by kind)" || true
 [ "$inject_rc" = 0 ] || { echo "rig inject failed ($inject_rc)"; exit 1; }
 "$PY" "$ROOT/tests/vcan/check_threats.py" "$RESULTS"

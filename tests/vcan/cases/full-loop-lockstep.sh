@@ -3,7 +3,7 @@
 # side by side, each with its own iceoryx2 service (the VM has two CPUs): the lateral
 # acceleration must drop, every tick must get a valid command, and the MCAP must hold one
 # RigState per daemon cycle with none missed.
-set -eu
+set -euo pipefail
 # Whatever this case started in the background goes with it.
 trap 'kill $(jobs -p) 2>/dev/null || true' EXIT
 . "$ROOT/tests/vcan/lib.sh"

@@ -3,29 +3,34 @@
 # fail-safe (mode FailSafe, the passive current, at 10 Hz) within its sensor timeout; the daemon
 # killed -> the emulated damper drivers fall back to their fail-safe current after their command
 # timeout. (Interface down/up: link-down-up.sh.)
-set -eu
+set -euo pipefail
 trap 'kill $(jobs -p) 2>/dev/null || true' EXIT
 . "$ROOT/tests/vcan/lib.sh"
-loop_config "$RESULTS/pf.toml" nonfragile_hinf 200
+loop_config nonfragile_hinf 200
 RUST_LOG=warn "$RIG_BIN" log --out "$RESULTS/pf.mcap" 2> "$RESULTS/pf-log.txt" &
 logger=$!
 logger_ready "$RESULTS/pf-log.txt"
-RUST_LOG=info "$RIG_BIN" run --config "$RESULTS/pf.toml" 2> "$RESULTS/pf-daemon.txt" &
+RUST_LOG=info "$RIG_BIN" run --config "$LOOP_CONFIG" "${SET[@]}" --summary-json "$RESULTS/pf-daemon.json" 2> "$RESULTS/pf-daemon.txt" &
 daemon=$!
 daemon_ready "$RESULTS/pf-daemon.txt"
 "$PLANT_BIN" run --bus socketcan:vcan0 --clock lockstep --duration 60 --seed 2 \
   --vehicle "$ROOT/plant-emulator/vehicles/default.toml" > "$RESULTS/pf-emulator1.txt" &
 emu=$!
 wait_for 120 grep -q 'to="Active"' "$RESULTS/pf-daemon.txt"
-candump_start "$RESULTS/pf-commands.log" vcan0,110:7FF
-sleep 2
+# Each wait below is for commands seen on the bus (candump's lines), not for a guessed time.
+cmds=$RESULTS/pf-commands.log
+candump_start "$cmds" vcan0,110:7FF
+caught_up 60 "$cmds" 500 || { echo "fewer than 500 commands captured"; exit 1; }
 kill -KILL "$logger"; wait "$logger" 2>/dev/null || true
 t_logger=$(date +%s.%N)
-sleep 4
+wait_for 60 stamped_after "$cmds" "$t_logger" 1000 || { echo "the loop stopped after the logger kill"; exit 1; }
 grep -E 'mode change' "$RESULTS/pf-daemon.txt" | tail -2 | sed 's/^/FIGURE before the emulator kill: /'
 t_emu=$(date +%s.%N)
 kill -KILL "$emu"; wait "$emu" 2>/dev/null || true
-sleep 2
+# The fail-safe commands come at 10 Hz once the sensor timeout (200 ms) has passed: 15 stamped
+# from 0.5 s after the kill on span 1.5 s.
+t_after=$("$PY" -c "print($t_emu + 0.5)")
+wait_for 60 stamped_after "$cmds" "$t_after" 15 || { echo "no fail-safe commands after the emulator kill"; exit 1; }
 candump_stop
 # After the kill the daemon's commands are FailSafe at 0.6 A, about 10 per second.
 "$PY" - "$ROOT/dbc/railrig.dbc" "$RESULTS/pf-commands.log" "$t_logger" "$t_emu" <<'PY'
@@ -50,14 +55,19 @@ first_fs = next(t for t, m in msgs if t >= t_emu and str(m["rig_mode"]) == "Fail
 print(f"FIGURE emulator killed: first FailSafe command {(first_fs - t_emu) * 1000:.0f} ms after the kill (sensor timeout 200 ms); "
       f"{len(tail)} commands in the last second, all FailSafe at 0.6 A ({len(msgs)} captured)")
 PY
-grep -c 'to="FailSafe"' "$RESULTS/pf-daemon.txt" | sed 's/^/FIGURE daemon fail-safe entries logged: /'
+echo "FIGURE daemon fail-safe entries logged: $(grep -c 'to="FailSafe"' "$RESULTS/pf-daemon.txt" || true)"
 
-# The daemon killed while a real-time emulator runs: its drivers go fail-safe after 20 ms.
+# The daemon killed while a real-time emulator runs: its drivers go fail-safe after 20 ms. The
+# kill comes once the daemon commands the new emulator (its commands seen on the bus).
+candump_start "$RESULTS/pf-commands2.log" vcan0,110:7FF
 "$PLANT_BIN" run --bus socketcan:vcan0 --clock realtime --duration 8 --seed 3 \
-  --vehicle "$ROOT/plant-emulator/vehicles/default.toml" > "$RESULTS/pf-emulator2.txt" &
+  --vehicle "$ROOT/plant-emulator/vehicles/default.toml" --summary-json "$RESULTS/pf-emulator2.json" > "$RESULTS/pf-emulator2.txt" &
 emu=$!
-sleep 4
+caught_up 60 "$RESULTS/pf-commands2.log" 300 || { echo "the daemon did not command the second emulator"; exit 1; }
 kill -KILL "$daemon"; wait "$daemon" 2>/dev/null || true
+candump_stop
 wait "$emu"
 sed 's/^/FIGURE daemon killed: /' "$RESULTS/pf-emulator2.txt"
-grep -Eq 'fail-safe ticks [1-9]' "$RESULTS/pf-emulator2.txt"
+ticks=$(json_field "$RESULTS/pf-emulator2.json" failsafe_ticks)
+echo "FIGURE daemon killed: the emulator's drivers in fail-safe for $ticks ticks"
+[ "$ticks" -gt 0 ]

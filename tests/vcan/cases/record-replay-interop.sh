@@ -1,7 +1,7 @@
 # Recording and replay against can-utils on vcan0/vcan1: canplayer plays a log rig record wrote
 # and rig record captures it again bit-exactly; rig replay's output captured by candump -l
 # matches the source; cangen traffic at the sensor frame rate recorded by rig record with zero loss.
-set -eu
+set -euo pipefail
 # Whatever this case started in the background goes with it.
 trap 'kill $(jobs -p) 2>/dev/null || true' EXIT
 . "$ROOT/tests/vcan/lib.sh"
@@ -12,11 +12,12 @@ src=$RESULTS/src.log
 "$RIG_BIN" record --bus socketcan:vcan0 --out "$src" --for 300 --rcvbuf 8388608 2> "$RESULTS/rec1.txt" &
 rec=$!
 recorder_ready "$RESULTS/rec1.txt"
-"$PLANT_BIN" run --bus socketcan:vcan0 --clock realtime --duration 1 --vehicle "$ROOT/plant-emulator/vehicles/default.toml" > "$RESULTS/emu1.txt"
+"$PLANT_BIN" run --bus socketcan:vcan0 --clock realtime --duration 1 --vehicle "$ROOT/plant-emulator/vehicles/default.toml" \
+  --summary-json "$RESULTS/emu1.json" > "$RESULTS/emu1.txt"
 kill -INT "$rec"
 wait "$rec"
 n=$(wc -l < "$src")
-sent=$(frames_sent "$RESULTS/emu1.txt")
+sent=$(frames_sent "$RESULTS/emu1.json")
 grep -v "recording" "$RESULTS/rec1.txt" | sed 's/^/FIGURE /'
 echo "FIGURE emulator: $sent frames sent, $n recorded"
 [ "$n" -eq "$sent" ] && [ "$n" -gt 1000 ]

@@ -1,6 +1,6 @@
 # Our frames on a real CAN stack, seen by tools nobody here wrote: candump captures `rig tour`
 # on vcan0, cantools decodes every captured frame, and crcmod checks each E2E CRC.
-set -eu
+set -euo pipefail
 . "$ROOT/tests/vcan/lib.sh"
 log=$RESULTS/tour-capture.log
 candump_start "$log" vcan0
