@@ -7,6 +7,7 @@
 
 pub mod active;
 pub mod cli;
+pub mod cmd;
 pub mod daemon;
 pub mod decode;
 pub mod estimate;

@@ -476,18 +476,152 @@ fn reader_options(file_len: u64, whole_chunks: bool) -> mcap::sans_io::LinearRea
 /// error. The file is streamed, never held whole, and no length field in it can make the reader
 /// allocate more than [`record_length_limit`].
 pub fn read(path: &Path) -> Result<McapContent, FileError> {
+    // Top-level records first: the metadata, and the first chunk the crate's reader must not be
+    // given (see `scan`); the message passes read only the file in front of it.
+    let scanned = scan(path)?;
+    let limit = scanned.malformed.as_ref().map(|(offset, _)| *offset);
     // One pass that keeps a cut chunk's complete messages. Anything but a clean end or a cut
     // (a CRC or decompression error, a message that does not parse) means damage: then the
     // damaged chunk's messages are not to be trusted, and a second pass that checks every chunk
     // before using it stops in front of it.
-    match read_pass(path, false) {
-        Ok((c, Ending::CleanOrCut)) => Ok(c),
-        first @ (Ok((_, Ending::Damage)) | Err(FileError::Foreign { .. })) => match read_pass(path, true) {
-            Ok((c, _)) => Ok(c),
-            Err(_) => first.map(|(c, _)| c),
+    let mut c = match read_pass(path, false, limit) {
+        Ok((c, Ending::CleanOrCut)) => c,
+        first @ (Ok((_, Ending::Damage)) | Err(FileError::Foreign { .. })) => match read_pass(path, true, limit) {
+            Ok((c, _)) => c,
+            Err(_) => first.map(|(c, _)| c)?,
         },
-        Err(e) => Err(e),
+        Err(e) => return Err(e),
+    };
+    c.metadata = scanned.metadata;
+    if let Some((offset, why)) = scanned.malformed
+        && c.truncated.as_deref().is_none_or(|t| t == mcap::McapError::UnexpectedEof.to_string())
+    {
+        c.truncated = Some(format!("damaged chunk at byte {offset}: {why}"));
     }
+    Ok(c)
+}
+
+/// What the top-level walk found.
+struct Scanned {
+    metadata: Vec<(String, BTreeMap<String, String>)>,
+    /// The byte offset of the first chunk the message reader must not see, and why.
+    malformed: Option<(u64, String)>,
+}
+
+/// Walks the top-level records: the metadata records (by the crate's reader, chunks whole), and
+/// the first uncompressed chunk whose records overrun it (by our own walk, which reads only
+/// record headers). The mcap crate's linear reader (0.26.0) subtracts such a record's length
+/// from the bytes left in its chunk unchecked (`sans_io/linear_reader.rs:745`): a panic with
+/// overflow checks, a read that runs on past the chunk without them — and it streams a chunk
+/// cut short by the end of the file, so the walk does too. Found by the `mcap` fuzz target
+/// (issue 16; regression seed `fuzz/corpus/mcap/regression-uncompressed-chunk-overrun`).
+fn scan(path: &Path) -> Result<Scanned, FileError> {
+    use std::io::Read as _;
+    let io_err = |error| FileError::Io { path: path.into(), error };
+    let mut file = File::open(path).map_err(io_err)?;
+    let len = file.metadata().map_err(io_err)?.len();
+    let mut out = Scanned { metadata: Vec::new(), malformed: None };
+    let mut reader = mcap::sans_io::LinearReader::new_with_options(reader_options(len, false).with_emit_chunks(true));
+    while let Some(event) = reader.next_event() {
+        match event {
+            Ok(mcap::sans_io::LinearReadEvent::ReadRequest(need)) => {
+                let got = loop {
+                    match file.read(reader.insert(need)) {
+                        Err(e) if e.kind() == std::io::ErrorKind::Interrupted => continue,
+                        r => break r.map_err(io_err)?,
+                    }
+                };
+                reader.notify_read(got);
+            }
+            Ok(mcap::sans_io::LinearReadEvent::Record { opcode, data }) => {
+                if opcode == mcap::records::op::METADATA
+                    && let Ok(mcap::records::Record::Metadata(md)) = mcap::parse_record(opcode, data)
+                {
+                    out.metadata.push((md.name, md.metadata));
+                }
+            }
+            Err(_) => break,
+        }
+    }
+    let file = File::open(path).map_err(io_err)?;
+    out.malformed = first_overrun_chunk(std::io::BufReader::new(file), len).map_err(io_err)?;
+    Ok(out)
+}
+
+/// The byte offset of the first uncompressed chunk with a record that does not fit in what its
+/// header says is left of it, and why; `None` if there is none before the file ends. Reads
+/// record headers only (opcode, length), seeking over bodies.
+fn first_overrun_chunk(
+    mut f: impl std::io::Read + std::io::Seek,
+    file_len: u64,
+) -> std::io::Result<Option<(u64, String)>> {
+    use std::io::SeekFrom;
+    // Fills `buf`, or says the file ended first (a cut file ends the walk, it is no error).
+    fn fill(f: &mut impl std::io::Read, buf: &mut [u8]) -> std::io::Result<bool> {
+        match f.read_exact(buf) {
+            Ok(()) => Ok(true),
+            Err(e) if e.kind() == std::io::ErrorKind::UnexpectedEof => Ok(false),
+            Err(e) => Err(e),
+        }
+    }
+    fn le_u64(b: &[u8]) -> u64 {
+        let mut le = [0u8; 8];
+        le.copy_from_slice(&b[..8]);
+        u64::from_le_bytes(le)
+    }
+    let mut offset = mcap::MAGIC.len() as u64;
+    let mut head = [0u8; 9];
+    while offset < file_len {
+        f.seek(SeekFrom::Start(offset))?;
+        if !fill(&mut f, &mut head)? {
+            return Ok(None);
+        }
+        let record_len = le_u64(&head[1..]);
+        if head[0] == mcap::records::op::CHUNK {
+            // Start and end time, uncompressed size (8 bytes each), CRC (4), compression length (4).
+            let mut fixed = [0u8; 32];
+            if !fill(&mut f, &mut fixed)? {
+                return Ok(None);
+            }
+            let compression_len = u32::from_le_bytes([fixed[28], fixed[29], fixed[30], fixed[31]]);
+            let mut size = [0u8; 8];
+            if compression_len == 0 {
+                if !fill(&mut f, &mut size)? {
+                    return Ok(None);
+                }
+                // What the crate's reader counts down from: the header's records size.
+                let mut left = u64::from_le_bytes(size);
+                let mut at = offset + 9 + 32 + 8;
+                let mut k = 0u64;
+                while left > 0 {
+                    if left < 9 {
+                        let why = format!("record {k}: {left} bytes left in the chunk, less than a record header");
+                        return Ok(Some((offset, why)));
+                    }
+                    if !fill(&mut f, &mut head)? {
+                        return Ok(None);
+                    }
+                    let n = le_u64(&head[1..]);
+                    if n > left - 9 {
+                        let why = format!("record {k}: length {n} beyond the {} bytes left in the chunk", left - 9);
+                        return Ok(Some((offset, why)));
+                    }
+                    at = at.saturating_add(9 + n);
+                    if at >= file_len {
+                        return Ok(None);
+                    }
+                    f.seek(SeekFrom::Start(at))?;
+                    left -= 9 + n;
+                    k += 1;
+                }
+            }
+        }
+        match offset.checked_add(9).and_then(|o| o.checked_add(record_len)) {
+            Some(next) => offset = next,
+            None => return Ok(None),
+        }
+    }
+    Ok(None)
 }
 
 /// How a read pass ended.
@@ -498,7 +632,8 @@ enum Ending {
     Damage,
 }
 
-fn read_pass(path: &Path, whole_chunks: bool) -> Result<(McapContent, Ending), FileError> {
+/// One message pass over the first `limit` bytes of the file (all of it if `None`).
+fn read_pass(path: &Path, whole_chunks: bool, limit: Option<u64>) -> Result<(McapContent, Ending), FileError> {
     let io_err = |error| FileError::Io { path: path.into(), error };
     let open = || -> Result<(std::io::BufReader<File>, u64), FileError> {
         let f = File::open(path).map_err(io_err)?;
@@ -512,6 +647,8 @@ fn read_pass(path: &Path, whole_chunks: bool) -> Result<(McapContent, Ending), F
         return Err(FileError::Foreign { path: path.into(), message: "not an MCAP file (bad magic)".into() });
     }
     let (file, len) = open()?;
+    let len = limit.map_or(len, |l| l.min(len));
+    let file = std::io::Read::take(file, len);
     let mut out = McapContent::default();
     let mut ending = Ending::CleanOrCut;
     let mut n = 0usize;
@@ -559,31 +696,6 @@ fn read_pass(path: &Path, whole_chunks: bool) -> Result<(McapContent, Ending), F
                 out.frames.push(Recorded { t_ns: m.log_time, iface: raw.iface, frame });
             }
             _ => out.other_messages += 1,
-        }
-    }
-    // Metadata records sit outside chunks: a second linear pass that yields chunks whole
-    // (undecompressed) and stops at the first damaged record.
-    let (mut file, len) = open()?;
-    let mut reader = mcap::sans_io::LinearReader::new_with_options(reader_options(len, false).with_emit_chunks(true));
-    while let Some(event) = reader.next_event() {
-        match event {
-            Ok(mcap::sans_io::LinearReadEvent::ReadRequest(need)) => {
-                let got = loop {
-                    match file.read(reader.insert(need)) {
-                        Err(e) if e.kind() == std::io::ErrorKind::Interrupted => continue,
-                        r => break r.map_err(io_err)?,
-                    }
-                };
-                reader.notify_read(got);
-            }
-            Ok(mcap::sans_io::LinearReadEvent::Record { opcode, data }) => {
-                if opcode == mcap::records::op::METADATA
-                    && let Ok(mcap::records::Record::Metadata(md)) = mcap::parse_record(opcode, data)
-                {
-                    out.metadata.push((md.name, md.metadata));
-                }
-            }
-            Err(_) => break,
         }
     }
     Ok((out, ending))

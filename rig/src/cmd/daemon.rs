@@ -1,0 +1,82 @@
+//! `rig run` (the controller daemon, or its config check) and `rig watch`.
+
+/// Run the controller daemon: sensor frames in, damper commands out, RigState published.
+///
+/// The config is validated with every file it names before the bus is opened; on SIGINT or
+/// SIGTERM the daemon commands fail-safe and exits. Logs go to stderr (RUST_LOG filters).
+///
+/// Example: rig run --config rig/config/vcan.toml
+#[derive(Debug, clap::Args)]
+pub struct RunArgs {
+    /// Config file (TOML; see rig/config/example.toml).
+    #[arg(long)]
+    pub config: std::path::PathBuf,
+    /// Override the config's bus spec.
+    #[arg(long)]
+    pub bus: Option<String>,
+    /// Override a config field, validated like the file: section.field=VALUE (a TOML value;
+    /// a bare word is a string), e.g. --set actuator.kind=active. Repeatable.
+    #[arg(long = "set", value_name = "KEY=VALUE", value_parser = crate::cli::parse_set)]
+    pub set: Vec<(String, toml::Value)>,
+    /// Validate the config and exit.
+    #[arg(long)]
+    pub check: bool,
+    /// Also write the end-of-run summary as JSON to this file (counts, E2E verdicts by
+    /// kind, latency and compute quantiles in µs; for scripts).
+    #[arg(long, value_name = "FILE")]
+    pub summary_json: Option<std::path::PathBuf>,
+}
+
+/// `rig run`.
+pub fn run(a: RunArgs) -> anyhow::Result<()> {
+    let RunArgs { config, bus, set, check, summary_json } = a;
+    let edits: Vec<(&str, toml::Value)> = set.iter().map(|(k, v)| (k.as_str(), v.clone())).collect();
+    let mut cfg = crate::daemon::config::DaemonConfig::load_with(&config, &edits)?;
+    if let Some(b) = bus {
+        dbc::transport::parse_spec(&b).map_err(|r| anyhow::anyhow!("--bus {b}: {r}"))?;
+        cfg.bus = b;
+    }
+    if check {
+        println!(
+            "{}: valid ({} on {}, {} Hz, {} actuator)",
+            config.display(),
+            cfg.law.bus_kind().name(),
+            cfg.bus,
+            cfg.rate_hz,
+            cfg.actuator.setting().name()
+        );
+        return Ok(());
+    }
+    let summary = super::block_on(crate::daemon::serve(&cfg))?;
+    eprint!("{summary}");
+    if let Some(path) = summary_json {
+        crate::cli::write_json(&path, &summary)?;
+    }
+    Ok(())
+}
+
+/// Watch the daemon's RigState stream: mode, faults, currents and latency, twice a second.
+///
+/// Example: rig watch --for 10
+#[derive(Debug, clap::Args)]
+pub struct WatchArgs {
+    /// iceoryx2 service.
+    #[arg(long, default_value = crate::state::STATE_SERVICE)]
+    pub service: String,
+    /// Stop after this many seconds (default: until SIGINT).
+    #[arg(long = "for")]
+    pub duration_s: Option<f64>,
+    /// Print every sample as one line instead of a summary twice a second.
+    #[arg(long)]
+    pub every: bool,
+    /// Testing: sleep this long per sample received (a slow subscriber).
+    #[arg(long, hide = true, default_value_t = 0)]
+    pub slow_us: u64,
+}
+
+/// `rig watch`.
+pub fn watch(a: WatchArgs) -> anyhow::Result<()> {
+    let WatchArgs { service, duration_s, every, slow_us } = a;
+    let d = duration_s.map(|d| crate::cli::secs_in("--for", d, 0.0)).transpose()?;
+    crate::watch::run(&service, d.map(|d| d.as_secs_f64()), every, slow_us)
+}

@@ -1,0 +1,229 @@
+//! `rig sim` and `rig report`: the ride-comfort study.
+
+/// The ride-comfort study in one command: emulator and controller in one process over the
+/// in-process bus (the same encoded frames as on vcan), lockstep, one run per controller on
+/// the same track seed; an MCAP per run, a report (Markdown, SVG, JSON), and the table.
+///
+/// Example: rig sim --duration 120 --track high --controllers passive,nonfragile_hinf
+#[derive(Debug, clap::Args)]
+pub struct SimArgs {
+    /// Controllers, comma-separated.
+    #[arg(long, default_value = "passive,skyhook_on_off,skyhook_continuous,hinf,nonfragile_hinf", value_delimiter = ',', value_parser = crate::sim::parse_controller)]
+    pub controllers: Vec<crate::daemon::config::ControllerChoice>,
+    /// Speed, km/h (default: the vehicle file's, 300).
+    #[arg(long)]
+    pub speed: Option<f64>,
+    /// Track: low, high (German low/high interference), straight, step:AMP_M@AT_M,
+    /// bump:AMP_M,LEN_M@AT_M, sine:AMP_M,WAVELENGTH_M.
+    #[arg(long, default_value = "low")]
+    pub track: String,
+    /// Simulated seconds per run.
+    #[arg(long, default_value_t = 60.0)]
+    pub duration: f64,
+    /// Track seed (the same for every run).
+    #[arg(long, default_value_t = 1)]
+    pub seed: u64,
+    /// Gain perturbation of the H-inf laws: a number d for K(1 + d), or class:N for N runs per
+    /// law with dK = H F E, F drawn in the unit ball (seeds 1..N; the nonfragile files'
+    /// class), reported as fractions broken and improvement kept (fragility.md, report.json).
+    #[arg(long)]
+    pub perturb: Option<String>,
+    /// Daemon config the runs start from.
+    /// Relative to the working directory; its control.gains_yaw's folder holds the gain files.
+    #[arg(long, default_value = "rig/config/default.toml")]
+    pub config: std::path::PathBuf,
+    /// Vehicle file (default: plant-emulator/vehicles/default.toml).
+    #[arg(long)]
+    pub vehicle: Option<std::path::PathBuf>,
+    /// Output folder: one MCAP per run, report.md, report.json, SVGs.
+    #[arg(long, default_value = "sim-out")]
+    pub out: std::path::PathBuf,
+    /// Lateral actuator: semi-active (MR dampers), active (force actuators beside the passive
+    /// dampers, with the vehicle file's lag and limits) or ideal (force as commanded).
+    #[arg(long, default_value = "semi-active", value_parser = parse_actuator)]
+    pub actuator: plant_emulator::vehicle::ActuatorKind,
+    /// Gain-file folder (default: the config's for semi-active, its sibling `active` for
+    /// force actuators).
+    #[arg(long)]
+    pub gains: Option<std::path::PathBuf>,
+    /// Car body: full (the 17-DOF vehicle) or design-models (the paper's yaw and
+    /// lateral/roll models driven by the bogie motion of the 17-DOF vehicle on the same
+    /// track; needs a force actuator).
+    #[arg(long, default_value = "full", value_parser = parse_plant)]
+    pub plant: plant_emulator::BodyModel,
+    /// Also run the paper's Table 1 conditions: passive against conventional H-inf yaw +
+    /// nonfragile lateral in four settings (ideal force on the design models, ideal and
+    /// active on the 17-DOF vehicle, MR damper), the paper's values beside ours.
+    #[arg(long)]
+    pub paper_conditions: bool,
+}
+
+/// `rig sim`.
+pub fn sim(a: SimArgs) -> anyhow::Result<()> {
+    let SimArgs {
+        controllers,
+        speed,
+        track,
+        duration,
+        seed,
+        perturb,
+        config,
+        vehicle,
+        out,
+        actuator,
+        gains,
+        plant,
+        paper_conditions,
+    } = a;
+    let perturbation = perturb.as_deref().map(crate::cli::parse_perturbation).transpose()?;
+    let o = crate::sim::SimOptions {
+        config: config.clone(),
+        controllers,
+        vehicle,
+        speed_kmh: speed,
+        track,
+        duration_s: duration,
+        seed,
+        out: out.clone(),
+        perturbation,
+        actuator,
+        gains: gains.clone(),
+        body: plant,
+    };
+    o.validate()?;
+    let ticks = (o.duration_s * 1000.0) as u64;
+    let bar = indicatif::ProgressBar::new(ticks * o.controllers.len() as u64);
+    bar.set_style(
+        indicatif::ProgressStyle::with_template("{msg:<20} [{bar:40}] {percent:>3}% {elapsed_precise} eta {eta}")
+            .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar())
+            .progress_chars("=> "),
+    );
+    let names: Vec<&str> = o.controllers.iter().map(|c| crate::sim::controller_name(*c)).collect();
+    let t0 = std::time::Instant::now();
+    let runs = crate::sim::run(&o, |run, cycle| {
+        bar.set_message(names[run]);
+        bar.set_position(run as u64 * ticks + cycle.min(ticks));
+    })?;
+    bar.finish_and_clear();
+    let sim_s = t0.elapsed().as_secs_f64();
+    for r in &runs {
+        anyhow::ensure!(
+            r.emulator.commands_rejected == 0,
+            "{}: {}",
+            crate::sim::controller_name(r.controller),
+            r.emulator
+        );
+    }
+    let files: Vec<_> = runs.iter().map(|r| r.mcap.clone()).collect();
+    let gain_dir = match gains {
+        Some(g) => g,
+        None => crate::sim::gain_dir_for(&config, actuator)?,
+    };
+    let delta = match perturbation {
+        Some(crate::sim::Perturbation::Scale(d)) => d,
+        _ => 0.2,
+    };
+    let mut loaded = crate::report::build(&files, &gain_dir, delta)?;
+    if let Some(crate::sim::Perturbation::ClassDraws(n)) = perturbation {
+        let bar = indicatif::ProgressBar::new(0);
+        bar.set_style(
+            indicatif::ProgressStyle::with_template("fragility, {pos}/{len} runs [{bar:40}] eta {eta}")
+                .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar())
+                .progress_chars("=> "),
+        );
+        let study = crate::fragility::run(&o, n, |done, total| {
+            bar.set_length(total);
+            bar.set_position(done);
+        })?;
+        bar.finish_and_clear();
+        loaded.report.fragility = Some(study);
+    }
+    if paper_conditions {
+        loaded.report.paper_conditions = Some(crate::paper::run(&o)?);
+    }
+    crate::report::write(&loaded, &out, &rerun_command())?;
+    println!("{}", crate::report::table(&loaded.report));
+    if let Some(t) = &loaded.report.paper_conditions {
+        println!("\nPaper conditions (Table 1):\n\n{}", crate::paper::table(t));
+    }
+    if let Some(f) = &loaded.report.fragility {
+        println!("\nFragility in the closed loop:\n\n{}", crate::fragility::table(f));
+    }
+    println!(
+        "{} runs of {} s simulated in {:.1} s wall; report: {}, figures: {}",
+        runs.len(),
+        o.duration_s,
+        sim_s,
+        out.join("report.md").display(),
+        out.join("report.json").display()
+    );
+    let mut unstable = Vec::new();
+    for r in &runs {
+        let name = crate::sim::controller_name(r.controller);
+        if r.stability.unstable() {
+            println!("{name}:");
+            for line in r.stability.to_string().lines() {
+                println!("  {line}");
+            }
+            unstable.push(name);
+        }
+    }
+    if !unstable.is_empty() {
+        return Err(UnstableRunning(unstable.join(", ")).into());
+    }
+    Ok(())
+}
+
+/// Ride-comfort report of `rig sim` runs: per run and motion maxima, r.m.s., Sperling,
+/// EN 12299, spectra, wavelet packets, distribution; changes against passive; poles and
+/// zeros with and without gain perturbation.
+///
+/// Example: rig report sim-out/*.mcap --out sim-out
+#[derive(Debug, clap::Args)]
+pub struct ReportArgs {
+    /// Runs (MCAP files written by rig sim).
+    #[arg(required = true)]
+    pub files: Vec<std::path::PathBuf>,
+    /// Output folder.
+    #[arg(long, default_value = "report")]
+    pub out: std::path::PathBuf,
+    /// Gain scale of the perturbed pole/zero tables: K(1 + delta).
+    #[arg(long, default_value_t = 0.2)]
+    pub delta: f64,
+    /// Folder of the gain files the runs used (relative to the working directory).
+    #[arg(long, default_value = "gains/default")]
+    pub gains: std::path::PathBuf,
+}
+
+/// `rig report`.
+pub fn report(a: ReportArgs) -> anyhow::Result<()> {
+    let ReportArgs { files, out, delta, gains } = a;
+    let loaded = crate::report::build(&files, &gains, delta)?;
+    crate::report::write(&loaded, &out, &rerun_command())?;
+    println!("{}", crate::report::table(&loaded.report));
+    println!("report: {}", out.join("report.md").display());
+    Ok(())
+}
+
+/// `rig sim`: runs whose vehicle hunted (EN 14363 criteria or sustained flange contact).
+#[derive(Debug, thiserror::Error)]
+#[error("unstable running in the runs of {0} (report written; see the running-stability lines above)")]
+pub struct UnstableRunning(pub String);
+
+fn parse_plant(s: &str) -> Result<plant_emulator::BodyModel, String> {
+    match s {
+        "full" | "17-dof" => Ok(plant_emulator::BodyModel::Full),
+        "design-models" | "design_models" => Ok(plant_emulator::BodyModel::DesignModels),
+        _ => Err(format!("unknown plant {s:?} (full or design-models)")),
+    }
+}
+
+fn parse_actuator(s: &str) -> Result<plant_emulator::vehicle::ActuatorKind, String> {
+    plant_emulator::vehicle::ActuatorKind::parse(s)
+        .ok_or_else(|| format!("unknown actuator {s:?} (semi-active, active or ideal)"))
+}
+
+/// The command that reproduces this report, for its header.
+fn rerun_command() -> String {
+    format!("cargo run --release -p rig -- {}", std::env::args().skip(1).collect::<Vec<_>>().join(" "))
+}
