@@ -206,3 +206,30 @@ fn keep_without_rotation_is_refused() {
     assert!(err.contains("--keep needs --rotate-mb or --rotate-s"), "{err}");
     assert_eq!(err.trim().lines().count(), 1, "{err}");
 }
+
+/// A state stamped earlier than the one before it (a timeout cycle stamps its start; a sensor
+/// frame taken after it carries its earlier kernel stamp) keeps its own time, but its log time
+/// is held at the last one: readers that sort by log time keep the cycles in order.
+#[test]
+fn log_times_never_decrease_though_sensor_stamps_may() {
+    let service = format!("railrig/test/logorder/{}", std::process::id());
+    let out = dir().join("order.mcap");
+    let (mut child, _err) = logger(&service, &out, &[]);
+    let mut p = StatePublisher::new(&service).unwrap();
+    let t0 = dbc::monotonic_ns();
+    // Cycle 2 is stamped 5 ms before cycle 1.
+    for (cycle, t) in [(0u64, t0), (1, t0 + 10_000_000), (2, t0 + 5_000_000), (3, t0 + 20_000_000)] {
+        p.publish(&RigState { cycle, t_sensor_ns: t, ..Default::default() });
+    }
+    std::thread::sleep(Duration::from_millis(200));
+    let pid = child.id().to_string();
+    assert!(Command::new("kill").args(["-INT", &pid]).status().unwrap().success());
+    assert!(child.wait().unwrap().success());
+    let c = mcapfile::read(&out).unwrap();
+    let cycles: Vec<u64> = c.states.iter().map(|(_, s)| s.cycle).collect();
+    assert_eq!(cycles, [0, 1, 2, 3]);
+    let log: Vec<u64> = c.states.iter().map(|(t, _)| *t).collect();
+    assert!(log.windows(2).all(|w| w[0] <= w[1]), "{log:?}");
+    assert_eq!(log[2], log[1], "the earlier stamp is held at the one before it");
+    assert_eq!(c.states[2].1.t_sensor_ns, t0 + 5_000_000, "the state keeps its own time");
+}

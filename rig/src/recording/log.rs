@@ -102,12 +102,14 @@ pub fn run(o: &LogOptions<'_>) -> anyhow::Result<LogSummary> {
         summary.removed += rotation::prune(o.out, keep) as u64;
     }
     let offset = super::wall_offset_ns();
+    // The log time never decreases (readers sort by it; issue 16's rule for recordings).
+    let mut last_log_ns = 0u64;
     let start = Instant::now();
     let mut written = 0u64;
     tracing::info!(out = %file.path.display(), service = o.service, "rig log started");
     let cap = o.max_states.unwrap_or(u64::MAX);
     while written < cap && !stop.is_set() && o.duration.is_none_or(|d| start.elapsed() < d) {
-        let got = take(&mut sub, &mut file.out, offset, &mut written, cap)?;
+        let got = take(&mut sub, &mut file.out, offset, &mut written, cap, &mut last_log_ns)?;
         file.out.flush_every(dbc::monotonic_ns(), 1_000_000_000)?;
         if o.rotate_bytes.is_some_and(|b| file.out.bytes() >= b)
             || o.rotate_every.is_some_and(|d| file.opened.elapsed() >= d)
@@ -127,7 +129,7 @@ pub fn run(o: &LogOptions<'_>) -> anyhow::Result<LogSummary> {
     // file (the daemon's last states, taken even after its process is gone). At most one
     // buffer's worth, so a daemon still publishing cannot keep the logger from finishing.
     let queued = written.saturating_add(crate::publish::SUBSCRIBER_BUFFER as u64);
-    take(&mut sub, &mut file.out, offset, &mut written, cap.min(queued))?;
+    take(&mut sub, &mut file.out, offset, &mut written, cap.min(queued), &mut last_log_ns)?;
     finish(file, &sub, written)?;
     let (_, missed, restarts) = sub.counts();
     Ok(LogSummary { written, missed, restarts, ..summary })
@@ -163,18 +165,26 @@ fn finish(f: OpenFile, sub: &StateSubscriber, written: u64) -> anyhow::Result<()
 }
 
 /// Writes queued states until the queue is empty or `written` reaches `cap`; returns how many.
+///
+/// A state's log time is its sensor time on the wall clock, held at the last one written if it
+/// is earlier: a timeout cycle is stamped when it starts, and a sensor frame that reached the
+/// socket just before it but was taken after it carries the earlier kernel stamp (seen in the
+/// vcan suite under load: cycles 8936/8937 swapped by a reader's log-time order). The state
+/// itself keeps its own times.
 fn take(
     sub: &mut StateSubscriber,
     out: &mut McapOut,
     offset: i128,
     written: &mut u64,
     cap: u64,
+    last_log_ns: &mut u64,
 ) -> anyhow::Result<u64> {
     let first = *written;
     while *written < cap
         && let Some(s) = sub.try_next()?
     {
-        out.state(super::to_wall(s.t_sensor_ns, offset), &s)?;
+        *last_log_ns = super::to_wall(s.t_sensor_ns, offset).max(*last_log_ns);
+        out.state(*last_log_ns, &s)?;
         *written += 1;
     }
     Ok(*written - first)
