@@ -15,6 +15,7 @@ emu=$!
 active() { grep -c 'to="Active"' "$RESULTS/ld-daemon.txt" || true; }
 wait_for 120 sh -c "grep -q 'to=\"Active\"' '$RESULTS/ld-daemon.txt'" || { echo "never Active"; cat "$RESULTS/ld-daemon.txt"; exit 1; }
 n_active=$(active)
+# A 2 s outage (the sleep is its length, not a wait for something).
 ip link set vcan0 down; sleep 2; ip link set vcan0 up
 t_up=$SECONDS
 wait_for 120 sh -c "[ \$(grep -c 'to=\"Active\"' '$RESULTS/ld-daemon.txt') -gt $n_active ]" || {
