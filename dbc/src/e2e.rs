@@ -188,24 +188,19 @@ impl E2eRx {
     /// `timeout_ns`: silence after which the next frame counts as [`E2eStatus::Late`]. A counter
     /// jump of up to 7 is read as lost frames; larger jumps (8..15, i.e. backwards) as out of order.
     pub fn new(spec: &'static MessageSpec, timeout_ns: u64) -> Option<Self> {
-        Some(Self {
-            spec,
-            layout: spec.e2e?,
-            timeout_ns,
-            max_lost: 7,
-            last_counter: None,
-            last_ok_ns: None,
-            resync_candidate: None,
-            counters: E2eCounters::default(),
-        })
+        Some(Self::with_layout(spec, spec.e2e?, timeout_ns))
     }
 
     /// A receiver for a generated message type (protected by construction, as
     /// [`E2eTx::for_message`]).
     pub fn for_message<M: TypedMessage>(timeout_ns: u64) -> Self {
+        Self::with_layout(M::spec(), M::E2E, timeout_ns)
+    }
+
+    fn with_layout(spec: &'static MessageSpec, layout: E2eLayout, timeout_ns: u64) -> Self {
         Self {
-            spec: M::spec(),
-            layout: M::E2E,
+            spec,
+            layout,
             timeout_ns,
             max_lost: 7,
             last_counter: None,
