@@ -30,8 +30,7 @@ pub struct RunArgs {
 /// `rig run`.
 pub fn run(a: RunArgs) -> anyhow::Result<()> {
     let RunArgs { config, bus, set, check, summary_json } = a;
-    let edits: Vec<(&str, toml::Value)> = set.iter().map(|(k, v)| (k.as_str(), v.clone())).collect();
-    let mut cfg = crate::daemon::config::DaemonConfig::load_with(&config, &edits)?;
+    let mut cfg = crate::daemon::config::DaemonConfig::load_with(&config, &set)?;
     if let Some(b) = bus {
         dbc::transport::parse_spec(&b).map_err(|r| anyhow::anyhow!("--bus {b}: {r}"))?;
         cfg.bus = b;

@@ -378,11 +378,12 @@ impl DaemonConfig {
     /// Reads a config file, overrides fields (`("section.field", value)`, sections created as
     /// needed) and validates the result: how `rig sim` and the tests derive their runs from one
     /// base file without a copy of it.
-    pub fn load_with(path: &Path, edits: &[(&str, toml::Value)]) -> Result<Self, ConfigError> {
+    pub fn load_with<K: AsRef<str>>(path: &Path, edits: &[(K, toml::Value)]) -> Result<Self, ConfigError> {
         let parse = |message: String| ConfigError::Parse { path: path.into(), message };
         let text = std::fs::read_to_string(path).map_err(|error| ConfigError::Read { path: path.into(), error })?;
         let mut t: toml::Table = toml::from_str(&text).map_err(|e| parse(e.to_string()))?;
         for (key, v) in edits {
+            let key = key.as_ref();
             let Some((sec, field)) = key.split_once('.') else {
                 return Err(parse(format!("override {key}: not section.field")));
             };

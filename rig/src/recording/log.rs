@@ -69,9 +69,8 @@ struct OpenFile {
 /// Runs until SIGINT/SIGTERM, the duration or the count.
 pub fn run(o: &LogOptions<'_>) -> anyhow::Result<LogSummary> {
     let stop = dbc::shutdown::stop_flag()?;
-    let edits: Vec<(&str, toml::Value)> = o.set.iter().map(|(k, v)| (k.as_str(), v.clone())).collect();
     let cfg =
-        o.config.map(|c| crate::daemon::config::DaemonConfig::load_with(c, &edits).map(|cfg| (c, cfg))).transpose()?;
+        o.config.map(|c| crate::daemon::config::DaemonConfig::load_with(c, o.set).map(|cfg| (c, cfg))).transpose()?;
     // The daemon this logger is for publishes where its config says: follow it unless told.
     let service = o
         .service

@@ -551,11 +551,14 @@ fn scan(path: &Path) -> Result<Scanned, FileError> {
 /// The byte offset of the first uncompressed chunk with a record that does not fit in what its
 /// header says is left of it, and why; `None` if there is none before the file ends. Reads
 /// record headers only (opcode, length), seeking over bodies.
-fn first_overrun_chunk(
-    mut f: impl std::io::Read + std::io::Seek,
-    file_len: u64,
-) -> std::io::Result<Option<(u64, String)>> {
-    use std::io::SeekFrom;
+fn first_overrun_chunk(mut f: std::io::BufReader<File>, file_len: u64) -> std::io::Result<Option<(u64, String)>> {
+    use std::io::Seek as _;
+    // To `to` (at most the file's length) within the read buffer when it is near: a seek
+    // through `BufReader::seek` would drop the buffer at every record.
+    fn goto(f: &mut std::io::BufReader<File>, to: u64) -> std::io::Result<()> {
+        let at = f.stream_position()?;
+        f.seek_relative(to as i64 - at as i64)
+    }
     // Fills `buf`, or says the file ended first (a cut file ends the walk, it is no error).
     fn fill(f: &mut impl std::io::Read, buf: &mut [u8]) -> std::io::Result<bool> {
         match f.read_exact(buf) {
@@ -572,7 +575,7 @@ fn first_overrun_chunk(
     let mut offset = mcap::MAGIC.len() as u64;
     let mut head = [0u8; 9];
     while offset < file_len {
-        f.seek(SeekFrom::Start(offset))?;
+        goto(&mut f, offset)?;
         if !fill(&mut f, &mut head)? {
             return Ok(None);
         }
@@ -610,7 +613,7 @@ fn first_overrun_chunk(
                     if at >= file_len {
                         return Ok(None);
                     }
-                    f.seek(SeekFrom::Start(at))?;
+                    goto(&mut f, at)?;
                     left -= 9 + n;
                     k += 1;
                 }
