@@ -511,6 +511,7 @@ pub fn fragility(
     let mut rng = Rng(seed | 1);
     let (k, q) = (H.ncols(), E.nrows());
     let figures = |F: &DMatrix<f64>| loop_figures(model, &(K + H * F * E));
+    let abscissa = |F: &DMatrix<f64>| spectral_abscissa(&model.closed_loop(&(K + H * F * E)).0);
     let mut stable = 0usize;
     let mut worst_norm = 0.0f64;
     let mut scored: Vec<(f64, DMatrix<f64>)> = Vec::with_capacity(samples);
@@ -529,21 +530,23 @@ pub fn fragility(
     // and the boundary holds every extreme point of the ball).
     for (_, start) in scored.iter().take(5) {
         let mut F = start / start.norm().max(1e-300);
-        let mut cur = figures(&F).max_real;
+        let mut cur = abscissa(&F);
         let mut step = 0.5;
         while step > 1e-6 {
             let mut moved = false;
             for _ in 0..8 {
                 let trial = &F + DMatrix::from_fn(k, q, |_, _| rng.normal()) * step;
                 let trial = &trial / trial.norm();
-                let f = figures(&trial);
-                if f.max_real > cur {
-                    cur = f.max_real;
-                    F = trial;
-                    moved = true;
-                    if let Some(h) = f.hinf {
+                // The search climbs on the poles alone; the norm (a Hamiltonian iteration, most
+                // of the cost) only for the points it keeps.
+                let max_real = abscissa(&trial);
+                if max_real > cur {
+                    cur = max_real;
+                    if let Some(h) = figures(&trial).hinf {
                         worst_norm = worst_norm.max(h);
                     }
+                    F = trial;
+                    moved = true;
                 }
             }
             if !moved {

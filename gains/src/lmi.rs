@@ -474,6 +474,7 @@ pub fn solve(p: &ScaledProblem, objective: Objective, margin: f64) -> SolveOutco
         equilibrate_enable: false,
         ..Default::default()
     };
+    blas_single_threaded();
     let mut solver = match DefaultSolver::new(&pmat, &q, &a, &rows_b, &cones, settings) {
         Ok(s) => s,
         Err(_) => {
@@ -528,4 +529,21 @@ mod tests {
         let out = solve(&p, Objective::MinGamma, 1e-8);
         assert!(!matches!(out.status, SolverStatus::Solved | SolverStatus::AlmostSolved), "{:?}", out.status);
     }
+}
+
+unsafe extern "C" {
+    /// OpenBLAS's own thread count setter (libopenblas, linked by `build.rs`).
+    fn openblas_set_num_threads(num_threads: std::ffi::c_int);
+}
+
+/// One BLAS thread for every solve. The SDP blocks here are a few dozen rows: OpenBLAS's worker
+/// threads cost more than they gain, and they spin, so two designs at once (tests, a study) on a
+/// 2-core machine took twice as long as one after the other (`gains` test `comfort`: 26.6 s wall
+/// with two test threads against 13.0 s with one BLAS thread). A fixed thread count also keeps
+/// the summation order, so a design is the same whatever the machine's core count.
+fn blas_single_threaded() {
+    static ONCE: std::sync::Once = std::sync::Once::new();
+    // SAFETY: `openblas_set_num_threads` takes a plain int and only sets OpenBLAS's thread count;
+    // it may be called at any time, and is called once.
+    ONCE.call_once(|| unsafe { openblas_set_num_threads(1) });
 }

@@ -95,9 +95,19 @@ fn the_unweighted_acceleration_output_is_the_acceleration_times_its_weight() {
 /// nominal gains and for the nonfragile design under samples of its class.
 #[test]
 fn a_scheduled_design_holds_its_bound_across_theta() {
+    scheduled_design_holds_its_bound(ControllerKind::HInf);
+}
+
+#[test]
+fn a_scheduled_nonfragile_design_holds_its_bound_across_theta_and_class() {
+    scheduled_design_holds_its_bound(ControllerKind::NonfragileHInf);
+}
+
+/// One kind per test, so the two designs (the slowest in this file) run side by side.
+fn scheduled_design_holds_its_bound(kind: ControllerKind) {
     let m = base(Subsystem::Lateral, 1e-4).shaped(shaping(ComfortWeighting::Sperling)).unwrap();
     let settings = SynthesisSettings { lpv_rho_high: Some(2e-3), ..Default::default() };
-    for kind in [ControllerKind::HInf, ControllerKind::NonfragileHInf] {
+    {
         let class = PerturbationClass::scaled_ball(&m, 50.0);
         let d = design(&m, kind, Some(&class), settings).unwrap();
         let (k1, k2) = (d.K.clone(), d.K_high.clone().unwrap());
