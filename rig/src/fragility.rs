@@ -103,8 +103,8 @@ impl StateSink for Faults {
         // The shutdown cycle is the loop ending, not the law.
         self.bits |= s.faults & !fault::SHUTDOWN;
     }
-    fn counts(&self) -> (u64, u64) {
-        (0, 0)
+    fn counts(&self) -> crate::publish::PublishCounts {
+        crate::publish::PublishCounts::default()
     }
 }
 

@@ -49,31 +49,17 @@ fn main() -> ExitCode {
                 .unwrap_or_else(|_| tracing_subscriber::EnvFilter::new(default_filter)),
         )
         .init();
-    match dispatch(cli.command) {
-        Ok(()) => ExitCode::SUCCESS,
-        // `rig decode f | head`: the reader went away; stop quietly, as cat and grep do.
-        Err(e)
-            if e.chain().any(|c| {
-                c.downcast_ref::<std::io::Error>().is_some_and(|io| io.kind() == std::io::ErrorKind::BrokenPipe)
-            }) =>
-        {
-            ExitCode::SUCCESS
-        }
-        #[cfg(feature = "study")]
-        Err(e) if e.is::<cmd::study::UnstableRunning>() => {
-            eprintln!("rig: {e}");
-            ExitCode::from(plant_emulator::hunting::EXIT_UNSTABLE)
-        }
-        Err(e) => {
-            eprintln!("rig: error: {e:#}");
-            // Bad input (config, gain file, damper table) is exit 2, everything else 1.
-            if e.downcast_ref::<rig::daemon::config::ConfigError>().is_some() {
-                ExitCode::from(2)
-            } else {
-                ExitCode::FAILURE
-            }
+    let Err(e) = dispatch(cli.command) else { return ExitCode::SUCCESS };
+    let failure = cmd::failure::Failure::of(&e);
+    match failure {
+        cmd::failure::Failure::BrokenPipe => {}
+        // Its figures are printed; the line says which runs hunted.
+        cmd::failure::Failure::UnstableRunning => eprintln!("rig: {}", cmd::failure::one_line(&e)),
+        cmd::failure::Failure::BadInput | cmd::failure::Failure::Other => {
+            eprintln!("rig: error: {}", cmd::failure::one_line(&e))
         }
     }
+    ExitCode::from(failure.exit_code())
 }
 
 fn dispatch(c: Command) -> anyhow::Result<()> {

@@ -7,9 +7,12 @@
 //! and count it. Backpressure is set to `DiscardData` as well, so no setting can make the
 //! publisher retry.
 
-use iceoryx2::port::publisher::Publisher;
-use iceoryx2::port::subscriber::Subscriber;
+use iceoryx2::node::NodeCreationFailure;
+use iceoryx2::port::ReceiveError;
+use iceoryx2::port::publisher::{Publisher, PublisherCreateError};
+use iceoryx2::port::subscriber::{Subscriber, SubscriberCreateError};
 use iceoryx2::prelude::*;
+use iceoryx2::service::builder::publish_subscribe::PublishSubscribeOpenOrCreateError;
 
 use crate::state::RigState;
 
@@ -19,14 +22,96 @@ pub const SUBSCRIBER_BUFFER: usize = 4096;
 /// Subscribers at once (logger, `rig watch`, a spare).
 pub const MAX_SUBSCRIBERS: usize = 4;
 
-/// Why the service could not be set up.
+/// Why the service could not be set up or read, with iceoryx2's own error as the source.
 #[derive(Debug, thiserror::Error)]
-#[error("iceoryx2 service {service}: {message}")]
-pub struct PublishError {
-    /// Service name.
-    pub service: String,
-    /// What failed.
-    pub message: String,
+pub enum PublishError {
+    /// The service name is not a valid iceoryx2 name.
+    #[error("iceoryx2 service {service}: invalid service name")]
+    ServiceName {
+        /// Service name.
+        service: String,
+        /// iceoryx2's reason.
+        #[source]
+        source: iceoryx2::service::service_name::ServiceNameError,
+    },
+    /// The node name is not a valid iceoryx2 name.
+    #[error("iceoryx2 service {service}: invalid node name {node}")]
+    NodeName {
+        /// Service name.
+        service: String,
+        /// Node name.
+        node: String,
+        /// iceoryx2's reason.
+        #[source]
+        source: SemanticStringError,
+    },
+    /// The node (this process's iceoryx2 presence) could not be created.
+    #[error("iceoryx2 service {service}: node {node} not created")]
+    Node {
+        /// Service name.
+        service: String,
+        /// Node name.
+        node: String,
+        /// iceoryx2's reason.
+        #[source]
+        source: NodeCreationFailure,
+    },
+    /// The service could not be opened or created (e.g. another one of that name with other
+    /// settings).
+    #[error("iceoryx2 service {service}: not opened or created")]
+    OpenOrCreate {
+        /// Service name.
+        service: String,
+        /// iceoryx2's reason.
+        #[source]
+        source: PublishSubscribeOpenOrCreateError,
+    },
+    /// No publisher port on the service.
+    #[error("iceoryx2 service {service}: publisher not created")]
+    Publisher {
+        /// Service name.
+        service: String,
+        /// iceoryx2's reason.
+        #[source]
+        source: PublisherCreateError,
+    },
+    /// No subscriber port on the service.
+    #[error("iceoryx2 service {service}: subscriber not created")]
+    Subscriber {
+        /// Service name.
+        service: String,
+        /// iceoryx2's reason.
+        #[source]
+        source: SubscriberCreateError,
+    },
+    /// A subscriber's receive failed.
+    #[error("iceoryx2 service {service}: receive failed")]
+    Receive {
+        /// Service name.
+        service: String,
+        /// iceoryx2's reason.
+        #[source]
+        source: ReceiveError,
+    },
+}
+
+/// What a publisher did with the states it was given.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub struct PublishCounts {
+    /// Samples sent.
+    pub published: u64,
+    /// No sample could be loaned from the shared-memory segment (all loaned, or the segment
+    /// gone): the state was dropped before it was written.
+    pub loan_failed: u64,
+    /// Written but not delivered (e.g. the connection to a subscriber broke).
+    pub send_failed: u64,
+}
+
+impl PublishCounts {
+    /// Samples not published, for either reason.
+    pub fn failed(&self) -> u64 {
+        self.loan_failed + self.send_failed
+    }
 }
 
 type Service = iceoryx2::service::port_factory::publish_subscribe::PortFactory<ipc::Service, RigState, ()>;
@@ -38,14 +123,18 @@ pub fn quiet_iceoryx() {
 
 fn node_and_service(name: &str, node_name: &str) -> Result<(Node<ipc::Service>, Service), PublishError> {
     quiet_iceoryx();
-    let err = |m: String| PublishError { service: name.to_string(), message: m };
-    let service_name = ServiceName::new(name).map_err(|e| err(format!("invalid name: {e:?}")))?;
+    let service_name =
+        ServiceName::new(name).map_err(|source| PublishError::ServiceName { service: name.to_string(), source })?;
     let node = NodeBuilder::new()
-        .name(&NodeName::new(node_name).map_err(|e| err(format!("{e:?}")))?)
+        .name(&NodeName::new(node_name).map_err(|source| PublishError::NodeName {
+            service: name.to_string(),
+            node: node_name.to_string(),
+            source,
+        })?)
         // The daemon handles SIGINT/SIGTERM itself (fail-safe command before exit).
         .signal_handling_mode(SignalHandlingMode::Disabled)
         .create::<ipc::Service>()
-        .map_err(|e| err(format!("node: {e:?}")))?;
+        .map_err(|source| PublishError::Node { service: name.to_string(), node: node_name.to_string(), source })?;
     let service = node
         .service_builder(&service_name)
         .publish_subscribe::<RigState>()
@@ -55,7 +144,7 @@ fn node_and_service(name: &str, node_name: &str) -> Result<(Node<ipc::Service>, 
         .max_subscribers(MAX_SUBSCRIBERS)
         .max_publishers(2)
         .open_or_create()
-        .map_err(|e| err(format!("open or create: {e:?}")))?;
+        .map_err(|source| PublishError::OpenOrCreate { service: name.to_string(), source })?;
     Ok((node, service))
 }
 
@@ -63,8 +152,8 @@ fn node_and_service(name: &str, node_name: &str) -> Result<(Node<ipc::Service>, 
 pub trait StateSink {
     /// Publishes one cycle. Never blocks; a failure is counted, not returned.
     fn publish(&mut self, state: &RigState);
-    /// (published, failed) so far.
-    fn counts(&self) -> (u64, u64);
+    /// What became of the states so far.
+    fn counts(&self) -> PublishCounts;
 }
 
 /// No publication (publishing disabled).
@@ -73,8 +162,8 @@ pub struct NoSink;
 
 impl StateSink for NoSink {
     fn publish(&mut self, _: &RigState) {}
-    fn counts(&self) -> (u64, u64) {
-        (0, 0)
+    fn counts(&self) -> PublishCounts {
+        PublishCounts::default()
     }
 }
 
@@ -83,8 +172,7 @@ pub struct StatePublisher {
     _node: Node<ipc::Service>,
     _service: Service,
     publisher: Publisher<ipc::Service, RigState, ()>,
-    published: u64,
-    failed: u64,
+    counts: PublishCounts,
 }
 
 impl StatePublisher {
@@ -96,8 +184,8 @@ impl StatePublisher {
             .max_loaned_samples(2)
             .backpressure_strategy(BackpressureStrategy::DiscardData)
             .create()
-            .map_err(|e| PublishError { service: service.into(), message: format!("publisher: {e:?}") })?;
-        Ok(Self { _node: node, _service: svc, publisher, published: 0, failed: 0 })
+            .map_err(|source| PublishError::Publisher { service: service.into(), source })?;
+        Ok(Self { _node: node, _service: svc, publisher, counts: PublishCounts::default() })
     }
 }
 
@@ -107,19 +195,20 @@ impl StateSink for StatePublisher {
         // beyond the one write, no allocation.
         match self.publisher.loan_uninit() {
             Ok(sample) => match sample.write_payload(*state).send() {
-                Ok(_) => self.published += 1,
-                Err(_) => self.failed += 1,
+                Ok(_) => self.counts.published += 1,
+                Err(_) => self.counts.send_failed += 1,
             },
-            Err(_) => self.failed += 1,
+            Err(_) => self.counts.loan_failed += 1,
         }
     }
-    fn counts(&self) -> (u64, u64) {
-        (self.published, self.failed)
+    fn counts(&self) -> PublishCounts {
+        self.counts
     }
 }
 
 /// A subscriber that counts what it missed (gaps in the cycle number).
 pub struct StateSubscriber {
+    service: String,
     _node: Node<ipc::Service>,
     _service: Service,
     subscriber: Subscriber<ipc::Service, RigState, ()>,
@@ -137,8 +226,17 @@ impl StateSubscriber {
             .subscriber_builder()
             .buffer_size(SUBSCRIBER_BUFFER)
             .create()
-            .map_err(|e| PublishError { service: service.into(), message: format!("subscriber: {e:?}") })?;
-        Ok(Self { _node: node, _service: svc, subscriber, last_cycle: None, received: 0, missed: 0, restarts: 0 })
+            .map_err(|source| PublishError::Subscriber { service: service.into(), source })?;
+        Ok(Self {
+            service: service.into(),
+            _node: node,
+            _service: svc,
+            subscriber,
+            last_cycle: None,
+            received: 0,
+            missed: 0,
+            restarts: 0,
+        })
     }
 
     /// The next sample, if any. Gaps in the cycle number are counted as missed; a cycle number
@@ -147,7 +245,7 @@ impl StateSubscriber {
         let sample = self
             .subscriber
             .receive()
-            .map_err(|e| PublishError { service: String::new(), message: format!("receive: {e:?}") })?;
+            .map_err(|source| PublishError::Receive { service: self.service.clone(), source })?;
         let Some(sample) = sample else { return Ok(None) };
         let s = *sample.payload();
         match self.last_cycle {

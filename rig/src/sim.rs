@@ -371,8 +371,8 @@ impl<F: FnMut(u64)> StateSink for Collect<'_, F> {
             (self.progress)(s.cycle);
         }
     }
-    fn counts(&self) -> (u64, u64) {
-        (self.states.len() as u64, 0)
+    fn counts(&self) -> crate::publish::PublishCounts {
+        crate::publish::PublishCounts { published: self.states.len() as u64, ..Default::default() }
     }
 }
 

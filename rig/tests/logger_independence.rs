@@ -29,14 +29,18 @@ fn commands_are_identical_with_no_slow_or_killed_subscriber() {
     // No subscriber: a publisher nobody listens to.
     let mut lonely = StatePublisher::new(&format!("{service}/nobody")).unwrap();
     let alone = common::closed_loop(&cfg, seconds, 21, &mut lonely);
-    assert_eq!(lonely.counts(), (alone.commands.len() as u64, 0));
+    assert_eq!(
+        lonely.counts(),
+        rig::publish::PublishCounts { published: alone.commands.len() as u64, loan_failed: 0, send_failed: 0 }
+    );
 
     // A slow subscriber: 1 ms per sample, while lockstep runs many times faster than real time.
     let mut publisher = StatePublisher::new(&service).unwrap();
     let slow = watcher(&service, 1000);
     std::thread::sleep(Duration::from_millis(700));
     let with_slow = common::closed_loop(&cfg, seconds, 21, &mut publisher);
-    let (published, failed) = publisher.counts();
+    let rig::publish::PublishCounts { published, loan_failed, send_failed } = publisher.counts();
+    let failed = loan_failed + send_failed;
     let _ = Command::new("kill").args(["-INT", &slow.id().to_string()]).status();
     let out = slow.wait_with_output().unwrap();
     let slow_report = String::from_utf8_lossy(&out.stdout).lines().last().unwrap_or_default().to_string();

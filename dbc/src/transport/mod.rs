@@ -27,7 +27,8 @@ pub enum BusError {
         /// The spec given.
         spec: String,
         /// What is wrong with it.
-        reason: &'static str,
+        #[source]
+        reason: SpecError,
     },
     /// The kernel has no interface of that name (ENODEV).
     #[error(
@@ -121,22 +122,39 @@ pub enum Spec<'a> {
     Mem(&'a str),
 }
 
+/// What is wrong with a bus spec string.
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+pub enum SpecError {
+    /// No `backend:name` separator.
+    #[error("missing ':'")]
+    MissingColon,
+    /// Nothing after the colon.
+    #[error("empty name")]
+    EmptyName,
+    /// Longer than the kernel's IFNAMSIZ allows, or with a character no interface name has.
+    #[error("not a valid interface name (at most 15 bytes, no '/', ' ' or ':')")]
+    InterfaceName,
+    /// Neither `socketcan` nor `mem`.
+    #[error("unknown backend {0:?}")]
+    UnknownBackend(String),
+}
+
 /// Checks a spec string without opening anything (for config validation).
-pub fn parse_spec(spec: &str) -> Result<Spec<'_>, &'static str> {
-    let (kind, name) = spec.split_once(':').ok_or("missing ':' (expected socketcan:IFACE or mem:NAME)")?;
+pub fn parse_spec(spec: &str) -> Result<Spec<'_>, SpecError> {
+    let (kind, name) = spec.split_once(':').ok_or(SpecError::MissingColon)?;
     if name.is_empty() {
-        return Err("empty name");
+        return Err(SpecError::EmptyName);
     }
     match kind {
         "socketcan" => {
             // IFNAMSIZ is 16 including the NUL.
             if name.len() > 15 || name.contains(['/', ' ', ':']) {
-                return Err("not a valid interface name");
+                return Err(SpecError::InterfaceName);
             }
             Ok(Spec::SocketCan(name))
         }
         "mem" => Ok(Spec::Mem(name)),
-        _ => Err("unknown backend (expected socketcan or mem)"),
+        _ => Err(SpecError::UnknownBackend(kind.to_string())),
     }
 }
 

@@ -32,7 +32,7 @@ pub fn run(a: RunArgs) -> anyhow::Result<()> {
     let RunArgs { config, bus, set, check, summary_json } = a;
     let mut cfg = crate::daemon::config::DaemonConfig::load_with(&config, &set)?;
     if let Some(b) = bus {
-        dbc::transport::parse_spec(&b).map_err(|r| anyhow::anyhow!("--bus {b}: {r}"))?;
+        dbc::transport::parse_spec(&b).map_err(|reason| dbc::BusError::InvalidSpec { spec: b.clone(), reason })?;
         cfg.bus = b;
     }
     if check {

@@ -3,6 +3,7 @@
 
 pub mod busload;
 pub mod daemon;
+pub mod failure;
 pub mod log;
 pub mod recording;
 #[cfg(feature = "study")]

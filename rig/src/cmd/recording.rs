@@ -39,7 +39,7 @@ pub struct RecordArgs {
 /// `rig record`.
 pub fn record(a: RecordArgs) -> anyhow::Result<()> {
     let RecordArgs { bus, out, decoded, filter, rotate_mb, rotate_s, duration_s, count, rcvbuf } = a;
-    dbc::transport::parse_spec(&bus).map_err(|r| anyhow::anyhow!("--bus {bus}: {r}"))?;
+    dbc::transport::parse_spec(&bus).map_err(|reason| dbc::BusError::InvalidSpec { spec: bus.clone(), reason })?;
     let o = crate::recording::record::RecordOptions {
         bus,
         out,

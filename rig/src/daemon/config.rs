@@ -18,6 +18,7 @@ pub enum ConfigError {
         /// File.
         path: PathBuf,
         /// OS error.
+        #[source]
         error: std::io::Error,
     },
     /// Not valid TOML, or unknown / missing / mistyped fields.
@@ -40,18 +41,53 @@ pub enum ConfigError {
         /// The rule.
         reason: std::borrow::Cow<'static, str>,
     },
-    /// A file the config points to is missing or invalid.
-    #[error("config {path}: {field} = {file}: {message}")]
-    File {
-        /// Config file.
-        path: PathBuf,
-        /// Dotted field name.
-        field: &'static str,
-        /// The file.
-        file: PathBuf,
-        /// What is wrong with it.
-        message: String,
+    /// A file the config points to is missing or invalid (boxed: gain file errors are large,
+    /// and every `Result` carries the size of its largest error).
+    #[error(transparent)]
+    File(Box<FileFault>),
+}
+
+/// A file named by the config, and what is wrong with it.
+#[derive(Debug, thiserror::Error)]
+#[error("config {path}: {field} = {file}: {problem}")]
+pub struct FileFault {
+    /// Config file.
+    pub path: PathBuf,
+    /// Dotted field name.
+    pub field: &'static str,
+    /// The file.
+    pub file: PathBuf,
+    /// What is wrong with it.
+    #[source]
+    pub problem: FileProblem,
+}
+
+/// What is wrong with a file the config names, by the operation that refused it.
+#[derive(Debug, thiserror::Error)]
+pub enum FileProblem {
+    /// It cannot be read.
+    #[error(transparent)]
+    Read(#[from] std::io::Error),
+    /// The vehicle file gives no design parameters.
+    #[error(transparent)]
+    Vehicle(#[from] gains::DesignError),
+    /// The damper table is not a monotone grid.
+    #[error(transparent)]
+    DamperTable(#[from] crate::semiactive::TableError),
+    /// The gain file does not load or its certificate does not hold.
+    #[error(transparent)]
+    Gains(#[from] gains::GainFileError),
+    /// A gain file of the wrong kind for the controller.
+    #[error("is a {found} gain file, the controller needs {needed} here")]
+    WrongKind {
+        /// The file's kind.
+        found: &'static str,
+        /// The controller's.
+        needed: &'static str,
     },
+    /// The two gain files do not make a law.
+    #[error(transparent)]
+    Law(#[from] crate::laws::LawError),
 }
 
 /// The law chosen for active mode.
@@ -409,11 +445,8 @@ impl DaemonConfig {
             value: short(v),
             reason: reason.into(),
         };
-        let file_err = |field: &'static str, file: &Path, message: String| ConfigError::File {
-            path: path.into(),
-            field,
-            file: file.to_path_buf(),
-            message,
+        let file_err = |field: &'static str, file: &Path, problem: FileProblem| {
+            ConfigError::File(Box::new(FileFault { path: path.into(), field, file: file.to_path_buf(), problem }))
         };
         let c = &f.control;
         if !(c.rate_hz.is_finite() && (10.0..=10_000.0).contains(&c.rate_hz)) {
@@ -428,7 +461,7 @@ impl DaemonConfig {
                 path: path.into(),
                 field: "bus.spec",
                 value: f.bus.spec.clone(),
-                reason: e.into(),
+                reason: format!("{e} (expected socketcan:IFACE or mem:NAME)").into(),
             });
         }
         let l = &f.limits;
@@ -569,18 +602,18 @@ impl DaemonConfig {
         // design parameters of the actuator's setting: which passive damping the model keeps).
         let vehicle = resolve(&c.vehicle);
         let params = gains::params::DesignParams::from_vehicle_file_for(&vehicle, a.kind.setting())
-            .map_err(|e| file_err("control.vehicle", &vehicle, e.to_string()))?;
+            .map_err(|e| file_err("control.vehicle", &vehicle, e.into()))?;
         let fingerprint = params.fingerprint();
         let passive_damping_ns_per_m =
             gains::params::DesignParams::from_vehicle_file_for(&vehicle, gains::params::Setting::Active)
-                .map_err(|e| file_err("control.vehicle", &vehicle, e.to_string()))?
+                .map_err(|e| file_err("control.vehicle", &vehicle, e.into()))?
                 .c2y;
 
         let table_path = resolve(&c.damper_table);
         let table_text = std::fs::read_to_string(&table_path)
-            .map_err(|e| file_err("control.damper_table", &table_path, e.to_string()))?;
-        let table = DamperTable::from_csv(&table_text)
-            .map_err(|e| file_err("control.damper_table", &table_path, e.to_string()))?;
+            .map_err(|e| file_err("control.damper_table", &table_path, e.into()))?;
+        let table =
+            DamperTable::from_csv(&table_text).map_err(|e| file_err("control.damper_table", &table_path, e.into()))?;
 
         let sky = &f.skyhook;
         for (field, v) in [
@@ -627,9 +660,8 @@ impl DaemonConfig {
                     })?;
                     // The certificate is re-verified, not trusted: a gain edited after its design
                     // is refused here, not found by the gain-fault bound at run time.
-                    let g = gains::GainFile::load(&p, Some(&fingerprint))
-                        .map_err(|e| file_err(field, &p, e.to_string()))?;
-                    g.reverify(&p.display().to_string()).map_err(|e| file_err(field, &p, e.to_string()))?;
+                    let g = gains::GainFile::load(&p, Some(&fingerprint)).map_err(|e| file_err(field, &p, e.into()))?;
+                    g.reverify(&p.display().to_string()).map_err(|e| file_err(field, &p, e.into()))?;
                     Ok(g)
                 };
                 let gy = load("control.gains_yaw", &c.gains_yaw)?;
@@ -648,7 +680,7 @@ impl DaemonConfig {
                         return Err(file_err(
                             field,
                             &resolve(p.as_deref().unwrap_or(Path::new(""))),
-                            format!("is a {} gain file, the controller needs {} here", g.kind.name(), want.name()),
+                            FileProblem::WrongKind { found: g.kind.name(), needed: want.name() },
                         ));
                     }
                 }
@@ -656,7 +688,7 @@ impl DaemonConfig {
                     file_err(
                         "control.gains_lateral",
                         &resolve(c.gains_lateral.as_deref().unwrap_or(Path::new(""))),
-                        e.to_string(),
+                        e.into(),
                     )
                 };
                 let (law, lq) = if c.controller == ControllerChoice::Lq {

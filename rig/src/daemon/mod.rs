@@ -168,14 +168,18 @@ pub struct Summary {
     pub compute: Quantiles,
     /// RigState samples published.
     pub states_published: u64,
-    /// RigState samples that could not be published.
+    /// RigState samples that could not be published (loan and send failures).
     pub states_failed: u64,
+    /// Of those, no shared-memory sample to loan.
+    pub states_loan_failed: u64,
+    /// Of those, written but not sent.
+    pub states_send_failed: u64,
 }
 
 /// The end-of-run summary of a core and its state sink.
 pub fn summary(core: &Controller, sink: &dyn StateSink) -> Summary {
     let [f, r] = core.e2e_counters();
-    let (states_published, states_failed) = sink.counts();
+    let published = sink.counts();
     Summary {
         mode: core.mode().name(),
         failsafe_entries: core.failsafe_entries(),
@@ -190,8 +194,10 @@ pub fn summary(core: &Controller, sink: &dyn StateSink) -> Summary {
         },
         latency: Quantiles::of(core.latency()),
         compute: Quantiles::of(core.compute()),
-        states_published,
-        states_failed,
+        states_published: published.published,
+        states_failed: published.failed(),
+        states_loan_failed: published.loan_failed,
+        states_send_failed: published.send_failed,
     }
 }
 
@@ -221,8 +227,13 @@ impl std::fmt::Display for Summary {
         )?;
         writeln!(
             f,
-            "compute per cycle (to the command): p50 {:.2} us, p99 {:.2} us; RigState published {}, failed {}",
-            self.compute.p50_us, self.compute.p99_us, self.states_published, self.states_failed
+            "compute per cycle (to the command): p50 {:.2} us, p99 {:.2} us; RigState published {}, failed {} (loan {}, send {})",
+            self.compute.p50_us,
+            self.compute.p99_us,
+            self.states_published,
+            self.states_failed,
+            self.states_loan_failed,
+            self.states_send_failed
         )
     }
 }
@@ -268,7 +279,7 @@ impl StateSink for SinkRef<'_> {
     fn publish(&mut self, state: &crate::state::RigState) {
         self.0.publish(state);
     }
-    fn counts(&self) -> (u64, u64) {
+    fn counts(&self) -> crate::publish::PublishCounts {
         self.0.counts()
     }
 }

@@ -57,6 +57,17 @@ pub struct PlantSample {
     pub failsafe: bool,
 }
 
+/// What went wrong writing an MCAP file, by the layer that refused.
+#[derive(Debug, thiserror::Error)]
+pub enum McapProblem {
+    /// The mcap crate (records, chunks, channels, I/O under it).
+    #[error(transparent)]
+    Mcap(#[from] mcap::McapError),
+    /// A message's JSON encoding.
+    #[error("JSON encoding: {0}")]
+    Json(#[from] serde_json::Error),
+}
+
 /// Why a file could not be written or read.
 #[derive(Debug, thiserror::Error)]
 pub enum FileError {
@@ -66,15 +77,17 @@ pub enum FileError {
         /// File.
         path: PathBuf,
         /// Error.
+        #[source]
         error: std::io::Error,
     },
-    /// MCAP error.
-    #[error("{path}: MCAP: {message}")]
+    /// The MCAP writer or a message's encoding refused.
+    #[error("{path}: MCAP: {problem}")]
     Mcap {
         /// File.
         path: PathBuf,
-        /// What the mcap crate said.
-        message: String,
+        /// What refused.
+        #[source]
+        problem: McapProblem,
     },
     /// The file ended or broke mid-way; what came before was recovered.
     #[error("{path}: {message} after {recovered} complete messages (file is {len} bytes); those were recovered")]
@@ -249,8 +262,8 @@ pub struct McapOut {
     pub messages: u64,
 }
 
-fn mcap_err(path: &Path, e: impl std::fmt::Display) -> FileError {
-    FileError::Mcap { path: path.into(), message: e.to_string() }
+fn mcap_err(path: &Path, e: impl Into<McapProblem>) -> FileError {
+    FileError::Mcap { path: path.into(), problem: e.into() }
 }
 
 impl McapOut {

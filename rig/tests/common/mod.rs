@@ -39,8 +39,8 @@ impl StateSink for Keep {
     fn publish(&mut self, s: &RigState) {
         self.0.push(*s);
     }
-    fn counts(&self) -> (u64, u64) {
-        (self.0.len() as u64, 0)
+    fn counts(&self) -> rig::publish::PublishCounts {
+        rig::publish::PublishCounts { published: self.0.len() as u64, ..Default::default() }
     }
 }
 
@@ -95,7 +95,7 @@ impl<S: StateSink> StateSink for CommandTap<'_, S> {
         self.commands.push((s.mode, s.current_cmd_a));
         self.inner.publish(s);
     }
-    fn counts(&self) -> (u64, u64) {
+    fn counts(&self) -> rig::publish::PublishCounts {
         self.inner.counts()
     }
 }
