@@ -34,11 +34,15 @@ pub struct RecordArgs {
     /// Socket receive buffer in bytes (SocketCAN; default: the kernel's).
     #[arg(long, default_value_t = 0)]
     pub rcvbuf: i32,
+    /// Also write the end-of-recording summary as JSON to this file (frames, filtered, lost,
+    /// remote or error frames, held stamps, link down, files; for scripts).
+    #[arg(long)]
+    pub summary_json: Option<std::path::PathBuf>,
 }
 
 /// `rig record`.
 pub fn record(a: RecordArgs) -> anyhow::Result<()> {
-    let RecordArgs { bus, out, decoded, filter, rotate_mb, rotate_s, duration_s, count, rcvbuf } = a;
+    let RecordArgs { bus, out, decoded, filter, rotate_mb, rotate_s, duration_s, count, rcvbuf, summary_json } = a;
     dbc::transport::parse_spec(&bus).map_err(|reason| dbc::BusError::InvalidSpec { spec: bus.clone(), reason })?;
     let o = crate::recording::record::RecordOptions {
         bus,
@@ -66,6 +70,9 @@ pub fn record(a: RecordArgs) -> anyhow::Result<()> {
             "rig record: warning: no frame recorded{}",
             if s.link_down { " (the interface was down)" } else { "" }
         );
+    }
+    if let Some(path) = summary_json {
+        crate::cli::write_json(&path, &s)?;
     }
     Ok(())
 }

@@ -497,17 +497,19 @@ pub fn read(path: &Path) -> Result<McapContent, FileError> {
     // (a CRC or decompression error, a message that does not parse) means damage: then the
     // damaged chunk's messages are not to be trusted, and a second pass that checks every chunk
     // before using it stops in front of it.
-    let mut c = match read_pass(path, false, limit) {
-        Ok((c, Ending::CleanOrCut)) => c,
+    let (mut c, ending) = match read_pass(path, false, limit) {
+        Ok((c, Ending::CleanOrCut)) => (c, Ending::CleanOrCut),
         first @ (Ok((_, Ending::Damage)) | Err(FileError::Foreign { .. })) => match read_pass(path, true, limit) {
-            Ok((c, _)) => c,
-            Err(_) => first.map(|(c, _)| c)?,
+            Ok(pass) => pass,
+            Err(_) => first?,
         },
         Err(e) => return Err(e),
     };
     c.metadata = scanned.metadata;
+    // A pass stopped in front of the malformed chunk ends as if the file were cut there; the
+    // chunk is the reason. Damage found earlier is its own reason and stays.
     if let Some((offset, why)) = scanned.malformed
-        && c.truncated.as_deref().is_none_or(|t| t == mcap::McapError::UnexpectedEof.to_string())
+        && matches!(ending, Ending::CleanOrCut)
     {
         c.truncated = Some(format!("damaged chunk at byte {offset}: {why}"));
     }
@@ -528,6 +530,11 @@ struct Scanned {
 /// overflow checks, a read that runs on past the chunk without them — and it streams a chunk
 /// cut short by the end of the file, so the walk does too. Found by the `mcap` fuzz target
 /// (issue 16; regression seed `fuzz/corpus/mcap/regression-uncompressed-chunk-overrun`).
+///
+/// Two reads of the file, on purpose: the crate's reader hands over only whole chunks
+/// (`emit_chunks`), and a chunk cut short by the end of the file — the one a killed writer
+/// leaves — is exactly the one the message pass streams, so the header walk reads the file
+/// itself. Both are sequential and read headers or metadata, not message bodies.
 fn scan(path: &Path) -> Result<Scanned, FileError> {
     use std::io::Read as _;
     let io_err = |error| FileError::Io { path: path.into(), error };

@@ -36,8 +36,8 @@ pub struct RecordOptions {
     pub rcvbuf: i32,
 }
 
-/// What a recording did.
-#[derive(Debug, Clone, Default, PartialEq, Eq)]
+/// What a recording did (also `rig record --summary-json`).
+#[derive(Debug, Clone, Default, PartialEq, Eq, serde::Serialize)]
 pub struct RecordSummary {
     /// Frames written.
     pub frames: u64,

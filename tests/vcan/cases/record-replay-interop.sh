@@ -54,13 +54,14 @@ print(f"FIGURE replay inter-frame gap error vs source: median {d[len(d)//2]*1e6:
 PY
 
 # cangen at the sensor frame rate (2 frames/ms: gap 0.5 ms), 10000 frames, recorded with zero loss.
-"$RIG_BIN" record --bus socketcan:vcan0 --out "$RESULTS/cangen.mcap" --filter 100 --count 10000 --for 120 --rcvbuf 8388608 2> "$RESULTS/rec3.txt" &
+"$RIG_BIN" record --bus socketcan:vcan0 --out "$RESULTS/cangen.mcap" --filter 100 --count 10000 --for 120 --rcvbuf 8388608 \
+  --summary-json "$RESULTS/rec3.json" 2> "$RESULTS/rec3.txt" &
 rec=$!
 recorder_ready "$RESULTS/rec3.txt"
 cangen vcan0 -g 0.5 -n 10000 -I 100 -L 8 -D i
 wait "$rec"
 grep -v "recording" "$RESULTS/rec3.txt" | sed 's/^/FIGURE cangen -> rig record: /'
-grep -q "rig record: 10000 frames, .* 0 lost" "$RESULTS/rec3.txt"
+[ "$(json_field "$RESULTS/rec3.json" frames)" -eq 10000 ] && [ "$(json_field "$RESULTS/rec3.json" lost)" -eq 0 ]
 
 # Recorded stamps never go backwards (issue 16: the per-frame clock conversion did, 1-3 times per
 # 5000 frames): the emulator's source log and the cangen recording.
@@ -75,7 +76,7 @@ for p in sys.argv[1:]:
 PY
 
 # Remote (RTR) frames: counted and reported, not silently dropped (both formats keep data frames).
-"$RIG_BIN" record --bus socketcan:vcan0 --out "$RESULTS/rtr.log" --count 2 --for 60 2> "$RESULTS/rec4.txt" &
+"$RIG_BIN" record --bus socketcan:vcan0 --out "$RESULTS/rtr.log" --count 2 --for 60 --summary-json "$RESULTS/rec4.json" 2> "$RESULTS/rec4.txt" &
 rec=$!
 recorder_ready "$RESULTS/rec4.txt"
 cansend vcan0 123#R
@@ -84,12 +85,18 @@ cansend vcan0 456#R
 cansend vcan0 456#22
 wait "$rec"
 grep -v "recording" "$RESULTS/rec4.txt" | sed 's/^/FIGURE RTR: /'
-grep -q "rig record: 2 frames, 0 filtered out, 0 lost in the receive path, 2 remote or error frames not recorded" "$RESULTS/rec4.txt"
+"$PY" - "$RESULTS/rec4.json" <<'PY'
+import json, sys
+s = json.load(open(sys.argv[1]))
+got = {k: s[k] for k in ("frames", "filtered", "lost", "not_data")}
+assert got == {"frames": 2, "filtered": 0, "lost": 0, "not_data": 2}, got
+PY
 
 # A downed interface: a warning at the start and at the end, not a silent empty recording.
 ip link set vcan1 down
-"$RIG_BIN" record --bus socketcan:vcan1 --out "$RESULTS/down.log" --for 1 2> "$RESULTS/rec5.txt" || true
+"$RIG_BIN" record --bus socketcan:vcan1 --out "$RESULTS/down.log" --for 1 --summary-json "$RESULTS/rec5.json" 2> "$RESULTS/rec5.txt" || true
 ip link set vcan1 up
 sed 's/^/FIGURE link down: /' "$RESULTS/rec5.txt"
 grep -q "warning: vcan1 is down" "$RESULTS/rec5.txt"
 grep -q "warning: no frame recorded (the interface was down)" "$RESULTS/rec5.txt"
+[ "$(json_field "$RESULTS/rec5.json" link_down)" = True ] && [ "$(json_field "$RESULTS/rec5.json" frames)" -eq 0 ]
