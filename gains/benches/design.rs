@@ -43,7 +43,12 @@ fn main() {
             Some(o) => gains::SecondStage::parse(o).unwrap(),
             None => gains::SecondStage::GainBound,
         };
-        let recipe = SynthesisSettings { backoff: g.file.synthesis.backoff, objective, ..Default::default() };
+        let recipe = SynthesisSettings {
+            backoff: g.file.synthesis.backoff,
+            objective,
+            h2_descent: g.file.synthesis.h2_descent.as_deref().and_then(gains::H2Descent::parse).unwrap_or_default(),
+            ..Default::default()
+        };
         let full = time(recipe, true);
         ours.push((name, path, stage1, full));
     }

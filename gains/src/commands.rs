@@ -237,6 +237,13 @@ pub fn run_design(req: &DesignRequest) -> anyhow::Result<(GainFile, String)> {
             lq.map_or("does not exist".into(), |x| format!("{x:.6}"))
         )?;
     }
+    if let Some(s) = &d.descent {
+        writeln!(
+            out,
+            "H2 descent: H2 norm {:.6} -> {:.6} (segment to the LQ gain certified up to t = {:.4}, then {} gradient steps; {} gain-fixed LMI solves, each certified at gamma {:.6})",
+            s.h2_start, s.h2_end, s.segment_t, s.steps, s.solves, d.gamma
+        )?;
+    }
     if let (Some(e), Some(c)) = (d.epsilon, &d.class) {
         writeln!(
             out,
@@ -323,7 +330,12 @@ pub fn run_check(
         norm.value, norm.peak_radps, sweep.value
     )?;
     if let (Some(bound), Some((gramian, by_frequency))) = (g.file.h2_bound, reverified.h2) {
-        writeln!(out, "  H2 bound (certified)  {bound:.6} (mixed H2/H-inf design, nominal loop)")?;
+        let how = if g.file.synthesis.h2_descent.is_some() {
+            "mixed H2/H-inf design moved on by the H2 descent; bound of the gain-fixed LMI, nominal loop"
+        } else {
+            "mixed H2/H-inf design, nominal loop"
+        };
+        writeln!(out, "  H2 bound (certified)  {bound:.6} ({how})")?;
         writeln!(out, "  H2 norm (verified)    {gramian:.6} (Gramian; by frequency {by_frequency:.6})")?;
     }
     let passive = analysis::hinf_norm(&m.A, &m.B1, &m.C, &m.D1).map_or(f64::NAN, |h| h.value);
@@ -423,6 +435,8 @@ pub struct Recipe {
     pub backoff_regular: f64,
     /// γ back-off of the nonfragile designs.
     pub backoff_nonfragile: f64,
+    /// The certified H2 descent after the H2 stage, for the nonfragile designs.
+    pub h2_descent_nonfragile: crate::synth::H2Descent,
 }
 
 /// The semi-active set (gains/default): mixed H2/H∞ designs on the mixed criterion
@@ -440,6 +454,7 @@ pub const SEMI_ACTIVE: Recipe = Recipe {
     objective: crate::synth::SecondStage::H2,
     backoff_regular: 1.0,
     backoff_nonfragile: 4.0,
+    h2_descent_nonfragile: crate::synth::H2Descent::Segment,
 };
 
 /// The active set (gains/active): Sperling-weighted gain-bound designs. ρ = 1e-4: a force
@@ -456,6 +471,7 @@ pub const ACTIVE: Recipe = Recipe {
     objective: crate::synth::SecondStage::GainBound,
     backoff_regular: 0.01,
     backoff_nonfragile: 0.3,
+    h2_descent_nonfragile: crate::synth::H2Descent::Off,
 };
 
 impl Recipe {
@@ -504,7 +520,15 @@ pub fn run_regenerate(vehicle: &Path, out_dir: &Path, setting: Setting) -> anyho
             kind,
             subsystem,
             weights: Weights { rho: recipe.rho },
-            settings: SynthesisSettings { backoff, objective: recipe.objective, ..SynthesisSettings::default() },
+            settings: SynthesisSettings {
+                backoff,
+                objective: recipe.objective,
+                h2_descent: match kind {
+                    ControllerKind::NonfragileHInf => recipe.h2_descent_nonfragile,
+                    ControllerKind::HInf => crate::synth::H2Descent::Off,
+                },
+                ..SynthesisSettings::default()
+            },
             class: ClassSize::RadiusFactor(recipe.radius_factor),
             weighting: ClassWeighting::Typical,
             x_typ: None,

@@ -219,6 +219,10 @@ pub struct SynthesisSection {
     /// bound (`gain_bound`).
     #[serde(skip_serializing_if = "Option::is_none", default)]
     pub objective: Option<String>,
+    /// After the H2 stage the gain was moved on by the certified H2 descent (`synth::descend`):
+    /// the recorded H2 bound is then the gain-fixed LMI's. Absent: no descent.
+    #[serde(skip_serializing_if = "Option::is_none", default)]
+    pub h2_descent: Option<String>,
     /// The solver's state units: x = diag(state_scale)·x_s (typical amplitudes).
     pub state_scale: Vec<f64>,
 }
@@ -476,6 +480,8 @@ impl GainFile {
                 gamma_min_margin: Some(d.gamma_min_margin),
                 objective: (d.settings.objective != crate::synth::SecondStage::GainBound)
                     .then(|| d.settings.objective.name().into()),
+                h2_descent: (d.settings.h2_descent != crate::synth::H2Descent::Off)
+                    .then(|| d.settings.h2_descent.name().into()),
                 state_scale: d.model.x_typ.clone(),
             },
             vehicle: VehicleSection {
@@ -643,6 +649,19 @@ impl GainFile {
                 });
             }
             (Some(other), _) => return Err(unknown("synthesis.objective", other)),
+        }
+        if let Some(d) = &self.synthesis.h2_descent {
+            if !matches!(d.as_str(), "segment" | "gradient") {
+                return Err(unknown("synthesis.h2_descent", d));
+            }
+            if self.synthesis.objective.as_deref() != Some("h2") {
+                return Err(GainFileError::Shape {
+                    path: path.into(),
+                    field: "synthesis.h2_descent",
+                    expected: "only with objective = \"h2\" (the descent starts from an H2 stage)".into(),
+                    got: d.clone(),
+                });
+            }
         }
         for (field, v) in [("gamma", self.gamma), ("gamma_min", self.gamma_min)] {
             if !(v.is_finite() && v > 0.0) {

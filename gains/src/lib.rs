@@ -44,7 +44,7 @@ pub use gainfile::{GainFile, GainFileError, LoadedGains, Reverified};
 pub use model::{DesignModel, Subsystem, Weights};
 pub use params::DesignParams;
 #[cfg(feature = "synthesis")]
-pub use synth::{Design, SecondStage, SynthesisSettings, design};
+pub use synth::{Design, H2Descent, SecondStage, SynthesisSettings, design};
 
 /// Why a design failed. The CLI prints these and writes no file.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]

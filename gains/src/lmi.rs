@@ -355,6 +355,18 @@ type PsdBlock = Box<dyn Fn(&Vars) -> DMatrix<f64>>;
 
 /// Solves the LMI problem: constraints LMI ≤ −δI and X ≥ δI (and the gain bound in stage two).
 pub fn solve(p: &ScaledProblem, objective: Objective, margin: f64) -> SolveOutcome {
+    solve_with(p, objective, margin, None)
+}
+
+/// The same problem with the gain fixed (analysis, not synthesis): Y = K X added as equality
+/// constraints, so X and ε are what is sought and every LMI stays linear in them. `gain` is K in
+/// solver units (m × n). What a gain moved by the H2 descent is certified with
+/// (`synth::descend`).
+pub fn solve_at_gain(p: &ScaledProblem, objective: Objective, margin: f64, gain: &DMatrix<f64>) -> SolveOutcome {
+    solve_with(p, objective, margin, Some(gain))
+}
+
+fn solve_with(p: &ScaledProblem, objective: Objective, margin: f64, gain: Option<&DMatrix<f64>>) -> SolveOutcome {
     let n = p.A.nrows();
     let layout = Layout {
         n,
@@ -428,6 +440,26 @@ pub fn solve(p: &ScaledProblem, objective: Objective, margin: f64) -> SolveOutco
         rows_b.push(g);
         cones.push(SupportedConeT::ZeroConeT(1));
         row0 += 1;
+    }
+    // A fixed gain: Y_ij − Σ_k K_ik X_kj = 0 for every entry of Y (X packed as its upper
+    // triangle, column by column: X_kj is entry max(k,j)(max(k,j) + 1)/2 + min(k,j)).
+    if let Some(k) = gain {
+        let m = layout.m;
+        for i in 0..m {
+            for j in 0..n {
+                cols[layout.nx() + i * n + j].push((row0, 1.0));
+                for kk in 0..n {
+                    let (r, c) = (kk.min(j), kk.max(j));
+                    let coef = k[(i, kk)];
+                    if coef != 0.0 {
+                        cols[c * (c + 1) / 2 + r].push((row0, -coef));
+                    }
+                }
+                rows_b.push(0.0);
+                row0 += 1;
+            }
+        }
+        cones.push(SupportedConeT::ZeroConeT(m * n));
     }
     let (mut colptr, mut rowval, mut nzval) = (vec![0], Vec::new(), Vec::new());
     for col in &cols {

@@ -49,6 +49,12 @@ enum Command {
         /// H2/H-inf design; needs --comfort).
         #[arg(long, default_value = "gain_bound", value_parser = parse_objective)]
         objective: gains::SecondStage,
+        /// After the h2 stage, move the gain on towards lower H2 norm, every step certified at
+        /// the same gamma (over the class) by the LMI with the gain fixed: segment (towards the
+        /// LQ gain, to the last certified point) or gradient (the segment, then gradient steps).
+        /// docs/gains.md, "The H2 descent".
+        #[arg(long, value_parser = parse_descent)]
+        h2_descent: Option<gains::H2Descent>,
         /// Refuse a gain whose force at the typical state amplitudes, |K diag(x_typ)|, exceeds this (N).
         #[arg(long, default_value_t = SynthesisSettings::default().max_typical_force_n)]
         max_typical_force: f64,
@@ -143,6 +149,10 @@ fn parse_kind(s: &str) -> Result<ControllerKind, String> {
     ControllerKind::parse(s).ok_or_else(|| format!("unknown kind {s:?} (hinf or nonfragile)"))
 }
 
+fn parse_descent(s: &str) -> Result<gains::H2Descent, String> {
+    gains::H2Descent::parse(s).ok_or_else(|| format!("unknown H2 descent {s:?} (off, segment or gradient)"))
+}
+
 fn parse_objective(s: &str) -> Result<gains::SecondStage, String> {
     gains::SecondStage::parse(s).ok_or_else(|| format!("unknown objective {s:?} (gain_bound or h2)"))
 }
@@ -190,6 +200,7 @@ fn run(cli: Cli) -> anyhow::Result<String> {
             rho,
             backoff,
             objective,
+            h2_descent,
             max_typical_force,
             h,
             h_radius,
@@ -237,6 +248,7 @@ fn run(cli: Cli) -> anyhow::Result<String> {
                 max_typical_force_n: max_typical_force,
                 lpv_rho_high,
                 objective,
+                h2_descent: h2_descent.unwrap_or_default(),
                 ..Default::default()
             };
             settings.validate()?;

@@ -41,6 +41,38 @@ pub struct SynthesisSettings {
     pub lpv_rho_high: Option<f64>,
     /// What stage two minimises once γ is fixed at (1 + back-off)·γ_min.
     pub objective: SecondStage,
+    /// After an H2 stage: move the gain on from the mixed design's towards lower nominal H2 norm,
+    /// each step certified at the same γ (over the class, if nonfragile) by the LMI with the gain
+    /// fixed ([`descend`]). The mixed stage shares one Lyapunov matrix between the H2 bound and
+    /// the H∞ certificate, which prices its gain far above what the certificate needs.
+    pub h2_descent: H2Descent,
+}
+
+/// How far the H2 descent goes.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum H2Descent {
+    /// None: the mixed stage's gain.
+    #[default]
+    Off,
+    /// Along the segment towards the LQ gain, to the last certified point.
+    Segment,
+    /// The segment, then gradient steps on the H2 norm.
+    Gradient,
+}
+
+impl H2Descent {
+    /// Name in gain files (`[synthesis] h2_descent`, absent for `Off`) and on the command line.
+    pub fn name(self) -> &'static str {
+        match self {
+            Self::Off => "off",
+            Self::Segment => "segment",
+            Self::Gradient => "gradient",
+        }
+    }
+    /// From [`Self::name`].
+    pub fn parse(s: &str) -> Option<Self> {
+        [Self::Off, Self::Segment, Self::Gradient].into_iter().find(|o| o.name() == s)
+    }
 }
 
 /// What a design minimises once γ is fixed (stage two).
@@ -79,6 +111,7 @@ impl Default for SynthesisSettings {
             form: lmi::LmiForm::Corrected,
             lpv_rho_high: None,
             objective: SecondStage::GainBound,
+            h2_descent: H2Descent::Off,
         }
     }
 }
@@ -122,6 +155,10 @@ impl SynthesisSettings {
                     "an H2 second stage is for one gain; a scheduled (LPV) design minimises its gain bound".into(),
                 ));
             }
+        } else if self.h2_descent != H2Descent::Off {
+            return Err(DesignError::BadSettings(
+                "the H2 descent starts from an H2 second stage (--objective h2)".into(),
+            ));
         }
         if !(self.max_typical_force_n.is_finite() && self.max_typical_force_n > 0.0) {
             return bad("max typical force", self.max_typical_force_n, "finite and > 0 N");
@@ -185,6 +222,24 @@ pub struct Design {
     pub solve_time_s: f64,
     /// Total interior-point iterations.
     pub iterations: u32,
+    /// What the H2 descent did (`settings.h2_descent`).
+    pub descent: Option<Descent>,
+}
+
+/// What the H2 descent did: the nominal H2 norm before and after, and how it got there.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Descent {
+    /// The mixed stage's gain's H2 norm.
+    pub h2_start: f64,
+    /// The certified gain's H2 norm.
+    pub h2_end: f64,
+    /// How far along the segment from the mixed gain to the LQ gain the certificate held (0: not
+    /// at all, 1: the LQ gain itself).
+    pub segment_t: f64,
+    /// Gradient steps taken after the segment.
+    pub steps: u32,
+    /// Gain-fixed LMI solves spent.
+    pub solves: u32,
 }
 
 /// The state scaling x = T x_s: T = diag(typical amplitudes), so that scaled states are O(1).
@@ -321,8 +376,17 @@ pub fn design(
             certified_stage(&p, layout2, stage, settings.margin, what, &mut time, &mut iters, &mut failures)
         {
             let settings = SynthesisSettings { margin, ..settings };
-            return finish(model, kind, class, settings, v, gamma_min, status, time, iters, cert)
-                .map(|d| Design { gamma_min_margin: margin1, ..d });
+            let (v, status, cert, descent) = if settings.h2_descent != H2Descent::Off {
+                let d = descend(model, &p, layout2, target, margin, v, status, cert, &settings, &mut time, &mut iters);
+                (d.0, d.1, d.2, Some(d.3))
+            } else {
+                (v, status, cert, None)
+            };
+            return finish(model, kind, class, settings, v, gamma_min, status, time, iters, cert).map(|d| Design {
+                gamma_min_margin: margin1,
+                descent,
+                ..d
+            });
         }
     }
     Err(DesignError::NotCertified {
@@ -583,5 +647,121 @@ fn finish(
         status: format!("{status:?}"),
         solve_time_s: time,
         iterations: iters,
+        descent: None,
     })
+}
+
+/// The gain in solver units from a solution: K_s = Y X⁻¹.
+fn gain_of(v: &lmi::Vars) -> Option<DMatrix<f64>> {
+    let k = v.X.clone().cholesky()?.solve(&v.Y.transpose()).transpose();
+    k.iter().all(|x| x.is_finite()).then_some(k)
+}
+
+/// The nominal loop's H2 norm with gain `k` (solver units; the norm is the same in SI).
+fn h2_of(p: &ScaledProblem, k: &DMatrix<f64>) -> Option<f64> {
+    crate::h2::h2_norm(&(&p.A + &p.B * k), &p.B1, &(&p.C + &p.D * k))
+}
+
+/// ∂‖T‖₂²/∂K = 2(DᵀC_K + BᵀL)W, with A_K W + W A_Kᵀ + B1B1ᵀ = 0 and A_Kᵀ L + L A_K + C_KᵀC_K = 0.
+fn h2_gradient(p: &ScaledProblem, k: &DMatrix<f64>) -> Option<DMatrix<f64>> {
+    let (a, c) = (&p.A + &p.B * k, &p.C + &p.D * k);
+    let w = crate::riccati::lyapunov(&a.transpose(), &(-(&p.B1 * p.B1.transpose())))?;
+    let l = crate::riccati::lyapunov(&a, &(-(c.transpose() * &c)))?;
+    let g = (p.D.transpose() * &c + p.B.transpose() * l) * w * 2.0;
+    g.iter().all(|x| x.is_finite()).then_some(g)
+}
+
+/// Gain-fixed solves the descent may spend at most (each about 0.05 s on these models; the
+/// checked-in designs stop earlier, when the step has shrunk below 1e-3 of the gain).
+const DESCENT_SOLVES: u32 = 40;
+
+/// The H2 descent: from the mixed stage's certified gain K₀, the largest t of K₀ + t(K_LQ − K₀)
+/// (bisection) and then gradient steps on ‖T‖₂ with a backtracking step, each candidate gain
+/// kept only if its H2 norm is lower *and* the LMI with the gain fixed (the same bounded-real or
+/// nonfragile LMI at the same γ and margin, with its H2 blocks: [`lmi::solve_at_gain`]) is
+/// solved and certified. So the design ends at a gain whose every claim is certified as the
+/// mixed design's is, with a lower H2 norm — the H2 bound is then that solve's √tr Z for this
+/// gain. Deterministic: a fixed budget of solves, no randomness.
+#[allow(clippy::too_many_arguments)]
+fn descend(
+    model: &DesignModel,
+    p: &ScaledProblem,
+    layout: Layout,
+    gamma: f64,
+    margin: f64,
+    v0: lmi::Vars,
+    status0: SolverStatus,
+    cert0: Certificate,
+    settings: &SynthesisSettings,
+    time: &mut f64,
+    iters: &mut u32,
+) -> (lmi::Vars, SolverStatus, Certificate, Descent) {
+    let start = gain_of(&v0).and_then(|k| h2_of(p, &k).map(|h| (k, h)));
+    let Some((k0, h0)) = start else {
+        return (
+            v0,
+            status0,
+            cert0,
+            Descent { h2_start: f64::NAN, h2_end: f64::NAN, segment_t: 0.0, steps: 0, solves: 0 },
+        );
+    };
+    let solves = std::cell::Cell::new(0u32);
+    let mut certified_at = |k: &DMatrix<f64>| -> Option<(lmi::Vars, SolverStatus, Certificate)> {
+        solves.set(solves.get() + 1);
+        let s = lmi::solve_at_gain(p, Objective::MinH2(gamma), margin, k);
+        *time += s.solve_time_s;
+        *iters += s.iterations;
+        accept(s.status, "H2 descent").ok()?;
+        let v = layout.unpack(&s.x);
+        certify(p, &v).ok().map(|c| (v, s.status, c))
+    };
+    let mut best = (k0.clone(), h0, v0, status0, cert0);
+    // A candidate is kept if its H2 norm is lower and its certificate holds.
+    let mut try_gain = |k: DMatrix<f64>, best: &mut (DMatrix<f64>, f64, lmi::Vars, SolverStatus, Certificate)| {
+        let h = h2_of(p, &k).filter(|h| *h < best.1)?;
+        let (v, st, c) = certified_at(&k)?;
+        *best = (k, h, v, st, c);
+        Some(())
+    };
+    // The segment towards the LQ gain (in solver units: K_s = K T / u_scale): its end first, then
+    // bisection for the last t where the certificate holds.
+    let mut segment_t = 0.0;
+    let (t_scale, _) = state_scaling(model);
+    if let Some(lq) = crate::h2::lq_gain(model).map(|k| k * &t_scale / settings.u_scale) {
+        let along = |t: f64| &k0 + (&lq - &k0) * t;
+        if try_gain(along(1.0), &mut best).is_some() {
+            segment_t = 1.0;
+        } else {
+            let (mut lo, mut hi) = (0.0, 1.0);
+            for _ in 0..9 {
+                let t = 0.5 * (lo + hi);
+                if try_gain(along(t), &mut best).is_some() {
+                    segment_t = t;
+                    lo = t;
+                } else {
+                    hi = t;
+                }
+            }
+        }
+    }
+    // Gradient steps with a backtracking step (relative to the gain's size).
+    let mut steps = 0;
+    let mut alpha = 0.05;
+    while settings.h2_descent == H2Descent::Gradient && solves.get() < DESCENT_SOLVES && alpha > 1e-3 {
+        let Some(g) = h2_gradient(p, &best.0) else { break };
+        let gn = g.norm();
+        if gn.is_nan() || gn <= 0.0 {
+            break;
+        }
+        let k = &best.0 - &g * (alpha * best.0.norm() / gn);
+        if try_gain(k, &mut best).is_some() {
+            steps += 1;
+            alpha = (alpha * 2.0).min(0.4);
+        } else {
+            alpha *= 0.5;
+        }
+    }
+    let solves = solves.get();
+    let (_, h_end, v, st, c) = best;
+    (v, st, c, Descent { h2_start: h0, h2_end: h_end, segment_t, steps, solves })
 }

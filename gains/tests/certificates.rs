@@ -43,6 +43,7 @@ const UNBOUNDED: SynthesisSettings = SynthesisSettings {
     form: gains::lmi::LmiForm::Corrected,
     lpv_rho_high: None,
     objective: gains::SecondStage::GainBound,
+    h2_descent: gains::H2Descent::Off,
 };
 
 fn regular_radius(model: &DesignModel) -> f64 {

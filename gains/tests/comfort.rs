@@ -251,6 +251,73 @@ fn a_nonfragile_mixed_design_keeps_gamma_over_its_class() {
     }
 }
 
+/// The H2 descent on the checked-in recipe's nonfragile designs (back-off 4, class 1.5 × the
+/// reference radius), both modes: the gain each ends at has a lower H2 norm than the mixed
+/// stage's (the gradient mode's no higher than the segment's); it is certified at the same γ by
+/// the rebuilt LMI (the design's certificate) and, independently of any LMI, keeps γ for gain
+/// errors drawn from the class and for the worst one the search finds, with its stability radius
+/// past the class; its H2 norm is below its bound and above the LQ optimum; the file records the
+/// descent and re-verifies at load.
+#[test]
+fn the_h2_descent_lowers_the_h2_norm_and_keeps_the_certificate_over_the_class() {
+    for sub in [Subsystem::Yaw, Subsystem::Lateral] {
+        let m = mixed(sub);
+        let e = PerturbationClass::weighting(&m);
+        let reg = design(&m, ControllerKind::HInf, None, SynthesisSettings::default()).unwrap();
+        let radius = gains::analysis::stability_radius(&m, &reg.K, &e).unwrap().radius;
+        let class = PerturbationClass { H: DMatrix::from_element(1, 1, 1.5 * radius), E: e.clone() };
+        let plain = design(&m, ControllerKind::NonfragileHInf, Some(&class), h2_settings(4.0)).unwrap();
+        let mut last = plain.h2_norm.unwrap();
+        for mode in [gains::H2Descent::Segment, gains::H2Descent::Gradient] {
+            let settings = SynthesisSettings { h2_descent: mode, ..h2_settings(4.0) };
+            let d = design(&m, ControllerKind::NonfragileHInf, Some(&class), settings).unwrap();
+            let s = d.descent.expect("a descent report");
+            let (bound, norm) = (d.h2_bound.unwrap(), d.h2_norm.unwrap());
+            println!(
+                "{sub:?} {mode:?}: H2 {:.4} -> {norm:.4} (segment t {:.4}, {} steps, {} solves), bound {bound:.4}, gamma {:.4} (mixed {:.4}), LQ {:.4}",
+                plain.h2_norm.unwrap(),
+                s.segment_t,
+                s.steps,
+                s.solves,
+                d.gamma,
+                plain.gamma,
+                lq_norm(&m)
+            );
+            // γ is fixed by an equality row of each solve: met to the solver's tolerance.
+            assert!((d.gamma / plain.gamma - 1.0).abs() < 1e-9, "{sub:?}: gamma {} against {}", d.gamma, plain.gamma);
+            assert!((s.h2_start - plain.h2_norm.unwrap()).abs() <= 1e-9 * s.h2_start, "{sub:?}: {s:?}");
+            // The gain as written (Y X⁻¹ of the last solve) is the candidate to the solver's tolerance.
+            assert!((norm / s.h2_end - 1.0).abs() < 1e-6, "{sub:?}: written gain's H2 {norm}, descent's {s:?}");
+            assert!(norm < plain.h2_norm.unwrap() * 0.99, "{sub:?} {mode:?}: no H2 gained: {s:?}");
+            assert!(
+                norm <= last * (1.0 + 1e-6),
+                "{sub:?}: the gradient mode ended above the segment's: {norm} > {last}"
+            );
+            last = norm;
+            assert!(norm <= bound * (1.0 + 1e-9) && norm >= lq_norm(&m) * (1.0 - 1e-9), "{sub:?}");
+            assert!(d.lmi_max_eig < 0.0 && d.x_min_eig > 0.0, "{sub:?}: not certified");
+            let f = gains::analysis::fragility(&m, &d.K, &class.H, &class.E, 300, 2);
+            assert!(f.stable_fraction == 1.0 && f.worst_max_real < 0.0, "{sub:?}: {f:?}");
+            assert!(f.worst_norm <= d.gamma, "{sub:?}: a class member's norm {} is above {}", f.worst_norm, d.gamma);
+            let r = gains::analysis::stability_radius(&m, &d.K, &e).unwrap().radius;
+            assert!(r >= 1.5 * radius, "{sub:?}: stability radius {r} inside the class {}", 1.5 * radius);
+            let file = gains::GainFile::from_design(&d, "fp", "v.toml", gains::params::Setting::SemiActive);
+            assert_eq!(file.synthesis.h2_descent.as_deref(), Some(mode.name()));
+            let g = gains::GainFile::parse(&file.to_toml().unwrap(), "t.toml", None).unwrap();
+            g.reverify("t.toml").unwrap();
+        }
+    }
+}
+
+/// The descent needs an H2 stage to start from.
+#[test]
+fn the_h2_descent_needs_an_h2_stage() {
+    let m = mixed(Subsystem::Yaw);
+    let settings = SynthesisSettings { h2_descent: gains::H2Descent::Segment, ..Default::default() };
+    let e = design(&m, ControllerKind::HInf, None, settings).unwrap_err();
+    assert!(e.to_string().contains("H2 second stage"), "{e}");
+}
+
 /// A mixed file round-trips, re-verifies at load with its H2 figures, and is refused when its
 /// certified bound is edited below the loop's norm or its objective is dropped.
 #[test]

@@ -47,14 +47,21 @@ def scaled(g):
 def problem(g, h2=False):
     """Stage one (minimise gamma) or, h2, the mixed H2/H-inf stage: gamma fixed at the file's,
     minimise tr Z with Z >= gamma (CX + DY) X^-1 (CX + DY)' and gamma (AX + XA' + BY + Y'B') +
-    B1 B1' < 0 on the same X (gains/src/lmi.rs, h2_matrices)."""
+    B1 B1' < 0 on the same X (gains/src/lmi.rs, h2_matrices). A file whose gain the H2 descent
+    moved (`synthesis.h2_descent`) is certified with its gain fixed: Y = K_s X, K_s the file's
+    gain in solver units, and only X, eps and Z sought (gains/src/lmi.rs, solve_at_gain)."""
     p = scaled(g)
     # gamma_min was solved at stage one's margin; `margin` is the final (back-off) stage's.
     delta = g["synthesis"]["margin"] if h2 else g["synthesis"].get("gamma_min_margin", g["synthesis"]["margin"])
     A, B, B1, C, D, D1 = (p[k] for k in ("A", "B", "B1", "C", "D", "D1"))
     n, nw, nz = A.shape[0], B1.shape[1], C.shape[0]
     X = cp.Variable((n, n), symmetric=True)
-    Y = cp.Variable((B.shape[1], n))
+    if h2 and g["synthesis"].get("h2_descent", False):
+        s = g["synthesis"]
+        Ks = np.array(g["K"]) @ np.diag(s["state_scale"]) / s["u_scale"]
+        Y = Ks @ X
+    else:
+        Y = cp.Variable((B.shape[1], n))
     gamma = g["gamma"] if h2 else cp.Variable()
     psi = A @ X + X @ A.T + B @ Y + Y.T @ B.T
     cxdy = C @ X + D @ Y
@@ -89,7 +96,8 @@ def problem(g, h2=False):
 
 
 def solve_h2(g, solver="CLARABEL"):
-    """The mixed stage's bound sqrt(tr Z) at the file's gamma: (status, bound)."""
+    """The mixed stage's bound sqrt(tr Z) at the file's gamma (at the file's gain, after an H2
+    descent): (status, bound)."""
     prob, Z, _ = problem(g, h2=True)
     if solver == "CLARABEL":
         prob.solve(solver="CLARABEL", tol_gap_abs=1e-10, tol_gap_rel=1e-10, tol_feas=1e-10, max_iter=400, equilibrate_enable=False)

@@ -65,18 +65,11 @@ def test_h2_stage_via_cvxpy_matches(checked_in, name):
     assert norm <= g["h2_bound"] * (1 + 1e-9) and lq <= norm * (1 + 1e-9)
 
 
-# A known shortfall, kept visible (strict: the test fails the day it passes): on the nonfragile
-# yaw problem our stage one stops at gamma_min 19.4178 while CVXPY's canonicalisation of the
-# same LMIs, on Clarabel at the same settings, reaches 18.6822 ("inaccurate", but at a point whose
-# largest LMI eigenvalue is -1.7e-5: feasible). docs/gains.md, "Certificates"; issue 14.
-NONFRAGILE_YAW_SHORT = pytest.mark.xfail(
-    strict=True, reason="stage one stops 3.8 % above a feasible point CVXPY finds (nonfragile yaw, rho 3e-4)"
-)
-
-
-@pytest.mark.parametrize(
-    "name", [pytest.param(n, marks=NONFRAGILE_YAW_SHORT) if n == "nonfragile_yaw.toml" else n for n in FILES]
-)
+# The nonfragile yaw problem was a strict expected failure here until our solves ran OpenBLAS on
+# one thread: under its default two threads our stage one stopped at gamma_min 19.4178, 3.8 %
+# above a feasible point CVXPY found (18.6822). On one thread it reaches 18.8416, and CVXPY stops
+# "inaccurate" above it (18.9313): no counterexample (docs/gains.md, "Certificates"; issue 14).
+@pytest.mark.parametrize("name", FILES)
 def test_clarabel_via_cvxpy_matches(fresh, name):
     """Where CVXPY's Clarabel reports an optimum it equals ours to 1e-4. On the comfort-weighted
     problems it can stop "inaccurate" (insufficient progress): then it must not have found a
