@@ -178,6 +178,15 @@ fn h2_settings(backoff: f64) -> SynthesisSettings {
     SynthesisSettings { backoff, objective: gains::SecondStage::H2, ..Default::default() }
 }
 
+/// The semi-active recipe's class: 1.5 × the stability radius of the reference regular design
+/// (default back-off), in E = diag(1/x_typ); and that radius.
+fn recipe_class(m: &DesignModel) -> (PerturbationClass, f64) {
+    let e = PerturbationClass::weighting(m);
+    let reg = design(m, ControllerKind::HInf, None, SynthesisSettings::default()).unwrap();
+    let radius = gains::analysis::stability_radius(m, &reg.K, &e).unwrap().radius;
+    (PerturbationClass { H: DMatrix::from_element(1, 1, 1.5 * radius), E: e }, radius)
+}
+
 fn lq_norm(m: &DesignModel) -> f64 {
     let k = gains::h2::lq_gain(m).expect("an LQ gain");
     let (a, b, c, _) = m.closed_loop(&k);
@@ -227,10 +236,7 @@ fn a_mixed_design_certifies_its_h2_bound_and_tends_to_the_lq_optimum() {
 fn a_nonfragile_mixed_design_keeps_gamma_over_its_class() {
     for sub in [Subsystem::Yaw, Subsystem::Lateral] {
         let m = mixed(sub);
-        let e = PerturbationClass::weighting(&m);
-        let reg = design(&m, ControllerKind::HInf, None, SynthesisSettings::default()).unwrap();
-        let radius = gains::analysis::stability_radius(&m, &reg.K, &e).unwrap().radius;
-        let class = PerturbationClass { H: DMatrix::from_element(1, 1, 1.5 * radius), E: e };
+        let (class, _) = recipe_class(&m);
         let d = design(&m, ControllerKind::NonfragileHInf, Some(&class), h2_settings(1.0)).unwrap();
         let r = design(&m, ControllerKind::HInf, None, h2_settings(1.0)).unwrap();
         let (bound, norm) = (d.h2_bound.unwrap(), d.h2_norm.unwrap());
@@ -262,10 +268,8 @@ fn a_nonfragile_mixed_design_keeps_gamma_over_its_class() {
 fn the_h2_descent_lowers_the_h2_norm_and_keeps_the_certificate_over_the_class() {
     for sub in [Subsystem::Yaw, Subsystem::Lateral] {
         let m = mixed(sub);
-        let e = PerturbationClass::weighting(&m);
-        let reg = design(&m, ControllerKind::HInf, None, SynthesisSettings::default()).unwrap();
-        let radius = gains::analysis::stability_radius(&m, &reg.K, &e).unwrap().radius;
-        let class = PerturbationClass { H: DMatrix::from_element(1, 1, 1.5 * radius), E: e.clone() };
+        let (class, radius) = recipe_class(&m);
+        let e = class.E.clone();
         let plain = design(&m, ControllerKind::NonfragileHInf, Some(&class), h2_settings(4.0)).unwrap();
         let mut last = plain.h2_norm.unwrap();
         for mode in [gains::H2Descent::Segment, gains::H2Descent::Gradient] {
