@@ -84,9 +84,13 @@ part "python cross-check tools" python_env
 part "cargo fmt --check" cargo fmt --all -- --check
 part "cargo clippy -D warnings" cargo clippy --workspace --all-targets --quiet -- -D warnings
 part "cargo test (workspace)" cargo test --workspace
-# The soak and the long closed-loop studies, #[ignore]d so that `cargo test` stays quick (the
-# other ignored tests need a vcan interface: the vcan suite runs them).
-part "cargo test (soak, long loops)" cargo test -p rig --test log_mcap --test daemon_loop --test closed_loop -- --ignored
+# The soak, the long closed-loop studies and the slowest design, #[ignore]d so that `cargo test`
+# stays quick (the other ignored tests need a vcan interface: the vcan suite runs them).
+long_tests() {
+  cargo test -p rig --test log_mcap --test daemon_loop --test closed_loop -- --ignored
+  cargo test -p gains --test comfort -- --ignored
+}
+part "cargo test (soak, long loops)" long_tests
 part "interop (cantools, python-can)" interop
 part "fuzz (libFuzzer, every target)" fuzz_all
 part "vcan suite (kernel CAN, VM)" tests/vcan/run.sh

@@ -98,7 +98,11 @@ fn a_scheduled_design_holds_its_bound_across_theta() {
     scheduled_design_holds_its_bound(ControllerKind::HInf);
 }
 
+/// The slowest design of the suite (about 15 s of solver time: three LMIs with the class over
+/// three stages, not a checked-in design): `#[ignore]`d so that `cargo test` stays quick, run by
+/// `scripts/test.sh` with the long tests.
 #[test]
+#[ignore = "a 15 s LPV design; scripts/test.sh runs it"]
 fn a_scheduled_nonfragile_design_holds_its_bound_across_theta_and_class() {
     scheduled_design_holds_its_bound(ControllerKind::NonfragileHInf);
 }
@@ -265,8 +269,18 @@ fn a_nonfragile_mixed_design_keeps_gamma_over_its_class() {
 /// past the class; its H2 norm is below its bound and above the LQ optimum; the file records the
 /// descent and re-verifies at load.
 #[test]
-fn the_h2_descent_lowers_the_h2_norm_and_keeps_the_certificate_over_the_class() {
-    for sub in [Subsystem::Yaw, Subsystem::Lateral] {
+fn the_h2_descent_lowers_the_h2_norm_and_keeps_the_certificate_over_the_class_yaw() {
+    h2_descent_lowers_the_h2_norm_and_keeps_the_certificate(Subsystem::Yaw);
+}
+
+#[test]
+fn the_h2_descent_lowers_the_h2_norm_and_keeps_the_certificate_over_the_class_lateral() {
+    h2_descent_lowers_the_h2_norm_and_keeps_the_certificate(Subsystem::Lateral);
+}
+
+/// One subsystem per test, so the two run side by side.
+fn h2_descent_lowers_the_h2_norm_and_keeps_the_certificate(sub: Subsystem) {
+    {
         let m = mixed(sub);
         let (class, radius) = recipe_class(&m);
         let e = class.E.clone();

@@ -76,10 +76,20 @@ fn every_validation_failure_is_typed() {
 }
 
 #[test]
-fn checked_in_gain_files_are_valid_and_reproducible() {
+fn checked_in_semi_active_gain_files_are_valid_and_reproducible() {
+    checked_in_set_is_valid_and_reproducible(gains::params::Setting::SemiActive, "gains/default");
+}
+
+#[test]
+fn checked_in_active_gain_files_are_valid_and_reproducible() {
+    checked_in_set_is_valid_and_reproducible(gains::params::Setting::Active, "gains/active");
+}
+
+/// One set per test, so the two (the slowest in this file) run side by side.
+fn checked_in_set_is_valid_and_reproducible(setting: gains::params::Setting, folder: &str) {
     use gains::params::Setting;
     let vehicle = root().join("plant-emulator/vehicles/default.toml");
-    for (setting, folder) in [(Setting::SemiActive, "gains/default"), (Setting::Active, "gains/active")] {
+    {
         let fp = DesignParams::from_vehicle_file_for(&vehicle, setting).unwrap().fingerprint();
         let dir = tempdir();
         gains::commands::run_regenerate(&vehicle, &dir, setting).unwrap();
