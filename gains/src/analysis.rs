@@ -511,7 +511,7 @@ pub fn fragility(
     let mut rng = Rng(seed | 1);
     let (k, q) = (H.ncols(), E.nrows());
     let figures = |F: &DMatrix<f64>| loop_figures(model, &(K + H * F * E));
-    let abscissa = |F: &DMatrix<f64>| spectral_abscissa(&model.closed_loop(&(K + H * F * E)).0);
+    let closed_loop = |F: &DMatrix<f64>| model.closed_loop(&(K + H * F * E));
     let mut stable = 0usize;
     let mut worst_norm = 0.0f64;
     let mut scored: Vec<(f64, DMatrix<f64>)> = Vec::with_capacity(samples);
@@ -530,7 +530,7 @@ pub fn fragility(
     // and the boundary holds every extreme point of the ball).
     for (_, start) in scored.iter().take(5) {
         let mut F = start / start.norm().max(1e-300);
-        let mut cur = abscissa(&F);
+        let mut cur = spectral_abscissa(&closed_loop(&F).0);
         let mut step = 0.5;
         while step > 1e-6 {
             let mut moved = false;
@@ -539,11 +539,12 @@ pub fn fragility(
                 let trial = &trial / trial.norm();
                 // The search climbs on the poles alone; the norm (a Hamiltonian iteration, most
                 // of the cost) only for the points it keeps.
-                let max_real = abscissa(&trial);
+                let (a, b, c, d) = closed_loop(&trial);
+                let max_real = spectral_abscissa(&a);
                 if max_real > cur {
                     cur = max_real;
-                    if let Some(h) = figures(&trial).hinf {
-                        worst_norm = worst_norm.max(h);
+                    if let Some(h) = hinf_norm(&a, &b, &c, &d) {
+                        worst_norm = worst_norm.max(h.value);
                     }
                     F = trial;
                     moved = true;
