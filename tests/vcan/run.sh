@@ -8,8 +8,13 @@
 # into a results folder shared read-write with the VM; this script reads them after the VM exits
 # and fails if any case failed or did not report. Downloads are cached in .cache/vcan.
 #
-# Usage: tests/vcan/run.sh [CASE...]        (default: every case)
+# Usage: tests/vcan/run.sh [--under-load] [CASE...]        (default: every case)
+#
+# --under-load runs `stress-ng --cpu 2` (Debian's package) beside the whole run, building
+# included: the suite's verdicts must not depend on how busy the machine is (issue 20).
 set -euo pipefail
+UNDER_LOAD=
+if [ "${1:-}" = --under-load ]; then UNDER_LOAD=1; shift; fi
 ROOT=$(cd "$(dirname "$0")/../.." && pwd)
 CACHE=$ROOT/.cache/vcan
 CASES_DIR=$ROOT/tests/vcan/cases
@@ -56,6 +61,15 @@ setup_vm() {
   fi
 }
 
+stop_load() { [ -z "${STRESS_PID:-}" ] || kill "$STRESS_PID" 2>/dev/null || true; }
+if [ -n "$UNDER_LOAD" ]; then
+  apt_ensure stress-ng stress-ng
+  stress-ng --cpu 2 --quiet > /dev/null 2>&1 &
+  STRESS_PID=$!
+  trap stop_load EXIT
+  log "under load: stress-ng --cpu 2 (pid $STRESS_PID) for the whole run"
+fi
+
 # --- host-built binaries the cases use -------------------------------------------------------
 apt_ensure candump can-utils
 log "building"
@@ -71,7 +85,7 @@ for l in sys.stdin:
 
 RESULTS=$(mktemp -d /tmp/railrig-vcan.XXXXXX)
 # VCAN_KEEP=1 keeps the results folder (logs, MCAPs, configs) for a look afterwards.
-if [ -n "${VCAN_KEEP:-}" ]; then trap 'echo "[vcan] results kept in $RESULTS"' EXIT; else trap 'rm -rf "$RESULTS"' EXIT; fi
+if [ -n "${VCAN_KEEP:-}" ]; then trap 'stop_load; echo "[vcan] results kept in $RESULTS"' EXIT; else trap 'stop_load; rm -rf "$RESULTS"' EXIT; fi
 cat > "$RESULTS/env.sh" <<ENV
 export ROOT='$ROOT'
 export RESULTS='$RESULTS'
