@@ -4,7 +4,7 @@
 //! many draws the loop did not survive (fail-safe, or a divergence the supervision saw) and how
 //! much of the nominal improvement over passive the others kept.
 //!
-//! Draws run on every core ([`crate::sim::on_all_cores`]): each run is deterministic, so the
+//! Draws run on every core, or `--jobs` at a time ([`crate::sim::on_cores`]): each run is deterministic, so the
 //! result does not depend on the machine.
 
 use std::path::{Path, PathBuf};
@@ -208,7 +208,7 @@ pub fn run(o: &SimOptions, draws: u64, progress: impl Fn(u64, u64) + Sync) -> an
     let done = std::sync::atomic::AtomicU64::new(0);
     let class = crate::sim::class_files(&gain_dir)?;
     let files: Vec<Files> = laws.iter().map(|&c| crate::sim::law_files(&gain_dir, c)).collect::<anyhow::Result<_>>()?;
-    let results = crate::sim::on_all_cores(&jobs, |&(law, seed)| {
+    let results = crate::sim::on_cores(&jobs, o.jobs, |&(law, seed)| {
         let c = law.map_or(ControllerChoice::Passive, |k| laws[k]);
         let r = figures(o, c, &gain_dir, seed.map(Perturbation::Class), &class, law.map(|k| &files[k]));
         progress(done.fetch_add(1, std::sync::atomic::Ordering::Relaxed) + 1, total);

@@ -90,7 +90,7 @@ pub fn run(o: &SimOptions) -> anyhow::Result<PaperTable> {
     let jobs: Vec<(usize, ControllerChoice)> = (0..SETTINGS.len())
         .flat_map(|k| std::iter::once((k, ControllerChoice::Passive)).chain(LAWS.iter().map(move |&c| (k, c))))
         .collect();
-    let results = crate::sim::on_all_cores(&jobs, |&(k, c)| {
+    let results = crate::sim::on_cores(&jobs, o.jobs, |&(k, c)| {
         let (a, b, _) = SETTINGS[k];
         one(o, a, b, c)
     });

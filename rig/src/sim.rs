@@ -111,6 +111,9 @@ pub struct SimOptions {
     pub gains: Option<PathBuf>,
     /// The car body: the 17-DOF vehicle, or the paper's design models.
     pub body: plant_emulator::BodyModel,
+    /// Runs at a time (0: one per core). The figures do not depend on it: each run is
+    /// deterministic and alone on its thread.
+    pub jobs: usize,
 }
 
 impl SimOptions {
@@ -231,10 +234,11 @@ pub fn gain_dir_for(config: &Path, actuator: ActuatorKind) -> anyhow::Result<Pat
     Ok(if actuator.is_force_commanded() { dir.parent().unwrap_or(Path::new(".")).join("active") } else { dir })
 }
 
-/// Config overrides for a lockstep loop on a shared machine: a few ms of wall-clock silence
-/// between ticks is the machine, not a fault; the cycle-counted stream timeout stays in force.
-pub fn lockstep_edits() -> [(&'static str, toml::Value); 2] {
-    [("supervision.sensor_timeout_cycles", 100.into()), ("supervision.overruns_per_100_to_failsafe", 100.into())]
+/// Config overrides for a lockstep loop: simulated time ([`crate::daemon::config::LoopClock`]),
+/// so that a paused or busy machine changes nothing in the run; the sensor timeout and the
+/// supervision budgets stay the config's.
+pub fn lockstep_edits() -> [(&'static str, toml::Value); 1] {
+    [("control.clock", "lockstep".into())]
 }
 
 /// The daemon config of one run: `base` with the controller, the actuator, the gain files in
@@ -274,8 +278,14 @@ pub fn class_files(gain_dir: &Path) -> anyhow::Result<(gains::gainfile::LoadedGa
 /// Runs `f` on every job on all cores (one job per thread at a time) and returns the results in
 /// the jobs' order: each run is deterministic, so the result does not depend on the machine.
 pub fn on_all_cores<J: Sync, R: Send>(jobs: &[J], f: impl Fn(&J) -> R + Sync) -> Vec<R> {
+    on_cores(jobs, 0, f)
+}
+
+/// [`on_all_cores`] on at most `threads` threads (0: one per core).
+pub fn on_cores<J: Sync, R: Send>(jobs: &[J], threads: usize, f: impl Fn(&J) -> R + Sync) -> Vec<R> {
+    let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
+    let threads = if threads == 0 { cores } else { threads }.min(jobs.len()).max(1);
     let next = std::sync::atomic::AtomicUsize::new(0);
-    let threads = std::thread::available_parallelism().map_or(1, |n| n.get()).min(jobs.len()).max(1);
     let mut all: Vec<(usize, R)> = std::thread::scope(|scope| {
         let workers: Vec<_> = (0..threads)
             .map(|_| {
@@ -383,8 +393,10 @@ pub const MAX_DURATION_S: f64 = 3600.0;
 /// Most class draws per law (`--perturb class:N`).
 pub const MAX_CLASS_DRAWS: u64 = 10_000;
 
-/// Runs every controller; `progress(run, cycle)` is called every 1000 cycles.
-pub fn run(o: &SimOptions, mut progress: impl FnMut(usize, u64)) -> anyhow::Result<Vec<SimRun>> {
+/// Runs every controller, `o.jobs` at a time (one thread and one current-thread runtime per
+/// run); `progress(run, cycle)` is called every 1000 cycles of each run, from its thread. The
+/// runs come back in the controllers' order, the same whatever `o.jobs`.
+pub fn run(o: &SimOptions, progress: impl Fn(usize, u64) + Sync) -> anyhow::Result<Vec<SimRun>> {
     o.validate()?;
     TrackKind::parse(&o.track).map_err(|e| anyhow::anyhow!(e))?;
     std::fs::create_dir_all(&o.out).map_err(|e| anyhow::anyhow!("{}: {e}", o.out.display()))?;
@@ -393,8 +405,8 @@ pub fn run(o: &SimOptions, mut progress: impl FnMut(usize, u64)) -> anyhow::Resu
         None => gain_dir_for(&o.config, o.actuator)?,
     };
     let nf_files = class_files(&gain_dir)?;
-    let mut runs = Vec::new();
-    for (k, &c) in o.controllers.iter().enumerate() {
+    let jobs: Vec<(usize, ControllerChoice)> = o.controllers.iter().copied().enumerate().collect();
+    let one = |&(k, c): &(usize, ControllerChoice)| -> anyhow::Result<SimRun> {
         let cfg = run_config(&o.config, c, o.actuator, &gain_dir)?;
         let plant = o.plant()?;
         let speed_kmh = plant.vehicle.operation.speed_m_per_s * 3.6;
@@ -445,13 +457,13 @@ pub fn run(o: &SimOptions, mut progress: impl FnMut(usize, u64)) -> anyhow::Resu
             m.state(s.cycle * 1_000_000, s)?;
         }
         m.finish()?;
-        runs.push(SimRun {
+        Ok(SimRun {
             controller: c,
             mcap: path,
             emulator: outcome.emulator,
             failsafe_entries: outcome.failsafe_entries.saturating_sub(1),
             stability: outcome.stability,
-        });
-    }
-    Ok(runs)
+        })
+    };
+    on_cores(&jobs, o.jobs, one).into_iter().collect()
 }

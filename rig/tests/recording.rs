@@ -207,6 +207,17 @@ fn corrupt_length_fields_are_errors_not_aborts() {
 }
 
 /// Records `mem:NAME` in a thread until `n` frames have arrived.
+/// Waits until `k` parties have joined `mem:NAME` (the test's own, which holds the bus open, and
+/// a recorder started on another thread): the sender may go then, on a busy machine as on an
+/// idle one.
+fn joined(name: &str, k: usize) {
+    let t0 = std::time::Instant::now();
+    while dbc::MemBus::parties(name) < k {
+        assert!(t0.elapsed() < Duration::from_secs(60), "mem:{name}: {k} parties not there within 60 s");
+        std::thread::sleep(Duration::from_millis(1));
+    }
+}
+
 fn recorder(name: &str, out: PathBuf, n: u64) -> std::thread::JoinHandle<RecordSummary> {
     rotating_recorder(name, out, n, None, None)
 }
@@ -233,10 +244,12 @@ fn record_replay_record_is_bit_exact_in_frames_and_order() {
     let src = traffic(2000);
     let n = src.len() as u64;
     let name = format!("rrr{}", std::process::id());
+    // Room for the whole recording: a receiver starved by a busy machine still loses nothing.
+    let _room = dbc::MemBus::open_with_capacity(&name, src.len() + 16);
 
     let out1 = tmp("pass1.mcap");
     let rec = recorder(&name, out1.clone(), n);
-    std::thread::sleep(Duration::from_millis(200));
+    joined(&name, 2);
     let o = ReplayOptions::onto(format!("mem:{name}"));
     let s1 = replay(&src, &o).unwrap();
     println!("replay 1: {s1}");
@@ -251,7 +264,7 @@ fn record_replay_record_is_bit_exact_in_frames_and_order() {
     // The recording replays again, to a candump log this time.
     let out2 = tmp("pass2.log");
     let rec = recorder(&name, out2.clone(), n);
-    std::thread::sleep(Duration::from_millis(200));
+    joined(&name, 2);
     let s2 = replay(&got1, &o).unwrap();
     println!("replay 2: {s2}");
     rec.join().unwrap();
@@ -263,7 +276,7 @@ fn record_replay_record_is_bit_exact_in_frames_and_order() {
     let out3 = tmp("pass3.log");
     let sensors = src.iter().filter(|r| r.frame.id() == dbc::SensorFront::ID).count() as u64;
     let rec = recorder(&name, out3.clone(), sensors);
-    std::thread::sleep(Duration::from_millis(200));
+    joined(&name, 2);
     let fast = ReplayOptions { speed: 4.0, filter: rig::recording::parse_filter("100").unwrap(), ..o.clone() };
     let t = std::time::Instant::now();
     let s3 = replay(&src, &fast).unwrap();
@@ -360,8 +373,10 @@ fn rotate_by_size(tag: &str, file: &str, ticks: u64, limit: u64) -> (Vec<Recorde
     let src = traffic(ticks);
     let n = src.len() as u64;
     let name = format!("{tag}{}", std::process::id());
+    // Room for the whole recording: a receiver starved by a busy machine still loses nothing.
+    let _room = dbc::MemBus::open_with_capacity(&name, src.len() + 16);
     let rec = rotating_recorder(&name, tmp(file), n, Some(limit), None);
-    std::thread::sleep(Duration::from_millis(200));
+    joined(&name, 2);
     replay(&src, &back_to_back(&name, 40)).unwrap();
     let s = rec.join().unwrap();
     assert_eq!((s.frames, s.lost), (n, 0));
@@ -423,8 +438,10 @@ fn rotation_by_time_splits_candump_logs_without_losing_a_frame() {
     let src = traffic(3000);
     let n = src.len() as u64;
     let name = format!("rott{}", std::process::id());
+    // Room for the whole recording: a receiver starved by a busy machine still loses nothing.
+    let _room = dbc::MemBus::open_with_capacity(&name, src.len() + 16);
     let rec = rotating_recorder(&name, tmp("rot.log"), n, None, Some(Duration::from_millis(300)));
-    std::thread::sleep(Duration::from_millis(200));
+    joined(&name, 2);
     // About 1.3 s of traffic: four or five files of 300 ms.
     replay(&src, &back_to_back(&name, 200)).unwrap();
     let s = rec.join().unwrap();

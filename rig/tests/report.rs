@@ -165,6 +165,7 @@ fn report_json_layout_is_pinned() {
         actuator: plant_emulator::vehicle::ActuatorKind::MrDamper,
         gains: None,
         body: plant_emulator::BodyModel::Full,
+        jobs: 0,
     };
     let runs = rig::sim::run(&o, |_, _| {}).unwrap();
     let files: Vec<_> = runs.iter().map(|r| r.mcap.clone()).collect();
@@ -188,4 +189,77 @@ fn report_json_layout_is_pinned() {
     }
     assert_eq!(loaded.report.poles_zeros.len(), 8);
     assert!(loaded.report.poles_zeros.iter().all(|p| p.poles.iter().all(|z| z[0] < 0.0)), "stable at K and K(1.2)");
+}
+
+/// `rig sim --jobs`: the runs on one thread and on one thread each write the same MCAP content
+/// (every plant sample and every state bit for bit, but for the wall-clock fields: latency,
+/// compute time and the monotonic stamps), in the controllers' order.
+#[test]
+fn sim_runs_are_the_same_whatever_the_jobs() {
+    let base = std::env::temp_dir().join(format!("railrig-jobs-{}", std::process::id()));
+    let controllers = vec![
+        rig::daemon::config::ControllerChoice::Passive,
+        rig::daemon::config::ControllerChoice::SkyhookContinuous,
+        rig::daemon::config::ControllerChoice::NonfragileHinf,
+    ];
+    let run = |jobs: usize| {
+        let o = rig::sim::SimOptions {
+            config: std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("config/default.toml"),
+            controllers: controllers.clone(),
+            vehicle: None,
+            speed_kmh: None,
+            track: "high".into(),
+            duration_s: rig::sim::MIN_DURATION_S,
+            seed: 7,
+            out: base.join(format!("jobs-{jobs}")),
+            perturbation: None,
+            actuator: plant_emulator::vehicle::ActuatorKind::MrDamper,
+            gains: None,
+            body: plant_emulator::BodyModel::Full,
+            jobs,
+        };
+        let calls = std::sync::atomic::AtomicU64::new(0);
+        let runs = rig::sim::run(&o, |_, _| {
+            calls.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+        })
+        .unwrap();
+        // Progress every 1000 cycles of every run (13 s: cycles 1000 … 13000).
+        assert!(calls.into_inner() >= 3 * 12, "progress not reported from every run");
+        runs.iter()
+            .map(|r| {
+                let c = rig::recording::mcapfile::read(&r.mcap).unwrap();
+                assert!(c.truncated.is_none());
+                let plant: Vec<String> = c.plant.iter().map(|p| format!("{p:?}")).collect();
+                let states: Vec<String> = c
+                    .states
+                    .iter()
+                    .map(|(t, s)| {
+                        let s = rig::state::RigState {
+                            latency_ns: 0,
+                            compute_ns: 0,
+                            t_sensor_ns: 0,
+                            t_command_ns: 0,
+                            ..*s
+                        };
+                        format!("{t} {s:?}")
+                    })
+                    .collect();
+                (r.controller, plant, states, c.metadata)
+            })
+            .collect::<Vec<_>>()
+    };
+    let (one, three) = (run(1), run(3));
+    assert_eq!(one.iter().map(|r| r.0).collect::<Vec<_>>(), controllers);
+    for (a, b) in one.iter().zip(&three) {
+        assert!(a.1.len() >= 13_000 && a.2.len() >= 12_000, "{:?}: {} samples, {} states", a.0, a.1.len(), a.2.len());
+        assert!(a.1 == b.1, "{:?}: the plant samples differ between --jobs 1 and --jobs 3", a.0);
+        if let Some((x, y)) = a.2.iter().zip(&b.2).find(|(x, y)| x != y) {
+            panic!("{:?}: the states differ between --jobs 1 and --jobs 3:\n{x}\n{y}", a.0);
+        }
+        assert_eq!(a.2.len(), b.2.len());
+        assert_eq!(a.3, b.3, "{:?}: metadata", a.0);
+    }
+    // And the runs differ from each other (the comparison above is not of empty loops).
+    assert!(one[0].1 != one[2].1);
+    let _ = std::fs::remove_dir_all(&base);
 }

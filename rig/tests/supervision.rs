@@ -291,21 +291,32 @@ fn bad_gain_files_are_refused_at_start() {
     }
 }
 
-/// The runtime itself (not the hand-driven core): emulator and daemon over the in-process bus
-/// with a relay between them that drops every sensor frame for a while. The daemon's timer
-/// must command fail-safe, keep commanding it, and recover. The timer runs on the wall clock:
-/// with the default 3-cycle timeout a busy machine's scheduling gaps (> 3 ms) tripped it before
-/// the silence and kept it from recovering (seen in CI under load), so the timeout here is
-/// 100 cycles (100 ms) and the silence 200 sensor ticks (at least 1 s: the lockstep emulator
-/// waits 5 ms per tick for a command that does not come).
-#[test]
-fn runtime_timer_commands_failsafe_when_the_bus_goes_silent() {
-    let c = cfg(&[("supervision.sensor_timeout_cycles", toml::Value::from(100))]);
-    let mut core = rig::daemon::controller(&c).unwrap();
+/// What the relay between emulator and daemon does with a frame from the emulator.
+#[derive(Clone, Copy, PartialEq)]
+enum Relay {
+    Forward,
+    Drop,
+    /// Hold the whole loop this long (wall clock), then forward: a paused machine.
+    PauseMs(u64),
+    /// Hold this frame and everything behind it this long while the daemon runs on, then
+    /// forward: a plant that stopped (a descheduled or hung emulator).
+    HoldMs(u64),
+}
+
+/// Emulator and daemon runtime over two in-process buses joined by a relay that applies
+/// `what(sensor tick, frame)` to each frame from the emulator; the lockstep emulator waits
+/// `wait_ms` per tick for a command. Returns the states and the core.
+fn relayed(
+    c: &DaemonConfig,
+    seconds: f64,
+    wait_ms: u64,
+    what: impl Fn(u64, &TimedFrame) -> Relay,
+) -> (Vec<rig::state::RigState>, Controller) {
+    let mut core = rig::daemon::controller(c).unwrap();
     let v = Vehicle::default_vehicle();
-    let plant = PlantConfig::new(v, TrackKind::parse("low").unwrap(), 5, 1.5, LateralDampers::SemiActive);
+    let plant = PlantConfig::new(v, TrackKind::parse("low").unwrap(), 5, seconds, LateralDampers::SemiActive);
     let mut ecfg = EmulatorConfig::new(plant, Clock::Lockstep);
-    ecfg.lockstep_wait = Duration::from_millis(5);
+    ecfg.lockstep_wait = Duration::from_millis(wait_ms);
     let mut emu = Emulator::new(ecfg);
     let mut bus_e = MemBus::new(4096, MemClock::Monotonic);
     let mut relay_e = bus_e.join();
@@ -331,10 +342,18 @@ fn runtime_timer_commands_failsafe_when_the_bus_goes_silent() {
                     r = relay_e.recv() => {
                         let tf = r.unwrap();
                         if tf.frame.id() == SensorFront::ID { sensor_frames += 1; }
-                        let tick = sensor_frames;
-                        let sensor = tf.frame.id() == SensorFront::ID || tf.frame.id() == dbc::SensorRear::ID;
-                        if !(sensor && (500..700).contains(&tick)) {
-                            relay_d.send(&tf.frame).await.unwrap();
+                        match what(sensor_frames, &tf) {
+                            Relay::Forward => relay_d.send(&tf.frame).await.unwrap(),
+                            Relay::Drop => {}
+                            Relay::PauseMs(ms) => {
+                                // The whole thread stops, as a paused VM or a busy machine does.
+                                std::thread::sleep(Duration::from_millis(ms));
+                                relay_d.send(&tf.frame).await.unwrap();
+                            }
+                            Relay::HoldMs(ms) => {
+                                tokio::time::sleep(Duration::from_millis(ms)).await;
+                                relay_d.send(&tf.frame).await.unwrap();
+                            }
                         }
                     }
                     r = relay_d.recv() => relay_e.send(&r.unwrap().frame).await.unwrap(),
@@ -345,29 +364,121 @@ fn runtime_timer_commands_failsafe_when_the_bus_goes_silent() {
         let d = rig::daemon::run::run(&mut core, &mut bus_d, &mut keep, &mut hooks, done.notified());
         tokio::join!(e, relay, d);
     });
-    let modes: Vec<u8> = keep.0.iter().map(|s| s.mode).collect();
-    let fs = keep.0.iter().position(|s| s.mode == RigMode::FailSafe as u8).unwrap();
+    (keep.0, core)
+}
+
+fn is_sensor(tf: &TimedFrame) -> bool {
+    tf.frame.id() == SensorFront::ID || tf.frame.id() == dbc::SensorRear::ID
+}
+
+/// Sensor frames withheld for 200 ticks while the emulator goes on (its lockstep wait of 5 ms
+/// per tick passes): fail-safe on a sensor timeout, fail-safe commanded meanwhile, recovery.
+/// Real time: the runtime's wall-clock timer (timeout 100 cycles = 100 ms: a busy machine's
+/// scheduling gaps above the default 3 ms once tripped it before the silence). Lockstep: the
+/// emulator's status frames, in simulated time, with the default 3-cycle timeout.
+fn silent_sensors_go_failsafe(clock: &str, timeout_cycles: i64) {
+    let c = cfg(&[
+        ("control.clock", clock.into()),
+        ("supervision.sensor_timeout_cycles", toml::Value::from(timeout_cycles)),
+    ]);
+    let (states, core) =
+        relayed(
+            &c,
+            1.5,
+            5,
+            |tick, tf| {
+                if is_sensor(tf) && (500..700).contains(&tick) { Relay::Drop } else { Relay::Forward }
+            },
+        );
+    let modes: Vec<u8> = states.iter().map(|s| s.mode).collect();
+    let fs = states.iter().position(|s| s.mode == RigMode::FailSafe as u8).unwrap();
     let timeouts = core.counters().timeouts;
     println!(
-        "silent bus: fail-safe at state {fs} with faults {:#x}; {timeouts} timeout cycles; recovered: {}",
-        keep.0[fs].faults,
+        "{clock}, silent sensors: fail-safe at state {fs} with faults {:#x}; {timeouts} timeout cycles; recovered: {}",
+        states[fs].faults,
         modes[fs..].contains(&(RigMode::Active as u8))
     );
-    assert!(keep.0[fs].faults & fault::SENSOR_TIMEOUT != 0);
+    assert!(states[fs].faults & fault::SENSOR_TIMEOUT != 0);
+    // Fail-safe only once the silence began (about state 500), not before.
+    assert!((490..720).contains(&fs), "{clock}: fail-safe at state {fs}");
     assert!(timeouts >= 1 && core.counters().cycles > 1000);
     assert!(modes[fs..].contains(&(RigMode::Active as u8)), "recovered after the silence");
-    assert!(keep.0.iter().filter(|s| s.mode == RigMode::FailSafe as u8).all(|s| s.current_cmd_a == [0.6, 0.6]));
+    assert!(states.iter().filter(|s| s.mode == RigMode::FailSafe as u8).all(|s| s.current_cmd_a == [0.6, 0.6]));
+}
+
+#[test]
+fn runtime_timer_commands_failsafe_when_the_bus_goes_silent() {
+    silent_sensors_go_failsafe("realtime", 100);
+}
+
+#[test]
+fn lockstep_sensor_timeout_counts_the_emulators_ticks() {
+    silent_sensors_go_failsafe("lockstep", 3);
+}
+
+/// A paused machine (the whole loop held 300 ms at tick 500) or a stopped plant (its frames held
+/// 300 ms while the daemon runs on), with the default 3-cycle sensor timeout: in lockstep
+/// nothing happens — no timeout, no fail-safe, no overrun, the same commands as the run without
+/// it; in real time the stopped plant is a sensor timeout and fail-safe. And in lockstep a bus
+/// silent past `lockstep_silence_ms` (a dead plant) still goes fail-safe.
+#[test]
+fn lockstep_does_not_see_a_paused_machine_as_a_dead_sensor() {
+    let run = |clock: &str, silence_ms: i64, stop: Relay| {
+        let c = cfg(&[("control.clock", clock.into()), ("supervision.lockstep_silence_ms", silence_ms.into())]);
+        relayed(
+            &c,
+            1.0,
+            2000,
+            move |tick, tf| {
+                if tick == 500 && tf.frame.id() == SensorFront::ID { stop } else { Relay::Forward }
+            },
+        )
+    };
+    let cmds = |s: &[rig::state::RigState]| s.iter().map(|s| (s.cycle, s.mode, s.current_cmd_a)).collect::<Vec<_>>();
+    let (plain, _) = run("lockstep", 5000, Relay::Forward);
+    for stop in [Relay::PauseMs(300), Relay::HoldMs(300)] {
+        let (paused, core) = run("lockstep", 5000, stop);
+        let c = core.counters();
+        let what = if stop == Relay::PauseMs(300) { "machine paused" } else { "plant stopped" };
+        println!(
+            "lockstep, {what} 300 ms: timeouts {}, overruns {}, fail-safe entries {}",
+            c.timeouts,
+            c.overruns,
+            core.failsafe_entries()
+        );
+        assert_eq!((c.timeouts, c.overruns), (0, 0), "{what}");
+        // The one fail-safe entry is the shutdown cycle's, the last state.
+        assert_eq!(core.failsafe_entries(), 1, "{what}");
+        assert!(paused[..paused.len() - 1].iter().all(|s| s.mode != RigMode::FailSafe as u8), "{what}");
+        assert!(cmds(&plain) == cmds(&paused), "lockstep, {what}: the commands changed");
+    }
+    let (rt, core) = run("realtime", 5000, Relay::HoldMs(300));
+    println!(
+        "realtime, plant stopped 300 ms: timeouts {}, fail-safe entries {}",
+        core.counters().timeouts,
+        core.failsafe_entries()
+    );
+    assert!(core.counters().timeouts >= 1);
+    assert!(rt.iter().any(|s| s.mode == RigMode::FailSafe as u8 && s.faults & fault::SENSOR_TIMEOUT != 0));
+    let (dead, core) = run("lockstep", 200, Relay::HoldMs(300));
+    println!("lockstep, plant stopped 300 ms, 200 ms dead-plant guard: timeouts {}", core.counters().timeouts);
+    assert!(core.counters().timeouts >= 1);
+    assert!(dead.iter().any(|s| s.mode == RigMode::FailSafe as u8 && s.faults & fault::SENSOR_TIMEOUT != 0));
 }
 
 /// The runtime behind the EN 50159 injection gateway (`rig inject`'s logic, in process): every
 /// threat lands in its E2E category, single bad frames are ignored, a delay past the sensor
 /// timeout and a burst of corruption go fail-safe and recover, and the lockstep pairing that a
 /// withheld frame shifts never makes the loop skip commands. The vcan case runs the same plan
-/// with the real processes.
+/// with the real processes. Real time: a delay is a wall-clock threat (the emulator's short wait
+/// lets the plant go on without commands meanwhile), and the skipped commands a shifted pairing
+/// draws are not to count as a loop behind its deadline (overrun budget 100).
 #[test]
 fn runtime_behind_the_injection_gateway_sees_every_threat() {
     use rig::inject::{Injector, Threat, parse_plan};
     let c = cfg(&[
+        ("control.clock", "realtime".into()),
+        ("supervision.overruns_per_100_to_failsafe", toml::Value::from(100)),
         ("supervision.warmup_cycles", toml::Value::from(1000)),
         ("supervision.sensor_timeout_cycles", toml::Value::from(200)),
     ]);

@@ -74,6 +74,13 @@ impl MemBus {
 
     /// Joins the named bus of this process (`mem:NAME`), creating it on first use.
     pub fn open(name: &str) -> Self {
+        Self::open_with_capacity(name, DEFAULT_CAPACITY)
+    }
+
+    /// [`MemBus::open`], creating the bus (if it is new) with room for `capacity` frames per
+    /// receiver: a test that sends a whole recording back to back makes it as large as the
+    /// recording, so that a receiver the machine starves for a while still loses nothing.
+    pub fn open_with_capacity(name: &str, capacity: usize) -> Self {
         // A poisoned registry only means another thread panicked while holding it; the map
         // itself is still consistent.
         let mut map = registry().lock().unwrap_or_else(|p| p.into_inner());
@@ -81,7 +88,7 @@ impl MemBus {
         let shared = match map.get(name).and_then(Weak::upgrade) {
             Some(shared) => shared,
             None => {
-                let (tx, _) = broadcast::channel(DEFAULT_CAPACITY);
+                let (tx, _) = broadcast::channel(capacity.max(1));
                 let shared = Arc::new(Shared { tx, clock: MemClock::Monotonic, next_party: AtomicU64::new(0) });
                 map.insert(name.to_string(), Arc::downgrade(&shared));
                 shared
@@ -90,6 +97,13 @@ impl MemBus {
         let party = shared.next_party.fetch_add(1, Ordering::Relaxed);
         let rx = shared.tx.subscribe();
         Self { spec: format!("mem:{name}"), shared, party, rx, stats: BusStats::default() }
+    }
+
+    /// How many parties have joined the named bus of this process (0 if none): a test starts
+    /// its sender once the receivers it expects are there, instead of sleeping for a guess.
+    pub fn parties(name: &str) -> usize {
+        let map = registry().lock().unwrap_or_else(|p| p.into_inner());
+        map.get(name).and_then(Weak::upgrade).map_or(0, |s| s.tx.receiver_count())
     }
 
     /// Another party on the same bus. It sees frames sent from now on.

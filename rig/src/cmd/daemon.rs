@@ -37,12 +37,13 @@ pub fn run(a: RunArgs) -> anyhow::Result<()> {
     }
     if check {
         println!(
-            "{}: valid ({} on {}, {} Hz, {} actuator)",
+            "{}: valid ({} on {}, {} Hz, {} actuator, {} clock)",
             config.display(),
             cfg.law.bus_kind().name(),
             cfg.bus,
             cfg.rate_hz,
-            cfg.actuator.setting().name()
+            cfg.actuator.setting().name(),
+            cfg.clock.name()
         );
         return Ok(());
     }

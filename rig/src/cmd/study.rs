@@ -56,6 +56,9 @@ pub struct SimArgs {
     /// active on the 17-DOF vehicle, MR damper), the paper's values beside ours.
     #[arg(long)]
     pub paper_conditions: bool,
+    /// Runs at a time (default: one per core). The figures are the same for any value.
+    #[arg(long, default_value_t = 0, hide_default_value = true)]
+    pub jobs: usize,
 }
 
 /// `rig sim`.
@@ -74,6 +77,7 @@ pub fn sim(a: SimArgs) -> anyhow::Result<()> {
         gains,
         plant,
         paper_conditions,
+        jobs,
     } = a;
     let perturbation = perturb.as_deref().map(crate::cli::parse_perturbation).transpose()?;
     let o = crate::sim::SimOptions {
@@ -89,6 +93,7 @@ pub fn sim(a: SimArgs) -> anyhow::Result<()> {
         actuator,
         gains: gains.clone(),
         body: plant,
+        jobs,
     };
     o.validate()?;
     let ticks = (o.duration_s * 1000.0) as u64;
@@ -98,11 +103,13 @@ pub fn sim(a: SimArgs) -> anyhow::Result<()> {
             .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar())
             .progress_chars("=> "),
     );
-    let names: Vec<&str> = o.controllers.iter().map(|c| crate::sim::controller_name(*c)).collect();
+    // Each run reports its own cycle from its thread; the bar shows their sum.
+    let done: Vec<std::sync::atomic::AtomicU64> = o.controllers.iter().map(|_| Default::default()).collect();
+    bar.set_message(format!("{} runs", o.controllers.len()));
     let t0 = std::time::Instant::now();
     let runs = crate::sim::run(&o, |run, cycle| {
-        bar.set_message(names[run]);
-        bar.set_position(run as u64 * ticks + cycle.min(ticks));
+        done[run].store(cycle.min(ticks), std::sync::atomic::Ordering::Relaxed);
+        bar.set_position(done.iter().map(|d| d.load(std::sync::atomic::Ordering::Relaxed)).sum());
     })?;
     bar.finish_and_clear();
     let sim_s = t0.elapsed().as_secs_f64();

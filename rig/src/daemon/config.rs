@@ -157,6 +157,8 @@ struct ControlSection {
     gains_lateral: Option<PathBuf>,
     #[serde(default = "default_deadline")]
     deadline_fraction: f64,
+    #[serde(default)]
+    clock: LoopClock,
 }
 fn default_rate() -> f64 {
     1000.0
@@ -284,6 +286,33 @@ pub fn short(v: f64) -> String {
     if v.is_finite() && v != 0.0 && !(1e-3..1e6).contains(&v.abs()) { format!("{v:.5e}") } else { format!("{v}") }
 }
 
+/// Whose time the daemon keeps (`control.clock`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum LoopClock {
+    /// The train and real-time HIL: the sensor timeout and the latency deadline in wall-clock
+    /// time.
+    #[default]
+    Realtime,
+    /// The plant waits for each command (`plant-emulator run --clock lockstep`, `rig sim`), so
+    /// time is the bus's simulated time: the sensor timeout counts the emulator's ticks
+    /// (`EmulatorStatus.tick`, 10 Hz), latency is measured but has no deadline (a slow cycle
+    /// delays simulated time, it cannot make a command late), and wall-clock time only guards
+    /// against a bus gone silent for `supervision.lockstep_silence_ms`. A paused machine then
+    /// changes nothing in the run.
+    Lockstep,
+}
+
+impl LoopClock {
+    /// Its name in the config.
+    pub fn name(self) -> &'static str {
+        match self {
+            Self::Realtime => "realtime",
+            Self::Lockstep => "lockstep",
+        }
+    }
+}
+
 /// Supervision thresholds (see [`crate::daemon::supervisor`]).
 #[derive(Debug, Clone, Copy, PartialEq, Deserialize)]
 #[serde(deny_unknown_fields, default)]
@@ -318,6 +347,9 @@ pub struct Supervision {
     pub max_state_displacement_m: f64,
     /// Estimator divergence: largest plausible |roll angle|, rad.
     pub max_state_roll_rad: f64,
+    /// `control.clock = "lockstep"`: no frame at all for this long (wall clock) is a dead
+    /// plant: fail-safe, then again at this period while the silence lasts, ms.
+    pub lockstep_silence_ms: u32,
 }
 impl Default for Supervision {
     fn default() -> Self {
@@ -337,6 +369,7 @@ impl Default for Supervision {
             max_state_velocity_mps: 1.0,
             max_state_displacement_m: 0.1,
             max_state_roll_rad: 0.1,
+            lockstep_silence_ms: 5000,
         }
     }
 }
@@ -372,8 +405,10 @@ pub struct DaemonConfig {
     pub bus: String,
     /// Control rate, Hz.
     pub rate_hz: f64,
-    /// Latency above this fraction of the period is an overrun.
+    /// Latency above this fraction of the period is an overrun (real time only).
     pub deadline_fraction: f64,
+    /// Wall-clock or simulated time.
+    pub clock: LoopClock,
     /// The law of active mode.
     pub law: Law,
     /// Which law was asked for.
@@ -525,6 +560,16 @@ impl DaemonConfig {
                     reason: format!("must be in [1, {hi}] cycles (docs/daemon.md, safety envelope)").into(),
                 });
             }
+        }
+        // The dead-plant guard of a lockstep loop: long enough for a machine that pauses, short
+        // enough that a vanished emulator is noticed.
+        if !(100..=600_000).contains(&s.lockstep_silence_ms) {
+            return Err(ConfigError::Value {
+                path: path.into(),
+                field: "supervision.lockstep_silence_ms",
+                value: s.lockstep_silence_ms.to_string(),
+                reason: "must be in [100, 600000] ms".into(),
+            });
         }
         for (field, v) in [
             ("supervision.max_body_accel_mps2", s.max_body_accel_mps2),
@@ -747,6 +792,7 @@ impl DaemonConfig {
             bus: f.bus.spec.clone(),
             rate_hz: c.rate_hz,
             deadline_fraction: c.deadline_fraction,
+            clock: c.clock,
             law,
             controller: c.controller,
             table,

@@ -7,11 +7,11 @@
 //! when nothing at all arrives. Every method here is allocation-free.
 
 use dbc::{
-    ActuatorCommand, ControllerKind, DamperCommand, E2eRx, E2eTx, RigMode, RigStatus, RigTiming, SensorFront,
-    SensorRear, TimedFrame, TypedMessage,
+    ActuatorCommand, ControllerKind, DamperCommand, E2eRx, E2eTx, EmulatorStatus, RigMode, RigStatus, RigTiming,
+    SensorFront, SensorRear, TimedFrame, TypedMessage,
 };
 
-use super::config::{ActiveSettings, ActuatorChoice, DaemonConfig, Supervision};
+use super::config::{ActiveSettings, ActuatorChoice, DaemonConfig, LoopClock, Supervision};
 use super::supervisor::{CycleHealth, Supervisor, Transition};
 use super::timing::{Histogram, Window};
 use crate::active::{Divergence, ForceRealiser};
@@ -25,8 +25,10 @@ use crate::state::{RigState, STATE_VERSION, fault};
 pub struct CoreSettings {
     /// Control rate, Hz.
     pub rate_hz: f64,
-    /// Latency above this is an overrun, ns.
+    /// Latency above this is an overrun, ns (real time only).
     pub deadline_ns: u64,
+    /// Wall-clock or simulated time ([`LoopClock`]).
+    pub clock: LoopClock,
     /// Passive-equivalent current, A.
     pub passive_current_a: f64,
     /// The actuator commanded.
@@ -47,6 +49,7 @@ impl CoreSettings {
         Self {
             rate_hz: c.rate_hz,
             deadline_ns: (c.deadline_fraction * 1e9 / c.rate_hz) as u64,
+            clock: c.clock,
             passive_current_a: c.passive_current_a,
             actuator: c.actuator,
             active: c.active,
@@ -65,6 +68,29 @@ impl CoreSettings {
     pub fn sensor_timeout_ns(&self) -> u64 {
         self.period_ns() * u64::from(self.supervision.sensor_timeout_cycles)
     }
+
+    /// How long the loop waits, wall clock, with nothing arriving before a timeout cycle: the
+    /// sensor timeout in real time, the dead-plant guard in lockstep (where the sensor timeout
+    /// counts the emulator's ticks instead: [`Controller::lockstep_status`]).
+    pub fn silence_ns(&self) -> u64 {
+        match self.clock {
+            LoopClock::Realtime => self.sensor_timeout_ns(),
+            LoopClock::Lockstep => u64::from(self.supervision.lockstep_silence_ms) * 1_000_000,
+        }
+    }
+}
+
+/// Simulated time in lockstep: the emulator's tick from its status frames, against the sensor
+/// cycles run since the last of them.
+#[derive(Debug, Clone, Copy, Default)]
+struct SimTime {
+    /// Sensor cycles run so far.
+    sensor_cycles: u64,
+    /// `sensor_cycles` when the last status frame came.
+    sensor_cycles_at_status: u64,
+    /// The tick of the last sensor frames the daemon got (the status tick after which a sensor
+    /// cycle had run); `None` before the first status frame.
+    last_sensor_tick: Option<u64>,
 }
 
 /// A sensor message as the plausibility checks see it: the signals both streams carry, and the
@@ -213,6 +239,8 @@ pub struct Controller {
     sup: Supervisor,
     rx_front: E2eRx,
     rx_rear: E2eRx,
+    rx_status: E2eRx,
+    sim: SimTime,
     tx_cmd: E2eTx,
     tx_status: E2eTx,
     tx_timing: E2eTx,
@@ -292,6 +320,8 @@ impl Controller {
             sup: Supervisor::new(s.supervision, law_is_passive),
             rx_front: rx(SensorFront::spec(), timeout)?,
             rx_rear: rx(SensorRear::spec(), timeout)?,
+            rx_status: rx(EmulatorStatus::spec(), u64::MAX / 2)?,
+            sim: SimTime::default(),
             tx_cmd,
             tx_status: tx::<RigStatus>()?,
             tx_timing: tx::<RigTiming>()?,
@@ -345,6 +375,16 @@ impl Controller {
     /// Sensor timeout, ns.
     pub fn sensor_timeout_ns(&self) -> u64 {
         self.s.sensor_timeout_ns()
+    }
+
+    /// Wall-clock silence before a timeout cycle, ns ([`CoreSettings::silence_ns`]).
+    pub fn silence_ns(&self) -> u64 {
+        self.s.silence_ns()
+    }
+
+    /// Wall-clock or simulated time.
+    pub fn clock(&self) -> LoopClock {
+        self.s.clock
     }
 
     /// The law in use.
@@ -445,7 +485,36 @@ impl Controller {
     /// compute histogram). Send the command, then call [`Self::after_send`] (or
     /// [`Self::skipped`] if it was not sent).
     pub fn run_cycle(&mut self, now_ns: u64) -> CycleOutput {
+        self.sim.sensor_cycles += 1;
         self.cycle(now_ns, 0)
+    }
+
+    /// Lockstep ([`LoopClock::Lockstep`]): an `EmulatorStatus` frame, the emulator's tick at
+    /// 10 Hz (sent after that tick's sensor frames). True if the sensor timeout has passed in
+    /// simulated time: the emulator went on for `sensor_timeout_cycles` ticks or more while
+    /// no sensor cycle ran — frames lost between plant and daemon, however fast the machine.
+    /// A frame that fails its E2E check or decoding is not time (counted with the other frames).
+    pub fn lockstep_status(&mut self, tf: &TimedFrame) -> bool {
+        if self.s.clock != LoopClock::Lockstep || tf.frame.id() != EmulatorStatus::ID {
+            return false;
+        }
+        let Ok(st) = EmulatorStatus::decode(&tf.frame) else { return false };
+        if !self.rx_status.check(tf).is_usable() {
+            return false;
+        }
+        let tick = u64::from(st.tick);
+        let ran = self.sim.sensor_cycles > self.sim.sensor_cycles_at_status;
+        self.sim.sensor_cycles_at_status = self.sim.sensor_cycles;
+        let last = match self.sim.last_sensor_tick {
+            Some(t) if !ran && tick > t => t,
+            // A sensor cycle since the last status (or the first status, or a restarted
+            // emulator): the sensors are current at this tick.
+            _ => {
+                self.sim.last_sensor_tick = Some(tick);
+                return false;
+            }
+        };
+        tick - last >= u64::from(self.s.supervision.sensor_timeout_cycles)
     }
 
     /// Runs a cycle because nothing arrived for the sensor timeout: fail-safe, status frames.
@@ -714,7 +783,8 @@ impl Controller {
             self.after.state.latency_ns = latency;
             self.latency.record(latency);
             self.window.record(latency);
-            self.last_overrun = latency > self.s.deadline_ns;
+            // Lockstep: the plant waits for this command, so it cannot be late.
+            self.last_overrun = self.s.clock == LoopClock::Realtime && latency > self.s.deadline_ns;
             if self.last_overrun {
                 self.counters.overruns += 1;
             }

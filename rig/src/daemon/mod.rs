@@ -153,6 +153,8 @@ pub struct E2eByKind {
 /// The end of a `rig run`: printed as text, written as JSON with `--summary-json`.
 #[derive(Debug, Clone, PartialEq, serde::Serialize)]
 pub struct Summary {
+    /// Wall-clock (`realtime`) or simulated (`lockstep`) time.
+    pub clock: &'static str,
     /// The mode at exit (after the shutdown cycle: FailSafe).
     pub mode: &'static str,
     /// Fail-safe entries over the run.
@@ -181,6 +183,7 @@ pub fn summary(core: &Controller, sink: &dyn StateSink) -> Summary {
     let [f, r] = core.e2e_counters();
     let published = sink.counts();
     Summary {
+        clock: core.clock().name(),
         mode: core.mode().name(),
         failsafe_entries: core.failsafe_entries(),
         counters: core.counters(),
@@ -220,9 +223,11 @@ impl std::fmt::Display for Summary {
             "E2E by kind (front+rear): crc {}, repeated {}, out of order {}, wrong length {}, lost {}, late {}",
             k.crc, k.repeated, k.out_of_order, k.wrong_length, k.lost, k.late
         )?;
+        // Lockstep: the plant waits for the command, so latency is information, not a deadline.
+        let deadline = if self.clock == "lockstep" { " (lockstep: no deadline)" } else { "" };
         writeln!(
             f,
-            "latency (sensor in -> command out): p50 {:.1} us, p99 {:.1} us, max {:.1} us; overruns {}",
+            "latency (sensor in -> command out): p50 {:.1} us, p99 {:.1} us, max {:.1} us; overruns {}{deadline}",
             self.latency.p50_us, self.latency.p99_us, self.latency.max_us, c.overruns
         )?;
         writeln!(
@@ -258,6 +263,7 @@ pub async fn serve(cfg: &DaemonConfig) -> anyhow::Result<Summary> {
         config = %cfg.path.display(),
         bus = %cfg.bus,
         rate_hz = cfg.rate_hz,
+        clock = cfg.clock.name(),
         law = core.law().bus_kind().name(),
         gains = ?cfg.gain_fingerprints,
         realtime = %rt,

@@ -4,7 +4,10 @@
 //! the receive queue is peeked: if the next sensor frame is already waiting, the loop is behind
 //! and the cycle is skipped (computed and published, not sent) rather than queued behind.
 //! When nothing arrives for the sensor timeout, a timeout cycle commands fail-safe, then again
-//! at 10 Hz while the silence lasts. Logs (mode changes, throttled overruns and bus errors)
+//! at 10 Hz while the silence lasts. In lockstep (`control.clock = "lockstep"`) the sensor
+//! timeout is simulated time, judged on the emulator's status frames
+//! ([`Controller::lockstep_status`]), and wall-clock silence only counts after
+//! `supervision.lockstep_silence_ms` (a dead plant): a paused machine is not a dead sensor. Logs (mode changes, throttled overruns and bus errors)
 //! are written after the command is out, off the latency path.
 
 use std::time::Duration;
@@ -162,6 +165,8 @@ impl<B: Bus, S: StateSink, H: Hooks> Loop<'_, B, S, H> {
                 let behind = pair && self.skipped_in_a_row < MAX_SKIPPED;
                 self.skipped_in_a_row = if behind { self.skipped_in_a_row + 1 } else { 0 };
                 self.emit(CycleKind::Sensors, !behind).await;
+            } else if self.core.lockstep_status(&tf) {
+                self.emit(CycleKind::Timeout, true).await;
             }
             current = ahead[0].take().or_else(|| self.poll());
             ahead.swap(0, 1);
@@ -203,8 +208,10 @@ pub async fn run<B: Bus, S: StateSink, H: Hooks>(
     shutdown: impl Future<Output = ()>,
 ) -> Exit {
     tokio::pin!(shutdown);
-    let timeout = Duration::from_nanos(core.sensor_timeout_ns().max(1));
-    let status_period = Duration::from_millis(100);
+    let lockstep = core.clock() == crate::daemon::config::LoopClock::Lockstep;
+    let timeout = Duration::from_nanos(core.silence_ns().max(1));
+    // While silent: fail-safe again at 10 Hz in real time, at the guard's period in lockstep.
+    let status_period = if lockstep { timeout } else { Duration::from_millis(100) };
     let mut lp = Loop {
         core,
         bus,
@@ -227,7 +234,9 @@ pub async fn run<B: Bus, S: StateSink, H: Hooks>(
             r = lp.bus.recv(), if can_recv => match r {
                 Ok(tf) => {
                     recv_backoff_until = None;
-                    if is_sensor(&tf) {
+                    // Real time: the sensors' silence; lockstep: the bus's (any frame is the
+                    // plant alive; lost sensor frames are judged in simulated time).
+                    if lockstep || is_sensor(&tf) {
                         deadline = Instant::now() + timeout;
                     }
                     lp.on_frame(tf).await;
