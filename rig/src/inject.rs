@@ -20,6 +20,12 @@
 //! | corruption | `k` with one payload bit flipped |
 //! | delay | `k` and everything after it held back for `--delay-ms` |
 //! | masquerade | `k`'s payload protected by another message's sender (its data ID) |
+//!
+//! A planned position is the earliest frame a threat may hit. With a gate
+//! ([`Injector::waiting_for_active`], `--wait-active N`), a threat waits past it until the
+//! receiver has said Active in its last N `RigStatus` frames (seen on the way back), so that a
+//! test meets the state it tests however fast the machine ran; a threat that waits longer than
+//! [`Injector::max_wait_frames`] frames fails the run with that reason.
 
 use std::collections::VecDeque;
 use std::fmt;
@@ -28,7 +34,7 @@ use std::time::Duration;
 use dbc::codec::E2eLayout;
 use dbc::codec::MessageSpec;
 use dbc::e2e::{crc8_j1850, frame_crc, protect};
-use dbc::{Bus, BusError, CanFrame};
+use dbc::{Bus, BusError, CanFrame, TypedMessage};
 
 /// One of the seven EN 50159 threats to messages.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -179,10 +185,21 @@ pub struct Injector {
     other: (&'static MessageSpec, E2eLayout),
     steps: Vec<Step>,
     next: usize,
+    /// The frame the current step began at (later than its plan when it waited for the gate).
+    began: Option<u64>,
     seen: u64,
     held: Option<CanFrame>,
     delay: Duration,
+    /// Consecutive Active `RigStatus` frames a step waits for (0: no gate).
+    gate: u32,
+    /// Consecutive Active `RigStatus` frames seen so far.
+    active_run: u32,
+    /// Why the plan cannot go on (a step waited too long for its gate).
+    gave_up: Option<String>,
 }
+
+/// Target frames a gated step waits at most past its planned position: 30 s at 1 kHz.
+pub const MAX_WAIT_FRAMES: u64 = 30_000;
 
 impl Injector {
     /// An injector for `target` (an E2E-protected message) following `steps`; `delay` is how long
@@ -197,7 +214,48 @@ impl Injector {
             .ok_or_else(|| anyhow::anyhow!("no other protected {}-byte message to masquerade with", target.len))?;
         let mut steps = steps;
         steps.sort_by_key(|s| s.at);
-        Ok(Self { target, layout, other, steps, next: 0, seen: 0, held: None, delay })
+        Ok(Self {
+            target,
+            layout,
+            other,
+            steps,
+            next: 0,
+            began: None,
+            seen: 0,
+            held: None,
+            delay,
+            gate: 0,
+            active_run: 0,
+            gave_up: None,
+        })
+    }
+
+    /// Each step waits, past its planned frame, until the receiver's last `statuses` `RigStatus`
+    /// frames all said Active (10 Hz: `statuses` × 100 ms).
+    pub fn waiting_for_active(mut self, statuses: u32) -> Self {
+        self.gate = statuses;
+        self
+    }
+
+    /// The longest a gated step waits past its planned frame, in target frames.
+    pub fn max_wait_frames(&self) -> u64 {
+        MAX_WAIT_FRAMES
+    }
+
+    /// A frame from downstream (the receiver's side): its `RigStatus` opens or closes the gate.
+    pub fn observe_downstream(&mut self, f: &CanFrame) {
+        if f.id() != dbc::RigStatus::ID {
+            return;
+        }
+        match dbc::RigStatus::decode(f) {
+            Ok(st) if st.rig_mode == dbc::RigMode::Active => self.active_run = self.active_run.saturating_add(1),
+            _ => self.active_run = 0,
+        }
+    }
+
+    /// Why the plan was abandoned, if it was: a step's gate stayed shut too long.
+    pub fn gave_up(&self) -> Option<&str> {
+        self.gave_up.as_deref()
     }
 
     /// The message under attack.
@@ -208,6 +266,11 @@ impl Injector {
     /// True once every step was applied (and no frame is held).
     pub fn done(&self) -> bool {
         self.next >= self.steps.len() && self.held.is_none()
+    }
+
+    /// Whether the gate lets a step begin.
+    fn open(&self) -> bool {
+        self.active_run >= self.gate
     }
 
     /// One frame from upstream: appends what to send downstream to `out`, and returns the
@@ -225,13 +288,32 @@ impl Injector {
             out.push(Emit::Frame(older));
             return None;
         }
-        while self.steps.get(self.next).is_some_and(|s| n >= s.at + u64::from(s.count)) {
+        // The current step ends `count` frames after it began; the next waits for its planned
+        // frame and, gated, for the receiver to be Active.
+        while let (Some(s), Some(b)) = (self.steps.get(self.next), self.began) {
+            if n < b + u64::from(s.count) {
+                break;
+            }
             self.next += 1;
+            self.began = None;
         }
         let Some(step) = self.steps.get(self.next).copied().filter(|s| n >= s.at) else {
             out.push(Emit::Frame(*f));
             return None;
         };
+        if self.began.is_none() {
+            if !self.open() || self.gave_up.is_some() {
+                if self.gave_up.is_none() && n - step.at >= MAX_WAIT_FRAMES {
+                    self.gave_up = Some(format!(
+                        "{}@{}: the receiver was not Active in {} RigStatus frames in a row within {MAX_WAIT_FRAMES} {} frames after frame {}",
+                        step.threat, step.at, self.gate, self.target.name, step.at
+                    ));
+                }
+                out.push(Emit::Frame(*f));
+                return None;
+            }
+            self.began = Some(n);
+        }
         match step.threat {
             Threat::Repetition => out.extend([Emit::Frame(*f), Emit::Frame(*f)]),
             Threat::Deletion => {}
@@ -303,6 +385,8 @@ pub struct Summary {
     pub send_errors: u64,
     /// Frames the receive paths lost, or receive errors.
     pub rx_lost: u64,
+    /// Why the plan was abandoned ([`Injector::gave_up`]).
+    pub gave_up: Option<String>,
 }
 
 impl fmt::Display for Summary {
@@ -361,14 +445,22 @@ pub async fn run<U: Bus, D: Bus>(
                         on_injection(&i, dbc::monotonic_ns());
                     }
                     queue.extend(out.iter().copied());
+                    // The gateway goes on forwarding (the loop must not stall), but the plan
+                    // is over: the caller reports why.
+                    if inj.gave_up().is_some() && s.gave_up.is_none() {
+                        s.gave_up = inj.gave_up().map(str::to_string);
+                    }
                 }
                 Err(e) => rx_error(&mut s, e).await,
             },
             r = down.recv() => match r {
-                Ok(tf) => match up.send(&tf.frame).await {
-                    Ok(()) => s.returned += 1,
-                    Err(_) => s.send_errors += 1,
-                },
+                Ok(tf) => {
+                    inj.observe_downstream(&tf.frame);
+                    match up.send(&tf.frame).await {
+                        Ok(()) => s.returned += 1,
+                        Err(_) => s.send_errors += 1,
+                    }
+                }
                 Err(e) => rx_error(&mut s, e).await,
             },
         }
@@ -510,5 +602,51 @@ mod tests {
         let (s, seen) = gw.await.unwrap();
         assert_eq!(seen, vec![Threat::Delay]);
         assert_eq!((s.upstream_frames, s.downstream_sent, s.returned, s.injections), (3, 3, 1, 1));
+    }
+
+    fn status(mode: dbc::RigMode) -> CanFrame {
+        E2eTx::for_message::<dbc::RigStatus>().encode(&dbc::RigStatus { rig_mode: mode, ..Default::default() }).unwrap()
+    }
+
+    /// A gated plan: the step waits past its planned frame until three Active statuses in a row
+    /// were seen; a fail-safe status resets the count; a burst counts from where it began.
+    #[test]
+    fn a_gated_step_waits_for_the_receiver_to_be_active() {
+        let steps = vec![Step { threat: Threat::Corruption, at: 5, count: 2 }];
+        let mut inj = Injector::new(SensorFront::spec(), steps, Duration::from_millis(50)).unwrap().waiting_for_active(3);
+        let mut hit = Vec::new();
+        let mut out = Vec::new();
+        for (k, f) in stream(40).iter().enumerate() {
+            // Statuses every 4 frames: Active, Active, FailSafe, then Active from frame 12 on.
+            if k % 4 == 0 {
+                let mode = if k == 8 { dbc::RigMode::FailSafe } else { dbc::RigMode::Active };
+                inj.observe_downstream(&status(mode));
+            }
+            out.clear();
+            if let Some(i) = inj.feed(f, &mut out) {
+                hit.push(i.frame);
+            }
+        }
+        // Active at 0, 4, FailSafe at 8, Active at 12, 16, 20: open from frame 20.
+        assert_eq!(hit, vec![20, 21]);
+        assert!(inj.done() && inj.gave_up().is_none());
+    }
+
+    #[test]
+    fn a_gate_that_never_opens_gives_up_with_its_reason() {
+        let steps = vec![Step { threat: Threat::Deletion, at: 2, count: 1 }];
+        let mut inj = Injector::new(SensorFront::spec(), steps, Duration::from_millis(50)).unwrap().waiting_for_active(5);
+        inj.observe_downstream(&status(dbc::RigMode::FailSafe));
+        let f = stream(1)[0];
+        let mut out = Vec::new();
+        for _ in 0..MAX_WAIT_FRAMES + 3 {
+            out.clear();
+            assert!(inj.feed(&f, &mut out).is_none());
+            assert_eq!(out.len(), 1, "every frame forwarded while waiting");
+        }
+        let why = inj.gave_up().unwrap();
+        println!("{why}");
+        assert!(why.starts_with("deletion@2: the receiver was not Active in 5 RigStatus frames"), "{why}");
+        assert!(!inj.done());
     }
 }

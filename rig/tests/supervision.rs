@@ -496,7 +496,8 @@ fn runtime_behind_the_injection_gateway_sees_every_threat() {
         "repetition@1500,deletion@1800,insertion@2100,resequencing@2400,corruption@2700,masquerade@3000,delay@3300,corruption*5@3900",
     )
     .unwrap();
-    let mut inj = Injector::new(SensorFront::spec(), plan, Duration::from_millis(400)).unwrap();
+    // Each threat waits for the daemon to be Active (5 statuses in a row), as the vcan case does.
+    let mut inj = Injector::new(SensorFront::spec(), plan, Duration::from_millis(400)).unwrap().waiting_for_active(5);
     let mut keep = common::Keep::default();
     let mut applied = Vec::new();
     let rt = tokio::runtime::Builder::new_current_thread().enable_all().build().unwrap();

@@ -47,6 +47,10 @@ pub struct InjectArgs {
     /// How long the delay threat holds frames back, ms.
     #[arg(long, default_value_t = 400)]
     pub delay_ms: u64,
+    /// Each threat waits, past its planned frame, until the receiver's last N RigStatus frames
+    /// (10 Hz) said Active: the plan meets the state it tests on a busy machine too. 0: no wait.
+    #[arg(long, default_value_t = 0)]
+    pub wait_active: u32,
     /// Stop after this many seconds (default: at SIGINT/SIGTERM).
     #[arg(long = "for")]
     pub duration_s: Option<f64>,
@@ -54,11 +58,12 @@ pub struct InjectArgs {
 
 /// `rig inject`.
 pub fn inject(a: InjectArgs) -> anyhow::Result<()> {
-    let InjectArgs { from, to, message, plan, delay_ms, duration_s } = a;
+    let InjectArgs { from, to, message, plan, delay_ms, wait_active, duration_s } = a;
     let target =
         dbc::message_by_name(&message).ok_or_else(|| anyhow::anyhow!("--message {message}: not in the DBC"))?;
     let steps = crate::inject::parse_plan(&plan).map_err(|e| anyhow::anyhow!("--plan: {e}"))?;
-    let mut inj = crate::inject::Injector::new(target, steps, std::time::Duration::from_millis(delay_ms))?;
+    let mut inj = crate::inject::Injector::new(target, steps, std::time::Duration::from_millis(delay_ms))?
+        .waiting_for_active(wait_active);
     let limit = duration_s.map(|d| crate::cli::secs_in("--for", d, 0.0)).transpose()?;
     let s = super::block_on(async {
         let stopped = dbc::shutdown::signal()?;
@@ -84,6 +89,9 @@ pub fn inject(a: InjectArgs) -> anyhow::Result<()> {
         anyhow::Ok(s)
     })?;
     eprintln!("rig inject: {s}");
+    if let Some(why) = &s.gave_up {
+        anyhow::bail!("the plan was abandoned: {why}");
+    }
     anyhow::ensure!(inj.done(), "the plan was not finished: fewer {} frames than planned", target.name);
     Ok(())
 }
