@@ -6,10 +6,15 @@
 # README's deployment steps under systemd in a VM (tests/deploy), and a bounded libFuzzer run of
 # every fuzz target (fuzz/).
 # Prints the time each part took. Exit status is non-zero if any part fails.
+#
+# scripts/test.sh --under-load runs all of it with `stress-ng --cpu 2` (Debian's package) busy
+# beside it from start to end: the verdicts must not depend on how busy the machine is.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 ROOT=$PWD
 . "$ROOT/scripts/apt.sh"
+UNDER_LOAD=
+if [ "${1:-}" = --under-load ]; then UNDER_LOAD=1; fi
 
 declare -a TIMES=()
 part() { # part NAME COMMAND...
@@ -22,11 +27,18 @@ part() { # part NAME COMMAND...
 }
 
 summary() {
+  [ -z "${STRESS_PID:-}" ] || kill "$STRESS_PID" 2>/dev/null || true
   echo
-  echo "==> time per part"
+  echo "==> time per part${UNDER_LOAD:+ (under load: stress-ng --cpu 2 beside it)}"
   printf '  %s\n' "${TIMES[@]}"
 }
 trap summary EXIT
+if [ -n "$UNDER_LOAD" ]; then
+  command -v stress-ng >/dev/null 2>&1 || { apt_get update -qq && apt_get install -y -qq stress-ng >/dev/null; }
+  stress-ng --cpu 2 --quiet > /dev/null 2>&1 &
+  STRESS_PID=$!
+  echo "under load: stress-ng --cpu 2 (pid $STRESS_PID) for the whole run"
+fi
 
 need_cmd() { command -v "$1" >/dev/null 2>&1; }
 

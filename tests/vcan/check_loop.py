@@ -36,7 +36,16 @@ for name in (baseline, controlled):
         states = [json.loads(m.data) for _, _, m in r.iter_messages(topics=["/rig/state"])]
         meta = {m.name: m.metadata for m in r.iter_metadata()}
     seq = [s["cycle"] for s in states]
-    assert seq == list(range(seq[0], seq[0] + len(seq))), f"{name}: gaps in the cycle numbers"
+    if seq != list(range(seq[0], seq[0] + len(seq))):
+        # Say where and how, with what the logger and the daemon counted, before failing: a gap
+        # the logger did not count as missed would be a defect of its own (issue 20).
+        jumps = [(a, b) for a, b in zip(seq, seq[1:]) if b != a + 1][:10]
+        daemon = json.loads((res / f"{name}-daemon.json").read_text())
+        raise AssertionError(
+            f"{name}: gaps in the cycle numbers: {jumps} (first 10 of "
+            f"{sum(1 for a, b in zip(seq, seq[1:]) if b != a + 1)}); logger counts "
+            f"{meta.get('railrig.logger.counts')}; daemon published {daemon['states_published']}, "
+            f"failed {daemon['states_failed']}")
     # Allowed: the shutdown cycle's state missing. It was missing once in the VM (stop 10, with
     # a 1 s wait before the logger was stopped); the cause was not found: a delivered state
     # survives the daemon's exit and `rig log` now drains its queue when stopped (both checked
