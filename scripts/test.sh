@@ -60,8 +60,9 @@ python_env() {
 
 system_packages() {
   # clarabel's SDP cones link Debian's OpenBLAS (see gains/Cargo.toml).
+  # chromium: the interop test opens report.html in it (tests/interop/test_report_html.py).
   local missing=()
-  for p in libopenblas-dev libgfortran-12-dev pkg-config; do
+  for p in libopenblas-dev libgfortran-12-dev pkg-config chromium; do
     dpkg -s "$p" >/dev/null 2>&1 || missing+=("$p")
   done
   if [ ${#missing[@]} -gt 0 ]; then

@@ -613,7 +613,8 @@ mod tests {
     #[test]
     fn a_gated_step_waits_for_the_receiver_to_be_active() {
         let steps = vec![Step { threat: Threat::Corruption, at: 5, count: 2 }];
-        let mut inj = Injector::new(SensorFront::spec(), steps, Duration::from_millis(50)).unwrap().waiting_for_active(3);
+        let mut inj =
+            Injector::new(SensorFront::spec(), steps, Duration::from_millis(50)).unwrap().waiting_for_active(3);
         let mut hit = Vec::new();
         let mut out = Vec::new();
         for (k, f) in stream(40).iter().enumerate() {
@@ -635,7 +636,8 @@ mod tests {
     #[test]
     fn a_gate_that_never_opens_gives_up_with_its_reason() {
         let steps = vec![Step { threat: Threat::Deletion, at: 2, count: 1 }];
-        let mut inj = Injector::new(SensorFront::spec(), steps, Duration::from_millis(50)).unwrap().waiting_for_active(5);
+        let mut inj =
+            Injector::new(SensorFront::spec(), steps, Duration::from_millis(50)).unwrap().waiting_for_active(5);
         inj.observe_downstream(&status(dbc::RigMode::FailSafe));
         let f = stream(1)[0];
         let mut out = Vec::new();

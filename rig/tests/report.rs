@@ -172,6 +172,17 @@ fn report_json_layout_is_pinned() {
     let gain_dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../gains/default");
     let loaded = rig::report::build(&files, &gain_dir, 0.2).unwrap();
     rig::report::write(&loaded, &dir, "test").unwrap();
+    // report.html: every figure of report.md inlined, no external asset, no script.
+    let md = std::fs::read_to_string(dir.join("report.md")).unwrap();
+    let html = std::fs::read_to_string(dir.join("report.html")).unwrap();
+    let images = md.matches("![").count();
+    let figures = html.matches("<figure data-figure=").count();
+    assert!(images >= 7 && figures == images, "{figures} figures inlined for {images} images");
+    assert_eq!(html.matches("<svg").count(), figures);
+    for external in ["<img", "<script", "<link", "src=\"", "href=\"http"] {
+        assert!(!html.contains(external), "report.html holds {external}");
+    }
+    assert!(html.contains("<table>") && html.contains("<td>nonfragile_hinf</td>"));
     let json: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(dir.join("report.json")).unwrap()).unwrap();
     assert_eq!(json["schema"], rig::report::SCHEMA);

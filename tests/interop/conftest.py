@@ -43,3 +43,16 @@ def root():
 @pytest.fixture(scope="session")
 def dbc_path():
     return ROOT / "dbc" / "railrig.dbc"
+
+
+@pytest.fixture(scope="session")
+def sim_out(tmp_path_factory):
+    """One short `rig sim` (13 s, passive, continuous skyhook, nonfragile H-inf): its folder
+    (an MCAP per run, report.md, report.html, the SVGs)."""
+    out = tmp_path_factory.mktemp("sim")
+    subprocess.run(
+        [binary("rig"), "sim", "--controllers", "passive,skyhook_continuous,nonfragile_hinf",
+         "--duration", "13", "--out", str(out)],
+        cwd=ROOT, check=True, capture_output=True, text=True,
+    )
+    return out

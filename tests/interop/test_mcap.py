@@ -109,3 +109,51 @@ def cut_chunk_times(path):
             break
         pos += 9 + length
     return (1, 0)
+
+
+def _validate_file(path):
+    """Every message of every channel against its channel's JSON Schema (jsonschema, Draft 2020-12),
+    and the header and statistics Foxglove shows: {topic: messages checked}."""
+    import jsonschema
+    with open(path, "rb") as f:
+        reader = make_reader(f)
+        header = reader.get_header()
+        summary = reader.get_summary()
+        validators, counts, times = {}, {}, []
+        for schema, channel, message in reader.iter_messages():
+            assert schema is not None and schema.encoding == "jsonschema", (channel.topic, schema)
+            assert channel.message_encoding == "json", channel
+            v = validators.get(channel.id)
+            if v is None:
+                s = json.loads(schema.data)
+                jsonschema.Draft202012Validator.check_schema(s)
+                v = validators[channel.id] = jsonschema.Draft202012Validator(s)
+                # The schema has teeth: a field it does not name, or one missing, is refused.
+                first = json.loads(message.data)
+                assert not v.is_valid({**first, "not_a_field": 1}), channel.topic
+                assert not v.is_valid({k: x for k, x in first.items() if k != next(iter(first))}), channel.topic
+            doc = json.loads(message.data)
+            errors = list(v.iter_errors(doc))
+            assert not errors, (path.name, channel.topic, message.log_time, [e.message for e in errors[:3]])
+            counts[channel.topic] = counts.get(channel.topic, 0) + 1
+            times.append(message.log_time)
+    assert header.library.startswith("railrig rig "), header
+    # No ROS profile applies: JSON messages with a JSON Schema per channel.
+    assert header.profile == "", header
+    st = summary.statistics
+    assert st.message_count == sum(counts.values()), (st.message_count, counts)
+    assert (st.message_start_time, st.message_end_time) == (min(times), max(times)), st
+    assert st.channel_count == len(counts) and st.schema_count == len(validators), st
+    return counts
+
+
+def test_every_message_validates_against_its_channel_schema(sample, sim_out):
+    out, _ = sample
+    checked = {"sample.mcap": _validate_file(out / "sample.mcap")}
+    for run in sorted(sim_out.glob("*.mcap")):
+        checked[run.name] = _validate_file(run)
+    assert {"/rig/state", "/can/raw", "/can/decoded/SensorFront", "/can/decoded/DamperCommand"} <= set(checked["sample.mcap"])
+    sims = [c for name, c in checked.items() if name != "sample.mcap"]
+    assert len(sims) == 3 and all(set(c) == {"/rig/state", "/plant/body"} and c["/plant/body"] >= 13000 for c in sims), checked
+    print("jsonschema: every message valid; " + "; ".join(
+        f"{name}: " + ", ".join(f"{t} {n}" for t, n in sorted(c.items())) for name, c in checked.items()))

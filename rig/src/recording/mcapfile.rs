@@ -173,6 +173,7 @@ pub fn state_schema() -> String {
         "type": "object",
         "properties": props,
         "required": required,
+        "additionalProperties": false,
     })
     .to_string()
 }
@@ -190,6 +191,7 @@ fn raw_schema() -> String {
             "data": {"type": "array", "items": {"type": "integer", "minimum": 0, "maximum": 255}, "maxItems": 8},
         },
         "required": ["iface", "id", "extended", "data"],
+        "additionalProperties": false,
     })
     .to_string()
 }
@@ -202,12 +204,15 @@ fn decoded_schema(spec: &MessageSpec) -> String {
             serde_json::json!({"type": "number", "description": format!("{} [{}]", s.comment, s.unit)}),
         );
     }
+    let required: Vec<&str> = spec.signals.iter().map(|s| s.name).collect();
     serde_json::json!({
         "$schema": "https://json-schema.org/draft/2020-12/schema",
         "title": format!("railrig.{}", spec.name),
         "description": spec.comment,
         "type": "object",
         "properties": props,
+        "required": required,
+        "additionalProperties": false,
     })
     .to_string()
 }
@@ -350,6 +355,9 @@ impl McapOut {
                         "roll_radps2": {"type": "number"}, "current_front_a": {"type": "number"},
                         "current_rear_a": {"type": "number"}, "failsafe": {"type": "boolean"},
                     },
+                    "required": ["lateral_mps2", "front_mps2", "rear_mps2", "yaw_radps2", "roll_radps2",
+                                 "current_front_a", "current_rear_a", "failsafe"],
+                    "additionalProperties": false,
                 })
                 .to_string();
                 let schema = self.w.add_schema("railrig.PlantSample", "jsonschema", schema.as_bytes());

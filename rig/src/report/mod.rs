@@ -5,6 +5,7 @@
 //! models with and without gain perturbation (Tables 4–6). Writes `report.json` (every figure),
 //! `report.md` and SVG plots.
 
+pub mod html;
 pub mod metrics;
 pub mod svg;
 
@@ -477,5 +478,6 @@ pub fn write(l: &Loaded, dir: &Path, command: &str) -> anyhow::Result<String> {
         crate::fragility::write(f, dir, command)?;
     }
     put(dir.join("report.md"), &md)?;
+    put(dir.join("report.html"), html::render(&md, dir, "railrig ride-comfort report")?)?;
     Ok(md)
 }
