@@ -16,6 +16,8 @@ pub mod fragility;
 #[cfg(feature = "tools")]
 pub mod inject;
 pub mod laws;
+#[cfg(feature = "live")]
+pub mod live;
 #[cfg(feature = "study")]
 pub mod paper;
 pub mod publish;

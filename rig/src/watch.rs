@@ -1,5 +1,6 @@
 //! `rig watch`: a live view of the RigState stream (and, with a delay, the slow subscriber of
-//! the logger-independence tests).
+//! the logger-independence tests); with `--foxglove`, the stream served to Foxglove as well
+//! ([`crate::live`]).
 
 use std::time::{Duration, Instant};
 
@@ -27,10 +28,70 @@ fn line(s: &RigState, faults: &mut String) -> String {
     )
 }
 
-/// Subscribes and prints until `duration_s` or SIGINT/SIGTERM. Ends with the counts.
-pub fn run(service: &str, duration_s: Option<f64>, every: bool, slow_us: u64) -> anyhow::Result<()> {
+/// Where the states go besides the terminal.
+struct Outputs {
+    #[cfg(feature = "live")]
+    live: Option<crate::live::Live>,
+    offset: i128,
+}
+
+impl Outputs {
+    fn open(foxglove: Option<&str>) -> anyhow::Result<Self> {
+        #[cfg(feature = "live")]
+        let live = match foxglove {
+            Some(addr) => {
+                let l = crate::live::Live::start(addr)?;
+                let host = addr.rsplit_once(':').map_or(addr, |(h, _)| h);
+                // Scripts and clients connect on this line.
+                eprintln!("rig watch: Foxglove WebSocket server on ws://{host}:{}", l.port());
+                Some(l)
+            }
+            None => None,
+        };
+        #[cfg(not(feature = "live"))]
+        if foxglove.is_some() {
+            anyhow::bail!("--foxglove: this rig was built without the `live` feature");
+        }
+        Ok(Self {
+            #[cfg(feature = "live")]
+            live,
+            offset: crate::recording::wall_offset_ns(),
+        })
+    }
+
+    fn state(&mut self, _s: &RigState) {
+        #[cfg(feature = "live")]
+        if let Some(l) = &mut self.live {
+            l.state(_s, crate::recording::to_wall(_s.t_sensor_ns, self.offset));
+        }
+    }
+
+    fn finish(self) -> Option<u64> {
+        let _ = self.offset;
+        #[cfg(feature = "live")]
+        if let Some(l) = self.live {
+            let sent = l.sent;
+            l.stop();
+            return Some(sent);
+        }
+        None
+    }
+}
+
+/// Subscribes and prints until `duration_s` or SIGINT/SIGTERM (serving the states to Foxglove
+/// clients on `foxglove`, HOST:PORT, if given). Ends with the counts.
+pub fn run(
+    service: &str,
+    duration_s: Option<f64>,
+    every: bool,
+    slow_us: u64,
+    foxglove: Option<&str>,
+) -> anyhow::Result<()> {
     let stop = dbc::shutdown::stop_flag()?;
     let mut sub = StateSubscriber::new(service, "rig-watch")?;
+    let mut out = Outputs::open(foxglove)?;
+    // Scripts start the publisher on this line: from here on no state is missed.
+    eprintln!("rig watch: subscribed to {service}");
     let start = Instant::now();
     let mut last_print = Instant::now();
     let mut last: Option<RigState> = None;
@@ -38,6 +99,7 @@ pub fn run(service: &str, duration_s: Option<f64>, every: bool, slow_us: u64) ->
     while !stop.is_set() && duration_s.is_none_or(|d| start.elapsed().as_secs_f64() < d) {
         match sub.try_next()? {
             Some(s) => {
+                out.state(&s);
                 if every {
                     println!("{}", line(&s, &mut faults));
                 }
@@ -56,6 +118,11 @@ pub fn run(service: &str, duration_s: Option<f64>, every: bool, slow_us: u64) ->
         }
     }
     let (received, missed, restarts) = sub.counts();
-    println!("received {received}, missed {missed}, daemon restarts {restarts}");
+    match out.finish() {
+        Some(sent) => {
+            println!("received {received}, missed {missed}, daemon restarts {restarts}; sent to Foxglove {sent}")
+        }
+        None => println!("received {received}, missed {missed}, daemon restarts {restarts}"),
+    }
     Ok(())
 }

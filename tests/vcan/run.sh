@@ -104,7 +104,8 @@ if native_vcan; then
 else
   setup_vm
   log "no vcan on this kernel: booting $KVER under QEMU (TCG)"
-  PATH=$CACHE/vng/bin:$PATH timeout 1800 vng --run "$VMLINUZ" --disable-kvm --memory 2G --cpus 2 \
+  # An hour at most: the suite takes 11 min on an idle 2-core machine, 30 under stress-ng.
+  PATH=$CACHE/vng/bin:$PATH timeout "${VCAN_VM_TIMEOUT:-3600}" vng --run "$VMLINUZ" --disable-kvm --memory 2G --cpus 2 \
     --rwdir "$RESULTS" --exec "bash $ROOT/tests/vcan/guest.sh $RESULTS" > "$RESULTS/vm-console.log" 2>&1 || true
 fi
 log "cases finished in $((SECONDS - t0)) s"

@@ -72,11 +72,15 @@ pub struct WatchArgs {
     /// Testing: sleep this long per sample received (a slow subscriber).
     #[arg(long, hide = true, default_value_t = 0)]
     pub slow_us: u64,
+    /// Also serve the states live to Foxglove over its WebSocket protocol on HOST:PORT (port 0:
+    /// a free one, printed): topic /rig/state, the JSON and JSON Schema of `rig log`'s MCAP.
+    #[arg(long, value_name = "HOST:PORT")]
+    pub foxglove: Option<String>,
 }
 
 /// `rig watch`.
 pub fn watch(a: WatchArgs) -> anyhow::Result<()> {
-    let WatchArgs { service, duration_s, every, slow_us } = a;
+    let WatchArgs { service, duration_s, every, slow_us, foxglove } = a;
     let d = duration_s.map(|d| crate::cli::secs_in("--for", d, 0.0)).transpose()?;
-    crate::watch::run(&service, d.map(|d| d.as_secs_f64()), every, slow_us)
+    crate::watch::run(&service, d.map(|d| d.as_secs_f64()), every, slow_us, foxglove.as_deref())
 }
