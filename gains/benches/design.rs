@@ -50,11 +50,23 @@ fn main() {
             ..Default::default()
         };
         let full = time(recipe, true);
-        ours.push((name, path, stage1, full));
+        // One solve of the min-γ problem at the margin γ_min was taken at, as CVXPY solves it:
+        // our wall time (problem assembly included), Clarabel's own time and its iterations.
+        let margin = g.file.synthesis.gamma_min_margin.unwrap_or(g.file.synthesis.margin);
+        let p = gains::synth::scaled(&g.model, class.as_ref(), &SynthesisSettings::default());
+        let mut one = (Vec::new(), Vec::new(), 0);
+        for _ in 0..runs {
+            let t0 = Instant::now();
+            let s = gains::lmi::solve(&p, gains::lmi::Objective::MinGamma, margin);
+            one.0.push(t0.elapsed().as_secs_f64());
+            one.1.push(s.solve_time_s);
+            one.2 = s.iterations;
+        }
+        ours.push((name, path, stage1, full, (median(one.0), median(one.1), one.2)));
     }
     let py = root.join(".venv-test/bin/python");
     let script = root.join("tests/interop/gains_cvxpy.py");
-    let cvxpy: Vec<Option<f64>> = if py.exists() {
+    let cvxpy: Vec<Option<(f64, f64, u64)>> = if py.exists() {
         let out = std::process::Command::new(&py)
             .arg(&script)
             .args(["--bench", "10"])
@@ -63,24 +75,48 @@ fn main() {
             .unwrap();
         String::from_utf8_lossy(&out.stdout)
             .lines()
-            .map(|l| l.split("\"median_s\": ").nth(1).and_then(|r| r.split(',').next()).and_then(|x| x.parse().ok()))
+            .map(|l| {
+                let v: serde_json::Value = serde_json::from_str(l).ok()?;
+                Some((v["median_s"].as_f64()?, v["solver_s"].as_f64()?, v["iterations"].as_u64()?))
+            })
             .collect()
     } else {
         eprintln!("(no .venv-test: run scripts/test.sh once to get CVXPY for the comparison)");
         vec![None; ours.len()]
     };
     println!(
-        "{:<26} {:>16} {:>18} {:>16} {:>8}",
-        "design", "ours: min gamma", "ours: + stage two", "cvxpy/clarabel", "ratio"
+        "{:<26} {:>14} {:>17} {:>13} {:>15} {:>8} | {:>13} {:>15} {:>8} | {:>7} {:>7}",
+        "design",
+        "min gamma",
+        "+ stage two",
+        "one solve",
+        "clarabel in it",
+        "iters",
+        "cvxpy whole",
+        "clarabel in it",
+        "iters",
+        "whole",
+        "solver"
     );
-    for ((name, _, s1, full), cv) in ours.iter().zip(cvxpy.iter().chain(std::iter::repeat(&None))) {
-        let (c, ratio) = match cv {
-            Some(c) => (format!("{:.3} ms", c * 1e3), format!("{:.1}x", c / s1)),
-            None => ("-".into(), "-".into()),
+    for ((name, _, s1, full, (w, c, it)), cv) in ours.iter().zip(cvxpy.iter().chain(std::iter::repeat(&None))) {
+        let ms = |x: f64| format!("{:.3} ms", x * 1e3);
+        let (cw, cc, ci, r1, r2) = match cv {
+            Some((cw, cc, ci)) => {
+                (ms(*cw), ms(*cc), ci.to_string(), format!("{:.1}x", cw / w), format!("{:.1}x", cc / c))
+            }
+            None => ("-".into(), "-".into(), "-".into(), "-".into(), "-".into()),
         };
-        println!("{name:<26} {:>13.3} ms {:>15.3} ms {c:>16} {ratio:>8}", s1 * 1e3, full * 1e3);
+        println!(
+            "{name:<26} {:>14} {:>17} {:>13} {:>15} {it:>8} | {cw:>13} {cc:>15} {ci:>8} | {r1:>7} {r2:>7}",
+            ms(*s1),
+            ms(*full),
+            ms(*w),
+            ms(*c)
+        );
     }
     println!(
-        "(medians of {runs} runs for ours, 10 for CVXPY; ratio = CVXPY time / our min-gamma solve of the same problem)"
+        "(medians of {runs} runs for ours, 10 for CVXPY. min gamma: our stage one as `design` runs it, certificate \
+         and margin widening included; one solve: the same LMI problem solved once at the file's gamma_min margin, \
+         as CVXPY solves it; ratios: CVXPY / ours for the whole solve and for Clarabel's own time)"
     );
 }

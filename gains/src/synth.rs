@@ -251,8 +251,9 @@ fn state_scaling(model: &DesignModel) -> (DMatrix<f64>, DMatrix<f64>) {
 }
 
 /// The problem in solver units: forces in units of `u_scale` newtons, states in units of their
-/// typical amplitudes. Same γ, same LMIs, better conditioning.
-fn scaled(model: &DesignModel, class: Option<&PerturbationClass>, s: &SynthesisSettings) -> ScaledProblem {
+/// typical amplitudes. Same γ, same LMIs, better conditioning. (Public for the design benchmark,
+/// which times one solve of it beside CVXPY's.)
+pub fn scaled(model: &DesignModel, class: Option<&PerturbationClass>, s: &SynthesisSettings) -> ScaledProblem {
     let (t, ti) = state_scaling(model);
     ScaledProblem {
         A: &ti * &model.A * &t,

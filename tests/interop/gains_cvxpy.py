@@ -141,14 +141,21 @@ def h2_figures(g):
 
 
 def bench(paths, n):
+    """Per file: the median wall time of CVXPY's whole solve (problem built, compiled, solved),
+    and of Clarabel's own solve time inside it, with its iterations."""
     for path in paths:
         g = load(path)
-        times = []
+        times, solver, iters = [], [], 0
         for _ in range(n):
             t0 = time.perf_counter()
-            solve(g, "CLARABEL")
+            prob, _, _ = problem(g)
+            prob.solve(solver="CLARABEL", tol_gap_abs=1e-10, tol_gap_rel=1e-10, tol_feas=1e-10, max_iter=400,
+                       equilibrate_enable=False)
             times.append(time.perf_counter() - t0)
-        print(json.dumps({"file": path, "median_s": statistics.median(times), "runs": n}))
+            solver.append(prob.solver_stats.solve_time)
+            iters = prob.solver_stats.num_iters
+        print(json.dumps({"file": path, "median_s": statistics.median(times), "solver_s": statistics.median(solver),
+                          "iterations": iters, "runs": n}))
 
 
 if __name__ == "__main__":
