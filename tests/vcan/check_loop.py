@@ -1,14 +1,13 @@
 """Checks a loop case: every tick commanded, the controlled run's lateral r.m.s. below the
 baseline's by the given ratio, one RigState per daemon cycle in the MCAP (official mcap reader),
-no sample missed, every state valid against the file's own JSON Schema of its channel
-(jsonschema); with --active, force commands and no currents in the controlled run.
+no sample missed (the JSON Schema check of every message runs on the host afterwards:
+check_schemas.py); with --active, force commands and no currents in the controlled run.
 
 Usage: check_loop.py RESULTS BASELINE CONTROLLED TICKS MAX_RATIO [--active]"""
 import json
 import sys
 from pathlib import Path
 
-import jsonschema
 from mcap.reader import make_reader
 
 res = Path(sys.argv[1])
@@ -35,13 +34,7 @@ for name in (baseline, controlled):
     cycles = daemon_cycles(name)
     with open(res / f"{name}.mcap", "rb") as f:
         r = make_reader(f)
-        states, validator = [], None
-        for schema, _, m in r.iter_messages(topics=["/rig/state"]):
-            if validator is None:
-                validator = jsonschema.Draft202012Validator(json.loads(schema.data))
-            states.append(json.loads(m.data))
-            errors = [e.message for e in validator.iter_errors(states[-1])][:3]
-            assert not errors, f"{name}: state {len(states) - 1} against the channel's schema: {errors}"
+        states = [json.loads(m.data) for _, _, m in r.iter_messages(topics=["/rig/state"])]
 
         meta = {m.name: m.metadata for m in r.iter_metadata()}
     seq = [s["cycle"] for s in states]
