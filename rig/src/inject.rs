@@ -25,7 +25,7 @@
 //! ([`Injector::waiting_for_active`], `--wait-active N`), a threat waits past it until the
 //! receiver has said Active in its last N `RigStatus` frames (seen on the way back), so that a
 //! test meets the state it tests however fast the machine ran; a threat that waits longer than
-//! [`Injector::max_wait_frames`] frames fails the run with that reason.
+//! [`MAX_WAIT_FRAMES`] frames fails the run with that reason.
 
 use std::collections::VecDeque;
 use std::fmt;
@@ -235,11 +235,6 @@ impl Injector {
     pub fn waiting_for_active(mut self, statuses: u32) -> Self {
         self.gate = statuses;
         self
-    }
-
-    /// The longest a gated step waits past its planned frame, in target frames.
-    pub fn max_wait_frames(&self) -> u64 {
-        MAX_WAIT_FRAMES
     }
 
     /// A frame from downstream (the receiver's side): its `RigStatus` opens or closes the gate.

@@ -32,6 +32,7 @@ fn line(s: &RigState, faults: &mut String) -> String {
 struct Outputs {
     #[cfg(feature = "live")]
     live: Option<crate::live::Live>,
+    #[cfg(feature = "live")]
     offset: i128,
 }
 
@@ -55,6 +56,7 @@ impl Outputs {
         Ok(Self {
             #[cfg(feature = "live")]
             live,
+            #[cfg(feature = "live")]
             offset: crate::recording::wall_offset_ns(),
         })
     }
@@ -67,7 +69,6 @@ impl Outputs {
     }
 
     fn finish(self) -> Option<u64> {
-        let _ = self.offset;
         #[cfg(feature = "live")]
         if let Some(l) = self.live {
             let sent = l.sent;
