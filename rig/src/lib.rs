@@ -18,6 +18,8 @@ pub mod inject;
 pub mod laws;
 #[cfg(feature = "live")]
 pub mod live;
+#[cfg(feature = "monitor")]
+pub mod monitor;
 #[cfg(feature = "study")]
 pub mod paper;
 pub mod publish;

@@ -26,6 +26,8 @@ enum Command {
     Replay(cmd::recording::ReplayArgs),
     Convert(cmd::recording::ConvertArgs),
     Decode(cmd::recording::DecodeArgs),
+    #[cfg(feature = "monitor")]
+    Monitor(cmd::monitor::MonitorArgs),
     #[cfg(feature = "study")]
     Sim(cmd::study::SimArgs),
     #[cfg(feature = "study")]
@@ -75,6 +77,8 @@ fn dispatch(c: Command) -> anyhow::Result<()> {
         Command::Replay(a) => cmd::recording::replay(a),
         Command::Convert(a) => cmd::recording::convert(a),
         Command::Decode(a) => cmd::recording::decode(a),
+        #[cfg(feature = "monitor")]
+        Command::Monitor(a) => cmd::monitor::monitor(a),
         #[cfg(feature = "study")]
         Command::Sim(a) => cmd::study::sim(a),
         #[cfg(feature = "study")]

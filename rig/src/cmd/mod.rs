@@ -5,6 +5,8 @@ pub mod busload;
 pub mod daemon;
 pub mod failure;
 pub mod log;
+#[cfg(feature = "monitor")]
+pub mod monitor;
 pub mod recording;
 #[cfg(feature = "study")]
 pub mod study;
