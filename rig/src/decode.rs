@@ -30,8 +30,7 @@ pub fn push_value(out: &mut String, s: &SignalSpec, v: f64) {
         Some((_, name)) if s.raw_max > 1 || s.choices.len() > 1 => out.push_str(name),
         _ => {
             // Print to the signal's resolution: 0.00422 m, not 0.004220000000000001 m.
-            let decimals =
-                if s.factor.fract() == 0.0 { 0 } else { (-s.factor.abs().log10()).ceil().max(0.0) as usize };
+            let decimals = if s.factor.fract() == 0.0 { 0 } else { (-s.factor.abs().log10()).ceil().max(0.0) as usize };
             let _ = write!(out, "{v:.decimals$}");
             if !s.unit.is_empty() {
                 let _ = write!(out, " {}", s.unit);

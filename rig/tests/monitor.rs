@@ -2,7 +2,7 @@
 //! sends is on the screen with its DBC rate, clean E2E and values in its DBC range; a corrupted
 //! and a lost frame show up where a commissioning engineer looks for them.
 #![cfg(all(feature = "monitor", feature = "study"))]
-#![allow(clippy::unwrap_used, clippy::expect_used)]
+#![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
 
 use dbc::TimedFrame;
 use plant_emulator::emulator::{Clock, Emulator, EmulatorConfig};
@@ -45,7 +45,7 @@ fn screen(table: &BusTable, ui: &Ui, now_ns: u64) -> Vec<String> {
 
 fn line_of<'a>(screen: &'a [String], name: &str) -> &'a str {
     screen.iter().find(|l| l.contains(&format!(" {name} "))).map(String::as_str).unwrap_or_else(|| {
-        panic!("{name} not on the screen:\n{}", screen.join("\n"));
+        panic!("{name} not on the screen:\n{}", screen.join("\n"))
     })
 }
 
@@ -57,7 +57,9 @@ fn every_emulator_message_is_shown_with_its_rate_clean_e2e_and_values_in_range()
         table.record(tf);
     }
     let now_ns = traffic.last().unwrap().t_ns;
-    for (name, hz) in [("SensorFront", 1000.0), ("SensorRear", 1000.0), ("DamperFeedback", 100.0), ("EmulatorStatus", 10.0)] {
+    for (name, hz) in
+        [("SensorFront", 1000.0), ("SensorRear", 1000.0), ("DamperFeedback", 100.0), ("EmulatorStatus", 10.0)]
+    {
         let row = table.row(name).unwrap();
         let rate = row.rate_hz(now_ns).unwrap();
         assert!((rate / hz - 1.0).abs() < 0.02, "{name}: {rate} Hz, DBC {hz} Hz");
@@ -70,7 +72,8 @@ fn every_emulator_message_is_shown_with_its_rate_clean_e2e_and_values_in_range()
     }
     // The plant moves: the body accelerometers are not stuck at zero.
     let front = table.row("SensorFront").unwrap();
-    let accel = front.values().unwrap()[front.spec().signals.iter().position(|s| s.name == "body_accel_front_mps2").unwrap()];
+    let accel =
+        front.values().unwrap()[front.spec().signals.iter().position(|s| s.name == "body_accel_front_mps2").unwrap()];
     assert!(accel != 0.0 && accel.abs() < 2.0, "body accel {accel} m/s^2");
     // The controller's messages were never sent: shown, and said to be silent.
     assert_eq!(table.row("DamperCommand").unwrap().frames(), 0);
@@ -127,9 +130,8 @@ fn a_lost_and_a_corrupted_frame_are_on_the_screen_and_the_filter_keeps_what_it_n
     // Filter "0x101,status": SensorRear and EmulatorStatus only.
     let mut ui = Ui::default();
     use ratatui::crossterm::event::{KeyCode, KeyEvent, KeyModifiers};
-    for k in std::iter::once(KeyCode::Char('/'))
-        .chain("0x101,status".chars().map(KeyCode::Char))
-        .chain([KeyCode::Enter])
+    for k in
+        std::iter::once(KeyCode::Char('/')).chain("0x101,status".chars().map(KeyCode::Char)).chain([KeyCode::Enter])
     {
         ui.key(KeyEvent::new(k, KeyModifiers::NONE));
     }

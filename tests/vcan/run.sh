@@ -72,6 +72,7 @@ fi
 
 # --- host-built binaries the cases use -------------------------------------------------------
 apt_ensure candump can-utils
+apt_ensure tmux tmux
 log "building"
 # --workspace, as the test run builds: `-p CRATE` would rebuild shared dependencies with that
 # crate's features alone.
@@ -139,6 +140,10 @@ if [ ${#present[@]} -gt 0 ]; then
   else
     echo "FAIL JSON Schema of the logged messages:"; echo "$out" | sed 's/^/    | /' | tail -n 20; failed=$((failed + 1))
   fi
+fi
+# The monitor's screen as a picture (docs/monitor.png is one), where Chromium is installed.
+if [ -f "$RESULTS/monitor-screen.ansi" ] && command -v chromium > /dev/null; then
+  python3 "$ROOT/scripts/ansi_screenshot.py" "$RESULTS/monitor-screen.ansi" "$RESULTS/monitor.png" 200 50 | sed 's/^/     monitor screenshot: /' || true
 fi
 echo "vcan: $passed passed, $failed failed"
 [ "$failed" = 0 ]

@@ -20,10 +20,13 @@ pub fn monitor(a: MonitorArgs) -> anyhow::Result<()> {
         std::io::stdout().is_terminal(),
         "rig monitor draws a live view and needs a terminal; for a pipe or a file use `candump -L IFACE | rig decode -`"
     );
-    let bus = dbc::transport::open(&bus)?;
-    // Restores the terminal on every way out: return, error, and (ratatui's hook) a panic.
-    let mut terminal = ratatui::try_init()?;
-    let result = super::block_on(crate::monitor::run(bus, &mut terminal));
-    ratatui::try_restore()?;
-    result
+    super::block_on(async {
+        // Inside the runtime: a SocketCAN bus registers with its reactor.
+        let bus = dbc::transport::open(&bus)?;
+        // Restores the terminal on every way out: return, error, and (ratatui's hook) a panic.
+        let mut terminal = ratatui::try_init()?;
+        let result = crate::monitor::run(bus, &mut terminal).await;
+        ratatui::try_restore()?;
+        result
+    })
 }

@@ -307,14 +307,14 @@ mod tests {
     use dbc::e2e::E2eTx;
 
     fn spec(name: &str) -> &'static MessageSpec {
-        dbc::message_by_name(name).unwrap_or_else(|| std::panic::panic_any(format!("{name} not in the DBC")))
+        dbc::message_by_name(name).unwrap()
     }
 
     /// A protected frame of `name` with its signals at mid-range, counter `counter`.
     fn frame(name: &str, counter: u8) -> CanFrame {
         let s = spec(name);
         let values: Vec<f64> = s.signals.iter().map(|g| (g.min + g.max) / 2.0).collect();
-        let Ok(mut f) = codec::encode_physical(s, &values) else { std::panic::panic_any("encodes") };
+        let mut f = codec::encode_physical(s, &values).unwrap();
         if let Some(layout) = s.e2e {
             dbc::e2e::protect(s, layout, &mut f, counter);
         }
@@ -324,13 +324,13 @@ mod tests {
     #[test]
     fn a_periodic_message_has_its_rate_and_no_error() {
         let mut t = BusTable::new();
-        let Some(mut tx) = E2eTx::new(spec("SensorFront")) else { std::panic::panic_any("protected") };
+        let mut tx = E2eTx::new(spec("SensorFront")).unwrap();
         for k in 0..2001u64 {
             let mut f = frame("SensorFront", 0);
             tx.protect(&mut f);
             t.record(&TimedFrame { t_ns: k * 1_000_000, frame: f });
         }
-        let row = t.row("SensorFront").unwrap_or_else(|| std::panic::panic_any("row"));
+        let row = t.row("SensorFront").unwrap();
         assert_eq!(row.frames(), 2001);
         let rate = row.rate_hz(2_000_000_000).unwrap_or(f64::NAN);
         assert!((rate - 1000.0).abs() < 1e-9, "{rate}");
@@ -351,16 +351,16 @@ mod tests {
         let mut bad = frame("SensorRear", 4);
         bad.data_mut()[5] ^= 0x10;
         t.record(&TimedFrame { t_ns: 4_000_000, frame: bad });
-        let row = t.row("SensorRear").unwrap_or_else(|| std::panic::panic_any("row"));
+        let row = t.row("SensorRear").unwrap();
         let c = row.e2e_counters().copied().unwrap_or_default();
         assert_eq!((c.frames, c.lost, c.crc_mismatch), (3, 2, 1));
         assert_eq!(row.errors(), 2);
         assert_eq!(row.last_error().map(|e| (e.at_ns, e.text.as_str())), Some((4_000_000, "CRC mismatch")));
 
         let s = spec("RigStatus");
-        let Some(short) = CanFrame::new(s.id, &[0u8; 3]) else { std::panic::panic_any("frame") };
+        let short = CanFrame::new(s.id, &[0u8; 3]).unwrap();
         t.record(&TimedFrame { t_ns: 5_000_000, frame: short });
-        let row = t.row("RigStatus").unwrap_or_else(|| std::panic::panic_any("row"));
+        let row = t.row("RigStatus").unwrap();
         assert_eq!(row.last_e2e(), Some(E2eStatus::WrongLength { got: 3 }));
         // The decoder's verdict comes last: it is the one shown.
         assert_eq!(row.last_error().map(|e| e.text.as_str()), Some("length 3, DBC 8"));
@@ -377,7 +377,7 @@ mod tests {
         bad.data_mut()[2] = 0xff;
         bad.data_mut()[3] = 0xff;
         t.record(&TimedFrame { t_ns: 1_000_000, frame: bad });
-        let row = t.row("DamperCommand").unwrap_or_else(|| std::panic::panic_any("row"));
+        let row = t.row("DamperCommand").unwrap();
         assert_eq!(row.values().map(<[f64]>::to_vec), before);
         assert!(row.last_error().is_some_and(|e| e.text.contains("out of range")), "{:?}", row.last_error());
     }
@@ -386,8 +386,8 @@ mod tests {
     fn unknown_identifiers_are_bounded() {
         let mut t = BusTable::new();
         for id in 0..(MAX_UNKNOWN_IDS as u16 + 10) {
-            let Some(cid) = CanId::standard(0x700 + id) else { std::panic::panic_any("id") };
-            let Some(f) = CanFrame::new(cid, &[1, 2]) else { std::panic::panic_any("frame") };
+            let cid = CanId::standard(0x700 + id).unwrap();
+            let f = CanFrame::new(cid, &[1, 2]).unwrap();
             t.record(&TimedFrame { t_ns: 0, frame: f });
             t.record(&TimedFrame { t_ns: 1, frame: f });
         }

@@ -146,10 +146,7 @@ pub fn draw(f: &mut Frame, table: &BusTable, ui: &Ui, bus: &str, now_ns: u64) {
     let skip = ui.scroll.min(rows.len().saturating_sub(1));
     let widths = FIXED_WIDTHS.iter().map(|w| Constraint::Length(*w)).chain([Constraint::Fill(1)]);
     let header = Row::new(HEADER).style(Style::new().add_modifier(Modifier::BOLD | Modifier::UNDERLINED));
-    f.render_widget(
-        Table::new(rows.into_iter().skip(skip), widths).header(header).column_spacing(SPACING),
-        body,
-    );
+    f.render_widget(Table::new(rows.into_iter().skip(skip), widths).header(header).column_spacing(SPACING), body);
     f.render_widget(Paragraph::new(help_line(ui)).style(Style::new().add_modifier(Modifier::REVERSED)), help);
 }
 
@@ -179,7 +176,9 @@ fn title_line(table: &BusTable, ui: &Ui, bus: &str, now_ns: u64) -> Line<'static
 
 fn help_line(ui: &Ui) -> Line<'static> {
     match &ui.editing {
-        Some(line) => Line::from(format!(" filter (hex IDs or names, comma-separated): {line}_   Enter apply  Esc cancel")),
+        Some(line) => {
+            Line::from(format!(" filter (hex IDs or names, comma-separated): {line}_   Enter apply  Esc cancel"))
+        }
         None => Line::from(" q quit  p pause  / filter  Esc clear filter  ↑↓ scroll"),
     }
 }
@@ -203,7 +202,8 @@ fn message_row(r: &MessageRow, signals_width: usize, now_ns: u64) -> Row<'static
         (None, _) => (Cell::from("none"), String::new()),
         (Some(c), None) => (Cell::from("—"), c.lost.to_string()),
         (Some(c), Some(s)) => {
-            let style = if matches!(s, E2eStatus::Ok) { Style::new().fg(Color::Green) } else { Style::new().fg(Color::Red) };
+            let style =
+                if matches!(s, E2eStatus::Ok) { Style::new().fg(Color::Green) } else { Style::new().fg(Color::Red) };
             (Cell::from(e2e_text(s)).style(style), c.lost.to_string())
         }
     };
@@ -230,7 +230,9 @@ fn message_row(r: &MessageRow, signals_width: usize, now_ns: u64) -> Row<'static
 /// `name value unit` per signal (the E2E header is the E2E column), packed into lines of
 /// `width` characters.
 fn signal_lines(r: &MessageRow, width: usize) -> Vec<Line<'static>> {
-    let Some(values) = r.values() else { return vec![Line::styled("no frame decoded yet", Style::new().fg(Color::DarkGray))] };
+    let Some(values) = r.values() else {
+        return vec![Line::styled("no frame decoded yet", Style::new().fg(Color::DarkGray))];
+    };
     let spec = r.spec();
     let header = spec.e2e.map(|l| [l.crc_signal, l.counter_signal]);
     let mut lines = Vec::new();
