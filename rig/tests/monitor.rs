@@ -44,9 +44,11 @@ fn screen(table: &BusTable, ui: &Ui, now_ns: u64) -> Vec<String> {
 }
 
 fn line_of<'a>(screen: &'a [String], name: &str) -> &'a str {
-    screen.iter().find(|l| l.contains(&format!(" {name} "))).map(String::as_str).unwrap_or_else(|| {
-        panic!("{name} not on the screen:\n{}", screen.join("\n"))
-    })
+    screen
+        .iter()
+        .find(|l| l.contains(&format!(" {name} ")))
+        .map(String::as_str)
+        .unwrap_or_else(|| panic!("{name} not on the screen:\n{}", screen.join("\n")))
 }
 
 #[test]
