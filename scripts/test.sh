@@ -100,7 +100,7 @@ part "cargo test (workspace)" cargo test --workspace
 # The soak, the long closed-loop studies and the slowest design, #[ignore]d so that `cargo test`
 # stays quick (the other ignored tests need a vcan interface: the vcan suite runs them).
 long_tests() {
-  cargo test -p rig --test log_mcap --test daemon_loop --test closed_loop -- --ignored
+  cargo test -p rig --test log_mcap --test daemon_loop --test closed_loop --test study -- --ignored
   cargo test -p gains --test comfort -- --ignored
 }
 part "cargo test (soak, long loops)" long_tests

@@ -30,6 +30,8 @@ pub mod semiactive;
 #[cfg(feature = "study")]
 pub mod sim;
 pub mod state;
+#[cfg(feature = "study")]
+pub mod study;
 #[cfg(feature = "tools")]
 pub mod tour;
 pub mod watch;

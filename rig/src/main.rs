@@ -32,6 +32,8 @@ enum Command {
     Sim(cmd::study::SimArgs),
     #[cfg(feature = "study")]
     Report(cmd::study::ReportArgs),
+    #[cfg(feature = "study")]
+    Study(cmd::study::StudyArgs),
     Watch(cmd::daemon::WatchArgs),
 }
 
@@ -39,7 +41,7 @@ fn main() -> ExitCode {
     let cli = Cli::parse();
     // The study prints its table; the in-process daemons' mode changes would drown it.
     #[cfg(feature = "study")]
-    let default_filter = if matches!(cli.command, Command::Sim(_)) { "error" } else { "info" };
+    let default_filter = if matches!(cli.command, Command::Sim(_) | Command::Study(_)) { "error" } else { "info" };
     #[cfg(not(feature = "study"))]
     let default_filter = "info";
     tracing_subscriber::fmt()
@@ -83,6 +85,8 @@ fn dispatch(c: Command) -> anyhow::Result<()> {
         Command::Sim(a) => cmd::study::sim(a),
         #[cfg(feature = "study")]
         Command::Report(a) => cmd::study::report(a),
+        #[cfg(feature = "study")]
+        Command::Study(a) => cmd::study::study(a),
         Command::Watch(a) => cmd::daemon::watch(a),
     }
 }

@@ -234,3 +234,94 @@ fn parse_actuator(s: &str) -> Result<plant_emulator::vehicle::ActuatorKind, Stri
 fn rerun_command() -> String {
     format!("cargo run --release -p rig -- {}", std::env::args().skip(1).collect::<Vec<_>>().join(" "))
 }
+
+/// Run a sweep: controllers × tracks × seeds × speeds × vehicle variants × gain draws.
+///
+/// One JSON file per run in OUT/runs (runs already there are skipped: a stopped study goes on
+/// where it stopped), then OUT/study.md, study.json and study_sperling.svg. `--shard I/N` runs
+/// the I-th of N disjoint slices (for a cluster's array job); `rig study merge DIR...` combines
+/// the slices into the aggregate an unsharded study writes.
+///
+/// Example: rig study deploy/study/example.toml --out study-out --jobs 2
+#[derive(Debug, clap::Args)]
+#[command(args_conflicts_with_subcommands = true, subcommand_negates_reqs = true)]
+pub struct StudyArgs {
+    /// `merge`, or none: run the spec.
+    #[command(subcommand)]
+    pub command: Option<StudyCommand>,
+    /// The study's spec (TOML; see docs/study.md).
+    #[arg(required = true)]
+    pub spec: Option<std::path::PathBuf>,
+    /// Output folder.
+    #[arg(long, default_value = "study-out")]
+    pub out: std::path::PathBuf,
+    /// Runs at a time (default: one per core). The figures do not depend on it.
+    #[arg(long, default_value_t = 0, hide_default_value = true)]
+    pub jobs: usize,
+    /// Only the I-th (0-based) of N disjoint slices of the runs, e.g. 0/4.
+    #[arg(long)]
+    pub shard: Option<crate::study::spec::Shard>,
+}
+
+/// `rig study merge`.
+#[derive(Debug, clap::Subcommand)]
+pub enum StudyCommand {
+    /// Combine the output folders of a study's shards into one aggregate.
+    ///
+    /// Example: rig study merge shard-0 shard-1 shard-2 --out study-out
+    Merge {
+        /// The shards' output folders.
+        #[arg(required = true)]
+        dirs: Vec<std::path::PathBuf>,
+        /// Where the merged study goes.
+        #[arg(long, default_value = "study-out")]
+        out: std::path::PathBuf,
+    },
+}
+
+/// `rig study`.
+pub fn study(a: StudyArgs) -> anyhow::Result<()> {
+    let StudyArgs { command, spec, out, jobs, shard } = a;
+    if let Some(StudyCommand::Merge { dirs, out }) = command {
+        let (agg, md) = crate::study::merge(&dirs, &out)?;
+        print!("{md}");
+        println!("merged {} runs from {} folders into {}", agg.runs, dirs.len(), out.display());
+        return Ok(());
+    }
+    let spec = spec.ok_or_else(|| anyhow::anyhow!("rig study: name the spec file"))?;
+    let shard = shard.unwrap_or(crate::study::spec::Shard::ALL);
+    let bar = indicatif::ProgressBar::new(0);
+    bar.set_style(
+        indicatif::ProgressStyle::with_template("runs [{bar:40}] {pos}/{len} {elapsed_precise} eta {eta}")
+            .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar())
+            .progress_chars("=> "),
+    );
+    let t0 = std::time::Instant::now();
+    let o = crate::study::run(&spec, &out, shard, jobs, |done, total| {
+        bar.set_length(total as u64);
+        bar.set_position(done as u64);
+    })?;
+    bar.finish_and_clear();
+    let wall_s = t0.elapsed().as_secs_f64();
+    if let Some((_, md)) = &o.aggregate {
+        print!("{md}");
+    }
+    let e = o.executed;
+    println!(
+        "{} runs in the study; {} in this {}: {} done before (skipped), {} run now in {wall_s:.1} s wall{}",
+        o.total,
+        e.in_shard,
+        if shard == crate::study::spec::Shard::ALL {
+            "invocation".to_string()
+        } else {
+            format!("shard {}/{}", shard.index, shard.count)
+        },
+        e.skipped,
+        e.ran,
+        match &o.aggregate {
+            Some(_) => format!("; report in {}", out.join("study.md").display()),
+            None => "; merge the shards with `rig study merge`".into(),
+        }
+    );
+    Ok(())
+}

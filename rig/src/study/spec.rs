@@ -1,0 +1,411 @@
+//! A study's specification (`rig study SPEC.toml`) and the runs it stands for: the product of
+//! controllers × tracks × seeds × speeds × vehicle variants × gain-perturbation draws, in one
+//! canonical order, so that a run's index names it on every machine and in every shard.
+
+use std::path::{Path, PathBuf};
+
+use serde::{Deserialize, Serialize};
+
+use crate::daemon::config::ControllerChoice;
+use crate::sim::{MAX_DURATION_S, MIN_DURATION_S, controller_name, is_hinf, parse_controller};
+
+/// Most runs one study may stand for: far beyond what a cluster runs in a day at 30 s each, far
+/// below what would make the run list itself a problem.
+pub const MAX_RUNS: usize = 1_000_000;
+
+/// One vehicle variant: the default vehicle (or the spec's file) with its car body's mass and
+/// moments of inertia scaled together, as a uniform payload would.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct VehicleVariant {
+    /// Name in run IDs and tables (letters, digits, `-`, `_`).
+    pub name: String,
+    /// Car-body mass and inertia factor (1 = as designed).
+    #[serde(default = "one")]
+    pub body_mass_scale: f64,
+}
+
+fn one() -> f64 {
+    1.0
+}
+
+/// The spec file as written.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct StudySpec {
+    /// Daemon config the runs start from, relative to the spec file.
+    #[serde(default = "default_config")]
+    pub config: PathBuf,
+    /// Vehicle file, relative to the spec file (default: the built-in vehicle).
+    #[serde(default)]
+    pub vehicle: Option<PathBuf>,
+    /// `semi-active`, `active` or `ideal`.
+    #[serde(default = "default_actuator")]
+    pub actuator: String,
+    /// Simulated seconds per run.
+    pub duration_s: f64,
+    /// Controller names (as `rig sim --controllers`).
+    pub controllers: Vec<String>,
+    /// Track kinds (as `rig sim --track`).
+    pub tracks: Vec<String>,
+    /// Track seeds.
+    pub seeds: Vec<u64>,
+    /// Speeds, km/h (empty: the vehicle file's).
+    #[serde(default)]
+    pub speeds_kmh: Vec<f64>,
+    /// Vehicle variants (empty: the vehicle as designed, named `nominal`).
+    #[serde(default)]
+    pub vehicles: Vec<VehicleVariant>,
+    /// Gain-perturbation draws per H∞ law from the nonfragile files' class (seeds 1..=N), beside
+    /// the nominal gains (draw 0). Laws without gains run once.
+    #[serde(default)]
+    pub draws: u64,
+}
+
+fn default_config() -> PathBuf {
+    PathBuf::from("rig/config/default.toml")
+}
+
+fn default_actuator() -> String {
+    "semi-active".into()
+}
+
+/// One run of a study.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct RunKey {
+    /// Position in the canonical order.
+    pub index: usize,
+    /// Controller name.
+    pub controller: String,
+    /// Track kind.
+    pub track: String,
+    /// Track seed.
+    pub seed: u64,
+    /// Speed, km/h (None: the vehicle file's).
+    pub speed_kmh: Option<f64>,
+    /// Vehicle variant name.
+    pub vehicle: String,
+    /// Car-body mass and inertia factor of the variant.
+    pub body_mass_scale: f64,
+    /// Gain-perturbation draw (0: nominal gains).
+    pub draw: u64,
+}
+
+impl RunKey {
+    /// A file-name-safe ID that says what the run is.
+    pub fn id(&self) -> String {
+        let speed = self.speed_kmh.map_or("vnom".to_string(), |v| format!("v{v}"));
+        let track: String =
+            self.track.chars().map(|c| if c.is_ascii_alphanumeric() || c == '.' { c } else { '_' }).collect();
+        format!("{:06}-{}-{track}-s{}-{speed}-{}-d{}", self.index, self.controller, self.seed, self.vehicle, self.draw)
+    }
+}
+
+/// A checked spec with its paths resolved and its runs listed.
+#[derive(Debug, Clone)]
+pub struct Study {
+    /// The spec as read.
+    pub spec: StudySpec,
+    /// The config, resolved against the spec's folder.
+    pub config: PathBuf,
+    /// The vehicle file, resolved.
+    pub vehicle: Option<PathBuf>,
+    /// The actuator.
+    pub actuator: plant_emulator::vehicle::ActuatorKind,
+    /// Controllers, parsed.
+    pub controllers: Vec<ControllerChoice>,
+    /// Every run, in order.
+    pub runs: Vec<RunKey>,
+    /// FNV-1a 64 of the spec and of the bytes of the files it names (config, vehicle, the gain
+    /// files the config points to): runs of another spec or other inputs are never mixed in.
+    pub fingerprint: String,
+}
+
+/// `I/N`: the I-th (0-based) of N disjoint slices of the runs (run k is in slice k mod N).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Shard {
+    /// This slice, 0 ≤ index < count.
+    pub index: usize,
+    /// Number of slices.
+    pub count: usize,
+}
+
+impl Shard {
+    /// Every run.
+    pub const ALL: Shard = Shard { index: 0, count: 1 };
+
+    /// True if run `k` is in this slice.
+    pub fn holds(self, k: usize) -> bool {
+        k % self.count == self.index
+    }
+}
+
+impl std::str::FromStr for Shard {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, String> {
+        let bad = || format!("--shard {s:?}: expected I/N with 0 <= I < N (e.g. 0/4)");
+        let (i, n) = s.split_once('/').ok_or_else(bad)?;
+        let (index, count): (usize, usize) =
+            (i.trim().parse().map_err(|_| bad())?, n.trim().parse().map_err(|_| bad())?);
+        if count == 0 || index >= count || count > MAX_RUNS {
+            return Err(bad());
+        }
+        Ok(Shard { index, count })
+    }
+}
+
+/// FNV-1a 64 over byte strings, each length-prefixed so that boundaries count.
+pub fn fnv1a64<'a>(parts: impl IntoIterator<Item = &'a [u8]>) -> String {
+    let mut h: u64 = 0xcbf2_9ce4_8422_2325;
+    for p in parts {
+        for b in (p.len() as u64).to_le_bytes().iter().chain(p) {
+            h ^= u64::from(*b);
+            h = h.wrapping_mul(0x0000_0100_0000_01B3);
+        }
+    }
+    format!("fnv1a64:{h:016x}")
+}
+
+fn name_ok(s: &str) -> bool {
+    !s.is_empty() && s.len() <= 40 && s.chars().all(|c| c.is_ascii_alphanumeric() || c == '-' || c == '_')
+}
+
+impl Study {
+    /// Reads and checks a spec file; every error names the file and the field.
+    pub fn load(path: &Path) -> anyhow::Result<Self> {
+        let text = std::fs::read_to_string(path).map_err(|e| anyhow::anyhow!("{}: {e}", path.display()))?;
+        let spec: StudySpec = toml::from_str(&text).map_err(|e| anyhow::anyhow!("{}: {e}", path.display()))?;
+        Self::new(spec, path.parent().unwrap_or(Path::new("."))).map_err(|e| anyhow::anyhow!("{}: {e}", path.display()))
+    }
+
+    /// Checks a spec; relative paths resolve against `dir`.
+    pub fn new(spec: StudySpec, dir: &Path) -> anyhow::Result<Self> {
+        Self::build(spec, dir, None)
+    }
+
+    /// A study saved by a run ([`Study::saved`]), with the fingerprint it had there: a merge
+    /// step need not see the inputs the runs read.
+    pub fn from_saved(spec: StudySpec, fingerprint: String) -> anyhow::Result<Self> {
+        Self::build(spec, Path::new("/"), Some(fingerprint))
+    }
+
+    /// The spec with its paths made absolute, to be saved beside the runs.
+    pub fn saved(&self) -> anyhow::Result<StudySpec> {
+        let mut s = self.spec.clone();
+        s.config = std::path::absolute(&self.config)?;
+        s.vehicle = self.vehicle.as_ref().map(std::path::absolute).transpose()?;
+        Ok(s)
+    }
+
+    fn build(spec: StudySpec, dir: &Path, fingerprint_given: Option<String>) -> anyhow::Result<Self> {
+        let s = &spec;
+        anyhow::ensure!(
+            s.duration_s.is_finite() && (MIN_DURATION_S..=MAX_DURATION_S).contains(&s.duration_s),
+            "duration_s must be in [{MIN_DURATION_S}, {MAX_DURATION_S}] s, got {}",
+            s.duration_s
+        );
+        let actuator = plant_emulator::vehicle::ActuatorKind::parse(&s.actuator)
+            .ok_or_else(|| anyhow::anyhow!("actuator {:?}: semi-active, active or ideal", s.actuator))?;
+        anyhow::ensure!(!s.controllers.is_empty(), "controllers: name at least one");
+        let controllers: Vec<ControllerChoice> =
+            s.controllers.iter().map(|c| parse_controller(c)).collect::<Result<_, _>>().map_err(anyhow::Error::msg)?;
+        anyhow::ensure!(!s.tracks.is_empty(), "tracks: name at least one");
+        for t in &s.tracks {
+            plant_emulator::track::TrackKind::parse(t).map_err(|e| anyhow::anyhow!("tracks: {e}"))?;
+        }
+        anyhow::ensure!(!s.seeds.is_empty(), "seeds: give at least one");
+        for v in &s.speeds_kmh {
+            anyhow::ensure!(v.is_finite() && *v > 0.0 && *v < 1000.0, "speeds_kmh: {v} is not in (0, 1000) km/h");
+        }
+        for v in &s.vehicles {
+            anyhow::ensure!(name_ok(&v.name), "vehicles: name {:?} must be 1-40 letters, digits, - or _", v.name);
+            anyhow::ensure!(
+                v.body_mass_scale.is_finite() && (0.5..=2.0).contains(&v.body_mass_scale),
+                "vehicles.{}: body_mass_scale must be in [0.5, 2], got {}",
+                v.name,
+                v.body_mass_scale
+            );
+        }
+        let mut names: Vec<&str> = s.vehicles.iter().map(|v| v.name.as_str()).collect();
+        names.sort_unstable();
+        anyhow::ensure!(names.windows(2).all(|w| w[0] != w[1]), "vehicles: names must differ");
+        anyhow::ensure!(
+            s.draws <= crate::sim::MAX_CLASS_DRAWS,
+            "draws must be at most {}",
+            crate::sim::MAX_CLASS_DRAWS
+        );
+
+        let config = dir.join(&s.config);
+        let vehicle = s.vehicle.as_ref().map(|v| dir.join(v));
+        let runs = list_runs(s, &controllers)?;
+        let fingerprint = match fingerprint_given {
+            Some(f) => f,
+            None => fingerprint(s, &config, vehicle.as_deref(), actuator)?,
+        };
+        Ok(Self { spec, config, vehicle, actuator, controllers, runs, fingerprint })
+    }
+}
+
+fn list_runs(s: &StudySpec, controllers: &[ControllerChoice]) -> anyhow::Result<Vec<RunKey>> {
+    let speeds: Vec<Option<f64>> =
+        if s.speeds_kmh.is_empty() { vec![None] } else { s.speeds_kmh.iter().map(|v| Some(*v)).collect() };
+    let vehicles = if s.vehicles.is_empty() {
+        vec![VehicleVariant { name: "nominal".into(), body_mass_scale: 1.0 }]
+    } else {
+        s.vehicles.clone()
+    };
+    let per_law = |c: ControllerChoice| if is_hinf(c) { 1 + s.draws as usize } else { 1 };
+    let total = controllers.iter().map(|c| per_law(*c)).sum::<usize>()
+        * s.tracks.len()
+        * s.seeds.len()
+        * speeds.len()
+        * vehicles.len();
+    anyhow::ensure!(total <= MAX_RUNS, "the spec stands for {total} runs, more than {MAX_RUNS}");
+    let mut runs = Vec::with_capacity(total);
+    for track in &s.tracks {
+        for &speed_kmh in &speeds {
+            for v in &vehicles {
+                for &seed in &s.seeds {
+                    for &c in controllers {
+                        for draw in 0..per_law(c) as u64 {
+                            runs.push(RunKey {
+                                index: runs.len(),
+                                controller: controller_name(c).into(),
+                                track: track.clone(),
+                                seed,
+                                speed_kmh,
+                                vehicle: v.name.clone(),
+                                body_mass_scale: v.body_mass_scale,
+                                draw,
+                            });
+                        }
+                    }
+                }
+            }
+        }
+    }
+    Ok(runs)
+}
+
+fn fingerprint(
+    s: &StudySpec,
+    config: &Path,
+    vehicle: Option<&Path>,
+    actuator: plant_emulator::vehicle::ActuatorKind,
+) -> anyhow::Result<String> {
+    let read = |p: &Path| std::fs::read(p).map_err(|e| anyhow::anyhow!("{}: {e}", p.display()));
+    // The spec without its paths (the same study from another folder is the same study).
+    let mut canonical = s.clone();
+    canonical.config = PathBuf::new();
+    canonical.vehicle = None;
+    let spec = serde_json::to_vec(&canonical)?;
+    let mut parts: Vec<Vec<u8>> = vec![spec, read(config)?];
+    if let Some(v) = vehicle {
+        parts.push(read(v)?);
+    }
+    let gain_dir = crate::sim::gain_dir_for(config, actuator)?;
+    let mut gain_files: Vec<PathBuf> = std::fs::read_dir(&gain_dir)
+        .map_err(|e| anyhow::anyhow!("{}: {e}", gain_dir.display()))?
+        .filter_map(|e| e.ok().map(|e| e.path()))
+        .filter(|p| p.extension().is_some_and(|x| x == "toml"))
+        .collect();
+    gain_files.sort();
+    for g in &gain_files {
+        parts.push(read(g)?);
+    }
+    Ok(fnv1a64(parts.iter().map(Vec::as_slice)))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn spec() -> StudySpec {
+        toml::from_str(
+            r#"
+            duration_s = 13
+            controllers = ["passive", "hinf"]
+            tracks = ["low", "high"]
+            seeds = [1, 2]
+            speeds_kmh = [250, 300]
+            draws = 2
+            [[vehicles]]
+            name = "tare"
+            [[vehicles]]
+            name = "laden"
+            body_mass_scale = 1.2
+            "#,
+        )
+        .unwrap()
+    }
+
+    fn root() -> PathBuf {
+        Path::new(env!("CARGO_MANIFEST_DIR")).parent().unwrap().to_path_buf()
+    }
+
+    #[test]
+    fn the_runs_are_the_product_in_one_order_with_draws_for_laws_with_gains() {
+        let st = Study::new(spec(), &root()).unwrap();
+        // (passive 1 + hinf 3) × 2 tracks × 2 seeds × 2 speeds × 2 vehicles.
+        assert_eq!(st.runs.len(), 4 * 2 * 2 * 2 * 2);
+        assert!(st.runs.iter().enumerate().all(|(k, r)| r.index == k));
+        assert_eq!(st.runs[0].id(), "000000-passive-low-s1-v250-tare-d0");
+        assert_eq!(st.runs[3].id(), "000003-hinf-low-s1-v250-tare-d2");
+        assert_eq!(st.runs[4].id(), "000004-passive-low-s2-v250-tare-d0");
+        let laden = st.runs.iter().find(|r| r.vehicle == "laden").unwrap();
+        assert_eq!(laden.body_mass_scale, 1.2);
+        let mut ids: Vec<String> = st.runs.iter().map(RunKey::id).collect();
+        ids.sort();
+        ids.dedup();
+        assert_eq!(ids.len(), st.runs.len(), "IDs are unique");
+    }
+
+    #[test]
+    fn shards_are_disjoint_and_cover_every_run() {
+        let st = Study::new(spec(), &root()).unwrap();
+        let n = 3;
+        let mut seen = vec![0; st.runs.len()];
+        for i in 0..n {
+            let shard: Shard = format!("{i}/{n}").parse().unwrap();
+            for r in st.runs.iter().filter(|r| shard.holds(r.index)) {
+                seen[r.index] += 1;
+            }
+        }
+        assert!(seen.iter().all(|&c| c == 1));
+        for bad in ["3/3", "1/0", "x/2", "1", "-1/2"] {
+            assert!(bad.parse::<Shard>().is_err(), "{bad}");
+        }
+    }
+
+    #[test]
+    fn bad_specs_are_refused_with_the_field_named() {
+        type Edit = fn(&mut StudySpec);
+        let cases: [(&str, Edit); 6] = [
+            ("duration_s", |s| s.duration_s = 5.0),
+            ("controllers", |s| s.controllers = vec!["bogus".into()]),
+            ("tracks", |s| s.tracks = vec!["gravel".into()]),
+            ("speeds_kmh", |s| s.speeds_kmh = vec![f64::NAN]),
+            ("body_mass_scale", |s| s.vehicles[0].body_mass_scale = 3.0),
+            ("names must differ", |s| s.vehicles[1].name = "tare".into()),
+        ];
+        for (what, edit) in cases {
+            let mut s = spec();
+            edit(&mut s);
+            let e = Study::new(s, &root()).map(|_| ()).unwrap_err().to_string();
+            assert!(e.contains(what) || e.contains("unknown controller") || e.contains("track"), "{what}: {e}");
+        }
+        let e = toml::from_str::<StudySpec>("duration_s = 20\ncontrollers=[]\ntracks=[]\nseeds=[]\nspeed = 3")
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("unknown field `speed`"), "{e}");
+    }
+
+    #[test]
+    fn the_fingerprint_follows_the_spec_and_its_inputs() {
+        let a = Study::new(spec(), &root()).unwrap().fingerprint;
+        assert_eq!(a, Study::new(spec(), &root()).unwrap().fingerprint);
+        let mut s = spec();
+        s.seeds.push(3);
+        assert_ne!(a, Study::new(s, &root()).unwrap().fingerprint);
+    }
+}

@@ -1,0 +1,149 @@
+//! `rig study` as a cluster would run it: shards as separate processes merge to the very
+//! aggregate the unsharded study writes; a restarted study skips the runs it has; the figures do
+//! not depend on `--jobs`. Runs the `rig` binary (#[ignore]: scripts/test.sh runs it).
+#![cfg(feature = "study")]
+#![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+
+fn root() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).parent().unwrap().to_path_buf()
+}
+
+fn tmp(name: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("railrig-study-{}-{name}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    d
+}
+
+/// 2 tracks x 2 seeds x (passive + nonfragile nominal + 1 draw) = 12 runs of 13 s.
+fn spec(dir: &Path) -> PathBuf {
+    std::fs::create_dir_all(dir).unwrap();
+    let p = dir.join("small.toml");
+    let config = root().join("rig/config/default.toml");
+    std::fs::write(
+        &p,
+        format!(
+            "config = {config:?}\nduration_s = 13\ncontrollers = [\"passive\", \"nonfragile_hinf\"]\n\
+             tracks = [\"low\", \"high\"]\nseeds = [1, 2]\ndraws = 1\n"
+        ),
+    )
+    .unwrap();
+    p
+}
+
+fn rig(args: &[&str]) -> Output {
+    let out = Command::new(env!("CARGO_BIN_EXE_rig")).args(args).output().unwrap();
+    assert!(out.status.success(), "rig {args:?}: {}", String::from_utf8_lossy(&out.stderr));
+    out
+}
+
+fn text(p: PathBuf) -> String {
+    std::fs::read_to_string(&p).unwrap_or_else(|e| panic!("{}: {e}", p.display()))
+}
+
+fn s(p: &Path) -> &str {
+    p.to_str().unwrap()
+}
+
+#[test]
+#[ignore = "12 closed-loop runs, several times: scripts/test.sh runs it"]
+fn shards_merge_to_the_unsharded_study_restarts_skip_and_jobs_change_nothing() {
+    let base = tmp("all");
+    let spec = spec(&base);
+    let whole = base.join("whole");
+    let out = rig(&["study", s(&spec), "--out", s(&whole), "--jobs", "2"]);
+    let said = String::from_utf8_lossy(&out.stdout);
+    assert!(
+        said.contains("12 runs in the study; 12 in this invocation: 0 done before (skipped), 12 run now"),
+        "{said}"
+    );
+    let aggregate = text(whole.join("study.json"));
+    let report = text(whole.join("study.md"));
+    assert!(report.contains("| passive | 2 | 0 |") && report.contains("| nonfragile_hinf | 4 |"), "{report}");
+
+    // Restarted: nothing to run, the same aggregate.
+    let again = rig(&["study", s(&spec), "--out", s(&whole)]);
+    let said = String::from_utf8_lossy(&again.stdout);
+    assert!(said.contains("12 done before (skipped), 0 run now"), "{said}");
+    assert_eq!(text(whole.join("study.json")), aggregate);
+
+    // A run file lost (a node died before writing it): only that run is run again.
+    let lost = std::fs::read_dir(whole.join("runs")).unwrap().next().unwrap().unwrap().path();
+    std::fs::remove_file(&lost).unwrap();
+    let said = String::from_utf8_lossy(&rig(&["study", s(&spec), "--out", s(&whole)]).stdout).into_owned();
+    assert!(said.contains("11 done before (skipped), 1 run now"), "{said}");
+    assert_eq!(text(whole.join("study.json")), aggregate);
+
+    // Three shards, three processes at once, one job each (as an array job's tasks).
+    let shard_dirs: Vec<PathBuf> = (0..3).map(|i| base.join(format!("shard-{i}"))).collect();
+    let children: Vec<_> = shard_dirs
+        .iter()
+        .enumerate()
+        .map(|(i, d)| {
+            Command::new(env!("CARGO_BIN_EXE_rig"))
+                .args(["study", s(&spec), "--out", s(d), "--jobs", "1", "--shard", &format!("{i}/3")])
+                .output()
+        })
+        .collect();
+    for (i, c) in children.into_iter().enumerate() {
+        let c = c.unwrap();
+        assert!(c.status.success(), "shard {i}: {}", String::from_utf8_lossy(&c.stderr));
+        let said = String::from_utf8_lossy(&c.stdout);
+        assert!(said.contains(&format!("4 in this shard {i}/3")) && said.contains("rig study merge"), "{said}");
+        assert!(!shard_dirs[i].join("study.json").exists(), "a shard alone is not the study");
+    }
+    let merged = base.join("merged");
+    let mut args = vec!["study", "merge"];
+    args.extend(shard_dirs.iter().map(|d| s(d)));
+    args.extend(["--out", s(&merged)]);
+    let said = String::from_utf8_lossy(&rig(&args).stdout).into_owned();
+    assert!(said.contains("merged 12 runs from 3 folders"), "{said}");
+    assert_eq!(text(merged.join("study.json")), aggregate, "merged shards = the unsharded study");
+    assert_eq!(text(merged.join("study.md")), report);
+    assert_eq!(text(merged.join("study_sperling.svg")), text(whole.join("study_sperling.svg")));
+    // Run by run, too (jobs 1 in the shards, 2 in the whole study).
+    for e in std::fs::read_dir(whole.join("runs")).unwrap() {
+        let p = e.unwrap().path();
+        assert_eq!(text(merged.join("runs").join(p.file_name().unwrap())), text(p.clone()), "{}", p.display());
+    }
+
+    // A missing shard is named, not merged over.
+    let out = Command::new(env!("CARGO_BIN_EXE_rig"))
+        .args(["study", "merge", s(&shard_dirs[0]), s(&shard_dirs[1]), "--out", s(&base.join("partial"))])
+        .output()
+        .unwrap();
+    assert!(!out.status.success());
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(err.contains("4 of 12 runs of this study are not in"), "{err}");
+    let _ = std::fs::remove_dir_all(&base);
+}
+
+#[test]
+fn a_changed_spec_does_not_mix_with_the_runs_of_the_old_one() {
+    let base = tmp("changed");
+    let spec = spec(&base);
+    let out = base.join("out");
+    std::fs::create_dir_all(&out).unwrap();
+    std::fs::write(
+        out.join("study-spec.json"),
+        r#"{"schema":"railrig.study.spec/1","name":"x","fingerprint":"fnv1a64:0000000000000000","spec":{"config":"/x","vehicle":null,"actuator":"semi-active","duration_s":13.0,"controllers":["passive"],"tracks":["low"],"seeds":[1],"speeds_kmh":[],"vehicles":[],"draws":0}}"#,
+    )
+    .unwrap();
+    let r = Command::new(env!("CARGO_BIN_EXE_rig")).args(["study", s(&spec), "--out", s(&out)]).output().unwrap();
+    assert_eq!(r.status.code(), Some(1));
+    let err = String::from_utf8_lossy(&r.stderr);
+    assert!(err.contains("holds another study") && err.contains("use another --out"), "{err}");
+    for bad in [("duration_s = 13", "duration_s = 1"), ("\"high\"", "\"gravel\"")] {
+        std::fs::write(&spec, text(spec.clone()).replace(bad.0, bad.1)).unwrap();
+        let r = Command::new(env!("CARGO_BIN_EXE_rig"))
+            .args(["study", s(&spec), "--out", s(&base.join("bad"))])
+            .output()
+            .unwrap();
+        let err = String::from_utf8_lossy(&r.stderr);
+        assert!(!r.status.success() && err.contains("small.toml") && err.lines().count() == 1, "{bad:?}: {err}");
+        std::fs::write(&spec, text(spec.clone()).replace(bad.1, bad.0)).unwrap();
+    }
+    let _ = std::fs::remove_dir_all(&base);
+}
