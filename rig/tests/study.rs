@@ -76,30 +76,43 @@ fn shards_merge_to_the_unsharded_study_restarts_skip_and_jobs_change_nothing() {
     assert!(said.contains("11 done before (skipped), 1 run now"), "{said}");
     assert_eq!(text(whole.join("study.json")), aggregate);
 
-    // Three shards, three processes at once, one job each (as an array job's tasks).
+    // Three shards, three processes at once, one job each, started by the cluster scripts as
+    // the engines start them: two as Slurm array tasks, one as a Kubernetes Indexed Job's pod.
     let shard_dirs: Vec<PathBuf> = (0..3).map(|i| base.join(format!("shard-{i}"))).collect();
-    let children: Vec<_> = shard_dirs
+    let shard_sh = root().join("deploy/study/shard.sh");
+    let engine: [&[(&str, &str)]; 3] = [
+        &[("SLURM_ARRAY_TASK_ID", "0"), ("SLURM_ARRAY_TASK_COUNT", "3")],
+        &[("SLURM_ARRAY_TASK_ID", "1"), ("SLURM_ARRAY_TASK_COUNT", "3")],
+        &[("JOB_COMPLETION_INDEX", "2"), ("SHARDS", "3")],
+    ];
+    let children: Vec<_> = engine
         .iter()
-        .enumerate()
-        .map(|(i, d)| {
-            Command::new(env!("CARGO_BIN_EXE_rig"))
-                .args(["study", s(&spec), "--out", s(d), "--jobs", "1", "--shard", &format!("{i}/3")])
-                .output()
+        .map(|vars| {
+            Command::new("bash")
+                .arg(&shard_sh)
+                .args([s(&spec), s(&base)])
+                .env("RIG", env!("CARGO_BIN_EXE_rig"))
+                .env("JOBS", "1")
+                .envs(vars.iter().copied())
+                .spawn()
+                .unwrap()
         })
         .collect();
     for (i, c) in children.into_iter().enumerate() {
-        let c = c.unwrap();
-        assert!(c.status.success(), "shard {i}: {}", String::from_utf8_lossy(&c.stderr));
-        let said = String::from_utf8_lossy(&c.stdout);
-        assert!(said.contains(&format!("4 in this shard {i}/3")) && said.contains("rig study merge"), "{said}");
+        let c = c.wait_with_output().unwrap();
+        assert!(c.status.success(), "shard {i} failed");
+        assert!(shard_dirs[i].join("runs").read_dir().unwrap().count() == 4, "shard {i}: 4 runs");
         assert!(!shard_dirs[i].join("study.json").exists(), "a shard alone is not the study");
     }
+    let merge = Command::new("bash")
+        .arg(root().join("deploy/study/merge.sh"))
+        .arg(s(&base))
+        .env("RIG", env!("CARGO_BIN_EXE_rig"))
+        .output()
+        .unwrap();
+    let said = String::from_utf8_lossy(&merge.stdout);
+    assert!(merge.status.success() && said.contains("merged 12 runs from 3 folders"), "{said}");
     let merged = base.join("merged");
-    let mut args = vec!["study", "merge"];
-    args.extend(shard_dirs.iter().map(|d| s(d)));
-    args.extend(["--out", s(&merged)]);
-    let said = String::from_utf8_lossy(&rig(&args).stdout).into_owned();
-    assert!(said.contains("merged 12 runs from 3 folders"), "{said}");
     assert_eq!(text(merged.join("study.json")), aggregate, "merged shards = the unsharded study");
     assert_eq!(text(merged.join("study.md")), report);
     assert_eq!(text(merged.join("study_sperling.svg")), text(whole.join("study_sperling.svg")));
