@@ -14,6 +14,7 @@ use serde::Serialize;
 
 use crate::daemon::config::ControllerChoice;
 use crate::publish::StateSink;
+use crate::report::metrics::median;
 use crate::report::svg;
 use crate::sim::{Perturbation, SimOptions, closed_loop, controller_name, perturb, run_config};
 use crate::state::{RigState, fault};
@@ -159,18 +160,6 @@ fn figures(
         faults: sink.bits,
         design_model_unstable,
     })
-}
-
-fn median(mut v: Vec<f64>) -> f64 {
-    v.sort_by(f64::total_cmp);
-    let n = v.len();
-    if n == 0 {
-        f64::NAN
-    } else if n % 2 == 1 {
-        v[n / 2]
-    } else {
-        0.5 * (v[n / 2 - 1] + v[n / 2])
-    }
 }
 
 fn kept(passive: f64, nominal: f64, draws: impl Iterator<Item = f64>) -> Option<Kept> {

@@ -214,6 +214,19 @@ pub fn distribution(x: &[f64]) -> Distribution {
     Distribution { mean, std, skewness, kurtosis, jarque_bera, edges, counts }
 }
 
+/// The median (NaN for none): the middle value, or the mean of the two middle ones.
+pub fn median(mut v: Vec<f64>) -> f64 {
+    v.sort_by(f64::total_cmp);
+    let n = v.len();
+    if n == 0 {
+        f64::NAN
+    } else if n % 2 == 1 {
+        v[n / 2]
+    } else {
+        0.5 * (v[n / 2 - 1] + v[n / 2])
+    }
+}
+
 /// Change against a baseline, percent, with the paper's sign (Tables 1–3: −51.22 % is a
 /// reduction): (value − baseline) / baseline · 100.
 pub fn change(baseline: f64, value: f64) -> f64 {

@@ -26,17 +26,10 @@ pub struct Spread {
     pub max: f64,
 }
 
-fn spread(mut v: Vec<f64>) -> Spread {
-    v.sort_by(f64::total_cmp);
-    let n = v.len();
-    let median = if n == 0 {
-        f64::NAN
-    } else if n % 2 == 1 {
-        v[n / 2]
-    } else {
-        0.5 * (v[n / 2 - 1] + v[n / 2])
-    };
-    Spread { median, min: v.first().copied().unwrap_or(f64::NAN), max: v.last().copied().unwrap_or(f64::NAN) }
+fn spread(v: Vec<f64>) -> Spread {
+    let min = v.iter().copied().reduce(f64::min).unwrap_or(f64::NAN);
+    let max = v.iter().copied().reduce(f64::max).unwrap_or(f64::NAN);
+    Spread { median: crate::report::metrics::median(v), min, max }
 }
 
 /// One controller in one case.
