@@ -62,8 +62,10 @@ impl Damper {
                 let (k0, k1) = (sc * p.k0_n_per_m, sc * p.k1_n_per_m);
                 let ydot = (alpha * s.z + c0 * v + k0 * (x - s.y)) / (c0 + c1);
                 let rel = v - ydot;
-                let zn = s.z.abs().powf(p.n_exp);
-                let zn1 = s.z.abs().powf(p.n_exp - 1.0);
+                // |z|^n and |z|^(n-1); n = 2 (the default vehicle's) without `pow`, which was a
+                // tenth of the whole plant's instructions (callgrind).
+                let az = s.z.abs();
+                let (zn, zn1) = if p.n_exp == 2.0 { (az * az, az) } else { (az.powf(p.n_exp), az.powf(p.n_exp - 1.0)) };
                 let zdot = -p.gamma_per_m2 * rel.abs() * s.z * zn1 - p.beta_per_m2 * rel * zn + p.a_coeff * rel;
                 let force = c1 * ydot + k1 * (x - p.x0_m);
                 DamperRates { d: DamperState { y: ydot, z: zdot, i_eff: di }, force_n: force }

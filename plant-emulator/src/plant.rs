@@ -461,9 +461,19 @@ impl Plant {
     }
 
     fn rhs_with_forces(&self, x: &[f64; N_FULL], t: f64) -> ([f64; N_FULL], [f64; 2]) {
-        let (q, qd, p) = dof_slices(x);
+        self.rhs_at(x, &self.track_at(t))
+    }
+
+    /// The track's 20 inputs at time `t`: the only way the right-hand side depends on time.
+    fn track_at(&self, t: f64) -> [f64; 20] {
         let mut r = [0.0; 20];
         self.track.inputs(self.el.speed * t, self.el.speed, &self.el.lags, &mut r);
+        r
+    }
+
+    /// The right-hand side and the lateral damper forces with the track inputs `r` given.
+    fn rhs_at(&self, x: &[f64; N_FULL], r: &[f64; 20]) -> ([f64; N_FULL], [f64; 2]) {
+        let (q, qd, p) = dof_slices(x);
         let mut dx = [0.0; N_FULL];
         let mut f_lat = [0.0; 2];
         // The dampers act on the body the plant shows: the design-model one in that mode.
@@ -515,7 +525,7 @@ impl Plant {
             dx[DESIGN + 2..DESIGN + 6].copy_from_slice(&dl);
         }
         let mut qf = [0.0; N_DOF];
-        let pdot = self.el.forces(q, qd, p, &r, f_full, &mut qf);
+        let pdot = self.el.forces(q, qd, p, r, f_full, &mut qf);
         for k in 0..N_DOF {
             dx[k] = qd[k];
             dx[N_DOF + k] = qf[k] / self.el.mass[k];
@@ -573,11 +583,14 @@ impl Plant {
         let t0 = self.time_s();
         for k in 0..substeps {
             let t = t0 + k as f64 * h;
+            // The two mid-step stages share their time, so their track inputs (a third of the
+            // plant's work, measured by callgrind) are computed once.
+            let r_mid = self.track_at(t + h / 2.0);
             let k1 = self.rhs(&self.x, t);
             let x2 = axpy(&self.x, &k1, h / 2.0);
-            let k2 = self.rhs(&x2, t + h / 2.0);
+            let k2 = self.rhs_at(&x2, &r_mid).0;
             let x3 = axpy(&self.x, &k2, h / 2.0);
-            let k3 = self.rhs(&x3, t + h / 2.0);
+            let k3 = self.rhs_at(&x3, &r_mid).0;
             let x4 = axpy(&self.x, &k3, h);
             let k4 = self.rhs(&x4, t + h);
             for i in 0..N_FULL {
