@@ -96,8 +96,11 @@ pub struct Study {
     pub laws: Vec<LawFragility>,
 }
 
-struct Faults {
-    bits: u16,
+/// A sink that keeps only the fault bits a run saw (shutdown excluded): what the fragility
+/// study and `rig study` judge a run by.
+#[derive(Default)]
+pub(crate) struct Faults {
+    pub(crate) bits: u16,
 }
 impl StateSink for Faults {
     fn publish(&mut self, s: &RigState) {

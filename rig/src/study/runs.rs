@@ -9,9 +9,8 @@ use plant_emulator::comfort;
 use serde::{Deserialize, Serialize};
 
 use super::spec::{RunKey, Shard, Study};
-use crate::publish::StateSink;
 use crate::sim::{Perturbation, SimOptions, closed_loop, perturb, run_config};
-use crate::state::{RigState, fault};
+use crate::state::fault;
 
 /// Schema of a run's JSON file.
 pub const RUN_SCHEMA: &str = "railrig.study.run/1";
@@ -63,16 +62,6 @@ pub struct Executed {
     pub skipped: usize,
     /// Run now.
     pub ran: usize,
-}
-
-struct Faults(u16);
-impl StateSink for Faults {
-    fn publish(&mut self, s: &RigState) {
-        self.0 |= s.faults & !fault::SHUTDOWN;
-    }
-    fn counts(&self) -> crate::publish::PublishCounts {
-        crate::publish::PublishCounts::default()
-    }
 }
 
 /// The run file of `key`, if it is there and is this study's.
@@ -145,7 +134,7 @@ fn one(study: &Study, key: &RunKey, gain_dir: &Path, class: &Files) -> anyhow::R
     body.yaw_inertia_kgm2 *= key.body_mass_scale;
     let p = (key.draw > 0).then_some(Perturbation::Class(key.draw));
     let law = perturb(cfg.law.clone(), p, Some((&class.0, &class.1)));
-    let mut sink = Faults(0);
+    let mut sink = crate::fragility::Faults::default();
     let outcome = closed_loop(&cfg, law, plant, &mut sink)?;
     let skip = (crate::report::SETTLE_S * crate::report::FS) as usize;
     let lat: Vec<f64> = outcome.records.iter().skip(skip).map(|r| r.body.lateral_mps2).collect();
@@ -165,7 +154,7 @@ fn one(study: &Study, key: &RunKey, gain_dir: &Path, class: &Files) -> anyhow::R
         max_lateral_mps2: max,
         sperling,
         failsafe_entries: outcome.failsafe_entries.saturating_sub(1),
-        faults: sink.0,
+        faults: sink.bits,
         hunting: outcome.stability.unstable(),
         gains: cfg.gain_fingerprints.clone(),
     })
