@@ -102,6 +102,7 @@ part "cargo test (workspace)" cargo test --workspace
 long_tests() {
   cargo test -p rig --test log_mcap --test daemon_loop --test closed_loop --test study -- --ignored
   cargo test -p gains --test comfort -- --ignored
+  cargo test -p plant-emulator --test integrator -- --ignored
 }
 part "cargo test (soak, long loops)" long_tests
 part "interop (cantools, python-can)" interop

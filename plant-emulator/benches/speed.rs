@@ -1,6 +1,8 @@
 //! `cargo bench -p plant-emulator`: simulated seconds per wall second in lockstep, median of five
-//! runs of 5 simulated seconds each: the plant alone (passive and semi-active dampers), and the
-//! emulator with codec, E2E and the in-process bus against a minimal controller task.
+//! runs of 5 simulated seconds each: the plant alone (passive and semi-active dampers) with the
+//! default exponential integrator and with RK4 at 4 sub-steps (the integrator before it), side by
+//! side in one run, and the emulator with codec, E2E and the in-process bus against a minimal
+//! controller task.
 #![allow(clippy::unwrap_used, clippy::expect_used)] // benchmark code
 
 use std::time::Instant;
@@ -9,7 +11,7 @@ use dbc::e2e::E2eTx;
 use dbc::{Bus, CanFrame, DamperCommand, MemBus, MemClock, RigMode, SensorRear, TypedMessage};
 use plant_emulator::emulator::{Clock, Emulator, EmulatorConfig};
 use plant_emulator::track::TrackKind;
-use plant_emulator::{LateralDampers, Plant, PlantConfig, Vehicle};
+use plant_emulator::{Integrator, LateralDampers, Plant, PlantConfig, Vehicle};
 
 const SIM_S: f64 = 5.0;
 
@@ -23,14 +25,20 @@ fn cfg(lateral: LateralDampers) -> PlantConfig {
 }
 
 fn main() {
-    for (name, lateral) in [
-        ("plant alone, passive dampers", LateralDampers::Passive),
-        ("plant alone, MR dampers", LateralDampers::SemiActive),
+    for (name, lateral, integrator) in [
+        ("plant alone, passive dampers", LateralDampers::Passive, None),
+        ("plant alone, passive dampers, rk4:4", LateralDampers::Passive, Some(Integrator::Rk4 { substeps: 4 })),
+        ("plant alone, MR dampers", LateralDampers::SemiActive, None),
+        ("plant alone, MR dampers, rk4:4", LateralDampers::SemiActive, Some(Integrator::Rk4 { substeps: 4 })),
     ] {
         let r = median(
             (0..5)
                 .map(|_| {
-                    let mut p = Plant::new(cfg(lateral));
+                    let mut c = cfg(lateral);
+                    if let Some(i) = integrator {
+                        c.integrator = i;
+                    }
+                    let mut p = Plant::new(c);
                     let t0 = Instant::now();
                     for _ in 0..(SIM_S * 1000.0) as usize {
                         p.step();

@@ -20,6 +20,8 @@ pub struct DamperState {
 #[derive(Debug, Clone, PartialEq)]
 pub struct Damper {
     p: MrDamper,
+    /// |z|^(n−1) at the yield value of z, (A/(γ+β))^(1/n).
+    z_yield_n1: f64,
 }
 
 /// Derivatives of a damper's state, and its force.
@@ -34,7 +36,8 @@ pub struct DamperRates {
 impl Damper {
     /// A damper with the vehicle file's parameters.
     pub fn new(p: &MrDamper) -> Self {
-        Self { p: p.clone() }
+        let z_yield = (p.a_coeff / (p.gamma_per_m2 + p.beta_per_m2)).powf(1.0 / p.n_exp);
+        Self { p: p.clone(), z_yield_n1: z_yield.powf(p.n_exp - 1.0) }
     }
 
     /// Parameters.
@@ -53,22 +56,10 @@ impl Damper {
         let i = self.clamp_current(i_cmd);
         let di = -p.coil_rate_per_s * (s.i_eff - i);
         let u = s.i_eff.max(0.0);
-        let sc = p.force_scale;
         match p.model {
             DamperModelKind::BoucWen => {
-                let alpha = sc * (p.alpha_a_n_per_m + p.alpha_b_n_per_m_a * u);
-                let c0 = sc * (p.c0a_ns_per_m + p.c0b_ns_per_m_a * u);
-                let c1 = sc * (p.c1a_ns_per_m + p.c1b_ns_per_m_a * u);
-                let (k0, k1) = (sc * p.k0_n_per_m, sc * p.k1_n_per_m);
-                let ydot = (alpha * s.z + c0 * v + k0 * (x - s.y)) / (c0 + c1);
-                let rel = v - ydot;
-                // |z|^n and |z|^(n-1); n = 2 (the default vehicle's) without `pow`, which was a
-                // tenth of the whole plant's instructions (callgrind).
-                let az = s.z.abs();
-                let (zn, zn1) = if p.n_exp == 2.0 { (az * az, az) } else { (az.powf(p.n_exp), az.powf(p.n_exp - 1.0)) };
-                let zdot = -p.gamma_per_m2 * rel.abs() * s.z * zn1 - p.beta_per_m2 * rel * zn + p.a_coeff * rel;
-                let force = c1 * ydot + k1 * (x - p.x0_m);
-                DamperRates { d: DamperState { y: ydot, z: zdot, i_eff: di }, force_n: force }
+                let bw = self.bouc_wen(s.y, s.z, u, x, v);
+                DamperRates { d: DamperState { y: bw.ydot, z: bw.zdot, i_eff: di }, force_n: bw.force_n }
             }
             DamperModelKind::Bingham => {
                 let fc = p.bingham_fc_a_n + p.bingham_fc_b_n_per_a * u;
@@ -78,6 +69,127 @@ impl Damper {
             }
         }
     }
+
+    /// Spencer's equations at internal state (y, z), current u ≥ 0, stroke x, velocity v: the
+    /// rates, the force, and the Jacobian of (ẏ, ż) in (y, z) (for the implicit update).
+    fn bouc_wen(&self, y: f64, z: f64, u: f64, x: f64, v: f64) -> BoucWen {
+        let p = &self.p;
+        let sc = p.force_scale;
+        let alpha = sc * (p.alpha_a_n_per_m + p.alpha_b_n_per_m_a * u);
+        let c0 = sc * (p.c0a_ns_per_m + p.c0b_ns_per_m_a * u);
+        let c1 = sc * (p.c1a_ns_per_m + p.c1b_ns_per_m_a * u);
+        let (k0, k1) = (sc * p.k0_n_per_m, sc * p.k1_n_per_m);
+        let d = c0 + c1;
+        let ydot = (alpha * z + c0 * v + k0 * (x - y)) / d;
+        let rel = v - ydot;
+        // |z|^n and |z|^(n-1); n = 2 (the default vehicle's) without `pow`, which was a tenth of
+        // the whole plant's instructions (callgrind).
+        let az = z.abs();
+        let (zn, zn1) = if p.n_exp == 2.0 { (az * az, az) } else { (az.powf(p.n_exp), az.powf(p.n_exp - 1.0)) };
+        let (g, b, a) = (p.gamma_per_m2, p.beta_per_m2, p.a_coeff);
+        let zdot = -g * rel.abs() * z * zn1 - b * rel * zn + a * rel;
+        // ż = φ(rel, z) with rel = v − ẏ(y, z).
+        let dphi_drel = -g * rel.signum() * z * zn1 - b * zn + a;
+        let dphi_dz = -p.n_exp * zn1 * (g * rel.abs() + b * rel * z.signum());
+        let jac = [[-k0 / d, alpha / d], [dphi_drel * k0 / d, dphi_dz - dphi_drel * alpha / d]];
+        BoucWen { ydot, zdot, force_n: c1 * ydot + k1 * (x - p.x0_m), jac }
+    }
+
+    /// The effective coil current `t` after `i0`, the command held: the coil lag solved exactly.
+    fn coil_current(&self, i0: f64, i_cmd: f64, t: f64) -> f64 {
+        let i = self.clamp_current(i_cmd);
+        i + (i0 - i) * (-self.p.coil_rate_per_s * t).exp()
+    }
+
+    /// Advances a damper's state over `h` with the command held and the stroke and stroke
+    /// velocity along `path`: the coil lag exactly, the Bouc–Wen (y, z) by ROS2 steps (Verwer
+    /// et al., SIAM J. Sci. Comput. 20, 1999; second order, L-stable, a W-method so the
+    /// Jacobian's lag within a step costs no order). ż's own rate reaches 1e4 1/s at ride stroke
+    /// velocities, where an explicit step needs 0.1 ms; ROS2 is stable at any step, and the step
+    /// count keeps |λ|·step ≤ 1 for accuracy. Returns the state and the number of ROS2 steps.
+    pub fn advance(&self, s: &DamperState, path: &StrokePath, i_cmd: f64, h: f64) -> (DamperState, usize) {
+        let i_eff = self.coil_current(s.i_eff, i_cmd, h);
+        if self.p.model != DamperModelKind::BoucWen {
+            return (DamperState { y: s.y, z: s.z, i_eff }, 0);
+        }
+        let p = &self.p;
+        // Stiffest rate over the step: ż's own, ∂ż/∂z ≈ −n(γ+β)|rel||z|^(n−1), with |rel| up to
+        // twice the largest stroke velocity and |z| at its yield value (A/(γ+β))^(1/n), which z
+        // reaches within the step from rest or through a reversal; and the pre-yield relaxation
+        // A·α/(c0 + c1).
+        let vmax = path.v.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+        let zn1 = self.z_yield_n1.max(if p.n_exp == 2.0 { s.z.abs() } else { s.z.abs().powf(p.n_exp - 1.0) });
+        let u_max = s.i_eff.max(i_eff).max(0.0);
+        let sc = p.force_scale;
+        let alpha = sc * (p.alpha_a_n_per_m + p.alpha_b_n_per_m_a * u_max);
+        let d = sc * (p.c0a_ns_per_m + p.c1a_ns_per_m);
+        let lam = p.n_exp * (p.gamma_per_m2 + p.beta_per_m2) * 2.0 * vmax * zn1 + p.a_coeff * alpha / d;
+        let steps = ((lam * h).ceil() as usize).clamp(1, 256);
+        let tau = h / steps as f64;
+        const GAMMA: f64 = 1.0 + std::f64::consts::FRAC_1_SQRT_2;
+        // The coil current at the ROS2 steps' ends: i − i_cmd decays by e^{−ητ} per step.
+        let (i_target, decay) = (self.clamp_current(i_cmd), (-p.coil_rate_per_s * tau).exp());
+        let mut gap_b = s.i_eff - i_target;
+        let (mut y, mut z) = (s.y, s.z);
+        for k in 0..steps {
+            let ua = (i_target + gap_b).max(0.0);
+            gap_b *= decay;
+            let ub = (i_target + gap_b).max(0.0);
+            let (xa, va) = path.at(k as f64 / steps as f64);
+            let (xb, vb) = path.at((k + 1) as f64 / steps as f64);
+            let f1 = self.bouc_wen(y, z, ua, xa, va);
+            let j = f1.jac;
+            // W = I − γτJ and its inverse (2×2).
+            let (w11, w12, w21, w22) = (
+                1.0 - GAMMA * tau * j[0][0],
+                -GAMMA * tau * j[0][1],
+                -GAMMA * tau * j[1][0],
+                1.0 - GAMMA * tau * j[1][1],
+            );
+            let det = w11 * w22 - w12 * w21;
+            let solve = |r0: f64, r1: f64| ((w22 * r0 - w12 * r1) / det, (w11 * r1 - w21 * r0) / det);
+            let k1 = solve(tau * f1.ydot, tau * f1.zdot);
+            let f2 = self.bouc_wen(y + k1.0, z + k1.1, ub, xb, vb);
+            let k2 = solve(tau * f2.ydot - 2.0 * k1.0, tau * f2.zdot - 2.0 * k1.1);
+            y += 1.5 * k1.0 + 0.5 * k2.0;
+            z += 1.5 * k1.1 + 0.5 * k2.1;
+        }
+        (DamperState { y, z, i_eff }, steps)
+    }
+}
+
+/// A damper's stroke and stroke velocity over a step: the quadratic through their values at the
+/// step's start, middle and end.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct StrokePath {
+    /// Stroke at the start, middle and end, m.
+    pub x: [f64; 3],
+    /// Stroke velocity at the start, middle and end, m/s.
+    pub v: [f64; 3],
+}
+
+impl StrokePath {
+    /// The straight line from (x.0, v.0) to (x.1, v.1).
+    pub fn linear(x: (f64, f64), v: (f64, f64)) -> Self {
+        Self { x: [x.0, 0.5 * (x.0 + x.1), x.1], v: [v.0, 0.5 * (v.0 + v.1), v.1] }
+    }
+
+    /// Stroke and velocity at the fraction `r` ∈ [0, 1] of the step (Lagrange, nodes 0, ½, 1).
+    pub fn at(&self, r: f64) -> (f64, f64) {
+        let l = [2.0 * (r - 0.5) * (r - 1.0), -4.0 * r * (r - 1.0), 2.0 * r * (r - 0.5)];
+        let x = l[0] * self.x[0] + l[1] * self.x[1] + l[2] * self.x[2];
+        let v = l[0] * self.v[0] + l[1] * self.v[1] + l[2] * self.v[2];
+        (x, v)
+    }
+}
+
+/// Spencer's model at one point ([`Damper::bouc_wen`]).
+struct BoucWen {
+    ydot: f64,
+    zdot: f64,
+    force_n: f64,
+    /// ∂(ẏ, ż)/∂(y, z), rows ẏ, ż.
+    jac: [[f64; 2]; 2],
 }
 
 /// One measured point of the damper test bench.

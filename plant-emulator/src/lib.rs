@@ -2,7 +2,8 @@
 //!
 //! - [`vehicle`]: the vehicle file every crate reads;
 //! - [`model`]: the 17-DOF lateral multi-body model (linear part, eigen-analysis, hunting speed);
-//! - [`plant`]: the model in time (full right-hand side, MR dampers, RK4 with sub-steps);
+//! - [`plant`]: the model in time (full right-hand side, MR dampers, the integrators);
+//! - [`exponential`]: the exact discretisation of the linear part the default integrator uses;
 //! - [`hunting`]: the running-instability criterion and the nonlinear critical speed (run-down);
 //! - [`track`]: German track spectra and deterministic inputs;
 //! - [`wheel_rail`]: creep saturation and flange contact beyond the linear model;
@@ -17,6 +18,7 @@ pub mod comfort;
 pub mod damper;
 pub mod design_body;
 pub mod emulator;
+pub mod exponential;
 pub mod hunting;
 pub mod model;
 pub mod plant;
@@ -25,5 +27,5 @@ pub mod track;
 pub mod vehicle;
 pub mod wheel_rail;
 
-pub use plant::{BodyModel, LateralDampers, Plant, PlantConfig};
+pub use plant::{BodyModel, Integrator, LateralDampers, Plant, PlantConfig};
 pub use vehicle::{Vehicle, VehicleError};

@@ -1,16 +1,21 @@
 //! The plant in time: the full right-hand side (element by element, written independently of the
-//! assembled linear model so each checks the other), the MR dampers, the track, and a fixed-step
-//! RK4 integrator with sub-steps.
+//! assembled linear model so each checks the other), the MR dampers, the track, and two
+//! integrators ([`Integrator`]).
 //!
-//! Integration: classical RK4 at `substeps` per control period (default 4: 0.25 ms at 1 kHz).
-//! The fastest modes of the passive model are ~420 rad/s (primary yaw) and the Bouc–Wen
-//! evolutionary variable reaches a few thousand 1/s at high stroke velocity, so |λh| ≤ 1.2, well
-//! inside RK4's stability region; the accuracy test against the exact (matrix exponential)
-//! solution of the linear model is in `tests/model.rs`.
+//! - **Exponential** (the default): the linear part exactly (Φ at the step), the residual of the
+//!   full right-hand side linear over the step (ETD2RK, [`crate::exponential`]); the MR dampers'
+//!   internal states by L-stable ROS2 steps along the stroke, the coil lag and the active
+//!   actuator's loop solved exactly. One step per control period costs two right-hand sides and
+//!   one track evaluation.
+//! - **RK4** with sub-steps, the reference: classical RK4 at `substeps` per control period; with
+//!   MR dampers more, to keep the Bouc–Wen variable's |λh| ≤ 1 (up to 64). The accuracy tests
+//!   of both against the matrix exponential and against each other are in `tests/model.rs` and
+//!   `tests/integrator.rs`.
 
-use crate::damper::{Damper, DamperState};
+use crate::damper::{Damper, DamperState, StrokePath};
 use crate::design_body::DesignBody;
-use crate::model::{LinearModel, N_DOF, N_STATE, dof, yaw_damper_velocity};
+use crate::exponential::{Discretised, N_RES};
+use crate::model::{LinearModel, N_DOF, N_STATE, N_TRACK, dof, yaw_damper_velocity};
 use crate::track::{Track, TrackKind};
 use crate::vehicle::{ActuatorKind, Vehicle};
 use crate::wheel_rail::{CreepLaw, flange_force_n, she_factor};
@@ -56,6 +61,74 @@ pub enum BodyModel {
     DesignModels,
 }
 
+/// How the plant advances a control period.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Integrator {
+    /// The exponential integrator, `substeps` steps per control period. The design-model body
+    /// ([`BodyModel::DesignModels`]) is outside its discretised part: with it the plant runs
+    /// RK4 at 4 sub-steps instead ([`PlantConfig::effective_integrator`]).
+    Exponential {
+        /// Steps per control period.
+        substeps: usize,
+    },
+    /// Classical RK4 at `substeps` per control period (more when the MR dampers are stiff).
+    Rk4 {
+        /// Sub-steps per control period, at least.
+        substeps: usize,
+    },
+}
+
+impl Integrator {
+    /// What `PlantConfig::new` picks: the exponential integrator, one step per period, or two
+    /// with Bingham dampers — whose smoothed sign is a 6 MN·s/m viscous element around v = 0,
+    /// explicit in the residual (λ ≈ 2100 1/s on a bogie; at 1 ms the forces were 3.8 % off,
+    /// at 0.5 ms 0.07 %, `tests/integrator.rs`).
+    pub fn default_for(v: &Vehicle) -> Self {
+        match v.mr_damper.model {
+            crate::vehicle::DamperModelKind::BoucWen => Self::Exponential { substeps: 1 },
+            crate::vehicle::DamperModelKind::Bingham => Self::Exponential { substeps: 2 },
+        }
+    }
+
+    /// The reference: RK4 at 32 sub-steps (31 µs at 1 kHz).
+    pub const REFERENCE: Self = Self::Rk4 { substeps: 32 };
+
+    /// Steps (or sub-steps) per control period.
+    pub fn substeps(self) -> usize {
+        match self {
+            Self::Exponential { substeps } | Self::Rk4 { substeps } => substeps.max(1),
+        }
+    }
+
+    /// Parses `exponential[:N]` or `rk4[:N]` (N steps per control period).
+    pub fn parse(s: &str) -> Result<Self, String> {
+        let (name, n) = match s.split_once(':') {
+            Some((a, b)) => {
+                let n: usize = b.parse().map_err(|_| format!("integrator `{s}`: steps `{b}` is not a whole number"))?;
+                if n == 0 || n > 1024 {
+                    return Err(format!("integrator `{s}`: steps must be 1 to 1024"));
+                }
+                (a, Some(n))
+            }
+            None => (s, None),
+        };
+        match name {
+            "exponential" => Ok(Self::Exponential { substeps: n.unwrap_or(1) }),
+            "rk4" => Ok(Self::Rk4 { substeps: n.unwrap_or(4) }),
+            _ => Err(format!("integrator `{s}`: expected exponential[:N] or rk4[:N]")),
+        }
+    }
+}
+
+impl std::fmt::Display for Integrator {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            Self::Exponential { substeps } => write!(f, "exponential:{substeps}"),
+            Self::Rk4 { substeps } => write!(f, "rk4:{substeps}"),
+        }
+    }
+}
+
 /// Everything a plant run needs.
 #[derive(Debug, Clone, PartialEq)]
 pub struct PlantConfig {
@@ -69,8 +142,8 @@ pub struct PlantConfig {
     pub duration_s: f64,
     /// Control (and sensor sampling) rate, Hz.
     pub rate_hz: f64,
-    /// RK4 sub-steps per control period.
-    pub substeps: usize,
+    /// How a control period is advanced.
+    pub integrator: Integrator,
     /// Damper behaviour.
     pub lateral: LateralDampers,
     /// Car body.
@@ -78,9 +151,19 @@ pub struct PlantConfig {
 }
 
 impl PlantConfig {
-    /// Defaults: 1 kHz, 4 sub-steps.
+    /// Defaults: 1 kHz, [`Integrator::default_for`] the vehicle.
     pub fn new(vehicle: Vehicle, track: TrackKind, seed: u64, duration_s: f64, lateral: LateralDampers) -> Self {
-        Self { vehicle, track, seed, duration_s, rate_hz: 1000.0, substeps: 4, lateral, body: BodyModel::Full }
+        let integrator = Integrator::default_for(&vehicle);
+        Self { vehicle, track, seed, duration_s, rate_hz: 1000.0, integrator, lateral, body: BodyModel::Full }
+    }
+
+    /// The integrator the plant runs: the configured one, except RK4 at 4 sub-steps for the
+    /// design-model body (outside the exponential integrator's discretised part).
+    pub fn effective_integrator(&self) -> Integrator {
+        match (self.integrator, self.body) {
+            (Integrator::Exponential { .. }, BodyModel::DesignModels) => Integrator::Rk4 { substeps: 4 },
+            (i, _) => i,
+        }
     }
 }
 
@@ -296,6 +379,13 @@ pub struct Plant {
     commands: [f64; 2],
     tick: u64,
     forces_n: [f64; 2],
+    /// The exponential integrator's matrices, when it runs.
+    etd: Option<Discretised>,
+    /// Its residual at the current state (valid unless `res_valid` is false).
+    res: [f64; N_RES],
+    res_valid: bool,
+    /// The track inputs at the current time.
+    r_now: [f64; N_TRACK],
 }
 
 fn dof_slices(x: &[f64; N_FULL]) -> (&[f64], &[f64], &[f64]) {
@@ -310,6 +400,17 @@ impl Plant {
         let track = Track::generate(cfg.track, length, cfg.seed);
         let damper = Damper::new(&cfg.vehicle.mr_damper);
         let fs = cfg.vehicle.mr_damper.failsafe_current_a;
+        // The linear part the residual is taken against: with the passive C2y in A wherever it
+        // acts (passive, and beside the active and ideal actuators); the MR dampers replace it.
+        let etd = match cfg.effective_integrator() {
+            Integrator::Exponential { substeps } => {
+                // (A viscous part of the MR damper in A, 26 or 113 kN·s/m, was measured: no
+                // change in accuracy.)
+                let lin = LinearModel::new(&cfg.vehicle, cfg.lateral != LateralDampers::SemiActive);
+                Some(Discretised::new(&lin.state_space().a, 1.0 / (cfg.rate_hz * substeps as f64)))
+            }
+            Integrator::Rk4 { .. } => None,
+        };
         let mut p = Self {
             el,
             damper,
@@ -321,6 +422,10 @@ impl Plant {
             commands: if cfg.lateral.is_force_commanded() { [0.0; 2] } else { [fs; 2] },
             tick: 0,
             forces_n: [0.0; 2],
+            etd,
+            res: [0.0; N_RES],
+            res_valid: false,
+            r_now: [0.0; N_TRACK],
             cfg,
         };
         if p.cfg.lateral == LateralDampers::SemiActive {
@@ -328,7 +433,8 @@ impl Plant {
                 p.x[N_STATE + N_DAMPER * i + 2] = fs;
             }
         }
-        p.xdot = p.rhs(&p.x, 0.0);
+        p.r_now = p.track_at(0.0);
+        p.xdot = p.rhs_at(&p.x, &p.r_now).0;
         p.refresh_view();
         p
     }
@@ -548,6 +654,8 @@ impl Plant {
     pub fn set_forces(&mut self, forces_n: [f64; 2]) {
         if self.cfg.lateral.is_force_commanded() {
             self.commands = forces_n.map(|f| if f.is_finite() { f } else { 0.0 });
+            // The ideal actuator's force is the command itself, so it is in the residual.
+            self.res_valid &= self.cfg.lateral != LateralDampers::Ideal;
         }
     }
 
@@ -561,7 +669,7 @@ impl Plant {
     /// 0.25 m/s stroke velocity reaches 1e4 1/s — at RK4's stability limit for h = 0.25 ms — so
     /// the step is chosen to keep |λ|h ≤ 1.
     fn substeps(&self) -> usize {
-        let base = self.cfg.substeps.max(1);
+        let base = self.cfg.effective_integrator().substeps();
         if self.cfg.lateral != LateralDampers::SemiActive {
             return base;
         }
@@ -578,6 +686,119 @@ impl Plant {
 
     /// Advances one control period.
     pub fn step(&mut self) {
+        match self.etd.take() {
+            Some(etd) => {
+                self.step_exponential(&etd, self.cfg.effective_integrator().substeps());
+                self.etd = Some(etd);
+            }
+            None => self.step_rk4(),
+        }
+    }
+
+    /// One control period of the exponential integrator ([`crate::exponential`]): ETDRK4 on
+    /// the 36 linear states; the damper or actuator states advanced from the step's start to its
+    /// middle along the first stage and to its end along the quadratic through the stages.
+    fn step_exponential(&mut self, etd: &Discretised, steps: usize) {
+        let h = etd.h_s;
+        let t0 = self.time_s();
+        for k in 0..steps {
+            let t = t0 + k as f64 * h;
+            if !self.res_valid {
+                let f = self.rhs_at(&self.x, &self.r_now).0;
+                etd.residual(&self.x, &f, &mut self.res);
+            }
+            let nx = self.res;
+            let (r_half, r_end) = (self.track_at(t + h / 2.0), self.track_at(t + h));
+            let mut free = [0.0; N_STATE];
+            etd.half_free(&self.x, &mut free);
+            // a: the middle with the start's residual; its damper states from the start along
+            // the straight path.
+            let mut a = self.x;
+            etd.half_forced(&free, &nx, &mut a);
+            self.advance_internal(&self.x, &mut a, None, h / 2.0);
+            let na = self.residual_at(etd, &a, &r_half);
+            // b: the middle again with a's residual, the same damper states.
+            let mut b = a;
+            etd.half_forced(&free, &na, &mut b);
+            let nb = self.residual_at(etd, &b, &r_half);
+            // c: the end from a, with 2Nb − Nx; damper states over the whole step along the
+            // quadratic through the start, b and c.
+            let mut c = self.x;
+            etd.half_free(&a, &mut free);
+            let mut n2 = [0.0; N_RES];
+            for ((o, b), x) in n2.iter_mut().zip(&nb).zip(&nx) {
+                *o = 2.0 * b - x;
+            }
+            etd.half_forced(&free, &n2, &mut c);
+            self.advance_internal(&self.x, &mut c, Some(&b), h);
+            let nc = self.residual_at(etd, &c, &r_end);
+            let mut nab = na;
+            for (o, b) in nab.iter_mut().zip(&nb) {
+                *o += b;
+            }
+            let mut x1 = c;
+            etd.full(&self.x, &nx, &nab, &nc, &mut x1);
+            self.x = x1;
+            self.r_now = r_end;
+            let (f, forces) = self.rhs_at(&self.x, &r_end);
+            etd.residual(&self.x, &f, &mut self.res);
+            self.res_valid = true;
+            self.xdot = f;
+            self.forces_n = forces;
+        }
+        self.tick += 1;
+        self.refresh_view();
+    }
+
+    fn residual_at(&self, etd: &Discretised, x: &[f64; N_FULL], r: &[f64; N_TRACK]) -> [f64; N_RES] {
+        let f = self.rhs_at(x, r).0;
+        let mut n = [0.0; N_RES];
+        etd.residual(x, &f, &mut n);
+        n
+    }
+
+    /// Advances the dampers' and actuators' own states from `x0` over `h` into `end` (whose
+    /// linear part is already at the end of the step), the commands held: along the straight
+    /// path from `x0` to `end`, or the quadratic through `mid` when given.
+    fn advance_internal(&self, x0: &[f64; N_FULL], end: &mut [f64; N_FULL], mid: Option<&[f64; N_FULL]>, h: f64) {
+        match self.cfg.lateral {
+            LateralDampers::SemiActive => {
+                let (q0, qd0, _) = dof_slices(x0);
+                let mut next = [DamperState::default(); 2];
+                for (i, n) in next.iter_mut().enumerate() {
+                    let (s0, v0) = self.el.damper_stroke(q0, qd0, i);
+                    let (q1, qd1, _) = dof_slices(end);
+                    let (s1, v1) = self.el.damper_stroke(q1, qd1, i);
+                    let mut path = StrokePath::linear((s0, s1), (v0, v1));
+                    if let Some(m) = mid {
+                        let (qm, qdm, _) = dof_slices(m);
+                        let (sm, vm) = self.el.damper_stroke(qm, qdm, i);
+                        path.x[1] = sm;
+                        path.v[1] = vm;
+                    }
+                    let o = N_STATE + N_DAMPER * i;
+                    let st = DamperState { y: x0[o], z: x0[o + 1], i_eff: x0[o + 2] };
+                    *n = self.damper.advance(&st, &path, self.commands[i], h).0;
+                }
+                for (i, n) in next.iter().enumerate() {
+                    let o = N_STATE + N_DAMPER * i;
+                    end[o] = n.y;
+                    end[o + 1] = n.z;
+                    end[o + 2] = n.i_eff;
+                }
+            }
+            LateralDampers::Active => {
+                for i in 0..2 {
+                    let o = N_STATE + N_DAMPER * i;
+                    end[o] = actuator_advance(&self.cfg.vehicle.actuator, x0[o], self.commands[i], h);
+                }
+            }
+            LateralDampers::Passive | LateralDampers::Ideal => {}
+        }
+    }
+
+    /// One control period of RK4 with sub-steps.
+    fn step_rk4(&mut self) {
         let substeps = self.substeps();
         let h = 1.0 / (self.cfg.rate_hz * substeps as f64);
         let t0 = self.time_s();
@@ -598,7 +819,8 @@ impl Plant {
             }
         }
         self.tick += 1;
-        let (dx, f) = self.rhs_with_forces(&self.x, self.time_s());
+        self.r_now = self.track_at(self.time_s());
+        let (dx, f) = self.rhs_at(&self.x, &self.r_now);
         self.xdot = dx;
         self.forces_n = f;
         self.refresh_view();
@@ -622,7 +844,9 @@ impl Plant {
             self.x[DESIGN + 4] = qd[THETA_C];
             self.x[DESIGN + 5] = q[THETA_C];
         }
-        self.xdot = self.rhs(&self.x, self.time_s());
+        self.r_now = self.track_at(self.time_s());
+        self.xdot = self.rhs_at(&self.x, &self.r_now).0;
+        self.res_valid = false;
         self.refresh_view();
     }
 
@@ -688,6 +912,29 @@ fn actuator_target_rate(a: &crate::vehicle::Actuator, force_n: f64, command_n: f
     let target = command_n.clamp(-a.max_force_n, a.max_force_n);
     let rate = std::f64::consts::TAU * a.bandwidth_hz * (target - force_n);
     (target, rate.clamp(-a.max_force_rate_n_per_s, a.max_force_rate_n_per_s))
+}
+
+/// The active actuator's force after `h` from `force_n`, the command held: the rate-limited
+/// first-order lag of [`actuator_target_rate`] solved exactly (a ramp at the rate limit while
+/// the lag would be faster, then the exponential approach).
+fn actuator_advance(a: &crate::vehicle::Actuator, force_n: f64, command_n: f64, h: f64) -> f64 {
+    let (target, _) = actuator_target_rate(a, force_n, command_n);
+    let w = std::f64::consts::TAU * a.bandwidth_hz;
+    let gap = target - force_n;
+    let rate = a.max_force_rate_n_per_s;
+    // The lag's own rate w·|gap| exceeds the limit until |gap| = rate / w.
+    let knee = rate / w;
+    let mut t = h;
+    let mut f = force_n;
+    if gap.abs() > knee {
+        let ramp_s = (gap.abs() - knee) / rate;
+        if ramp_s >= t {
+            return f + gap.signum() * rate * t;
+        }
+        f = target - gap.signum() * knee;
+        t -= ramp_s;
+    }
+    target + (f - target) * (-w * t).exp()
 }
 
 fn axpy(x: &[f64; N_FULL], d: &[f64; N_FULL], h: f64) -> [f64; N_FULL] {

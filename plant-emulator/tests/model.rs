@@ -8,7 +8,7 @@ use plant_emulator::damper::{Damper, characterise, loop_energy, sine_loop};
 use plant_emulator::model::{LinearModel, N_DOF, N_STATE, critical_speed, dof};
 use plant_emulator::plant::{N_FULL, body_accel_with_imposed_bogies};
 use plant_emulator::track::{GERMAN_LOW, Track, TrackKind, welch};
-use plant_emulator::{LateralDampers, Plant, PlantConfig, Vehicle};
+use plant_emulator::{Integrator, LateralDampers, Plant, PlantConfig, Vehicle};
 
 fn vehicle() -> Vehicle {
     Vehicle::default_vehicle()
@@ -82,7 +82,7 @@ fn rk4_substeps_match_the_exact_solution() {
     let mut errs = Vec::new();
     for substeps in [2, 4, 8] {
         let mut cfg = PlantConfig::new(v.clone(), TrackKind::Straight, 1, 5.0, LateralDampers::Passive);
-        cfg.substeps = substeps;
+        cfg.integrator = Integrator::Rk4 { substeps };
         let mut p = Plant::new(cfg);
         p.set_state(&q, &[0.0; N_DOF]);
         for _ in 0..1000 {

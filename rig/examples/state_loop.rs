@@ -56,6 +56,7 @@ fn main() {
         actuator: plant_emulator::vehicle::ActuatorKind::MrDamper,
         gains: None,
         body: plant_emulator::BodyModel::Full,
+        integrator: None,
         jobs: 1,
     };
     let mut sink = PublishAndKeep {

@@ -111,6 +111,9 @@ pub struct SimOptions {
     pub gains: Option<PathBuf>,
     /// The car body: the 17-DOF vehicle, or the paper's design models.
     pub body: plant_emulator::BodyModel,
+    /// The plant's integrator (default: [`plant_emulator::Integrator::default_for`] the
+    /// vehicle).
+    pub integrator: Option<plant_emulator::Integrator>,
     /// Runs at a time (0: one per core). The figures do not depend on it: each run is
     /// deterministic and alone on its thread.
     pub jobs: usize,
@@ -157,6 +160,9 @@ impl SimOptions {
         let track = TrackKind::parse(&self.track).map_err(|e| anyhow::anyhow!(e))?;
         let mut plant = PlantConfig::new(vehicle, track, self.seed, self.duration_s, lateral);
         plant.body = self.body;
+        if let Some(i) = self.integrator {
+            plant.integrator = i;
+        }
         Ok(plant)
     }
 }
@@ -410,6 +416,7 @@ pub fn run(o: &SimOptions, progress: impl Fn(usize, u64) + Sync) -> anyhow::Resu
         let cfg = run_config(&o.config, c, o.actuator, &gain_dir)?;
         let plant = o.plant()?;
         let speed_kmh = plant.vehicle.operation.speed_m_per_s * 3.6;
+        let integrator = plant.effective_integrator().to_string();
         let law = perturb(cfg.law.clone(), o.perturbation, Some((&nf_files.0, &nf_files.1)));
         let mut p = |cycle: u64| progress(k, cycle);
         let mut sink = Collect { states: Vec::with_capacity((o.duration_s * 1000.0) as usize + 2), progress: &mut p };
@@ -434,6 +441,7 @@ pub fn run(o: &SimOptions, progress: impl Fn(usize, u64) + Sync) -> anyhow::Resu
                 .to_string(),
             ),
             ("law".to_string(), format!("{law:?}")),
+            ("integrator".to_string(), integrator),
             ("emulator".to_string(), outcome.emulator.to_string()),
         ]);
         for (i, g) in cfg.gain_fingerprints.iter().enumerate() {

@@ -64,8 +64,10 @@ fn the_design_body_moves_as_the_models_say_with_the_bogies_as_disturbance() {
     }
     assert!(worst < 1e-9, "relative mismatch {worst:e}");
     // The bogies ride as in the passive 17-DOF vehicle: the force on the design body does not reach them.
-    let mut passive =
-        Plant::new(PlantConfig::new(v, TrackKind::parse("low").unwrap(), 2, 3.0, LateralDampers::Passive));
+    // Integrated as the design-model plant is (RK4, which that body runs), so equal to 1e-12.
+    let mut passive_cfg = PlantConfig::new(v, TrackKind::parse("low").unwrap(), 2, 3.0, LateralDampers::Passive);
+    passive_cfg.integrator = p.config().effective_integrator();
+    let mut passive = Plant::new(passive_cfg);
     for _ in 0..2000 {
         passive.step();
     }

@@ -165,6 +165,7 @@ fn report_json_layout_is_pinned() {
         actuator: plant_emulator::vehicle::ActuatorKind::MrDamper,
         gains: None,
         body: plant_emulator::BodyModel::Full,
+        integrator: None,
         jobs: 0,
     };
     let runs = rig::sim::run(&o, |_, _| {}).unwrap();
@@ -227,6 +228,7 @@ fn sim_runs_are_the_same_whatever_the_jobs() {
             actuator: plant_emulator::vehicle::ActuatorKind::MrDamper,
             gains: None,
             body: plant_emulator::BodyModel::Full,
+            integrator: None,
             jobs,
         };
         let calls = std::sync::atomic::AtomicU64::new(0);

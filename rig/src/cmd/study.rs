@@ -59,6 +59,14 @@ pub struct SimArgs {
     /// Runs at a time (default: one per core). The figures are the same for any value.
     #[arg(long, default_value_t = 0, hide_default_value = true)]
     pub jobs: usize,
+    /// The plant's integrator: exponential[:N] (the default, N steps per millisecond; 2 with
+    /// Bingham dampers) or rk4[:N] (the reference, rk4:32, for accuracy checks).
+    #[arg(long, value_parser = parse_integrator)]
+    pub integrator: Option<plant_emulator::Integrator>,
+}
+
+fn parse_integrator(s: &str) -> Result<plant_emulator::Integrator, String> {
+    plant_emulator::Integrator::parse(s)
 }
 
 /// `rig sim`.
@@ -78,6 +86,7 @@ pub fn sim(a: SimArgs) -> anyhow::Result<()> {
         plant,
         paper_conditions,
         jobs,
+        integrator,
     } = a;
     let perturbation = perturb.as_deref().map(crate::cli::parse_perturbation).transpose()?;
     let o = crate::sim::SimOptions {
@@ -94,6 +103,7 @@ pub fn sim(a: SimArgs) -> anyhow::Result<()> {
         gains: gains.clone(),
         body: plant,
         jobs,
+        integrator,
     };
     o.validate()?;
     let ticks = (o.duration_s * 1000.0) as u64;

@@ -1,0 +1,164 @@
+//! The exponential integrator of the plant's linear part: ETDRK4 (Cox and Matthews, J. Comput.
+//! Phys. 176, 2002), the linear part exact, the rest by a fourth-order Runge–Kutta-like rule.
+//!
+//! The plant is linear apart from its dampers, the creep saturation, the flange and the
+//! yaw-damper blow-off. The linear part ẋ = A x (the assembled [`LinearModel`], 36 states) is
+//! advanced exactly; everything else — track forcing, damper forces, the nonlinear corrections —
+//! is the residual N = f(x, t) − A x of the element-by-element right-hand side, which stays the
+//! definition of the dynamics (so an error in A costs accuracy, never consistency). With
+//! φₖ = φₖ(hA) (φ₀ = e^z, φₖ₊₁ = (φₖ − 1/k!)/z) and Φ½ = e^{hA/2}:
+//!
+//! ```text
+//! a  = Φ½ x + (h/2) φ₁(hA/2) N(x, t)
+//! b  = Φ½ x + (h/2) φ₁(hA/2) N(a, t + h/2)
+//! c  = Φ½ a + (h/2) φ₁(hA/2) (2 N(b, t + h/2) − N(x, t))
+//! x₁ = Φ x + h [(φ₁ − 3φ₂ + 4φ₃) Nx + 2(φ₂ − 2φ₃)(Na + Nb) + (4φ₃ − φ₂) Nc]
+//! ```
+//!
+//! Only the velocity and yaw-damper rows of N can be non-zero (q̇ = q̇ exactly), so the φ
+//! matrices are kept for those 19 columns. Second order (ETD2RK, two evaluations) was measured
+//! first: 2.7 % pointwise error at 1 ms on the high-interference track, where the saturated creep
+//! is a large and fast part of the residual; this rule is 0.0x % there (`tests/integrator.rs`).
+
+use nalgebra::DMatrix;
+
+use crate::model::{N_DOF, N_STATE};
+
+/// Rows of the residual that can be non-zero: the velocities and the yaw-damper pistons.
+pub const N_RES: usize = N_STATE - N_DOF;
+
+/// Matrices by columns (`m[col][row]`): a product is then a sum of whole-column multiply-adds,
+/// which the compiler vectorises.
+type Square = Box<[[f64; N_STATE]; N_STATE]>;
+type Tall = Box<[[f64; N_STATE]; N_RES]>;
+
+/// The ETDRK4 matrices at one step, and the rows of A the residual needs.
+#[derive(Debug, Clone)]
+pub struct Discretised {
+    /// Step, s.
+    pub h_s: f64,
+    phi: Square,
+    phi_half: Square,
+    p1_half: Tall,
+    /// Weights of Nx, Na + Nb and Nc in the final combination.
+    w_x: Tall,
+    w_ab: Tall,
+    w_c: Tall,
+    /// Rows N_DOF.. of A, by columns.
+    a_res: Box<[[f64; N_RES]; N_STATE]>,
+}
+
+/// e^{hA} and hφ₁(hA)E … hφ₃(hA)E (E the residual rows) from one matrix exponential of the block
+/// matrix [[Ah, Eh, 0, 0], [0, 0, I, 0], [0, 0, 0, I], [0, 0, 0, 0]], whose first block row is
+/// [e^{hA}, hφ₁E, hφ₂E, hφ₃E] (Van Loan's method: block k of the first row is Σ Xʲ Y/(j+k)!).
+fn phis(a: &DMatrix<f64>, h_s: f64) -> (DMatrix<f64>, [DMatrix<f64>; 3]) {
+    let n = N_STATE + 3 * N_RES;
+    let mut m = DMatrix::zeros(n, n);
+    m.view_mut((0, 0), (N_STATE, N_STATE)).copy_from(&(a * h_s));
+    for k in 0..N_RES {
+        m[(N_DOF + k, N_STATE + k)] = h_s;
+        m[(N_STATE + k, N_STATE + N_RES + k)] = 1.0;
+        m[(N_STATE + N_RES + k, N_STATE + 2 * N_RES + k)] = 1.0;
+    }
+    let e = m.exp();
+    let block = |j: usize| e.view((0, N_STATE + j * N_RES), (N_STATE, N_RES)).into_owned();
+    (e.view((0, 0), (N_STATE, N_STATE)).into_owned(), [block(0), block(1), block(2)])
+}
+
+fn square(m: &DMatrix<f64>) -> Square {
+    let mut o = Box::new([[0.0; N_STATE]; N_STATE]);
+    for (c, col) in o.iter_mut().enumerate() {
+        for (r, v) in col.iter_mut().enumerate() {
+            *v = m[(r, c)];
+        }
+    }
+    o
+}
+
+fn tall(m: &DMatrix<f64>) -> Tall {
+    let mut o = Box::new([[0.0; N_STATE]; N_RES]);
+    for (c, col) in o.iter_mut().enumerate() {
+        for (r, v) in col.iter_mut().enumerate() {
+            *v = m[(r, c)];
+        }
+    }
+    o
+}
+
+impl Discretised {
+    /// Discretises ẋ = A x + E N at step `h_s`.
+    pub fn new(a: &DMatrix<f64>, h_s: f64) -> Self {
+        assert_eq!(a.shape(), (N_STATE, N_STATE), "linear part of the wrong size");
+        let (phi, [p1, p2, p3]) = phis(a, h_s);
+        let (phi_half, [p1_half, _, _]) = phis(a, h_s / 2.0);
+        let w_x = &p1 - &p2 * 3.0 + &p3 * 4.0;
+        let w_ab = (&p2 - &p3 * 2.0) * 2.0;
+        let w_c = &p3 * 4.0 - &p2;
+        let mut a_res = Box::new([[0.0; N_RES]; N_STATE]);
+        for (c, col) in a_res.iter_mut().enumerate() {
+            for (k, v) in col.iter_mut().enumerate() {
+                *v = a[(N_DOF + k, c)];
+            }
+        }
+        Self {
+            h_s,
+            phi: square(&phi),
+            phi_half: square(&phi_half),
+            p1_half: tall(&p1_half),
+            w_x: tall(&w_x),
+            w_ab: tall(&w_ab),
+            w_c: tall(&w_c),
+            a_res,
+        }
+    }
+
+    /// The residual N = f − A x in its non-zero rows, from the state `x` and the full
+    /// right-hand side `f` there.
+    pub fn residual(&self, x: &[f64], f: &[f64], out: &mut [f64; N_RES]) {
+        out.copy_from_slice(&f[N_DOF..N_STATE]);
+        sub_product(&self.a_res, x, out);
+    }
+
+    /// Φ½ x.
+    pub fn half_free(&self, x: &[f64], out: &mut [f64; N_STATE]) {
+        *out = [0.0; N_STATE];
+        add_product(&self.phi_half, x, out);
+    }
+
+    /// `base` + (h/2)φ₁(hA/2) n: a half step from the free response `base`.
+    pub fn half_forced(&self, base: &[f64; N_STATE], n: &[f64; N_RES], out: &mut [f64]) {
+        let mut o = *base;
+        add_product(&self.p1_half, n, &mut o);
+        out[..N_STATE].copy_from_slice(&o);
+    }
+
+    /// The step's end: Φx + weights·(Nx, Na + Nb, Nc).
+    pub fn full(&self, x: &[f64], nx: &[f64; N_RES], nab: &[f64; N_RES], nc: &[f64; N_RES], out: &mut [f64]) {
+        let mut o = [0.0; N_STATE];
+        add_product(&self.phi, x, &mut o);
+        add_product(&self.w_x, nx, &mut o);
+        add_product(&self.w_ab, nab, &mut o);
+        add_product(&self.w_c, nc, &mut o);
+        out[..N_STATE].copy_from_slice(&o);
+    }
+}
+
+/// out += M v, M by columns.
+#[inline]
+fn add_product<const R: usize, const C: usize>(m: &[[f64; R]; C], v: &[f64], out: &mut [f64; R]) {
+    for (col, &vj) in m.iter().zip(&v[..C]) {
+        for (o, a) in out.iter_mut().zip(col) {
+            *o += a * vj;
+        }
+    }
+}
+
+/// out −= M v, M by columns.
+#[inline]
+fn sub_product<const R: usize, const C: usize>(m: &[[f64; R]; C], v: &[f64], out: &mut [f64; R]) {
+    for (col, &vj) in m.iter().zip(&v[..C]) {
+        for (o, a) in out.iter_mut().zip(col) {
+            *o -= a * vj;
+        }
+    }
+}
