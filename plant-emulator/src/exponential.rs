@@ -2,7 +2,7 @@
 //! Phys. 176, 2002), the linear part exact, the rest by a fourth-order Runge–Kutta-like rule.
 //!
 //! The plant is linear apart from its dampers, the creep saturation, the flange and the
-//! yaw-damper blow-off. The linear part ẋ = A x (the assembled [`LinearModel`], 36 states) is
+//! yaw-damper blow-off. The linear part ẋ = A x (the assembled [`crate::model::LinearModel`], 36 states) is
 //! advanced exactly; everything else — track forcing, damper forces, the nonlinear corrections —
 //! is the residual N = f(x, t) − A x of the element-by-element right-hand side, which stays the
 //! definition of the dynamics (so an error in A costs accuracy, never consistency). With
@@ -18,7 +18,7 @@
 //! Only the velocity and yaw-damper rows of N can be non-zero (q̇ = q̇ exactly), so the φ
 //! matrices are kept for those 19 columns. Second order (ETD2RK, two evaluations) was measured
 //! first: 2.7 % pointwise error at 1 ms on the high-interference track, where the saturated creep
-//! is a large and fast part of the residual; this rule is 0.0x % there (`tests/integrator.rs`).
+//! is a large and fast part of the residual; this rule is 0.05 % there (`tests/integrator.rs`).
 
 use nalgebra::DMatrix;
 
