@@ -80,11 +80,34 @@ fn mcap_round_trip_is_bit_exact() {
     for r in &frames {
         m.frame(r, true).unwrap();
     }
+    let mut plant = Vec::new();
+    for k in 0..700u64 {
+        let x = (k as f64 * 0.3).cos() * 0.25;
+        let p = mcapfile::PlantSample {
+            lateral_mps2: x,
+            front_mps2: -x / 3.0,
+            rear_mps2: x * 1e-9,
+            yaw_radps2: x * x,
+            roll_radps2: -x,
+            current_front_a: 0.2 + x,
+            current_rear_a: 1.9 - x,
+            failsafe: k % 100 == 3,
+        };
+        m.plant(k * 1_000_000, &p).unwrap();
+        plant.push((k * 1_000_000, p));
+    }
     m.finish().unwrap();
     let c = mcapfile::read(&path).unwrap();
     assert!(c.truncated.is_none());
     assert_eq!(c.states, states, "every f64 back bit for bit");
     assert_eq!(c.frames, frames);
+    assert_eq!(c.plant, plant);
+    // The report's read: /plant/body alone, the same samples; the rest walked and counted.
+    let only = mcapfile::read_topics(&path, mcapfile::Topics::PLANT).unwrap();
+    assert!(only.truncated.is_none());
+    assert_eq!(only.plant, plant);
+    assert!(only.states.is_empty() && only.frames.is_empty());
+    assert_eq!(only.other_messages, c.other_messages + (states.len() + frames.len()) as u64);
     println!(
         "round trip: {} states, {} frames, {} bytes",
         states.len(),

@@ -271,13 +271,20 @@ fn mcap_err(path: &Path, e: impl Into<McapProblem>) -> FileError {
     FileError::Mcap { path: path.into(), problem: e.into() }
 }
 
+/// zstd level of every chunk written. Level 1 (zstd's fastest strategy) instead of the default 3:
+/// compression was the largest single cost of `rig sim` (`ZSTD_compressBlock_doubleFast`, 12 % of
+/// a default run's samples under `perf`), and on the train computer the logger shares the cores
+/// with the loop; see `docs/study.md` for the measured time and size.
+const ZSTD_LEVEL: u32 = 1;
+
 impl McapOut {
-    /// Creates the file (zstd chunks of 256 KiB).
+    /// Creates the file (zstd chunks of 256 KiB, level [`ZSTD_LEVEL`]).
     pub fn create(path: &Path) -> Result<Self, FileError> {
         let f = File::create(path).map_err(|error| FileError::Io { path: path.into(), error })?;
         let end = Arc::new(AtomicU64::new(0));
         let w = mcap::WriteOptions::new()
             .compression(Some(mcap::Compression::Zstd))
+            .compression_level(ZSTD_LEVEL)
             .chunk_size(Some(256 * 1024))
             .profile("")
             .library(format!("railrig rig {}", env!("CARGO_PKG_VERSION")))
@@ -497,6 +504,32 @@ fn reader_options(file_len: u64, whole_chunks: bool) -> mcap::sans_io::LinearRea
 /// error. The file is streamed, never held whole, and no length field in it can make the reader
 /// allocate more than [`record_length_limit`].
 pub fn read(path: &Path) -> Result<McapContent, FileError> {
+    read_topics(path, Topics::ALL)
+}
+
+/// Which of the known topics a read decodes. A topic left out is still walked (its chunks are
+/// checked like any other) but its messages are not parsed: they are counted in
+/// [`McapContent::other_messages`]. `rig report` needs `/plant/body` alone, and parsing the
+/// `/rig/state` JSON it does not use was a third of its read.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Topics {
+    /// `/rig/state`.
+    pub states: bool,
+    /// `/can/raw`.
+    pub frames: bool,
+    /// `/plant/body`.
+    pub plant: bool,
+}
+
+impl Topics {
+    /// Every known topic.
+    pub const ALL: Self = Self { states: true, frames: true, plant: true };
+    /// `/plant/body` only (the report).
+    pub const PLANT: Self = Self { states: false, frames: false, plant: true };
+}
+
+/// [`read`], decoding only the topics asked for.
+pub fn read_topics(path: &Path, topics: Topics) -> Result<McapContent, FileError> {
     // Top-level records first: the metadata, and the first chunk the crate's reader must not be
     // given (see `scan`); the message passes read only the file in front of it.
     let scanned = scan(path)?;
@@ -505,12 +538,14 @@ pub fn read(path: &Path) -> Result<McapContent, FileError> {
     // (a CRC or decompression error, a message that does not parse) means damage: then the
     // damaged chunk's messages are not to be trusted, and a second pass that checks every chunk
     // before using it stops in front of it.
-    let (mut c, ending) = match read_pass(path, false, limit) {
+    let (mut c, ending) = match read_pass(path, false, limit, topics) {
         Ok((c, Ending::CleanOrCut)) => (c, Ending::CleanOrCut),
-        first @ (Ok((_, Ending::Damage)) | Err(FileError::Foreign { .. })) => match read_pass(path, true, limit) {
-            Ok(pass) => pass,
-            Err(_) => first?,
-        },
+        first @ (Ok((_, Ending::Damage)) | Err(FileError::Foreign { .. })) => {
+            match read_pass(path, true, limit, topics) {
+                Ok(pass) => pass,
+                Err(_) => first?,
+            }
+        }
         Err(e) => return Err(e),
     };
     c.metadata = scanned.metadata;
@@ -664,7 +699,12 @@ enum Ending {
 }
 
 /// One message pass over the first `limit` bytes of the file (all of it if `None`).
-fn read_pass(path: &Path, whole_chunks: bool, limit: Option<u64>) -> Result<(McapContent, Ending), FileError> {
+fn read_pass(
+    path: &Path,
+    whole_chunks: bool,
+    limit: Option<u64>,
+    topics: Topics,
+) -> Result<(McapContent, Ending), FileError> {
     let io_err = |error| FileError::Io { path: path.into(), error };
     let open = || -> Result<(std::io::BufReader<File>, u64), FileError> {
         let f = File::open(path).map_err(io_err)?;
@@ -697,7 +737,7 @@ fn read_pass(path: &Path, whole_chunks: bool, limit: Option<u64>) -> Result<(Mca
         };
         n += 1;
         match m.channel.topic.as_str() {
-            STATE_TOPIC => match serde_json::from_slice::<RigState>(&m.data) {
+            STATE_TOPIC if topics.states => match serde_json::from_slice::<RigState>(&m.data) {
                 Ok(s) => out.states.push((m.log_time, s)),
                 Err(e) => {
                     return Err(FileError::Foreign {
@@ -706,7 +746,7 @@ fn read_pass(path: &Path, whole_chunks: bool, limit: Option<u64>) -> Result<(Mca
                     });
                 }
             },
-            PLANT_TOPIC => match serde_json::from_slice::<PlantSample>(&m.data) {
+            PLANT_TOPIC if topics.plant => match serde_json::from_slice::<PlantSample>(&m.data) {
                 Ok(p) => out.plant.push((m.log_time, p)),
                 Err(e) => {
                     return Err(FileError::Foreign {
@@ -715,7 +755,7 @@ fn read_pass(path: &Path, whole_chunks: bool, limit: Option<u64>) -> Result<(Mca
                     });
                 }
             },
-            RAW_TOPIC => {
+            RAW_TOPIC if topics.frames => {
                 let raw: RawFrame = serde_json::from_slice(&m.data).map_err(|e| FileError::Foreign {
                     path: path.into(),
                     message: format!("message {n} on {RAW_TOPIC}: {e}"),
@@ -738,7 +778,7 @@ pub fn truncation_error(path: &Path, c: &McapContent) -> Option<FileError> {
     c.truncated.as_ref().map(|m| FileError::Truncated {
         path: path.into(),
         message: m.clone(),
-        recovered: c.states.len() + c.frames.len(),
+        recovered: c.states.len() + c.frames.len() + c.plant.len(),
         len,
     })
 }

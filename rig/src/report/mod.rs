@@ -217,7 +217,7 @@ pub fn build(files: &[PathBuf], gain_dir: &Path, delta: f64) -> anyhow::Result<L
     let mut runs = Vec::new();
     let mut series = Vec::new();
     for f in files {
-        let c = mcapfile::read(f)?;
+        let c = mcapfile::read_topics(f, mcapfile::Topics::PLANT)?;
         if let Some(e) = mcapfile::truncation_error(f, &c) {
             eprintln!("rig report: warning: {e}");
         }
