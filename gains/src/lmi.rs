@@ -366,7 +366,23 @@ pub fn solve_at_gain(p: &ScaledProblem, objective: Objective, margin: f64, gain:
     solve_with(p, objective, margin, Some(gain))
 }
 
-fn solve_with(p: &ScaledProblem, objective: Objective, margin: f64, gain: Option<&DMatrix<f64>>) -> SolveOutcome {
+/// The conic problem Clarabel is given: minimise qᵀv subject to b − A v ∈ cones, P = 0.
+#[derive(Debug, Clone)]
+pub struct Assembled {
+    /// Constraint matrix, rows × variables.
+    pub a: CscMatrix<f64>,
+    /// Right-hand side.
+    pub b: Vec<f64>,
+    /// Linear objective.
+    pub q: Vec<f64>,
+    /// Cones, in row order.
+    pub cones: Vec<SupportedConeT<f64>>,
+}
+
+/// Assembles the LMI problem of [`solve`] (or, with `gain`, of [`solve_at_gain`]) without
+/// solving it: for the solver comparison (`cargo bench -p gains --bench design`, which hands
+/// the very same data to Clarabel under CVXPY) and for tests of the problem's size.
+pub fn assemble(p: &ScaledProblem, objective: Objective, margin: f64, gain: Option<&DMatrix<f64>>) -> Assembled {
     let n = p.A.nrows();
     let layout = Layout {
         n,
@@ -470,7 +486,6 @@ fn solve_with(p: &ScaledProblem, objective: Objective, margin: f64, gain: Option
         colptr.push(rowval.len());
     }
     let a = CscMatrix::new(row0, nv, colptr, rowval, nzval);
-    let pmat = CscMatrix::zeros((nv, nv));
     let mut q = vec![0.0; nv];
     match objective {
         Objective::MinGamma => q[layout.gamma()] = 1.0,
@@ -493,6 +508,13 @@ fn solve_with(p: &ScaledProblem, objective: Objective, margin: f64, gain: Option
             }
         }
     }
+    Assembled { a, b: rows_b, q, cones }
+}
+
+fn solve_with(p: &ScaledProblem, objective: Objective, margin: f64, gain: Option<&DMatrix<f64>>) -> SolveOutcome {
+    let Assembled { a, b: rows_b, q, cones } = assemble(p, objective, margin, gain);
+    let nv = q.len();
+    let pmat = CscMatrix::zeros((nv, nv));
     let settings = DefaultSettings::<f64> {
         verbose: false,
         tol_gap_abs: 1e-10,
@@ -510,7 +532,12 @@ fn solve_with(p: &ScaledProblem, objective: Objective, margin: f64, gain: Option
     let mut solver = match DefaultSolver::new(&pmat, &q, &a, &rows_b, &cones, settings) {
         Ok(s) => s,
         Err(_) => {
-            return SolveOutcome { status: SolverStatus::NumericalError, x: zero, solve_time_s: 0.0, iterations: 0 };
+            return SolveOutcome {
+                status: SolverStatus::NumericalError,
+                x: vec![0.0; nv],
+                solve_time_s: 0.0,
+                iterations: 0,
+            };
         }
     };
     solver.solve();

@@ -140,6 +140,28 @@ def h2_figures(g):
     return norm, float(np.sqrt(np.trace(Clq @ Wlq @ Clq.T)))
 
 
+def conic_data(g):
+    """Stage one as CVXPY hands it to Clarabel: (A, b, c, PSD cone sizes), A dense."""
+    prob, _, _ = problem(g)
+    data, _, _ = prob.get_problem_data(cp.CLARABEL)
+    return data["A"].toarray(), np.asarray(data["b"]), np.asarray(data["c"]), list(data["dims"].psd)
+
+
+def column_permutation(a_ours, q_ours, a_cvx, q_cvx):
+    """perm with a_cvx[:, k] == a_ours[:, perm[k]] (and the same objective entry) for every k, or
+    None if some column of CVXPY's problem is none of ours."""
+    perm = []
+    for k in range(a_cvx.shape[1]):
+        col = a_cvx[:, k]
+        tol = 1e-12 * max(1.0, float(np.abs(col).max()))
+        hit = [j for j in range(a_ours.shape[1]) if j not in perm and q_ours[j] == q_cvx[k]
+               and np.allclose(a_ours[:, j], col, rtol=0, atol=tol)]
+        if not hit:
+            return None
+        perm.append(hit[0])
+    return perm
+
+
 def bench(paths, n):
     """Per file: the median wall time of CVXPY's whole solve (problem built, compiled, solved),
     and of Clarabel's own solve time inside it, with its iterations."""

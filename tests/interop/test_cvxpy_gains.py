@@ -3,12 +3,14 @@ gamma as our Clarabel solve, for regular and nonfragile designs of both subsyste
 H2/H-inf stage of the checked-in semi-active set gives the same H2 bound, and the stored gains'
 H2 norms agree with SciPy's Lyapunov solver and lie above SciPy's LQ optimum."""
 
+import json
 import subprocess
 
+import numpy as np
 import pytest
 
 import gains_cvxpy
-from conftest import ROOT, binary
+from conftest import ROOT, binary, cargo_example
 
 FILES = ["hinf_yaw.toml", "hinf_lateral.toml", "nonfragile_yaw.toml", "nonfragile_lateral.toml"]
 
@@ -105,3 +107,28 @@ def test_scs_via_cvxpy_agrees_or_is_infeasible(fresh, name):
         margin = g["synthesis"].get("gamma_min_margin", g["synthesis"]["margin"])
         counterexample = gamma < g["gamma_min"] * (1 - 1e-4) and lmi_max <= -margin
         assert not counterexample and lmi_max > -margin
+
+
+@pytest.mark.parametrize("name", FILES)
+def test_our_conic_problem_is_cvxpys_up_to_variable_order(name):
+    """Stage one of each checked-in file, as our `lmi::assemble` builds it, is the very conic
+    problem CVXPY's canonicalisation builds from the paper's LMI: the same cones, the same
+    right-hand side in the same order, and every column of CVXPY's constraint matrix one of ours
+    (exactly, to 1e-12 of its size) — only the order of the variables differs (CVXPY puts
+    gamma first and X by rows). So a difference in Clarabel's iterations between the two is the
+    variable order's alone (docs/gains.md, "Design time beside CVXPY")."""
+    path = ROOT / "gains/default" / name
+    ours = json.loads(cargo_example("lmi_problem", str(path)))
+    a = np.zeros((ours["m"], ours["n"]))
+    for j in range(ours["n"]):
+        for k in range(ours["colptr"][j], ours["colptr"][j + 1]):
+            a[ours["rowval"][k], j] = ours["nzval"][k]
+    a_cvx, b_cvx, c_cvx, psd = gains_cvxpy.conic_data(gains_cvxpy.load(path))
+    assert [n for kind, n in ours["cones"] if kind == "psd"] == psd
+    assert all(kind == "psd" for kind, _ in ours["cones"]), "stage one has PSD cones only"
+    assert a.shape == a_cvx.shape and np.count_nonzero(a) == np.count_nonzero(a_cvx)
+    np.testing.assert_allclose(np.array(ours["b"]), b_cvx, rtol=0, atol=1e-12 * np.abs(b_cvx).max())
+    perm = gains_cvxpy.column_permutation(a, np.array(ours["q"]), a_cvx, c_cvx)
+    assert perm is not None, f"{name}: a column of CVXPY's problem is none of ours"
+    assert sorted(perm) == list(range(ours["n"]))
+    assert perm != list(range(ours["n"])), "the orders differ (gamma is CVXPY's first variable)"
