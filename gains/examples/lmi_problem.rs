@@ -2,7 +2,7 @@
 //! Clarabel for a gain file (minimise γ at the file's γ_min margin), as one JSON object — so the
 //! very same data can be given to Clarabel under Python and set beside CVXPY's own
 //! canonicalisation of the problem (docs/gains.md, "Design time beside CVXPY").
-#![allow(clippy::unwrap_used, clippy::expect_used)] // example code
+#![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)] // example code
 
 use clarabel::solver::SupportedConeT;
 use gains::{GainFile, PerturbationClass, SynthesisSettings};
