@@ -6,9 +6,10 @@
 //! 0.5 % (issue 19). 10 s runs here; the default 60 s runs are `#[ignore]`d (scripts/test.sh).
 #![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)] // test code: a panic is a failed check
 
-use nalgebra::DVector;
+mod common;
+
 use plant_emulator::damper::{Damper, DamperState, StrokePath};
-use plant_emulator::model::{LinearModel, N_DOF, N_STATE, dof};
+use plant_emulator::model::dof;
 use plant_emulator::track::TrackKind;
 use plant_emulator::vehicle::{ActuatorKind, DamperModelKind};
 use plant_emulator::{Integrator, LateralDampers, Plant, PlantConfig, Vehicle};
@@ -17,34 +18,10 @@ use plant_emulator::{Integrator, LateralDampers, Plant, PlantConfig, Vehicle};
 /// dampers): the residual is zero and one exponential step per period is exact.
 #[test]
 fn exponential_steps_are_exact_on_the_linear_model() {
-    let mut v = Vehicle::default_vehicle();
-    v.wheel_rail.creep_law = plant_emulator::wheel_rail::CreepLaw::Linear;
-    let lin = LinearModel::new(&v, true);
-    let a = lin.state_space().a;
-    let mut q = [0.0; N_DOF];
-    q[dof::Y_C] = 1e-3;
-    q[dof::PSI_C] = 1e-5;
-    q[dof::y_w(0)] = 2e-5;
-    q[dof::psi_t(1)] = 5e-6;
-    let mut x0 = DVector::zeros(N_STATE);
-    for (i, v) in q.iter().enumerate() {
-        x0[i] = *v;
-    }
-    for i in 0..2 {
-        x0[2 * N_DOF + i] = lin.yaw_damper.column(i).dot(&x0.rows(0, N_DOF));
-    }
-    let exact = (&a * 1.0).exp() * &x0;
-    let mut cfg = PlantConfig::new(v, TrackKind::Straight, 1, 5.0, LateralDampers::Passive);
-    cfg.integrator = Integrator::Exponential { substeps: 1 };
-    let mut p = Plant::new(cfg);
-    p.set_state(&q, &[0.0; N_DOF]);
-    for _ in 0..1000 {
-        p.step();
-    }
-    let got: Vec<f64> = p.q().iter().chain(p.qd()).copied().collect();
-    let err = got.iter().zip(exact.iter()).map(|(g, e)| (g - e).abs()).fold(0.0, f64::max);
-    println!("exponential, 1 step per ms: max error after 1 s {err:.3e} (state max {:.3e})", exact.amax());
-    assert!(err < 1e-10 * exact.amax(), "relative error {:e}", err / exact.amax());
+    let (q, exact) = common::linear_free_decay(1.0);
+    let (err, norm) = common::decay_error(Integrator::Exponential { substeps: 1 }, &q, &exact, 1000);
+    println!("exponential, 1 step per ms: max error after 1 s {err:.3e} (state max {norm:.3e})");
+    assert!(err < 1e-10 * norm, "relative error {:e}", err / norm);
 }
 
 /// RK4 on the damper alone, with the stroke prescribed: the reference for [`Damper::advance`].

@@ -3,7 +3,10 @@
 //! eigenvalues, the paper's car-body equations, track spectra, axle delays, dampers.
 #![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)] // test code: a panic is a failed check
 
-use nalgebra::{DMatrix, DVector};
+mod common;
+
+use common::linear_creep_vehicle;
+use nalgebra::DMatrix;
 use plant_emulator::damper::{Damper, characterise, loop_energy, sine_loop};
 use plant_emulator::model::{LinearModel, N_DOF, N_STATE, critical_speed, dof};
 use plant_emulator::plant::{N_FULL, body_accel_with_imposed_bogies};
@@ -12,14 +15,6 @@ use plant_emulator::{Integrator, LateralDampers, Plant, PlantConfig, Vehicle};
 
 fn vehicle() -> Vehicle {
     Vehicle::default_vehicle()
-}
-
-/// The vehicle with unbounded linear Kalker creep: the full model is then linear below the yaw
-/// dampers' blow-off and inside the flange clearance, and must equal the linear model there.
-fn linear_creep_vehicle() -> Vehicle {
-    let mut v = vehicle();
-    v.wheel_rail.creep_law = plant_emulator::wheel_rail::CreepLaw::Linear;
-    v
 }
 
 fn straight_plant() -> Plant {
@@ -60,38 +55,11 @@ fn jacobian_matches(plant: &Plant, v: &Vehicle, h: f64) {
 /// The exact solution of the linear model, x(t) = e^{At} x0, against RK4 with sub-steps.
 #[test]
 fn rk4_substeps_match_the_exact_solution() {
-    let v = linear_creep_vehicle();
-    let a = LinearModel::new(&v, true).state_space().a;
-    // Small enough that the yaw dampers stay below blow-off (the full model is then linear).
-    let mut q = [0.0; N_DOF];
-    q[dof::Y_C] = 1e-3;
-    q[dof::PSI_C] = 1e-5;
-    q[dof::y_w(0)] = 2e-5;
-    q[dof::psi_t(1)] = 5e-6;
-    let mut x0 = DVector::zeros(N_STATE);
-    for (i, v) in q.iter().enumerate() {
-        x0[i] = *v;
-    }
-    // Yaw-damper pistons start at their springs' rest (no force).
-    let l = LinearModel::new(&v, true);
-    for i in 0..2 {
-        x0[2 * N_DOF + i] = l.yaw_damper.column(i).dot(&x0.rows(0, N_DOF));
-    }
-    let t = 1.0;
-    let exact = (&a * t).exp() * &x0;
+    let (q, exact) = common::linear_free_decay(1.0);
     let mut errs = Vec::new();
     for substeps in [2, 4, 8] {
-        let mut cfg = PlantConfig::new(v.clone(), TrackKind::Straight, 1, 5.0, LateralDampers::Passive);
-        cfg.integrator = Integrator::Rk4 { substeps };
-        let mut p = Plant::new(cfg);
-        p.set_state(&q, &[0.0; N_DOF]);
-        for _ in 0..1000 {
-            p.step();
-        }
-        let got: Vec<f64> = p.q().iter().chain(p.qd()).copied().collect();
-        let err = got.iter().zip(exact.iter()).map(|(g, e)| (g - e).abs()).fold(0.0, f64::max);
-        let norm = exact.amax();
-        println!("RK4, {substeps} sub-steps per ms: max error after 1 s {:.3e} (state max {norm:.3e})", err);
+        let (err, norm) = common::decay_error(Integrator::Rk4 { substeps }, &q, &exact, 1000);
+        println!("RK4, {substeps} sub-steps per ms: max error after 1 s {err:.3e} (state max {norm:.3e})");
         errs.push(err / norm);
     }
     assert!(errs[1] < 1e-9, "4 sub-steps: relative error {:e}", errs[1]);
