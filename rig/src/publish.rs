@@ -192,7 +192,9 @@ impl StatePublisher {
 impl StateSink for StatePublisher {
     fn publish(&mut self, state: &RigState) {
         // Loan from the preallocated shared-memory segment, write in place, send: no copy
-        // beyond the one write, no allocation.
+        // beyond the one write. iceoryx2 0.10 allocates one `Rc` on the heap per loan (the
+        // sample's shared state; upstream eclipse-iceoryx/iceoryx2#101) and frees it at the
+        // send: the one heap call of the running loop (`rig/tests/no_alloc.rs` holds it to that).
         match self.publisher.loan_uninit() {
             Ok(sample) => match sample.write_payload(*state).send() {
                 Ok(_) => self.counts.published += 1,
