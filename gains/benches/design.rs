@@ -8,7 +8,7 @@ use std::path::Path;
 use std::time::Instant;
 
 use gains::commands::DEFAULT_SET;
-use gains::{GainFile, PerturbationClass, SynthesisSettings, design};
+use gains::{GainFile, SynthesisSettings, design};
 
 fn median(mut v: Vec<f64>) -> f64 {
     v.sort_by(f64::total_cmp);
@@ -22,7 +22,7 @@ fn main() {
     for (name, kind, _) in DEFAULT_SET {
         let path = root.join("gains/default").join(name);
         let g = GainFile::load(&path, None).unwrap();
-        let class = g.H.as_ref().map(|h| PerturbationClass { H: h.clone(), E: g.E.clone().unwrap() });
+        let class = g.class();
         // Stage one alone (back-off 0) is what CVXPY solves; at the checked-in semi-active ρ it
         // need not certify at γ_min (docs/gains.md), so its time is taken whatever it returns.
         // The full design is the file's own recipe (its back-off and second stage).
@@ -52,7 +52,7 @@ fn main() {
         let full = time(recipe, true);
         // One solve of the min-γ problem at the margin γ_min was taken at, as CVXPY solves it:
         // our wall time (problem assembly included), Clarabel's own time and its iterations.
-        let margin = g.file.synthesis.gamma_min_margin.unwrap_or(g.file.synthesis.margin);
+        let margin = g.gamma_min_margin();
         let p = gains::synth::scaled(&g.model, class.as_ref(), &SynthesisSettings::default());
         let mut one = (Vec::new(), Vec::new(), 0);
         for _ in 0..runs {

@@ -5,14 +5,13 @@
 #![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)] // example code
 
 use clarabel::solver::SupportedConeT;
-use gains::{GainFile, PerturbationClass, SynthesisSettings};
+use gains::{GainFile, SynthesisSettings};
 
 fn main() {
     let path = std::env::args().nth(1).expect("usage: lmi_problem FILE.toml");
     let g = GainFile::load(std::path::Path::new(&path), None).unwrap();
-    let class = g.H.as_ref().map(|h| PerturbationClass { H: h.clone(), E: g.E.clone().unwrap() });
-    let margin = g.file.synthesis.gamma_min_margin.unwrap_or(g.file.synthesis.margin);
-    let p = gains::synth::scaled(&g.model, class.as_ref(), &SynthesisSettings::default());
+    let margin = g.gamma_min_margin();
+    let p = gains::synth::scaled(&g.model, g.class().as_ref(), &SynthesisSettings::default());
     let a = gains::lmi::assemble(&p, gains::lmi::Objective::MinGamma, margin, None);
     let cones: Vec<serde_json::Value> = a
         .cones

@@ -378,6 +378,20 @@ pub struct Reverified {
 }
 
 impl LoadedGains {
+    /// The perturbation class ΔK = H F E the file certifies (nonfragile files).
+    pub fn class(&self) -> Option<crate::PerturbationClass> {
+        match (&self.H, &self.E) {
+            (Some(h), Some(e)) => Some(crate::PerturbationClass { H: h.clone(), E: e.clone() }),
+            _ => None,
+        }
+    }
+
+    /// The LMI margin stage one (minimum γ) was solved at: `gamma_min_margin`, or the file's
+    /// one margin when the stages shared it.
+    pub fn gamma_min_margin(&self) -> f64 {
+        self.file.synthesis.gamma_min_margin.unwrap_or(self.file.synthesis.margin)
+    }
+
     /// Re-verifies the certificate from the stored gain and model, without the LMIs, as `gains
     /// check` does: the closed loop's H∞ norm by the Hamiltonian method must be below the
     /// certified γ, a 200-point frequency sweep (which shares nothing with it but σ_max(G(jω)))

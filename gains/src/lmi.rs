@@ -380,8 +380,8 @@ pub struct Assembled {
 }
 
 /// Assembles the LMI problem of [`solve`] (or, with `gain`, of [`solve_at_gain`]) without
-/// solving it: for the solver comparison (`cargo bench -p gains --bench design`, which hands
-/// the very same data to Clarabel under CVXPY) and for tests of the problem's size.
+/// solving it: the data the solver is given, for setting beside CVXPY's canonicalisation of the
+/// same LMI (example `lmi_problem`, `tests/interop/test_cvxpy_gains.py`).
 pub fn assemble(p: &ScaledProblem, objective: Objective, margin: f64, gain: Option<&DMatrix<f64>>) -> Assembled {
     let n = p.A.nrows();
     let layout = Layout {

@@ -36,15 +36,28 @@ pub struct LoopOutcome {
     pub emulator: Summary,
 }
 
-/// Emulator and daemon on one thread over a private in-process bus, lockstep.
+/// Emulator and daemon on one thread over a private in-process bus, lockstep; every tick of the
+/// plant recorded.
 pub fn closed_loop<S: StateSink>(
     cfg: &DaemonConfig,
     law: Law,
     plant: PlantConfig,
     sink: &mut S,
 ) -> anyhow::Result<LoopOutcome> {
+    closed_loop_with(cfg, law, plant, sink, true)
+}
+
+/// [`closed_loop`], with the plant's ticks recorded or not (`records` then empty): the
+/// no-allocation test runs the loop without the recording's growing vector.
+pub fn closed_loop_with<S: StateSink>(
+    cfg: &DaemonConfig,
+    law: Law,
+    plant: PlantConfig,
+    sink: &mut S,
+    record: bool,
+) -> anyhow::Result<LoopOutcome> {
     let mut ecfg = EmulatorConfig::new(plant, Clock::Lockstep);
-    ecfg.record = true;
+    ecfg.record = record;
     let mut emu = Emulator::new(ecfg);
     let settings = crate::daemon::core::CoreSettings::from_config(cfg);
     let mut core = crate::daemon::core::Controller::new(settings, law, cfg.table.clone(), cfg.limits)?;

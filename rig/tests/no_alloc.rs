@@ -11,11 +11,8 @@ use std::alloc::{GlobalAlloc, Layout, System};
 use std::path::Path;
 use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 
-use dbc::{MemBus, MemClock};
-use plant_emulator::emulator::{Clock, Emulator, EmulatorConfig};
 use plant_emulator::vehicle::ActuatorKind;
 use rig::daemon::config::ControllerChoice;
-use rig::daemon::run::NoHooks;
 use rig::publish::{PublishCounts, StatePublisher, StateSink, StateSubscriber};
 use rig::sim::SimOptions;
 use rig::state::RigState;
@@ -110,34 +107,14 @@ fn heap_calls(
     };
     let gain_dir = rig::sim::gain_dir_for(&config, actuator).unwrap();
     let cfg = rig::sim::run_config(&config, controller, actuator, &gain_dir).unwrap();
-    let mut ecfg = EmulatorConfig::new(o.plant().unwrap(), Clock::Lockstep);
-    ecfg.record = false;
-    let mut emu = Emulator::new(ecfg);
-    let settings = rig::daemon::core::CoreSettings::from_config(&cfg);
-    let mut core =
-        rig::daemon::core::Controller::new(settings, cfg.law.clone(), cfg.table.clone(), cfg.limits).unwrap();
-    let mut bus_e = MemBus::new(4096, MemClock::Monotonic);
-    let mut bus_d = bus_e.join();
     let mut sink = Window { from: 2000, to: 6000, seen: 0, allocate, inner };
-    let rt = tokio::runtime::Builder::new_current_thread().enable_all().build().unwrap();
-    let done = tokio::sync::Notify::new();
-    let (emulator, _exit) = rt.block_on(async {
-        let e = async {
-            let s = emu.run(&mut bus_e, std::future::pending()).await;
-            done.notify_one();
-            s
-        };
-        let mut hooks = NoHooks;
-        let d = rig::daemon::run::run(&mut core, &mut bus_d, &mut sink, &mut hooks, done.notified());
-        tokio::join!(e, d)
-    });
-    emulator.unwrap();
+    let out = rig::sim::closed_loop_with(&cfg, cfg.law.clone(), o.plant().unwrap(), &mut sink, false).unwrap();
     assert!(!COUNTING.load(Ordering::Relaxed), "the run ended inside the window");
     assert!(sink.seen > 6000, "{} cycles published", sink.seen);
     if let Some(p) = &sink.inner {
         assert!(p.counts().published >= 7000, "{:?}", p.counts());
     }
-    (CALLS.load(Ordering::Relaxed), core.counters().cycles)
+    (CALLS.load(Ordering::Relaxed), out.counters.cycles)
 }
 
 #[test]
