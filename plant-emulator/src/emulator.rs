@@ -179,7 +179,12 @@ impl Emulator {
     pub fn new(cfg: EmulatorConfig) -> Self {
         let v = &cfg.plant.vehicle;
         let rate = cfg.plant.rate_hz;
-        let sensors = SensorModel::new(&v.sensors, v.geometry.secondary_spring_half_span_m, rate, cfg.plant.seed);
+        let sensors = SensorModel::new(
+            &v.sensors,
+            v.geometry.secondary_spring_half_span_m,
+            rate,
+            cfg.plant.sensor_seed.unwrap_or(cfg.plant.seed),
+        );
         let force_commanded = cfg.plant.lateral.is_force_commanded();
         let (spec, timeout_s, failsafe_command) = if force_commanded {
             (ActuatorCommand::spec(), v.actuator.command_timeout_s, 0.0)

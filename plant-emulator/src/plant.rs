@@ -136,8 +136,11 @@ pub struct PlantConfig {
     pub vehicle: Vehicle,
     /// Track.
     pub track: TrackKind,
-    /// Seed of the track (and, offset, of the sensors).
+    /// Seed of the track (and, offset, of the sensors unless `sensor_seed` is set).
     pub seed: u64,
+    /// Seed of the sensor noise alone (default: `seed`): the same track under another noise
+    /// realisation, for an ensemble of runs of one case.
+    pub sensor_seed: Option<u64>,
     /// Longest run the track must cover, s.
     pub duration_s: f64,
     /// Control (and sensor sampling) rate, Hz.
@@ -154,7 +157,17 @@ impl PlantConfig {
     /// Defaults: 1 kHz, [`Integrator::default_for`] the vehicle.
     pub fn new(vehicle: Vehicle, track: TrackKind, seed: u64, duration_s: f64, lateral: LateralDampers) -> Self {
         let integrator = Integrator::default_for(&vehicle);
-        Self { vehicle, track, seed, duration_s, rate_hz: 1000.0, integrator, lateral, body: BodyModel::Full }
+        Self {
+            vehicle,
+            track,
+            seed,
+            sensor_seed: None,
+            duration_s,
+            rate_hz: 1000.0,
+            integrator,
+            lateral,
+            body: BodyModel::Full,
+        }
     }
 
     /// The integrator the plant runs: the configured one, except RK4 at 4 sub-steps for the

@@ -163,3 +163,32 @@ fn sigterm_ends_a_run_with_a_summary_line() {
     assert!(out.status.success(), "{text}");
     assert!(text.contains("plant-emulator: ") && text.contains("interrupted"), "{text}");
 }
+
+/// `PlantConfig::sensor_seed`: unset, the sensors follow the track seed; set to it, nothing
+/// changes; set to another seed, the same vehicle on the same track is measured through other
+/// noise (no feedback here, so the motion itself is identical).
+#[test]
+fn sensor_seed_changes_the_noise_alone() {
+    let run = |sensor_seed: Option<u64>| {
+        let mut cfg = config(5, 1.0);
+        cfg.plant.sensor_seed = sensor_seed;
+        let mut emu = Emulator::new(cfg);
+        let (mut frames, mut out) = (Vec::new(), Vec::new());
+        for _ in 0..300 {
+            emu.tick_frames(&mut out).unwrap();
+            frames.extend(out.iter().filter(|f| f.id() == SensorFront::ID).map(|f| f.data().to_vec()));
+            emu.advance();
+        }
+        let (xy, xl) = emu.plant().design_states();
+        (frames, xy, xl)
+    };
+    let (default, xy0, xl0) = run(None);
+    let (same, xy1, xl1) = run(Some(5));
+    let (other, xy2, xl2) = run(Some(8));
+    assert_eq!(default.len(), 300);
+    assert!(default == same, "sensor_seed = the track seed must change nothing");
+    let differing = default.iter().zip(&other).filter(|(a, b)| a != b).count();
+    assert!(differing > 250, "another sensor seed changed only {differing} of 300 front sensor frames");
+    assert_eq!((xy0, xl0), (xy1, xl1));
+    assert_eq!((xy0, xl0), (xy2, xl2), "the sensor seed moved the vehicle");
+}

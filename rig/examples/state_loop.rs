@@ -51,6 +51,7 @@ fn main() {
         track: "low".into(),
         duration_s: seconds,
         seed: 11,
+        noise_seed: None,
         out: std::env::temp_dir(),
         perturbation: None,
         actuator: plant_emulator::vehicle::ActuatorKind::MrDamper,

@@ -114,6 +114,9 @@ pub struct SimOptions {
     pub duration_s: f64,
     /// Track seed, the same for every run.
     pub seed: u64,
+    /// Sensor-noise seed (default: the track seed), the same for every run: another noise
+    /// realisation on the same track, for an ensemble of one case.
+    pub noise_seed: Option<u64>,
     /// Output folder.
     pub out: PathBuf,
     /// Gain perturbation of the H∞ laws.
@@ -172,6 +175,7 @@ impl SimOptions {
         let lateral = LateralDampers::of_vehicle(&vehicle);
         let track = TrackKind::parse(&self.track).map_err(|e| anyhow::anyhow!(e))?;
         let mut plant = PlantConfig::new(vehicle, track, self.seed, self.duration_s, lateral);
+        plant.sensor_seed = self.noise_seed;
         plant.body = self.body;
         if let Some(i) = self.integrator {
             plant.integrator = i;
@@ -440,6 +444,7 @@ pub fn run(o: &SimOptions, progress: impl Fn(usize, u64) + Sync) -> anyhow::Resu
             ("controller".to_string(), controller_name(c).to_string()),
             ("track".to_string(), o.track.clone()),
             ("seed".to_string(), o.seed.to_string()),
+            ("noise_seed".to_string(), o.noise_seed.unwrap_or(o.seed).to_string()),
             ("speed_kmh".to_string(), format!("{speed_kmh:.1}")),
             ("duration_s".to_string(), o.duration_s.to_string()),
             ("time_base".to_string(), "simulated time, ns from the start of the run".to_string()),

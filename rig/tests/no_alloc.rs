@@ -97,6 +97,7 @@ fn heap_calls(
         track: "low".into(),
         duration_s: 7.0,
         seed: 1,
+        noise_seed: None,
         out: std::env::temp_dir(),
         perturbation: None,
         actuator,

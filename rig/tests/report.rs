@@ -106,6 +106,7 @@ fn distribution_and_changes_on_synthetic_data() {
         file: String::new(),
         track: String::new(),
         seed: String::new(),
+        noise_seed: String::new(),
         speed_kmh: String::new(),
         samples: 20_000,
         failsafe_ticks: 0,
@@ -160,6 +161,7 @@ fn report_json_layout_is_pinned() {
         track: "low".into(),
         duration_s: 15.0,
         seed: 4,
+        noise_seed: None,
         out: dir.clone(),
         perturbation: None,
         actuator: plant_emulator::vehicle::ActuatorKind::MrDamper,
@@ -223,6 +225,7 @@ fn sim_runs_are_the_same_whatever_the_jobs() {
             track: "high".into(),
             duration_s: rig::sim::MIN_DURATION_S,
             seed: 7,
+            noise_seed: None,
             out: base.join(format!("jobs-{jobs}")),
             perturbation: None,
             actuator: plant_emulator::vehicle::ActuatorKind::MrDamper,
@@ -274,5 +277,56 @@ fn sim_runs_are_the_same_whatever_the_jobs() {
     }
     // And the runs differ from each other (the comparison above is not of empty loops).
     assert!(one[0].1 != one[2].1);
+    let _ = std::fs::remove_dir_all(&base);
+}
+
+/// `rig sim --noise-seed`: the same track under other sensor noise. The passive run (which
+/// reads no sensor) is unchanged to the bit, the closed loop is not, and the report names the
+/// noise seed.
+#[test]
+fn noise_seed_moves_the_closed_loop_alone() {
+    let base = std::env::temp_dir().join(format!("railrig-noise-{}", std::process::id()));
+    let run = |noise_seed: Option<u64>| {
+        let o = rig::sim::SimOptions {
+            config: std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("config/default.toml"),
+            controllers: vec![
+                rig::daemon::config::ControllerChoice::Passive,
+                rig::daemon::config::ControllerChoice::NonfragileHinf,
+            ],
+            vehicle: None,
+            speed_kmh: None,
+            track: "low".into(),
+            duration_s: rig::sim::MIN_DURATION_S,
+            seed: 3,
+            noise_seed,
+            out: base.join(format!("{noise_seed:?}")),
+            perturbation: None,
+            actuator: plant_emulator::vehicle::ActuatorKind::MrDamper,
+            gains: None,
+            body: plant_emulator::BodyModel::Full,
+            integrator: None,
+            jobs: 0,
+        };
+        assert_eq!(o.plant().unwrap().sensor_seed, noise_seed);
+        let runs = rig::sim::run(&o, |_, _| {}).unwrap();
+        let files: Vec<_> = runs.iter().map(|r| r.mcap.clone()).collect();
+        let gain_dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../gains/default");
+        let loaded = rig::report::build(&files, &gain_dir, 0.2).unwrap();
+        rig::report::write(&loaded, &o.out, "test").unwrap();
+        let md = std::fs::read_to_string(o.out.join("report.md")).unwrap();
+        let plant: Vec<Vec<_>> = files
+            .iter()
+            .map(|f| rig::recording::mcapfile::read(f).unwrap().plant.into_iter().map(|(_, p)| p).collect())
+            .collect();
+        (plant, loaded.report.runs, md)
+    };
+    let (plant_a, runs_a, md_a) = run(None);
+    let (plant_b, runs_b, md_b) = run(Some(100));
+    assert_eq!(runs_a[0].noise_seed, "3");
+    assert_eq!(runs_b[1].noise_seed, "100");
+    assert!(!md_a.contains("sensor noise seed") && md_b.contains("seed 3 (sensor noise seed 100)"));
+    assert!(plant_a[0] == plant_b[0], "the passive run reads no sensor, yet it changed");
+    let moved = plant_a[1].iter().zip(&plant_b[1]).filter(|(a, b)| a != b).count();
+    assert!(moved > plant_a[1].len() / 2, "the closed loop moved in only {moved} samples");
     let _ = std::fs::remove_dir_all(&base);
 }

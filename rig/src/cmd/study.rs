@@ -23,6 +23,10 @@ pub struct SimArgs {
     /// Track seed (the same for every run).
     #[arg(long, default_value_t = 1)]
     pub seed: u64,
+    /// Sensor-noise seed (default: the track seed): the same track and laws under another
+    /// noise realisation, to see how much of a difference between laws is the noise's.
+    #[arg(long)]
+    pub noise_seed: Option<u64>,
     /// Gain perturbation of the H-inf laws: a number d for K(1 + d), or class:N for N runs per
     /// law with dK = H F E, F drawn in the unit ball (seeds 1..N; the nonfragile files'
     /// class), reported as fractions broken and improvement kept (fragility.md, report.json).
@@ -77,6 +81,7 @@ pub fn sim(a: SimArgs) -> anyhow::Result<()> {
         track,
         duration,
         seed,
+        noise_seed,
         perturb,
         config,
         vehicle,
@@ -97,6 +102,7 @@ pub fn sim(a: SimArgs) -> anyhow::Result<()> {
         track,
         duration_s: duration,
         seed,
+        noise_seed,
         out: out.clone(),
         perturbation,
         actuator,

@@ -18,7 +18,7 @@ use crate::recording::mcapfile::{self, PlantSample};
 use metrics::Distribution;
 
 /// Version of the JSON layout (pinned by a golden test).
-pub const SCHEMA: &str = "railrig.report/1";
+pub const SCHEMA: &str = "railrig.report/2";
 /// Seconds dropped at the start of every run (start-up transient and estimator warm-up).
 pub const SETTLE_S: f64 = 3.0;
 /// Sample rate of the plant records, Hz.
@@ -66,6 +66,9 @@ pub struct Run {
     pub track: String,
     /// Track seed.
     pub seed: String,
+    /// Sensor-noise seed (`rig sim --noise-seed`; the track seed by default; empty in files
+    /// written before schema 2).
+    pub noise_seed: String,
     /// Speed, km/h.
     pub speed_kmh: String,
     /// Samples evaluated (after the settle time).
@@ -236,6 +239,7 @@ pub fn build(files: &[PathBuf], gain_dir: &Path, delta: f64) -> anyhow::Result<L
             file: f.display().to_string(),
             track: get("track"),
             seed: get("seed"),
+            noise_seed: get("noise_seed"),
             speed_kmh: get("speed_kmh"),
             samples: p.len(),
             failsafe_ticks: p.iter().filter(|s| s.failsafe).count(),
@@ -421,9 +425,14 @@ pub fn write(l: &Loaded, dir: &Path, command: &str) -> anyhow::Result<String> {
     let _ = writeln!(md, "# railrig ride-comfort report\n");
     let _ = writeln!(md, "Regenerate: `{command}`\n");
     if let Some(run) = r.runs.first() {
+        let noise = if run.noise_seed.is_empty() || run.noise_seed == run.seed {
+            String::new()
+        } else {
+            format!(" (sensor noise seed {})", run.noise_seed)
+        };
         let _ = writeln!(
             md,
-            "Track `{}`, seed {}, {} km/h; {} samples per run after dropping the first {} s. Accelerations are the emulated car body's true motion at the CG (`/plant/body`).\n",
+            "Track `{}`, seed {}{noise}, {} km/h; {} samples per run after dropping the first {} s. Accelerations are the emulated car body's true motion at the CG (`/plant/body`).\n",
             run.track, run.seed, run.speed_kmh, run.samples, r.settle_s
         );
     }
