@@ -330,3 +330,28 @@ fn noise_seed_moves_the_closed_loop_alone() {
     assert!(moved > plant_a[1].len() / 2, "the closed loop moved in only {moved} samples");
     let _ = std::fs::remove_dir_all(&base);
 }
+
+/// The octave-band r.m.s. of two sines: each in its band at A/√2, next to nothing elsewhere, and
+/// the bands' squares adding up to the variance (Parseval).
+#[test]
+fn octave_bands_hold_each_sine_in_its_band() {
+    let x: Vec<f64> = (0..60_000)
+        .map(|k| {
+            let t = k as f64 / 1000.0;
+            0.3 * (2.0 * PI * 3.0 * t).sin() + 0.1 * (2.0 * PI * 0.7 * t).sin()
+        })
+        .collect();
+    let bands = metrics::octave_rms(&metrics::psd_hz(&x, 1000.0));
+    assert_eq!(bands.len(), metrics::OCTAVE_EDGES_HZ.len() - 1);
+    let (b07, b3) = (bands[1], bands[3]); // 0.5–1 Hz and 2–4 Hz
+    assert!((b3 / (0.3 / 2f64.sqrt()) - 1.0).abs() < 0.02, "2–4 Hz band {b3}");
+    assert!((b07 / (0.1 / 2f64.sqrt()) - 1.0).abs() < 0.03, "0.5–1 Hz band {b07}");
+    let var = x.iter().map(|v| v * v).sum::<f64>() / x.len() as f64;
+    // Elsewhere only the Welch window's leakage (its main lobe is ±0.24 Hz wide at 8192 points):
+    // under 0.1 % of the power in any other band.
+    for (k, b) in bands.iter().enumerate().filter(|(k, _)| *k != 1 && *k != 3) {
+        assert!(b * b < 1e-3 * var, "band {k} holds {b}");
+    }
+    let sum: f64 = bands.iter().map(|b| b * b).sum();
+    assert!((sum / var - 1.0).abs() < 0.02, "bands {sum} against the variance {var}");
+}

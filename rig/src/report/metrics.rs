@@ -35,6 +35,35 @@ pub fn psd_hz(x: &[f64], fs: f64) -> Vec<(f64, f64)> {
     plant_emulator::track::welch(x, 1.0 / fs, seg).into_iter().map(|(w, s)| (w / (2.0 * PI), s * 2.0 * PI)).collect()
 }
 
+/// Edges of the octave bands of [`octave_rms`], Hz: 0.25–0.5 … 16–32 Hz, which hold the car
+/// body's modes (about 1 Hz), the bogies' kinematic and hunting motion (2–4 Hz at 300 km/h)
+/// and what the suspension passes on from the wheelsets above them.
+pub const OCTAVE_EDGES_HZ: [f64; 8] = [0.25, 0.5, 1.0, 2.0, 4.0, 8.0, 16.0, 32.0];
+
+/// R.m.s. of the record in each octave band of [`OCTAVE_EDGES_HZ`]: √∫ S(f) df over the band
+/// (trapezoids on the Welch PSD of [`psd_hz`], the band's edges interpolated), so that one can see
+/// in which band one law rides better than another.
+pub fn octave_rms(psd: &[(f64, f64)]) -> Vec<f64> {
+    let at = |f: f64| {
+        let k = psd.partition_point(|(g, _)| *g < f);
+        match (k.checked_sub(1).and_then(|j| psd.get(j)), psd.get(k)) {
+            (Some(&(f0, s0)), Some(&(f1, s1))) if f1 > f0 => s0 + (s1 - s0) * (f - f0) / (f1 - f0),
+            (_, Some(&(_, s))) | (Some(&(_, s)), None) => s,
+            (None, None) => 0.0,
+        }
+    };
+    OCTAVE_EDGES_HZ
+        .windows(2)
+        .map(|b| {
+            let (lo, hi) = (b[0], b[1]);
+            let mut pts = vec![(lo, at(lo))];
+            pts.extend(psd.iter().copied().filter(|(f, _)| *f > lo && *f < hi));
+            pts.push((hi, at(hi)));
+            pts.windows(2).map(|w| 0.5 * (w[0].1 + w[1].1) * (w[1].0 - w[0].0)).sum::<f64>().max(0.0).sqrt()
+        })
+        .collect()
+}
+
 /// Maximum of the PSD above 0.2 Hz and its frequency.
 pub fn psd_max(psd: &[(f64, f64)]) -> (f64, f64) {
     psd.iter().filter(|(f, _)| *f >= 0.2).fold((0.0, 0.0), |b, &(f, s)| if s > b.0 { (s, f) } else { b })

@@ -47,6 +47,8 @@ pub struct Motion {
     pub fft_max: [f64; 2],
     /// PSD maximum (units²/Hz) and its frequency (Hz), Welch.
     pub psd_max: [f64; 2],
+    /// R.m.s. in the octave bands of [`metrics::OCTAVE_EDGES_HZ`] (0.25–0.5 … 16–32 Hz).
+    pub octave_rms: Vec<f64>,
     /// Relative energy of the 8 wavelet packet bands (db4, 3 levels; band k spans k·62.5 Hz to (k+1)·62.5 Hz).
     pub wavelet_energy: Vec<f64>,
     /// max |x − x̂| / max |x| of the packet reconstruction.
@@ -137,7 +139,8 @@ fn motion(name: &str, unit: &str, x: &[f64]) -> Motion {
     };
     let en = if lateral { metrics::en12299_lateral(x, FS) } else { None };
     let fft = metrics::fft_max(x, FS);
-    let psd = metrics::psd_max(&metrics::psd_hz(x, FS));
+    let spectrum = metrics::psd_hz(x, FS);
+    let psd = metrics::psd_max(&spectrum);
     let (energy, err) = metrics::wavelet_packets(x, 3);
     Motion {
         motion: name.into(),
@@ -150,6 +153,7 @@ fn motion(name: &str, unit: &str, x: &[f64]) -> Motion {
         en12299_class: en.map(|e| e.1.to_string()),
         fft_max: [fft.0, fft.1],
         psd_max: [psd.0, psd.1],
+        octave_rms: metrics::octave_rms(&spectrum),
         wavelet_energy: energy,
         wavelet_reconstruction_error: err,
         distribution: metrics::distribution(x),
@@ -310,6 +314,34 @@ pub fn table(r: &Report) -> String {
     s
 }
 
+/// The lateral r.m.s. per octave band of every run, and each band's change against passive:
+/// where in frequency a law gains or loses.
+pub fn octave_table(r: &Report) -> String {
+    let mut s = String::new();
+    let edges = metrics::OCTAVE_EDGES_HZ;
+    let head: Vec<String> = edges.windows(2).map(|b| format!("{}–{} Hz", b[0], b[1])).collect();
+    let _ = writeln!(s, "## Lateral acceleration by octave band (r.m.s., m/s²; change against passive)\n");
+    let _ = writeln!(s, "| controller | {} |", head.join(" | "));
+    let _ = writeln!(s, "|---|{}", "---|".repeat(head.len()));
+    let base = r.runs.iter().find(|run| run.controller == "passive").map(|run| &run.motions[0].octave_rms);
+    for run in &r.runs {
+        let bands = &run.motions[0].octave_rms;
+        let cells: Vec<String> = bands
+            .iter()
+            .enumerate()
+            .map(|(k, v)| match base.and_then(|b| b.get(k)) {
+                Some(&b) if run.controller != "passive" && b > 0.0 => {
+                    format!("{v:.4} ({:+.1} %)", metrics::change(b, *v))
+                }
+                _ => format!("{v:.4}"),
+            })
+            .collect();
+        let _ = writeln!(s, "| {} | {} |", run.controller, cells.join(" | "));
+    }
+    s.push('\n');
+    s
+}
+
 fn cfmt(v: &[f64; 2]) -> String {
     if v[1].abs() < 1e-9 { format!("{:.4}", v[0]) } else { format!("{:.4}{:+.4}i", v[0], v[1]) }
 }
@@ -441,6 +473,7 @@ pub fn write(l: &Loaded, dir: &Path, command: &str) -> anyhow::Result<String> {
         md,
         "\n![lateral](lateral_time.svg)\n\n![yaw](yaw_time.svg)\n\n![roll](roll_time.svg)\n\n![psd](lateral_psd.svg)\n\n![hist](lateral_hist.svg)\n"
     );
+    md.push_str(&octave_table(r));
     let _ = writeln!(md, "## Spectra, wavelet packets, distribution (lateral)\n");
     let _ = writeln!(
         md,
