@@ -147,29 +147,43 @@ fn shape(v: &serde_json::Value) -> serde_json::Value {
     }
 }
 
-#[test]
-fn report_json_layout_is_pinned() {
-    let dir = std::env::temp_dir().join(format!("railrig-report-{}", std::process::id()));
-    let o = rig::sim::SimOptions {
+/// `rig sim`'s options for a test study of the default config and gains on the MR dampers.
+fn sim_options(
+    controllers: Vec<rig::daemon::config::ControllerChoice>,
+    track: &str,
+    duration_s: f64,
+    seed: u64,
+    out: std::path::PathBuf,
+) -> rig::sim::SimOptions {
+    rig::sim::SimOptions {
         config: std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("config/default.toml"),
-        controllers: vec![
-            rig::daemon::config::ControllerChoice::Passive,
-            rig::daemon::config::ControllerChoice::NonfragileHinf,
-        ],
+        controllers,
         vehicle: None,
         speed_kmh: None,
-        track: "low".into(),
-        duration_s: 15.0,
-        seed: 4,
+        track: track.into(),
+        duration_s,
+        seed,
         noise_seed: None,
-        out: dir.clone(),
+        out,
         perturbation: None,
         actuator: plant_emulator::vehicle::ActuatorKind::MrDamper,
         gains: None,
         body: plant_emulator::BodyModel::Full,
         integrator: None,
         jobs: 0,
-    };
+    }
+}
+
+#[test]
+fn report_json_layout_is_pinned() {
+    let dir = std::env::temp_dir().join(format!("railrig-report-{}", std::process::id()));
+    let o = sim_options(
+        vec![rig::daemon::config::ControllerChoice::Passive, rig::daemon::config::ControllerChoice::NonfragileHinf],
+        "low",
+        15.0,
+        4,
+        dir.clone(),
+    );
     let runs = rig::sim::run(&o, |_, _| {}).unwrap();
     let files: Vec<_> = runs.iter().map(|r| r.mcap.clone()).collect();
     let gain_dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../gains/default");
@@ -218,21 +232,8 @@ fn sim_runs_are_the_same_whatever_the_jobs() {
     ];
     let run = |jobs: usize| {
         let o = rig::sim::SimOptions {
-            config: std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("config/default.toml"),
-            controllers: controllers.clone(),
-            vehicle: None,
-            speed_kmh: None,
-            track: "high".into(),
-            duration_s: rig::sim::MIN_DURATION_S,
-            seed: 7,
-            noise_seed: None,
-            out: base.join(format!("jobs-{jobs}")),
-            perturbation: None,
-            actuator: plant_emulator::vehicle::ActuatorKind::MrDamper,
-            gains: None,
-            body: plant_emulator::BodyModel::Full,
-            integrator: None,
             jobs,
+            ..sim_options(controllers.clone(), "high", rig::sim::MIN_DURATION_S, 7, base.join(format!("jobs-{jobs}")))
         };
         let calls = std::sync::atomic::AtomicU64::new(0);
         let runs = rig::sim::run(&o, |_, _| {
@@ -288,24 +289,17 @@ fn noise_seed_moves_the_closed_loop_alone() {
     let base = std::env::temp_dir().join(format!("railrig-noise-{}", std::process::id()));
     let run = |noise_seed: Option<u64>| {
         let o = rig::sim::SimOptions {
-            config: std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("config/default.toml"),
-            controllers: vec![
-                rig::daemon::config::ControllerChoice::Passive,
-                rig::daemon::config::ControllerChoice::NonfragileHinf,
-            ],
-            vehicle: None,
-            speed_kmh: None,
-            track: "low".into(),
-            duration_s: rig::sim::MIN_DURATION_S,
-            seed: 3,
             noise_seed,
-            out: base.join(format!("{noise_seed:?}")),
-            perturbation: None,
-            actuator: plant_emulator::vehicle::ActuatorKind::MrDamper,
-            gains: None,
-            body: plant_emulator::BodyModel::Full,
-            integrator: None,
-            jobs: 0,
+            ..sim_options(
+                vec![
+                    rig::daemon::config::ControllerChoice::Passive,
+                    rig::daemon::config::ControllerChoice::NonfragileHinf,
+                ],
+                "low",
+                rig::sim::MIN_DURATION_S,
+                3,
+                base.join(format!("{noise_seed:?}")),
+            )
         };
         assert_eq!(o.plant().unwrap().sensor_seed, noise_seed);
         let runs = rig::sim::run(&o, |_, _| {}).unwrap();
