@@ -160,3 +160,38 @@ fn a_changed_spec_does_not_mix_with_the_runs_of_the_old_one() {
     }
     let _ = std::fs::remove_dir_all(&base);
 }
+
+/// `noise_seeds`: every track seed once per noise seed, under run IDs that name it. The passive
+/// car (which reads no sensor) rides the same under any noise, the closed loop does not.
+#[test]
+#[ignore = "4 closed-loop runs: scripts/test.sh runs it"]
+fn noise_seeds_multiply_the_runs_and_move_the_closed_loop_alone() {
+    let base = tmp("noise");
+    std::fs::create_dir_all(&base).unwrap();
+    let p = base.join("noise.toml");
+    let config = root().join("rig/config/default.toml");
+    std::fs::write(
+        &p,
+        format!(
+            "config = {config:?}\nduration_s = 13\ncontrollers = [\"passive\", \"nonfragile_hinf\"]\n\
+             tracks = [\"low\"]\nseeds = [1]\nnoise_seeds = [100, 102]\n"
+        ),
+    )
+    .unwrap();
+    let out = base.join("out");
+    let said = String::from_utf8_lossy(&rig(&["study", s(&p), "--out", s(&out), "--jobs", "2"]).stdout).into_owned();
+    assert!(said.contains("4 runs in the study"), "{said}");
+    let run = |id: &str| -> serde_json::Value {
+        serde_json::from_str(&text(out.join("runs").join(format!("{id}.json")))).unwrap()
+    };
+    let (p100, p102) =
+        (run("000000-passive-low-s1n100-vnom-nominal-d0"), run("000002-passive-low-s1n102-vnom-nominal-d0"));
+    let (h100, h102) = (
+        run("000001-nonfragile_hinf-low-s1n100-vnom-nominal-d0"),
+        run("000003-nonfragile_hinf-low-s1n102-vnom-nominal-d0"),
+    );
+    assert_eq!(h100["key"]["noise_seed"], 100);
+    assert_eq!(p100["lateral_rms_mps2"], p102["lateral_rms_mps2"]);
+    assert_ne!(h100["lateral_rms_mps2"], h102["lateral_rms_mps2"]);
+    let _ = std::fs::remove_dir_all(&base);
+}

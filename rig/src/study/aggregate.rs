@@ -37,7 +37,7 @@ fn spread(v: Vec<f64>) -> Spread {
 pub struct Cell {
     /// Controller.
     pub controller: String,
-    /// Runs (seeds × draws).
+    /// Runs (seeds × noise seeds × draws).
     pub runs: usize,
     /// Runs the loop did not survive.
     pub broken: usize,
@@ -183,7 +183,7 @@ pub fn write(a: &Aggregate, runs: &[RunSummary], dir: &Path, spec_name: &str) ->
     std::fs::create_dir_all(dir).map_err(|e| anyhow::anyhow!("{}: {e}", dir.display()))?;
     let mut md = format!(
         "# Study `{spec_name}`\n\n{} runs of {} s, {} actuator, study {}\n\n\
-         Medians over seeds and gain draws, [min – max]; change against passive's median.\n\n",
+         Medians over track seeds, noise seeds and gain draws, [min – max]; change against passive's median.\n\n",
         a.runs, a.duration_s, a.actuator, a.study
     );
     for case in &a.cases {

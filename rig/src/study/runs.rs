@@ -119,7 +119,7 @@ fn one(study: &Study, key: &RunKey, gain_dir: &Path, class: &Files) -> anyhow::R
         track: key.track.clone(),
         duration_s: study.spec.duration_s,
         seed: key.seed,
-        noise_seed: None,
+        noise_seed: key.noise_seed,
         out: PathBuf::new(),
         perturbation: None,
         actuator: study.actuator,

@@ -50,6 +50,11 @@ pub struct StudySpec {
     pub tracks: Vec<String>,
     /// Track seeds.
     pub seeds: Vec<u64>,
+    /// Sensor-noise seeds (`rig sim --noise-seed`), each run on every track seed (empty: the
+    /// track seed's own noise, one run). Left out of the fingerprint when empty, so a spec
+    /// without them is the same study as before they existed.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub noise_seeds: Vec<u64>,
     /// Speeds, km/h (empty: the vehicle file's).
     #[serde(default)]
     pub speeds_kmh: Vec<f64>,
@@ -81,6 +86,9 @@ pub struct RunKey {
     pub track: String,
     /// Track seed.
     pub seed: u64,
+    /// Sensor-noise seed (None: the track seed's).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub noise_seed: Option<u64>,
     /// Speed, km/h (None: the vehicle file's).
     pub speed_kmh: Option<f64>,
     /// Vehicle variant name.
@@ -97,7 +105,11 @@ impl RunKey {
         let speed = self.speed_kmh.map_or("vnom".to_string(), |v| format!("v{v}"));
         let track: String =
             self.track.chars().map(|c| if c.is_ascii_alphanumeric() || c == '.' { c } else { '_' }).collect();
-        format!("{:06}-{}-{track}-s{}-{speed}-{}-d{}", self.index, self.controller, self.seed, self.vehicle, self.draw)
+        let noise = self.noise_seed.map_or(String::new(), |n| format!("n{n}"));
+        format!(
+            "{:06}-{}-{track}-s{}{noise}-{speed}-{}-d{}",
+            self.index, self.controller, self.seed, self.vehicle, self.draw
+        )
     }
 }
 
@@ -214,6 +226,9 @@ impl Study {
             plant_emulator::track::TrackKind::parse(t).map_err(|e| anyhow::anyhow!("tracks: {e}"))?;
         }
         anyhow::ensure!(!s.seeds.is_empty(), "seeds: give at least one");
+        let mut noises = s.noise_seeds.clone();
+        noises.sort_unstable();
+        anyhow::ensure!(noises.windows(2).all(|w| w[0] != w[1]), "noise_seeds: each at most once");
         for v in &s.speeds_kmh {
             anyhow::ensure!(v.is_finite() && *v > 0.0 && *v < 1000.0, "speeds_kmh: {v} is not in (0, 1000) km/h");
         }
@@ -255,9 +270,12 @@ fn list_runs(s: &StudySpec, controllers: &[ControllerChoice]) -> anyhow::Result<
         s.vehicles.clone()
     };
     let per_law = |c: ControllerChoice| if is_hinf(c) { 1 + s.draws as usize } else { 1 };
+    let noises: Vec<Option<u64>> =
+        if s.noise_seeds.is_empty() { vec![None] } else { s.noise_seeds.iter().map(|n| Some(*n)).collect() };
     let total = controllers.iter().map(|c| per_law(*c)).sum::<usize>()
         * s.tracks.len()
         * s.seeds.len()
+        * noises.len()
         * speeds.len()
         * vehicles.len();
     anyhow::ensure!(total <= MAX_RUNS, "the spec stands for {total} runs, more than {MAX_RUNS}");
@@ -266,18 +284,21 @@ fn list_runs(s: &StudySpec, controllers: &[ControllerChoice]) -> anyhow::Result<
         for &speed_kmh in &speeds {
             for v in &vehicles {
                 for &seed in &s.seeds {
-                    for &c in controllers {
-                        for draw in 0..per_law(c) as u64 {
-                            runs.push(RunKey {
-                                index: runs.len(),
-                                controller: controller_name(c).into(),
-                                track: track.clone(),
-                                seed,
-                                speed_kmh,
-                                vehicle: v.name.clone(),
-                                body_mass_scale: v.body_mass_scale,
-                                draw,
-                            });
+                    for &noise_seed in &noises {
+                        for &c in controllers {
+                            for draw in 0..per_law(c) as u64 {
+                                runs.push(RunKey {
+                                    index: runs.len(),
+                                    controller: controller_name(c).into(),
+                                    track: track.clone(),
+                                    seed,
+                                    noise_seed,
+                                    speed_kmh,
+                                    vehicle: v.name.clone(),
+                                    body_mass_scale: v.body_mass_scale,
+                                    draw,
+                                });
+                            }
                         }
                     }
                 }
@@ -380,13 +401,14 @@ mod tests {
     #[test]
     fn bad_specs_are_refused_with_the_field_named() {
         type Edit = fn(&mut StudySpec);
-        let cases: [(&str, Edit); 6] = [
+        let cases: [(&str, Edit); 7] = [
             ("duration_s", |s| s.duration_s = 5.0),
             ("controllers", |s| s.controllers = vec!["bogus".into()]),
             ("tracks", |s| s.tracks = vec!["gravel".into()]),
             ("speeds_kmh", |s| s.speeds_kmh = vec![f64::NAN]),
             ("body_mass_scale", |s| s.vehicles[0].body_mass_scale = 3.0),
             ("names must differ", |s| s.vehicles[1].name = "tare".into()),
+            ("noise_seeds", |s| s.noise_seeds = vec![100, 102, 100]),
         ];
         for (what, edit) in cases {
             let mut s = spec();
@@ -407,5 +429,28 @@ mod tests {
         let mut s = spec();
         s.seeds.push(3);
         assert_ne!(a, Study::new(s, &root()).unwrap().fingerprint);
+        // An empty noise_seeds is the study as written before the key existed; a set one is not.
+        let mut s = spec();
+        s.noise_seeds = vec![];
+        assert_eq!(a, Study::new(s.clone(), &root()).unwrap().fingerprint);
+        s.noise_seeds = vec![100];
+        assert_ne!(a, Study::new(s, &root()).unwrap().fingerprint);
+    }
+
+    #[test]
+    fn noise_seeds_run_every_track_seed_once_each_under_its_name() {
+        let mut s = spec();
+        s.noise_seeds = vec![100, 102, 104];
+        let st = Study::new(s, &root()).unwrap();
+        assert_eq!(st.runs.len(), 3 * 4 * 2 * 2 * 2 * 2);
+        assert_eq!(st.runs[0].id(), "000000-passive-low-s1n100-v250-tare-d0");
+        assert_eq!(st.runs[4].id(), "000004-passive-low-s1n102-v250-tare-d0");
+        assert_eq!(st.runs[12].id(), "000012-passive-low-s2n100-v250-tare-d0");
+        assert!(st.runs.iter().all(|r| r.noise_seed.is_some()));
+        // The key of a study without noise seeds reads back from a run file written before them.
+        let plain = Study::new(spec(), &root()).unwrap();
+        let old = serde_json::to_string(&plain.runs[5]).unwrap();
+        assert!(!old.contains("noise_seed"), "{old}");
+        assert_eq!(serde_json::from_str::<RunKey>(&old).unwrap(), plain.runs[5]);
     }
 }
