@@ -19,15 +19,17 @@ fn tmp(name: &str) -> PathBuf {
 
 /// 2 tracks x 2 seeds x (passive + nonfragile nominal + 1 draw) = 12 runs of 13 s.
 fn spec(dir: &Path) -> PathBuf {
+    spec_file(dir, "small.toml", "tracks = [\"low\", \"high\"]\nseeds = [1, 2]\ndraws = 1\n")
+}
+
+/// A spec of 13 s runs of passive and nonfragile H∞ on the default config, with `rest` after.
+fn spec_file(dir: &Path, name: &str, rest: &str) -> PathBuf {
     std::fs::create_dir_all(dir).unwrap();
-    let p = dir.join("small.toml");
+    let p = dir.join(name);
     let config = root().join("rig/config/default.toml");
     std::fs::write(
         &p,
-        format!(
-            "config = {config:?}\nduration_s = 13\ncontrollers = [\"passive\", \"nonfragile_hinf\"]\n\
-             tracks = [\"low\", \"high\"]\nseeds = [1, 2]\ndraws = 1\n"
-        ),
+        format!("config = {config:?}\nduration_s = 13\ncontrollers = [\"passive\", \"nonfragile_hinf\"]\n{rest}"),
     )
     .unwrap();
     p
@@ -167,17 +169,7 @@ fn a_changed_spec_does_not_mix_with_the_runs_of_the_old_one() {
 #[ignore = "4 closed-loop runs: scripts/test.sh runs it"]
 fn noise_seeds_multiply_the_runs_and_move_the_closed_loop_alone() {
     let base = tmp("noise");
-    std::fs::create_dir_all(&base).unwrap();
-    let p = base.join("noise.toml");
-    let config = root().join("rig/config/default.toml");
-    std::fs::write(
-        &p,
-        format!(
-            "config = {config:?}\nduration_s = 13\ncontrollers = [\"passive\", \"nonfragile_hinf\"]\n\
-             tracks = [\"low\"]\nseeds = [1]\nnoise_seeds = [100, 102]\n"
-        ),
-    )
-    .unwrap();
+    let p = spec_file(&base, "noise.toml", "tracks = [\"low\"]\nseeds = [1]\nnoise_seeds = [100, 102]\n");
     let out = base.join("out");
     let said = String::from_utf8_lossy(&rig(&["study", s(&p), "--out", s(&out), "--jobs", "2"]).stdout).into_owned();
     assert!(said.contains("4 runs in the study"), "{said}");
