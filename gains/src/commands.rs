@@ -244,6 +244,13 @@ pub fn run_design(req: &DesignRequest) -> anyhow::Result<(GainFile, String)> {
             s.h2_start, s.h2_end, s.segment_t, s.steps, s.solves, d.gamma
         )?;
     }
+    if let Some(r) = &d.derate {
+        writeln!(
+            out,
+            "body-velocity derating: gain {:.1} -> {:.1} N/(m/s) (scale {:.4} of the requested {:.4} certified), H2 norm {:.6} -> {:.6}; {} gain-fixed LMI solves, each certified at gamma {:.6}",
+            r.gain_before, r.gain_after, r.reached, r.requested, r.h2_before, r.h2_after, r.solves, d.gamma
+        )?;
+    }
     if let (Some(e), Some(c)) = (d.epsilon, &d.class) {
         writeln!(
             out,
@@ -330,7 +337,9 @@ pub fn run_check(
         norm.value, norm.peak_radps, sweep.value
     )?;
     if let (Some(bound), Some((gramian, by_frequency))) = (g.file.h2_bound, reverified.h2) {
-        let how = if g.file.synthesis.h2_descent.is_some() {
+        let how = if g.file.synthesis.body_velocity_scale.is_some() {
+            "mixed H2/H-inf design, body-velocity gain derated; bound of the gain-fixed LMI, nominal loop"
+        } else if g.file.synthesis.h2_descent.is_some() {
             "mixed H2/H-inf design moved on by the H2 descent; bound of the gain-fixed LMI, nominal loop"
         } else {
             "mixed H2/H-inf design, nominal loop"

@@ -223,6 +223,11 @@ pub struct SynthesisSection {
     /// the recorded H2 bound is then the gain-fixed LMI's. Absent: no descent.
     #[serde(skip_serializing_if = "Option::is_none", default)]
     pub h2_descent: Option<String>,
+    /// The body-velocity gain was derated after the H2 stage (`synth::derate`) to this fraction
+    /// of its value, certified at the same γ: the recorded H2 bound is then the gain-fixed
+    /// LMI's. Absent: no derating.
+    #[serde(skip_serializing_if = "Option::is_none", default)]
+    pub body_velocity_scale: Option<f64>,
     /// The solver's state units: x = diag(state_scale)·x_s (typical amplitudes).
     pub state_scale: Vec<f64>,
 }
@@ -496,6 +501,7 @@ impl GainFile {
                     .then(|| d.settings.objective.name().into()),
                 h2_descent: (d.settings.h2_descent != crate::synth::H2Descent::Off)
                     .then(|| d.settings.h2_descent.name().into()),
+                body_velocity_scale: d.derate.map(|r| r.reached),
                 state_scale: d.model.x_typ.clone(),
             },
             vehicle: VehicleSection {
@@ -674,6 +680,24 @@ impl GainFile {
                     field: "synthesis.h2_descent",
                     expected: "only with objective = \"h2\" (the descent starts from an H2 stage)".into(),
                     got: d.clone(),
+                });
+            }
+        }
+        if let Some(scale) = self.synthesis.body_velocity_scale {
+            if !(scale.is_finite() && scale > 0.0 && scale <= 1.0) {
+                return Err(GainFileError::Shape {
+                    path: path.into(),
+                    field: "synthesis.body_velocity_scale",
+                    expected: "in (0, 1]".into(),
+                    got: scale.to_string(),
+                });
+            }
+            if self.synthesis.objective.as_deref() != Some("h2") {
+                return Err(GainFileError::Shape {
+                    path: path.into(),
+                    field: "synthesis.body_velocity_scale",
+                    expected: "only with objective = \"h2\" (the derating moves an H2 stage's gain)".into(),
+                    got: scale.to_string(),
                 });
             }
         }

@@ -55,6 +55,13 @@ enum Command {
         /// docs/gains.md, "The H2 descent".
         #[arg(long, value_parser = parse_descent)]
         h2_descent: Option<gains::H2Descent>,
+        /// After the h2 stage (and descent), scale the body-velocity gain by this factor in
+        /// (0, 1], moving along the segment to the last point certified at the same gamma (over
+        /// the class) by the LMI with the gain fixed: an MR damper driven hard transmits the
+        /// bogie's motion above 4 Hz, which the design model does not hold. docs/gains.md,
+        /// "The body-velocity derating".
+        #[arg(long, default_value_t = 1.0)]
+        body_velocity_scale: f64,
         /// Refuse a gain whose force at the typical state amplitudes, |K diag(x_typ)|, exceeds this (N).
         #[arg(long, default_value_t = SynthesisSettings::default().max_typical_force_n)]
         max_typical_force: f64,
@@ -201,6 +208,7 @@ fn run(cli: Cli) -> anyhow::Result<String> {
             backoff,
             objective,
             h2_descent,
+            body_velocity_scale,
             max_typical_force,
             h,
             h_radius,
@@ -249,6 +257,7 @@ fn run(cli: Cli) -> anyhow::Result<String> {
                 lpv_rho_high,
                 objective,
                 h2_descent: h2_descent.unwrap_or_default(),
+                body_velocity_scale,
                 ..Default::default()
             };
             settings.validate()?;

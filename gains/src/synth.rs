@@ -46,6 +46,13 @@ pub struct SynthesisSettings {
     /// fixed ([`descend`]). The mixed stage shares one Lyapunov matrix between the H2 bound and
     /// the H∞ certificate, which prices its gain far above what the certificate needs.
     pub h2_descent: H2Descent,
+    /// Semi-active derating (1: none): after the H2 stage (and descent), move the gain towards
+    /// the same gain with its body-velocity column (state 0, the car body's velocity in both
+    /// subsystems) scaled by this factor, to the last point certified at the same γ by the LMI
+    /// with the gain fixed ([`derate`]). An MR damper realises its force as c(I)·v_rel, so a
+    /// body-velocity gain that drives its current high transmits the bogie's motion above 4 Hz,
+    /// which the force-actuator design model does not see (docs/study.md).
+    pub body_velocity_scale: f64,
 }
 
 /// How far the H2 descent goes.
@@ -112,6 +119,7 @@ impl Default for SynthesisSettings {
             lpv_rho_high: None,
             objective: SecondStage::GainBound,
             h2_descent: H2Descent::Off,
+            body_velocity_scale: 1.0,
         }
     }
 }
@@ -158,6 +166,15 @@ impl SynthesisSettings {
         } else if self.h2_descent != H2Descent::Off {
             return Err(DesignError::BadSettings(
                 "the H2 descent starts from an H2 second stage (--objective h2)".into(),
+            ));
+        }
+        if !(self.body_velocity_scale.is_finite() && self.body_velocity_scale > 0.0 && self.body_velocity_scale <= 1.0)
+        {
+            return bad("body-velocity scale", self.body_velocity_scale, "in (0, 1] (1: no derating)");
+        }
+        if self.body_velocity_scale != 1.0 && self.objective != SecondStage::H2 {
+            return Err(DesignError::BadSettings(
+                "the body-velocity derating moves an H2 stage's gain (--objective h2)".into(),
             ));
         }
         if !(self.max_typical_force_n.is_finite() && self.max_typical_force_n > 0.0) {
@@ -224,6 +241,29 @@ pub struct Design {
     pub iterations: u32,
     /// What the H2 descent did (`settings.h2_descent`).
     pub descent: Option<Descent>,
+    /// What the body-velocity derating did (`settings.body_velocity_scale` below 1).
+    pub derate: Option<Derate>,
+}
+
+/// What the body-velocity derating did.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Derate {
+    /// The requested scale of the body-velocity gain.
+    pub requested: f64,
+    /// The scale reached with the certificate held (1 − t(1 − requested), t the last certified
+    /// point of the segment).
+    pub reached: f64,
+    /// The body-velocity gain before and after, N per m/s.
+    pub gain_before: f64,
+    /// After.
+    pub gain_after: f64,
+    /// The nominal H2 norm before and after (the derating trades it for the damper's
+    /// high-frequency transmission, which the model does not hold).
+    pub h2_before: f64,
+    /// After.
+    pub h2_after: f64,
+    /// Gain-fixed LMI solves spent.
+    pub solves: u32,
 }
 
 /// What the H2 descent did: the nominal H2 norm before and after, and how it got there.
@@ -383,9 +423,16 @@ pub fn design(
             } else {
                 (v, status, cert, None)
             };
+            let (v, status, cert, derate) = if settings.body_velocity_scale != 1.0 {
+                let d = derate(model, &p, layout2, target, margin, v, status, cert, &settings, &mut time, &mut iters);
+                (d.0, d.1, d.2, Some(d.3))
+            } else {
+                (v, status, cert, None)
+            };
             return finish(model, kind, class, settings, v, gamma_min, status, time, iters, cert).map(|d| Design {
                 gamma_min_margin: margin1,
                 descent,
+                derate,
                 ..d
             });
         }
@@ -649,6 +696,7 @@ fn finish(
         solve_time_s: time,
         iterations: iters,
         descent: None,
+        derate: None,
     })
 }
 
@@ -765,4 +813,84 @@ fn descend(
     let solves = solves.get();
     let (_, h_end, v, st, c) = best;
     (v, st, c, Descent { h2_start: h0, h2_end: h_end, segment_t, steps, solves })
+}
+
+/// The body-velocity derating: from the certified gain K₀ (after the H2 stage and descent), the
+/// segment towards K₀ with its body-velocity column scaled by `settings.body_velocity_scale`; its
+/// end first, then bisection for the last point where the LMI with the gain fixed (the same
+/// bounded-real or nonfragile LMI at the same γ and margin, with its H2 blocks) is solved and
+/// certified. Unlike the descent, a candidate is not required to lower the H2 norm: the
+/// derating trades nominal H2 for what the model does not hold (the damper's transmission of
+/// the bogie's motion when its current is high). Deterministic: at most ten solves.
+#[allow(clippy::too_many_arguments)]
+fn derate(
+    model: &DesignModel,
+    p: &ScaledProblem,
+    layout: Layout,
+    gamma: f64,
+    margin: f64,
+    v0: lmi::Vars,
+    status0: SolverStatus,
+    cert0: Certificate,
+    settings: &SynthesisSettings,
+    time: &mut f64,
+    iters: &mut u32,
+) -> (lmi::Vars, SolverStatus, Certificate, Derate) {
+    let scale = settings.body_velocity_scale;
+    let Some(k0) = gain_of(&v0) else {
+        let d = Derate {
+            requested: scale,
+            reached: 1.0,
+            gain_before: f64::NAN,
+            gain_after: f64::NAN,
+            h2_before: f64::NAN,
+            h2_after: f64::NAN,
+            solves: 0,
+        };
+        return (v0, status0, cert0, d);
+    };
+    let h0 = h2_of(p, &k0).unwrap_or(f64::NAN);
+    // The column of state 0 in solver units: K_s = K T / u_scale with T diagonal, so scaling it
+    // scales the SI gain's column by the same factor.
+    let mut target = k0.clone();
+    target.column_mut(0).scale_mut(scale);
+    let mut solves = 0u32;
+    let mut certified_at = |k: &DMatrix<f64>| -> Option<(lmi::Vars, SolverStatus, Certificate)> {
+        solves += 1;
+        crate::h2::h2_norm(&(&p.A + &p.B * k), &p.B1, &(&p.C + &p.D * k))?;
+        let s = lmi::solve_at_gain(p, Objective::MinH2(gamma), margin, k);
+        *time += s.solve_time_s;
+        *iters += s.iterations;
+        accept(s.status, "body-velocity derating").ok()?;
+        let v = layout.unpack(&s.x);
+        certify(p, &v).ok().map(|c| (v, s.status, c))
+    };
+    let along = |t: f64| &k0 + (&target - &k0) * t;
+    let mut best = (0.0, v0, status0, cert0);
+    if let Some((v, st, c)) = certified_at(&along(1.0)) {
+        best = (1.0, v, st, c);
+    } else {
+        let (mut lo, mut hi) = (0.0, 1.0);
+        for _ in 0..9 {
+            let t = 0.5 * (lo + hi);
+            if let Some((v, st, c)) = certified_at(&along(t)) {
+                best = (t, v, st, c);
+                lo = t;
+            } else {
+                hi = t;
+            }
+        }
+    }
+    let (t, v, st, c) = best;
+    let k_end = gain_of(&v).unwrap_or_else(|| along(t));
+    let d = Derate {
+        requested: scale,
+        reached: 1.0 - t * (1.0 - scale),
+        gain_before: k0[(0, 0)] * settings.u_scale / model.x_typ[0],
+        gain_after: k_end[(0, 0)] * settings.u_scale / model.x_typ[0],
+        h2_before: h0,
+        h2_after: h2_of(p, &k_end).unwrap_or(f64::NAN),
+        solves,
+    };
+    (v, st, c, d)
 }

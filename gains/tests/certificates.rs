@@ -44,6 +44,7 @@ const UNBOUNDED: SynthesisSettings = SynthesisSettings {
     lpv_rho_high: None,
     objective: gains::SecondStage::GainBound,
     h2_descent: gains::H2Descent::Off,
+    body_velocity_scale: 1.0,
 };
 
 fn regular_radius(model: &DesignModel) -> f64 {

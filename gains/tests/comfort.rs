@@ -327,6 +327,62 @@ fn h2_descent_lowers_the_h2_norm_and_keeps_the_certificate(sub: Subsystem) {
     }
 }
 
+/// The body-velocity derating on the checked-in recipe's nonfragile lateral design (back-off 4,
+/// class 1.5 × the reference radius, segment descent), asked for half the gain: the gain it ends
+/// at has its body-velocity entry scaled by exactly the reported factor and every other entry
+/// moved only along the segment; it is certified at the same γ by the rebuilt LMI and,
+/// independently of any LMI, keeps γ for gain errors drawn from the class, with its stability
+/// radius past the class; the file records the reached scale and re-verifies at load. The
+/// certificate stops the segment short of the request on this model (docs/study.md): the test
+/// prints how far, and the reached scale must lie strictly between the request and 1.
+#[test]
+fn the_body_velocity_derating_scales_the_gain_and_keeps_the_certificate() {
+    let m = mixed(Subsystem::Lateral);
+    let (class, radius) = recipe_class(&m);
+    let base = SynthesisSettings { h2_descent: gains::H2Descent::Segment, ..h2_settings(4.0) };
+    let plain = design(&m, ControllerKind::NonfragileHInf, Some(&class), base).unwrap();
+    let settings = SynthesisSettings { body_velocity_scale: 0.5, ..base };
+    let d = design(&m, ControllerKind::NonfragileHInf, Some(&class), settings).unwrap();
+    let r = d.derate.expect("a derating report");
+    println!("lateral: {r:?}; gamma {:.4} (without derating {:.4})", d.gamma, plain.gamma);
+    assert!(r.reached > 0.5 && r.reached < 1.0, "{r:?}");
+    assert!((d.gamma / plain.gamma - 1.0).abs() < 1e-9, "gamma {} against {}", d.gamma, plain.gamma);
+    // K = K₀ + t(K_target − K₀): the body-velocity entry is scaled by `reached`, the rest kept.
+    let t = (1.0 - r.reached) / (1.0 - 0.5);
+    for j in 0..m.n() {
+        let want = if j == 0 { plain.K[(0, 0)] * r.reached } else { plain.K[(0, j)] };
+        let tol = 1e-6 * plain.K[(0, j)].abs().max(1.0);
+        assert!((d.K[(0, j)] - want).abs() <= tol, "K[{j}] = {} against {want} (t {t})", d.K[(0, j)]);
+    }
+    assert!((d.K[(0, 0)] - r.gain_after).abs() <= 1e-6 * r.gain_after.abs(), "{r:?}");
+    assert!(d.lmi_max_eig < 0.0 && d.x_min_eig > 0.0, "not certified");
+    let f = gains::analysis::fragility(&m, &d.K, &class.H, &class.E, 300, 3);
+    assert!(f.stable_fraction == 1.0 && f.worst_max_real < 0.0, "{f:?}");
+    assert!(f.worst_norm <= d.gamma, "a class member's norm {} is above {}", f.worst_norm, d.gamma);
+    let sr = gains::analysis::stability_radius(&m, &d.K, &class.E).unwrap().radius;
+    assert!(sr >= 1.5 * radius, "stability radius {sr} inside the class {}", 1.5 * radius);
+    let file = gains::GainFile::from_design(&d, "fp", "v.toml", gains::params::Setting::SemiActive);
+    assert_eq!(file.synthesis.body_velocity_scale, Some(r.reached));
+    let g = gains::GainFile::parse(&file.to_toml().unwrap(), "t.toml", None).unwrap();
+    g.reverify("t.toml").unwrap();
+}
+
+/// The derating moves an H2 stage's gain and takes a scale in (0, 1].
+#[test]
+fn the_body_velocity_derating_needs_an_h2_stage_and_a_scale_in_range() {
+    let m = mixed(Subsystem::Yaw);
+    let e =
+        design(&m, ControllerKind::HInf, None, SynthesisSettings { body_velocity_scale: 0.5, ..Default::default() })
+            .unwrap_err();
+    assert!(e.to_string().contains("--objective h2"), "{e}");
+    for bad in [0.0, -0.5, 1.5, f64::NAN] {
+        let e =
+            design(&m, ControllerKind::HInf, None, SynthesisSettings { body_velocity_scale: bad, ..h2_settings(1.0) })
+                .unwrap_err();
+        assert!(e.to_string().contains("body-velocity scale"), "{bad}: {e}");
+    }
+}
+
 /// The descent needs an H2 stage to start from.
 #[test]
 fn the_h2_descent_needs_an_h2_stage() {

@@ -48,7 +48,8 @@ def problem(g, h2=False):
     """Stage one (minimise gamma) or, h2, the mixed H2/H-inf stage: gamma fixed at the file's,
     minimise tr Z with Z >= gamma (CX + DY) X^-1 (CX + DY)' and gamma (AX + XA' + BY + Y'B') +
     B1 B1' < 0 on the same X (gains/src/lmi.rs, h2_matrices). A file whose gain the H2 descent
-    moved (`synthesis.h2_descent`) is certified with its gain fixed: Y = K_s X, K_s the file's
+    moved (`synthesis.h2_descent`) or the body-velocity derating scaled
+    (`synthesis.body_velocity_scale`) is certified with its gain fixed: Y = K_s X, K_s the file's
     gain in solver units, and only X, eps and Z sought (gains/src/lmi.rs, solve_at_gain)."""
     p = scaled(g)
     # gamma_min was solved at stage one's margin; `margin` is the final (back-off) stage's.
@@ -56,7 +57,7 @@ def problem(g, h2=False):
     A, B, B1, C, D, D1 = (p[k] for k in ("A", "B", "B1", "C", "D", "D1"))
     n, nw, nz = A.shape[0], B1.shape[1], C.shape[0]
     X = cp.Variable((n, n), symmetric=True)
-    if h2 and g["synthesis"].get("h2_descent", False):
+    if h2 and (g["synthesis"].get("h2_descent", False) or "body_velocity_scale" in g["synthesis"]):
         s = g["synthesis"]
         Ks = np.array(g["K"]) @ np.diag(s["state_scale"]) / s["u_scale"]
         Y = Ks @ X
