@@ -22,6 +22,19 @@ pub enum ClassSize {
     /// model, ρ and x_typ, the default back-off ([`SynthesisSettings::default`]), whatever the
     /// nonfragile design's own back-off.
     RadiusFactor(f64),
+    /// Relative gain errors: each entry of the reference regular design's gain off by up to
+    /// `fraction` of itself (jointly, in the ellipsoid ‖F‖ ≤ 1): E = diag(|K_ref|)/1 kN and
+    /// H = fraction × 1 kN, so dK_j = fraction·F_j·|K_ref,j|. The reference is the regular
+    /// design of the same model and ρ at `reference_backoff` with the request's second stage
+    /// (for the checked-in set: the checked-in regular file's gain). An implementation error is
+    /// relative to the coefficient it corrupts, which the typical-amplitude class is not: its
+    /// comfort-filter entries reach 1.7 times the gains themselves (docs/gains.md).
+    Relative {
+        /// The largest relative error, > 0.
+        fraction: f64,
+        /// Back-off of the reference regular design.
+        reference_backoff: f64,
+    },
     /// H and E as the user states them (a class file); E here overrides [`ClassWeighting`].
     Matrices {
         /// m × k, N.
@@ -39,6 +52,25 @@ pub enum ClassWeighting {
     Typical,
     /// E = I: h newtons per SI state unit (mixes units, as the paper states its class).
     Identity,
+}
+
+/// The force unit of a relative class (1 kN): E = diag(|K_ref|)/unit, H = fraction × unit.
+pub const RELATIVE_CLASS_UNIT_N: f64 = 1e3;
+
+/// The relative class of a reference gain (one row): E = diag(|K_ref|)/1 kN, H = fraction × 1 kN.
+/// Refused if an entry of K_ref is zero or not finite (E would be singular in that direction,
+/// and the class would hold no error of it).
+pub fn relative_class(k_ref: &DMatrix<f64>, fraction: f64) -> anyhow::Result<(DMatrix<f64>, DMatrix<f64>)> {
+    anyhow::ensure!(
+        k_ref.nrows() == 1,
+        "a relative class is for one input; the reference gain has {} rows",
+        k_ref.nrows()
+    );
+    if let Some((j, k)) = k_ref.iter().enumerate().find(|(_, k)| !(k.is_finite() && **k != 0.0)) {
+        anyhow::bail!("the reference gain's entry {j} is {k}: a relative class needs every entry finite and non-zero");
+    }
+    let e = DMatrix::from_diagonal(&k_ref.row(0).transpose().map(|k| k.abs() / RELATIVE_CLASS_UNIT_N));
+    Ok((e, DMatrix::from_element(1, 1, fraction * RELATIVE_CLASS_UNIT_N)))
 }
 
 /// Reads a class file: TOML with `H = [[...]]` (N, one row per input) and optionally
@@ -165,6 +197,33 @@ pub fn run_design(req: &DesignRequest) -> anyhow::Result<(GainFile, String)> {
                     }
                     (DMatrix::from_element(1, 1, f * r.radius), e)
                 }
+                ClassSize::Relative { fraction, reference_backoff } => {
+                    anyhow::ensure!(
+                        fraction.is_finite() && *fraction > 0.0,
+                        "--h-relative must be finite and > 0, got {fraction}"
+                    );
+                    let reference = SynthesisSettings {
+                        backoff: *reference_backoff,
+                        h2_descent: crate::synth::H2Descent::Off,
+                        body_velocity_scale: 1.0,
+                        ..req.settings
+                    };
+                    let reg = design(&model, ControllerKind::HInf, None, reference)?;
+                    let (e, h) = relative_class(&reg.K, *fraction)?;
+                    let r = analysis::stability_radius(&model, &reg.K, &e)
+                        .ok_or_else(|| anyhow::anyhow!("no stability radius for a multi-input model"))?;
+                    writeln!(
+                        out,
+                        "reference regular design (rho {}, back-off {reference_backoff}, {} stage): K_ref = {} N per state unit; class: each entry off by up to {fraction} of |K_ref| (H = {:.1} N, E = diag(|K_ref|)/1 kN); the reference's own stability radius in that norm {:.1} N ({:.3} of K_ref)",
+                        req.weights.rho,
+                        req.settings.objective.name(),
+                        fmt_row(&reg.K),
+                        h[(0, 0)],
+                        r.radius,
+                        r.radius / RELATIVE_CLASS_UNIT_N
+                    )?;
+                    (h, e)
+                }
                 ClassSize::Matrices { h, e } => {
                     (h.clone(), e.clone().unwrap_or_else(|| weighting_matrix(&model, req.weighting)))
                 }
@@ -270,6 +329,7 @@ pub fn run_check(
     samples: usize,
     seed: u64,
     h: Option<f64>,
+    class_of: Option<&Path>,
 ) -> anyhow::Result<String> {
     anyhow::ensure!((1..=1_000_000).contains(&samples), "--samples must be in 1..=1000000, got {samples}");
     // The vehicle's parameters in the setting the file was designed for.
@@ -366,7 +426,25 @@ pub fn run_check(
             r.crossing_radps
         )?;
     }
-    let (mut hm, e) = class_of(&g);
+    let (mut hm, e) = match class_of {
+        None => file_class(&g),
+        // Another file's class (a regular file in its nonfragile sibling's class): the same
+        // model's states, so its E applies.
+        Some(other) => {
+            let o = GainFile::load(other, fp.as_deref())?;
+            let (Some(oh), Some(oe)) = (&o.H, &o.E) else {
+                anyhow::bail!("{}: --class-of needs a nonfragile file (one with H and E)", other.display())
+            };
+            anyhow::ensure!(
+                o.file.states == g.file.states,
+                "{}: --class-of file's states {:?} are not this file's {:?}",
+                other.display(),
+                o.file.states,
+                g.file.states
+            );
+            (oh.clone(), oe.clone())
+        }
+    };
     if let Some(h) = h {
         anyhow::ensure!(h.is_finite() && h > 0.0 && h <= 1e12, "--h must be in (0, 1e12] N, got {h}");
         hm = DMatrix::from_element(1, 1, h);
@@ -376,7 +454,7 @@ pub fn run_check(
     Ok(out)
 }
 
-fn class_of(g: &LoadedGains) -> (DMatrix<f64>, DMatrix<f64>) {
+fn file_class(g: &LoadedGains) -> (DMatrix<f64>, DMatrix<f64>) {
     match (&g.H, &g.E) {
         (Some(h), Some(e)) => (h.clone(), e.clone()),
         _ => {
@@ -402,7 +480,7 @@ fn fragility_lines(f: &Fragility, h: f64) -> String {
 pub fn run_fragility(path: &Path, samples: usize, seed: u64, h: Option<f64>) -> anyhow::Result<String> {
     anyhow::ensure!((1..=1_000_000).contains(&samples), "--samples must be in 1..=1000000, got {samples}");
     let g = GainFile::load(path, None)?;
-    let (mut hm, e) = class_of(&g);
+    let (mut hm, e) = file_class(&g);
     if let Some(h) = h {
         anyhow::ensure!(h.is_finite() && h > 0.0 && h <= 1e12, "--h must be in (0, 1e12] N, got {h}");
         hm = DMatrix::from_element(1, 1, h);
@@ -436,8 +514,8 @@ pub struct Recipe {
     pub rho: f64,
     /// Weight of the unweighted acceleration as a third output (0: none).
     pub raw_accel_weight: f64,
-    /// The nonfragile class, in multiples of the reference regular design's stability radius.
-    pub radius_factor: f64,
+    /// The nonfragile class.
+    pub class: RecipeClass,
     /// What stage two minimises at the fixed γ.
     pub objective: crate::synth::SecondStage,
     /// γ back-off of the regular designs.
@@ -448,6 +526,15 @@ pub struct Recipe {
     pub h2_descent_nonfragile: crate::synth::H2Descent,
 }
 
+/// How a recipe sizes its nonfragile class.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum RecipeClass {
+    /// Multiples of the reference regular design's stability radius (E = diag(1/x_typ)).
+    RadiusFactor(f64),
+    /// Relative errors of the recipe's own regular design's gain ([`ClassSize::Relative`]).
+    Relative(f64),
+}
+
 /// The semi-active set (gains/default): mixed H2/H∞ designs on the mixed criterion
 /// (docs/gains.md, "Mixed H2/H∞ designs"). What rides is the r.m.s. response, so stage two
 /// minimises the H2 norm; the H∞ certificate is kept at γ = 2·γ_min (back-off 1) for the regular
@@ -455,11 +542,13 @@ pub struct Recipe {
 /// class leaves its H2 stage so little room that it rode 0.9–3.0 % r.m.s. worse in 16 of the 18 sweep
 /// cases (docs/study.md). ρ = 3e-5 with the unweighted acceleration at weight 1 rides best of the
 /// measured settings (ρ 1e-4 and 3e-4 ride behind continuous skyhook); the class is the 1.5 ×
-/// radius of the earlier semi-active set, in which regular designs lose their γ.
+/// radius of the earlier semi-active set, in which regular designs lose their γ. The relative
+/// class (`--h-relative`, [`ClassSize::Relative`]) was measured as its replacement and not taken:
+/// it keeps the stability split for the yaw design only (docs/gains.md, "A relative class").
 pub const SEMI_ACTIVE: Recipe = Recipe {
     rho: 3e-5,
     raw_accel_weight: 1.0,
-    radius_factor: 1.5,
+    class: RecipeClass::RadiusFactor(1.5),
     objective: crate::synth::SecondStage::H2,
     backoff_regular: 1.0,
     backoff_nonfragile: 4.0,
@@ -476,7 +565,7 @@ pub const SEMI_ACTIVE: Recipe = Recipe {
 pub const ACTIVE: Recipe = Recipe {
     rho: 1e-4,
     raw_accel_weight: 0.0,
-    radius_factor: 2.0,
+    class: RecipeClass::RadiusFactor(2.0),
     objective: crate::synth::SecondStage::GainBound,
     backoff_regular: 0.01,
     backoff_nonfragile: 0.3,
@@ -538,7 +627,12 @@ pub fn run_regenerate(vehicle: &Path, out_dir: &Path, setting: Setting) -> anyho
                 },
                 ..SynthesisSettings::default()
             },
-            class: ClassSize::RadiusFactor(recipe.radius_factor),
+            class: match recipe.class {
+                RecipeClass::RadiusFactor(f) => ClassSize::RadiusFactor(f),
+                RecipeClass::Relative(fraction) => {
+                    ClassSize::Relative { fraction, reference_backoff: recipe.backoff_regular }
+                }
+            },
             weighting: ClassWeighting::Typical,
             x_typ: None,
             setting,

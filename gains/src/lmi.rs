@@ -593,7 +593,29 @@ mod tests {
 unsafe extern "C" {
     /// OpenBLAS's own thread count setter (libopenblas, linked by `build.rs`).
     fn openblas_set_num_threads(num_threads: std::ffi::c_int);
+    /// The kernel set OpenBLAS chose at load (its `DYNAMIC_ARCH` build picks one per CPU).
+    fn openblas_get_corename() -> *const std::ffi::c_char;
 }
+
+/// The kernel set the BLAS under every solve runs ("Haswell", "Zen", "SkylakeX", ...). Debian's
+/// OpenBLAS picks it per CPU when it loads, and the kernels round differently: the checked-in
+/// regular yaw design's K moved by 5.7e-4 (semi-active) and 4.4e-3 (active) between "Haswell"
+/// and an AMD EPYC's own choice, past the regeneration test's 1e-4. The choice can only be
+/// made before the library loads, by `OPENBLAS_CORETYPE` (`.cargo/config.toml` sets "Haswell"
+/// for every process cargo runs; the `gains` binary re-executes itself with it, see
+/// [`PINNED_BLAS_CORE`]).
+pub fn blas_core() -> String {
+    // SAFETY: openblas_get_corename returns a pointer to a static NUL-terminated string.
+    let p = unsafe { openblas_get_corename() };
+    if p.is_null() {
+        return String::new();
+    }
+    // SAFETY: non-null, NUL-terminated, static (OpenBLAS's own table).
+    unsafe { std::ffi::CStr::from_ptr(p) }.to_string_lossy().into_owned()
+}
+
+/// The OpenBLAS kernel set the checked-in gain files were designed under (`OPENBLAS_CORETYPE`).
+pub const PINNED_BLAS_CORE: &str = "Haswell";
 
 /// One BLAS thread for every solve. The SDP blocks here are a few dozen rows: OpenBLAS's worker
 /// threads cost more than they gain, and they spin, so two designs at once (tests, a study) on a

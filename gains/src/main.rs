@@ -66,12 +66,20 @@ enum Command {
         #[arg(long, default_value_t = SynthesisSettings::default().max_typical_force_n)]
         max_typical_force: f64,
         /// Nonfragile class: H = h newtons (default: 0.2 x the reference regular design's stability radius).
-        #[arg(long, conflicts_with_all = ["h_radius", "class_file"])]
+        #[arg(long, conflicts_with_all = ["h_radius", "class_file", "h_relative"])]
         h: Option<f64>,
         /// Nonfragile class: H = this multiple (> 0) of the stability radius, in E's norm, of the
         /// reference regular design (same rho and x_typ, default back-off 0.01).
-        #[arg(long, conflicts_with = "class_file")]
+        #[arg(long, conflicts_with_all = ["class_file", "h_relative"])]
         h_radius: Option<f64>,
+        /// Nonfragile class of relative gain errors: each entry of the reference regular design's
+        /// gain (same model, rho and second stage, back-off --reference-backoff) off by up to
+        /// this fraction of itself, jointly in the ellipsoid |F| <= 1 (docs/gains.md, "A relative class").
+        #[arg(long, conflicts_with = "class_file")]
+        h_relative: Option<f64>,
+        /// Back-off of the reference regular design of --h-relative (default: --backoff).
+        #[arg(long, requires = "h_relative")]
+        reference_backoff: Option<f64>,
         /// Nonfragile class from a TOML file: H = [[...]] (N) and optionally E = [[...]].
         #[arg(long)]
         class_file: Option<PathBuf>,
@@ -123,6 +131,10 @@ enum Command {
         /// Fragility class size h in newtons (default: the file's class, or 0.2 x its stability radius).
         #[arg(long)]
         h: Option<f64>,
+        /// Draw the fragility class (H and E) of another gain file of the same model: a regular
+        /// file in its nonfragile sibling's class shows what the certificate buys.
+        #[arg(long)]
+        class_of: Option<PathBuf>,
     },
     /// Fragility tables: sampled and worst-case gain perturbation, gain-scaling sweep.
     Fragility {
@@ -186,6 +198,7 @@ fn parse_subsystem(s: &str) -> Result<Subsystem, String> {
 }
 
 fn main() -> ExitCode {
+    pin_blas_core();
     match run(Cli::parse()) {
         Ok(text) => {
             print!("{text}");
@@ -194,6 +207,33 @@ fn main() -> ExitCode {
         Err(e) => {
             eprintln!("gains: error: {e:#}");
             ExitCode::FAILURE
+        }
+    }
+}
+
+/// Designs are reproducible only on one OpenBLAS kernel set (`gains::lmi::blas_core`), and
+/// OpenBLAS chooses it from `OPENBLAS_CORETYPE` when it loads, before `main`: without the
+/// variable the binary runs itself again with it set, where the CPU runs that kernel set
+/// (AVX2 and FMA). A value the user set is kept.
+fn pin_blas_core() {
+    #[cfg(target_arch = "x86_64")]
+    if std::env::var_os("OPENBLAS_CORETYPE").is_none()
+        && std::arch::is_x86_feature_detected!("avx2")
+        && std::arch::is_x86_feature_detected!("fma")
+    {
+        use std::os::unix::process::CommandExt;
+        let mut args = std::env::args_os();
+        let arg0 = args.next();
+        if let Ok(exe) = std::env::current_exe() {
+            let mut cmd = std::process::Command::new(exe);
+            if let Some(a) = arg0 {
+                cmd.arg0(a);
+            }
+            let err = cmd.args(args).env("OPENBLAS_CORETYPE", gains::lmi::PINNED_BLAS_CORE).exec();
+            eprintln!(
+                "gains: warning: could not run again with OPENBLAS_CORETYPE={} ({err}); designs may not reproduce the checked-in files",
+                gains::lmi::PINNED_BLAS_CORE
+            );
         }
     }
 }
@@ -212,6 +252,8 @@ fn run(cli: Cli) -> anyhow::Result<String> {
             max_typical_force,
             h,
             h_radius,
+            h_relative,
+            reference_backoff,
             class_file,
             e,
             x_typ,
@@ -238,11 +280,14 @@ fn run(cli: Cli) -> anyhow::Result<String> {
             anyhow::ensure!(rho.is_finite() && rho > 0.0, "--rho must be finite and > 0, got {rho}");
             if kind == ControllerKind::HInf {
                 anyhow::ensure!(
-                    h.is_none() && h_radius.is_none() && class_file.is_none(),
-                    "--h, --h-radius and --class-file size a nonfragile class; a regular (hinf) design has none"
+                    h.is_none() && h_radius.is_none() && h_relative.is_none() && class_file.is_none(),
+                    "--h, --h-radius, --h-relative and --class-file size a nonfragile class; a regular (hinf) design has none"
                 );
             }
             let class = match (h, h_radius, class_file) {
+                _ if let Some(fraction) = h_relative => {
+                    ClassSize::Relative { fraction, reference_backoff: reference_backoff.unwrap_or(backoff) }
+                }
                 (Some(h), _, _) => ClassSize::Newtons(h),
                 (None, Some(f), _) => ClassSize::RadiusFactor(f),
                 (None, None, Some(path)) => {
@@ -278,8 +323,8 @@ fn run(cli: Cli) -> anyhow::Result<String> {
             text.push_str(&format!("wrote {}\n", out.display()));
             Ok(text)
         }
-        Command::Check { file, vehicle, samples, seed, h } => {
-            commands::run_check(&file, vehicle.as_deref(), samples, seed, h)
+        Command::Check { file, vehicle, samples, seed, h, class_of } => {
+            commands::run_check(&file, vehicle.as_deref(), samples, seed, h, class_of.as_deref())
         }
         Command::Fragility { file, samples, seed, h } => commands::run_fragility(&file, samples, seed, h),
         Command::Regenerate { vehicle, setting, out_dir } => {

@@ -346,7 +346,9 @@ fn the_body_velocity_derating_scales_the_gain_and_keeps_the_certificate() {
     let r = d.derate.expect("a derating report");
     println!("lateral: {r:?}; gamma {:.4} (without derating {:.4})", d.gamma, plain.gamma);
     assert!(r.reached > 0.5 && r.reached < 1.0, "{r:?}");
-    assert!((d.gamma / plain.gamma - 1.0).abs() < 1e-9, "gamma {} against {}", d.gamma, plain.gamma);
+    // γ is an equality row of each gain-fixed solve, met to the solver's residual: the two
+    // designs' last solves land 1.9e-8 apart (relative) on this model.
+    assert!((d.gamma / plain.gamma - 1.0).abs() < 1e-7, "gamma {} against {}", d.gamma, plain.gamma);
     // K = K₀ + t(K_target − K₀): the body-velocity entry is scaled by `reached`, the rest kept.
     let t = (1.0 - r.reached) / (1.0 - 0.5);
     for j in 0..m.n() {

@@ -274,3 +274,30 @@ fn the_printed_lmi_certifies_a_fragile_gain() {
     }
     assert!(broken >= 1, "the printed form should certify at least one gain that its class breaks");
 }
+
+/// A relative class: the error H·F·E along each unit F is the fraction of that gain entry
+/// itself, jointly bounded by ‖F‖ ≤ 1; a reference gain with a zero or non-finite entry is
+/// refused (the class would hold no error of that entry).
+#[test]
+fn a_relative_class_scales_each_gain_by_itself() {
+    let k = DMatrix::from_row_slice(1, 3, &[-2.0e4, 5.0e5, 3.0]);
+    let (e, h) = gains::commands::relative_class(&k, 0.6).unwrap();
+    for j in 0..3 {
+        let mut f = DMatrix::zeros(1, 3);
+        f[(0, j)] = 1.0;
+        let dk = &h * &f * &e;
+        assert!((dk[(0, j)] - 0.6 * k[(0, j)].abs()).abs() <= 1e-12 * k[(0, j)].abs(), "{j}: {dk}");
+        assert_eq!(dk.iter().filter(|x| **x != 0.0).count(), 1, "{j}: {dk}");
+    }
+    // Jointly: F = (1, 1, 1)/√3 moves each entry by 0.6/√3 of itself.
+    let f = DMatrix::from_element(1, 3, 1.0 / 3f64.sqrt());
+    let dk = &h * &f * &e;
+    for j in 0..3 {
+        assert!((dk[(0, j)] / k[(0, j)].abs() - 0.6 / 3f64.sqrt()).abs() < 1e-12, "{dk}");
+    }
+    for bad in [0.0, f64::NAN] {
+        let k = DMatrix::from_row_slice(1, 2, &[1.0, bad]);
+        let err = gains::commands::relative_class(&k, 0.6).unwrap_err().to_string();
+        assert!(err.contains("entry 1"), "{err}");
+    }
+}

@@ -89,6 +89,14 @@ fn checked_in_active_gain_files_are_valid_and_reproducible() {
 fn checked_in_set_is_valid_and_reproducible(setting: gains::params::Setting, folder: &str) {
     use gains::params::Setting;
     let vehicle = root().join("plant-emulator/vehicles/default.toml");
+    // The set reproduces on one OpenBLAS kernel set only (gains::lmi::blas_core); cargo runs the
+    // tests on it (.cargo/config.toml).
+    assert_eq!(
+        gains::lmi::blas_core(),
+        gains::lmi::PINNED_BLAS_CORE,
+        "OpenBLAS runs another kernel set: run with OPENBLAS_CORETYPE={}",
+        gains::lmi::PINNED_BLAS_CORE
+    );
     {
         let fp = DesignParams::from_vehicle_file_for(&vehicle, setting).unwrap().fingerprint();
         let dir = tempdir();
@@ -105,7 +113,7 @@ fn checked_in_set_is_valid_and_reproducible(setting: gains::params::Setting, fol
             let rel = (&fresh.K - &checked_in.K).amax() / checked_in.K.amax();
             assert!(rel < 1e-4, "{folder}/{name}: regenerated K differs by {rel:e}; run `gains regenerate`");
             assert!((fresh.gamma - checked_in.gamma).abs() < 1e-6 * checked_in.gamma, "{folder}/{name}");
-            let report = run_check(&path, Some(&vehicle), 100, 1, None).unwrap();
+            let report = run_check(&path, Some(&vehicle), 100, 1, None, None).unwrap();
             // Each file in its own class (the nonfragile file's, or 0.2 x a regular design's
             // radius): both stay stable and the nonfragile design keeps its certified gamma. A
             // regular gain-bound design (the active set) sits at gamma_min and loses it; a mixed
@@ -124,15 +132,15 @@ fn checked_in_set_is_valid_and_reproducible(setting: gains::params::Setting, fol
         }
         // Both sets' classes are sized past the regular design's stability radius (active 2x,
         // semi-active 1.5x): they hold gain errors that destabilise the regular design
-        // (docs/gains.md), none that destabilise the nonfragile one (checked above). For the
-        // active set some of 2000 uniform draws already do; for the mixed semi-active set none of
-        // the draws does, and the worst-case search on the class's sphere finds one.
+        // (docs/gains.md), none that destabilise the nonfragile one (checked above). The regular
+        // file is drawn in its nonfragile sibling's class (H and E, `gains check --class-of`).
+        // For the active set some of 2000 uniform draws already do; for the mixed semi-active
+        // set none of the draws does, and the worst-case search on the class's sphere finds one.
         {
             for sub in ["yaw", "lateral"] {
-                let nf = GainFile::load(&root().join(folder).join(format!("nonfragile_{sub}.toml")), None).unwrap();
-                let h = nf.H.as_ref().map(gains::analysis::norm2).unwrap();
+                let nf_path = root().join(folder).join(format!("nonfragile_{sub}.toml"));
                 let reg = root().join(folder).join(format!("hinf_{sub}.toml"));
-                let report = run_check(&reg, Some(&vehicle), 2000, 1, Some(h)).unwrap();
+                let report = run_check(&reg, Some(&vehicle), 2000, 1, None, Some(&nf_path)).unwrap();
                 let figure = |after: &str| -> f64 {
                     report
                         .split(after)
@@ -201,4 +209,86 @@ fn cli_fails_without_writing_a_file() {
     // Bad arguments print usage and exit non-zero.
     let run = std::process::Command::new(exe).args(["design", "--kind", "lqr"]).output().unwrap();
     assert!(!run.status.success());
+}
+
+/// `--h-relative`: the class is each entry of the reference regular design's gain off by the
+/// fraction of itself (E = diag(|K_ref|)/1 kN, H = fraction × 1 kN, K_ref the regular design at
+/// `--reference-backoff`); the file it writes is certified by `gains check`; `--class-of` draws
+/// a regular file in that class and refuses a file without one.
+#[test]
+fn cli_relative_class_is_the_reference_gain_itself() {
+    let exe = env!("CARGO_BIN_EXE_gains");
+    let dir = tempdir();
+    let vehicle = root().join("plant-emulator/vehicles/default.toml");
+    let design = |extra: &[&str], out: &Path| {
+        std::process::Command::new(exe)
+            .args(["design", "--vehicle"])
+            .arg(&vehicle)
+            .args(["--subsystem", "yaw", "--rho", "1e-4"])
+            .args(extra)
+            .arg("--out")
+            .arg(out)
+            .output()
+            .unwrap()
+    };
+    let reg = dir.join("hinf.toml");
+    let run = design(&["--kind", "hinf", "--backoff", "0.5"], &reg);
+    assert!(run.status.success(), "{}", String::from_utf8_lossy(&run.stderr));
+    let nf = dir.join("nonfragile.toml");
+    let run =
+        design(&["--kind", "nonfragile", "--backoff", "1", "--h-relative", "0.3", "--reference-backoff", "0.5"], &nf);
+    let text = String::from_utf8_lossy(&run.stdout);
+    assert!(run.status.success(), "{text}{}", String::from_utf8_lossy(&run.stderr));
+    assert!(text.contains("each entry off by up to 0.3 of |K_ref|"), "{text}");
+    let k_ref = GainFile::load(&reg, None).unwrap().K;
+    let f = GainFile::load(&nf, None).unwrap();
+    let (h, e) = (f.H.clone().unwrap(), f.E.clone().unwrap());
+    assert!((h[(0, 0)] - 300.0).abs() < 1e-9, "{h}");
+    for j in 0..k_ref.ncols() {
+        for i in 0..k_ref.ncols() {
+            let want = if i == j { k_ref[(0, j)].abs() / 1e3 } else { 0.0 };
+            assert!((e[(i, j)] - want).abs() <= 1e-9 * want.abs().max(1e-12), "E[{i},{j}] = {} not {want}", e[(i, j)]);
+        }
+    }
+    let report = run_check(&nf, Some(&vehicle), 200, 1, None, None).unwrap();
+    assert!(report.contains("— valid") && report.contains("stable 100.0 %"), "{report}");
+    // The regular reference in the nonfragile file's class: drawn, reported with its worst norm.
+    let report = run_check(&reg, Some(&vehicle), 200, 1, None, Some(&nf)).unwrap();
+    assert!(worst_norm(&report).is_finite(), "{report}");
+    let err = run_check(&nf, Some(&vehicle), 200, 1, None, Some(&reg)).unwrap_err().to_string();
+    assert!(err.contains("needs a nonfragile file"), "{err}");
+    // Refusals: a non-positive fraction, a class on a regular design; no file either way.
+    let never = dir.join("never.toml");
+    for args in [
+        &["--kind", "nonfragile", "--h-relative", "0"][..],
+        &["--kind", "nonfragile", "--h-relative", "nan"][..],
+        &["--kind", "hinf", "--h-relative", "0.3"][..],
+    ] {
+        let run = design(args, &never);
+        assert!(!run.status.success(), "{args:?}");
+        assert!(!never.exists(), "{args:?}");
+    }
+}
+
+/// The `gains` binary started without `OPENBLAS_CORETYPE` (as a user's shell starts it) runs
+/// itself again on the pinned kernel set, so `gains regenerate` reproduces the checked-in
+/// regular yaw file, the one that moves with the kernel set; a value the user sets is kept.
+#[test]
+fn the_binary_pins_the_blas_kernel_set_itself() {
+    let exe = env!("CARGO_BIN_EXE_gains");
+    let vehicle = root().join("plant-emulator/vehicles/default.toml");
+    let dir = tempdir();
+    let run = std::process::Command::new(exe)
+        .env_remove("OPENBLAS_CORETYPE")
+        .args(["regenerate", "--setting", "active", "--vehicle"])
+        .arg(&vehicle)
+        .arg("--out-dir")
+        .arg(&dir)
+        .output()
+        .unwrap();
+    assert!(run.status.success(), "{}", String::from_utf8_lossy(&run.stderr));
+    let fresh = GainFile::load(&dir.join("hinf_yaw.toml"), None).unwrap();
+    let checked_in = GainFile::load(&root().join("gains/active/hinf_yaw.toml"), None).unwrap();
+    let rel = (&fresh.K - &checked_in.K).amax() / checked_in.K.amax();
+    assert!(rel < 1e-4, "regenerated without OPENBLAS_CORETYPE: K differs by {rel:e}");
 }
