@@ -417,14 +417,15 @@ pub fn design(
             certified_stage(&p, layout2, stage, settings.margin, what, &mut time, &mut iters, &mut failures)
         {
             let settings = SynthesisSettings { margin, ..settings };
+            let stage = GainFixed { model, p: &p, layout: layout2, gamma: target, margin, settings: &settings };
             let (v, status, cert, descent) = if settings.h2_descent != H2Descent::Off {
-                let d = descend(model, &p, layout2, target, margin, v, status, cert, &settings, &mut time, &mut iters);
+                let d = descend(&stage, (v, status, cert), &mut time, &mut iters);
                 (d.0, d.1, d.2, Some(d.3))
             } else {
                 (v, status, cert, None)
             };
             let (v, status, cert, derate) = if settings.body_velocity_scale != 1.0 {
-                let d = derate(model, &p, layout2, target, margin, v, status, cert, &settings, &mut time, &mut iters);
+                let d = derate(&stage, (v, status, cert), &mut time, &mut iters);
                 (d.0, d.1, d.2, Some(d.3))
             } else {
                 (v, status, cert, None)
@@ -720,6 +721,35 @@ fn h2_gradient(p: &ScaledProblem, k: &DMatrix<f64>) -> Option<DMatrix<f64>> {
     g.iter().all(|x| x.is_finite()).then_some(g)
 }
 
+/// A certified point of a stage: the solver's variables, its status and the certificate.
+type Certified = (lmi::Vars, SolverStatus, Certificate);
+
+/// The gain-fixed LMI that the H2 descent and the body-velocity derating both walk along: the
+/// stage's bounded-real or nonfragile LMI at its γ and margin with its H2 blocks and the gain
+/// fixed ([`lmi::solve_at_gain`]), so every point they keep is certified as the stage is.
+#[derive(Clone, Copy)]
+struct GainFixed<'a> {
+    model: &'a DesignModel,
+    p: &'a ScaledProblem,
+    layout: Layout,
+    gamma: f64,
+    margin: f64,
+    settings: &'a SynthesisSettings,
+}
+
+impl GainFixed<'_> {
+    /// The LMI with the gain fixed at `k` (solver units), if solved and certified; its solve
+    /// time and iterations are added to the design's.
+    fn certified_at(&self, k: &DMatrix<f64>, what: &'static str, time: &mut f64, iters: &mut u32) -> Option<Certified> {
+        let s = lmi::solve_at_gain(self.p, Objective::MinH2(self.gamma), self.margin, k);
+        *time += s.solve_time_s;
+        *iters += s.iterations;
+        accept(s.status, what).ok()?;
+        let v = self.layout.unpack(&s.x);
+        certify(self.p, &v).ok().map(|c| (v, s.status, c))
+    }
+}
+
 /// Gain-fixed solves the descent may spend at most (each about 0.05 s on these models; the
 /// checked-in designs stop earlier, when the step has shrunk below 1e-3 of the gain).
 const DESCENT_SOLVES: u32 = 40;
@@ -731,20 +761,13 @@ const DESCENT_SOLVES: u32 = 40;
 /// solved and certified. So the design ends at a gain whose every claim is certified as the
 /// mixed design's is, with a lower H2 norm — the H2 bound is then that solve's √tr Z for this
 /// gain. Deterministic: a fixed budget of solves, no randomness.
-#[allow(clippy::too_many_arguments)]
 fn descend(
-    model: &DesignModel,
-    p: &ScaledProblem,
-    layout: Layout,
-    gamma: f64,
-    margin: f64,
-    v0: lmi::Vars,
-    status0: SolverStatus,
-    cert0: Certificate,
-    settings: &SynthesisSettings,
+    stage: &GainFixed,
+    (v0, status0, cert0): Certified,
     time: &mut f64,
     iters: &mut u32,
 ) -> (lmi::Vars, SolverStatus, Certificate, Descent) {
+    let GainFixed { model, p, settings, .. } = *stage;
     let start = gain_of(&v0).and_then(|k| h2_of(p, &k).map(|h| (k, h)));
     let Some((k0, h0)) = start else {
         return (
@@ -755,14 +778,9 @@ fn descend(
         );
     };
     let solves = std::cell::Cell::new(0u32);
-    let mut certified_at = |k: &DMatrix<f64>| -> Option<(lmi::Vars, SolverStatus, Certificate)> {
+    let mut certified_at = |k: &DMatrix<f64>| {
         solves.set(solves.get() + 1);
-        let s = lmi::solve_at_gain(p, Objective::MinH2(gamma), margin, k);
-        *time += s.solve_time_s;
-        *iters += s.iterations;
-        accept(s.status, "H2 descent").ok()?;
-        let v = layout.unpack(&s.x);
-        certify(p, &v).ok().map(|c| (v, s.status, c))
+        stage.certified_at(k, "H2 descent", time, iters)
     };
     let mut best = (k0.clone(), h0, v0, status0, cert0);
     // A candidate is kept if its H2 norm is lower and its certificate holds.
@@ -822,20 +840,13 @@ fn descend(
 /// certified. Unlike the descent, a candidate is not required to lower the H2 norm: the
 /// derating trades nominal H2 for what the model does not hold (the damper's transmission of
 /// the bogie's motion when its current is high). Deterministic: at most ten solves.
-#[allow(clippy::too_many_arguments)]
 fn derate(
-    model: &DesignModel,
-    p: &ScaledProblem,
-    layout: Layout,
-    gamma: f64,
-    margin: f64,
-    v0: lmi::Vars,
-    status0: SolverStatus,
-    cert0: Certificate,
-    settings: &SynthesisSettings,
+    stage: &GainFixed,
+    (v0, status0, cert0): Certified,
     time: &mut f64,
     iters: &mut u32,
 ) -> (lmi::Vars, SolverStatus, Certificate, Derate) {
+    let GainFixed { model, p, settings, .. } = *stage;
     let scale = settings.body_velocity_scale;
     let Some(k0) = gain_of(&v0) else {
         let d = Derate {
@@ -855,15 +866,11 @@ fn derate(
     let mut target = k0.clone();
     target.column_mut(0).scale_mut(scale);
     let mut solves = 0u32;
-    let mut certified_at = |k: &DMatrix<f64>| -> Option<(lmi::Vars, SolverStatus, Certificate)> {
+    let mut certified_at = |k: &DMatrix<f64>| {
         solves += 1;
-        crate::h2::h2_norm(&(&p.A + &p.B * k), &p.B1, &(&p.C + &p.D * k))?;
-        let s = lmi::solve_at_gain(p, Objective::MinH2(gamma), margin, k);
-        *time += s.solve_time_s;
-        *iters += s.iterations;
-        accept(s.status, "body-velocity derating").ok()?;
-        let v = layout.unpack(&s.x);
-        certify(p, &v).ok().map(|c| (v, s.status, c))
+        // A gain whose nominal loop is unstable has no H2 norm and no certificate: not solved.
+        h2_of(p, k)?;
+        stage.certified_at(k, "body-velocity derating", time, iters)
     };
     let along = |t: f64| &k0 + (&target - &k0) * t;
     let mut best = (0.0, v0, status0, cert0);
