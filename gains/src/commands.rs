@@ -387,6 +387,16 @@ pub fn run_check(
     // Gramian against the certified bound, and by integration over frequency.
     let reverified = g.reverify(&path.display().to_string())?;
     writeln!(out, "{}: {} {} — valid", path.display(), g.file.kind, g.file.subsystem)?;
+    // A design reproduces on its own BLAS kernel set only; the certificate does not depend on it.
+    let here = crate::lmi::blas_config();
+    match &g.file.solver.blas {
+        Some(b) if *b != here => writeln!(
+            out,
+            "  designed under {b}; this process runs {here}: `gains regenerate` may move the gain (the certificate below does not depend on it)"
+        )?,
+        Some(b) => writeln!(out, "  designed under {b}, as this process runs")?,
+        None => {}
+    }
     if let Some(l) = lpv_line {
         writeln!(out, "{l}")?;
     }

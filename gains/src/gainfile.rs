@@ -284,6 +284,10 @@ pub struct SolverSection {
     pub lmi_max_eig: f64,
     /// Smallest eigenvalue of X (> 0).
     pub x_min_eig: f64,
+    /// The BLAS under the solves and its kernel set (`openblas_get_config`): a design reproduces
+    /// on the same one only (docs/gains.md). Absent in files written before it was recorded.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub blas: Option<String>,
 }
 
 /// `[verification]`: figures computed without the LMIs.
@@ -524,6 +528,7 @@ impl GainFile {
                 iterations: d.iterations,
                 lmi_max_eig: d.lmi_max_eig,
                 x_min_eig: d.x_min_eig,
+                blas: Some(crate::lmi::blas_config()),
             },
             verification: VerificationSection {
                 hinf_norm: norm.map_or(f64::INFINITY, |n| n.value),

@@ -595,6 +595,23 @@ unsafe extern "C" {
     fn openblas_set_num_threads(num_threads: std::ffi::c_int);
     /// The kernel set OpenBLAS chose at load (its `DYNAMIC_ARCH` build picks one per CPU).
     fn openblas_get_corename() -> *const std::ffi::c_char;
+    /// Its version, build options and kernel set, e.g. "OpenBLAS 0.3.21 DYNAMIC_ARCH ... Haswell".
+    fn openblas_get_config() -> *const std::ffi::c_char;
+}
+
+/// An OpenBLAS string (static, NUL-terminated) as text; empty if absent.
+fn openblas_text(p: *const std::ffi::c_char) -> String {
+    if p.is_null() {
+        return String::new();
+    }
+    // SAFETY: non-null, NUL-terminated, static (OpenBLAS's own tables).
+    unsafe { std::ffi::CStr::from_ptr(p) }.to_string_lossy().trim().to_owned()
+}
+
+/// OpenBLAS's version, build options and kernel set, recorded in every gain file's `[solver]`.
+pub fn blas_config() -> String {
+    // SAFETY: takes no arguments, returns a pointer to a static string.
+    openblas_text(unsafe { openblas_get_config() })
 }
 
 /// The kernel set the BLAS under every solve runs ("Haswell", "Zen", "SkylakeX", ...). Debian's
@@ -605,13 +622,8 @@ unsafe extern "C" {
 /// for every process cargo runs; the `gains` binary re-executes itself with it, see
 /// [`PINNED_BLAS_CORE`]).
 pub fn blas_core() -> String {
-    // SAFETY: openblas_get_corename returns a pointer to a static NUL-terminated string.
-    let p = unsafe { openblas_get_corename() };
-    if p.is_null() {
-        return String::new();
-    }
-    // SAFETY: non-null, NUL-terminated, static (OpenBLAS's own table).
-    unsafe { std::ffi::CStr::from_ptr(p) }.to_string_lossy().into_owned()
+    // SAFETY: takes no arguments, returns a pointer to a static string.
+    openblas_text(unsafe { openblas_get_corename() })
 }
 
 /// The OpenBLAS kernel set the checked-in gain files were designed under (`OPENBLAS_CORETYPE`).

@@ -110,6 +110,9 @@ fn checked_in_set_is_valid_and_reproducible(setting: gains::params::Setting, fol
             assert!(r.hinf_norm <= checked_in.gamma && r.sweep_norm <= r.hinf_norm * (1.0 + 1e-6), "{name}: {r:?}");
             assert_eq!(checked_in.file.vehicle.setting, setting.name());
             let fresh = GainFile::load(&dir.join(name), Some(&fp)).unwrap();
+            // The file names the BLAS it was designed under, kernel set included.
+            let blas = fresh.file.solver.blas.clone().unwrap_or_default();
+            assert!(blas.starts_with("OpenBLAS") && blas.contains(gains::lmi::PINNED_BLAS_CORE), "{name}: {blas:?}");
             let rel = (&fresh.K - &checked_in.K).amax() / checked_in.K.amax();
             assert!(rel < 1e-4, "{folder}/{name}: regenerated K differs by {rel:e}; run `gains regenerate`");
             assert!((fresh.gamma - checked_in.gamma).abs() < 1e-6 * checked_in.gamma, "{folder}/{name}");
