@@ -524,8 +524,10 @@ pub struct Recipe {
     pub rho: f64,
     /// Weight of the unweighted acceleration as a third output (0: none).
     pub raw_accel_weight: f64,
-    /// The nonfragile class.
-    pub class: RecipeClass,
+    /// The nonfragile class of the yaw design.
+    pub class_yaw: RecipeClass,
+    /// The nonfragile class of the lateral design.
+    pub class_lateral: RecipeClass,
     /// What stage two minimises at the fixed γ.
     pub objective: crate::synth::SecondStage,
     /// γ back-off of the regular designs.
@@ -551,14 +553,17 @@ pub enum RecipeClass {
 /// kind and at γ = 5·γ_min (back-off 4) over the class for the nonfragile kind: at 2·γ_min the
 /// class leaves its H2 stage so little room that it rode 0.9–3.0 % r.m.s. worse in 16 of the 18 sweep
 /// cases (docs/study.md). ρ = 3e-5 with the unweighted acceleration at weight 1 rides best of the
-/// measured settings (ρ 1e-4 and 3e-4 ride behind continuous skyhook); the class is the 1.5 ×
-/// radius of the earlier semi-active set, in which regular designs lose their γ. The relative
-/// class (`--h-relative`, [`ClassSize::Relative`]) was measured as its replacement and not taken:
-/// it keeps the stability split for the yaw design only (docs/gains.md, "A relative class").
+/// measured settings (ρ 1e-4 and 3e-4 ride behind continuous skyhook). The classes, each one in
+/// which its regular design loses stability: yaw, each gain of the regular yaw design off by up
+/// to 60 % of itself (docs/gains.md, "A relative class": the typical-amplitude class priced the
+/// yaw body-velocity gain at 91 kN·s/m, which the damper turns into transmission above 4 Hz);
+/// lateral, 1.5 × the regular design's radius in typical amplitudes (the relative class holds no
+/// destabilising error of the regular lateral design, whose radius is 0.69 of its gains).
 pub const SEMI_ACTIVE: Recipe = Recipe {
     rho: 3e-5,
     raw_accel_weight: 1.0,
-    class: RecipeClass::RadiusFactor(1.5),
+    class_yaw: RecipeClass::Relative(0.6),
+    class_lateral: RecipeClass::RadiusFactor(1.5),
     objective: crate::synth::SecondStage::H2,
     backoff_regular: 1.0,
     backoff_nonfragile: 4.0,
@@ -575,7 +580,8 @@ pub const SEMI_ACTIVE: Recipe = Recipe {
 pub const ACTIVE: Recipe = Recipe {
     rho: 1e-4,
     raw_accel_weight: 0.0,
-    class: RecipeClass::RadiusFactor(2.0),
+    class_yaw: RecipeClass::RadiusFactor(2.0),
+    class_lateral: RecipeClass::RadiusFactor(2.0),
     objective: crate::synth::SecondStage::GainBound,
     backoff_regular: 0.01,
     backoff_nonfragile: 0.3,
@@ -583,6 +589,14 @@ pub const ACTIVE: Recipe = Recipe {
 };
 
 impl Recipe {
+    /// The nonfragile class of a subsystem's design.
+    pub fn class_of(&self, subsystem: Subsystem) -> RecipeClass {
+        match subsystem {
+            Subsystem::Yaw => self.class_yaw,
+            Subsystem::Lateral => self.class_lateral,
+        }
+    }
+
     /// The recipe of a setting.
     pub fn of(setting: Setting) -> Self {
         match setting {
@@ -637,7 +651,7 @@ pub fn run_regenerate(vehicle: &Path, out_dir: &Path, setting: Setting) -> anyho
                 },
                 ..SynthesisSettings::default()
             },
-            class: match recipe.class {
+            class: match recipe.class_of(subsystem) {
                 RecipeClass::RadiusFactor(f) => ClassSize::RadiusFactor(f),
                 RecipeClass::Relative(fraction) => {
                     ClassSize::Relative { fraction, reference_backoff: recipe.backoff_regular }

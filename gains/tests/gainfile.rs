@@ -133,12 +133,14 @@ fn checked_in_set_is_valid_and_reproducible(setting: gains::params::Setting, fol
                 assert!(report.contains("H2 norm (verified)"), "{name}: {report}");
             }
         }
-        // Both sets' classes are sized past the regular design's stability radius (active 2x,
-        // semi-active 1.5x): they hold gain errors that destabilise the regular design
-        // (docs/gains.md), none that destabilise the nonfragile one (checked above). The regular
-        // file is drawn in its nonfragile sibling's class (H and E, `gains check --class-of`).
-        // For the active set some of 2000 uniform draws already do; for the mixed semi-active
-        // set none of the draws does, and the worst-case search on the class's sphere finds one.
+        // Every class is sized past its regular design's stability radius (active: 2x the
+        // radius; semi-active: yaw, relative errors of 0.6 of each regular gain, past the regular
+        // yaw design's radius of 0.36 of its gains; lateral, 1.5x the radius): each holds gain
+        // errors that destabilise the regular design (docs/gains.md), none that destabilise the
+        // nonfragile one (checked above). The regular file is drawn in its nonfragile sibling's
+        // class (H and E, `gains check --class-of`). For the active set and the semi-active yaw
+        // design some of 2000 uniform draws already do; for the semi-active lateral design none
+        // of the draws does, and the worst-case search on the class's sphere finds one.
         {
             for sub in ["yaw", "lateral"] {
                 let nf_path = root().join(folder).join(format!("nonfragile_{sub}.toml"));
@@ -157,7 +159,7 @@ fn checked_in_set_is_valid_and_reproducible(setting: gains::params::Setting, fol
                     "{folder} hinf_{sub} in the nonfragile class: unstable {unstable} % of draws, worst pole {worst_pole:+}"
                 );
                 assert!(worst_pole > 0.0, "{sub}: {report}");
-                if setting == Setting::Active {
+                if setting == Setting::Active || sub == "yaw" {
                     assert!(unstable > 0.0, "{sub}: {report}");
                 }
             }

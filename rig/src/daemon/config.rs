@@ -866,9 +866,9 @@ mod tests {
     }
 
     /// A gain file edited after its design is refused at load by its re-verified certificate,
-    /// also where the edited gain still stabilises the loop (K × 6, K × 1.001 of the checked-in
-    /// nonfragile yaw file; a scaled gain was once accepted and left to the run-time gain-fault
-    /// bound); the checked-in file itself passes.
+    /// also where the edited gain still stabilises the loop (K × 2, K × 1.001 of the checked-in
+    /// nonfragile yaw file: both stable, K × 3 is not; a scaled gain was once accepted and left
+    /// to the run-time gain-fault bound); the checked-in file itself passes.
     #[test]
     fn a_gain_edited_after_its_design_is_refused() {
         let src = Path::new(env!("CARGO_MANIFEST_DIR")).join("../gains/default/nonfragile_yaw.toml");
@@ -877,7 +877,7 @@ mod tests {
         let text = std::fs::read_to_string(&src).unwrap_or_else(|e| panic!("{e}"));
         let ok = DaemonConfig::load_with(&default_toml(), &[("control.gains_yaw", src.display().to_string().into())]);
         assert!(ok.is_ok(), "{:?}", ok.err());
-        for scale in [6.0, 1.001] {
+        for scale in [2.0, 1.001] {
             let mut v: toml::Table = toml::from_str(&text).unwrap_or_else(|e| panic!("{e}"));
             let k = v.get_mut("K").and_then(|k| k.as_array_mut()).and_then(|r| r[0].as_array_mut());
             for x in k.unwrap_or_else(|| panic!("no K")) {
