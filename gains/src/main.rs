@@ -105,8 +105,9 @@ enum Command {
         #[arg(long)]
         lpv_rho_high: Option<f64>,
         /// Run speed the track shaping of a comfort-weighted design is fitted at, km/h.
-        #[arg(long, default_value_t = 300.0, requires = "comfort")]
-        design_speed_kmh: f64,
+        /// Default: the vehicle file's operation.speed_m_per_s, as `gains regenerate` uses.
+        #[arg(long, requires = "comfort")]
+        design_speed_kmh: Option<f64>,
         /// Mixed criterion: add the unweighted acceleration, times this weight, as a third
         /// performance output beside the comfort-weighted one (0: none; docs/gains.md).
         #[arg(long, default_value_t = 0.0, requires = "comfort")]
@@ -264,19 +265,32 @@ fn run(cli: Cli) -> anyhow::Result<String> {
             raw_accel_weight,
             out,
         } => {
-            anyhow::ensure!(
-                design_speed_kmh.is_finite() && (10.0..=600.0).contains(&design_speed_kmh),
-                "--design-speed-kmh must be in [10, 600], got {design_speed_kmh}"
-            );
+            if let Some(kmh) = design_speed_kmh {
+                anyhow::ensure!(
+                    kmh.is_finite() && (10.0..=600.0).contains(&kmh),
+                    "--design-speed-kmh must be in [10, 600], got {kmh}"
+                );
+            }
             anyhow::ensure!(
                 gains::model::Shaping::raw_accel_weight_ok(raw_accel_weight),
                 "--raw-accel-weight must be in [0, 100], got {raw_accel_weight}"
             );
-            let shaping = comfort.map(|weighting| gains::model::Shaping {
-                weighting,
-                track: gains::weighting::TrackShaping::at_speed(design_speed_kmh / 3.6),
-                raw_accel_weight,
-            });
+            let shaping = match comfort {
+                Some(weighting) => {
+                    // The vehicle file's speed itself, not its km/h rounded: the solves are
+                    // ill-conditioned enough that 4e-9 in the model moves gamma by 3 %.
+                    let speed_mps = match design_speed_kmh {
+                        Some(kmh) => kmh / 3.6,
+                        None => commands::vehicle_speed_mps(&vehicle)?,
+                    };
+                    Some(gains::model::Shaping {
+                        weighting,
+                        track: gains::weighting::TrackShaping::at_speed(speed_mps),
+                        raw_accel_weight,
+                    })
+                }
+                None => None,
+            };
             anyhow::ensure!(rho.is_finite() && rho > 0.0, "--rho must be finite and > 0, got {rho}");
             if kind == ControllerKind::HInf {
                 anyhow::ensure!(

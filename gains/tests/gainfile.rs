@@ -297,3 +297,35 @@ fn the_binary_pins_the_blas_kernel_set_itself() {
     let rel = (&fresh.K - &checked_in.K).amax() / checked_in.K.amax();
     assert!(rel < 1e-4, "regenerated without OPENBLAS_CORETYPE: K differs by {rel:e}");
 }
+
+/// `gains design` with the semi-active recipe's arguments for the yaw nonfragile design and no
+/// `--design-speed-kmh` writes the checked-in file: the track shaping is fitted at the vehicle
+/// file's run speed, as `gains regenerate` fits it (at 300 km/h rounded the same solve reached a
+/// gamma 3 % off and gains 7e-3 apart, docs/gains.md).
+#[test]
+fn cli_design_defaults_to_the_vehicle_speed_as_regenerate_does() {
+    let exe = env!("CARGO_BIN_EXE_gains");
+    let dir = tempdir();
+    let vehicle = root().join("plant-emulator/vehicles/default.toml");
+    let out = dir.join("nonfragile_yaw.toml");
+    let run = std::process::Command::new(exe)
+        .args(["design", "--vehicle"])
+        .arg(&vehicle)
+        .args(["--kind", "nonfragile", "--subsystem", "yaw", "--rho", "3e-5", "--backoff", "4"])
+        .args(["--objective", "h2", "--h2-descent", "segment", "--comfort", "sperling", "--raw-accel-weight", "1"])
+        .args(["--h-relative", "0.6", "--reference-backoff", "1", "--out"])
+        .arg(&out)
+        .output()
+        .unwrap();
+    assert!(run.status.success(), "{}", String::from_utf8_lossy(&run.stderr));
+    let fresh = GainFile::load(&out, None).unwrap();
+    let checked_in = GainFile::load(&root().join("gains/default/nonfragile_yaw.toml"), None).unwrap();
+    let rel = (&fresh.K - &checked_in.K).amax() / checked_in.K.amax();
+    assert!(rel < 1e-4, "command-line design K differs from the checked-in file by {rel:e}");
+    assert!(
+        (fresh.gamma - checked_in.gamma).abs() < 1e-6 * checked_in.gamma,
+        "{} vs {}",
+        fresh.gamma,
+        checked_in.gamma
+    );
+}

@@ -22,9 +22,9 @@ def fresh(tmp_path_factory):
     checked-in mixed set sits at rho = 3e-5, in the cheap-control regime where an interior-point
     solve (ours or CVXPY's) stops short of the infimum; its gamma_min is only the reference of
     its certified gamma, and its H2 stage is checked below. The track shaping is fitted at the
-    vehicle file's run speed (83.333333 m/s), as `gains regenerate` fits it: these solves are
-    ill-conditioned enough that at 300 km/h exactly the nonfragile yaw stage one lands at 19.865
-    and CVXPY stops "inaccurate" at 20.830 (measured), against 20.402 / 20.451 here."""
+    vehicle file's run speed (83.333333 m/s), the command line's default and what `gains
+    regenerate` fits: these solves are ill-conditioned enough that at 300 km/h exactly the
+    nonfragile yaw stage one lands at 19.865 and CVXPY stops "inaccurate" at 20.830 (measured), against 20.402 / 20.451 here."""
     out = tmp_path_factory.mktemp("gains")
     vehicle = str(ROOT / "plant-emulator/vehicles/default.toml")
     for name in FILES:
@@ -32,7 +32,7 @@ def fresh(tmp_path_factory):
         args = ["--kind", "nonfragile", "--h-radius", "1.5"] if kind == "nonfragile" else ["--kind", "hinf"]
         subprocess.run(
             [binary("gains"), "design", "--vehicle", vehicle, "--subsystem", sub, "--comfort", "sperling",
-             "--rho", "3e-4", "--design-speed-kmh", "299.9999988", *args, "--out", str(out / name)],
+             "--rho", "3e-4", *args, "--out", str(out / name)],
             cwd=ROOT, check=True, capture_output=True, text=True,
         )
     return out
