@@ -72,6 +72,8 @@ impl Damper {
 
     /// Spencer's equations at internal state (y, z), current u ≥ 0, stroke x, velocity v: the
     /// rates, the force, and the Jacobian of (ẏ, ż) in (y, z) (for the implicit update).
+    /// Inlined, so a caller that drops the Jacobian (the second ROS2 stage) never computes it.
+    #[inline(always)]
     fn bouc_wen(&self, y: f64, z: f64, u: f64, x: f64, v: f64) -> BoucWen {
         let p = &self.p;
         let sc = p.force_scale;
@@ -131,12 +133,15 @@ impl Damper {
         let (i_target, decay) = (self.clamp_current(i_cmd), (-p.coil_rate_per_s * tau).exp());
         let mut gap_b = s.i_eff - i_target;
         let (mut y, mut z) = (s.y, s.z);
+        // Each step's end is the next one's start: the path is evaluated once per node.
+        let mut start = path.at(0.0);
         for k in 0..steps {
             let ua = (i_target + gap_b).max(0.0);
             gap_b *= decay;
             let ub = (i_target + gap_b).max(0.0);
-            let (xa, va) = path.at(k as f64 / steps as f64);
+            let (xa, va) = start;
             let (xb, vb) = path.at((k + 1) as f64 / steps as f64);
+            start = (xb, vb);
             let f1 = self.bouc_wen(y, z, ua, xa, va);
             let j = f1.jac;
             // W = I − γτJ and its inverse (2×2).

@@ -146,19 +146,79 @@ impl Discretised {
 /// out += M v, M by columns.
 #[inline]
 fn add_product<const R: usize, const C: usize>(m: &[[f64; R]; C], v: &[f64], out: &mut [f64; R]) {
-    for (col, &vj) in m.iter().zip(&v[..C]) {
-        for (o, a) in out.iter_mut().zip(col) {
-            *o += a * vj;
-        }
-    }
+    product::<R, C, false>(m, v, out)
 }
 
 /// out −= M v, M by columns.
 #[inline]
 fn sub_product<const R: usize, const C: usize>(m: &[[f64; R]; C], v: &[f64], out: &mut [f64; R]) {
+    product::<R, C, true>(m, v, out)
+}
+
+/// out ± M v: compiled for AVX where the CPU has it, else the portable loop.
+#[inline]
+fn product<const R: usize, const C: usize, const SUB: bool>(m: &[[f64; R]; C], v: &[f64], out: &mut [f64; R]) {
+    #[cfg(target_arch = "x86_64")]
+    if std::arch::is_x86_feature_detected!("avx") {
+        // SAFETY: the CPU has AVX (checked just above).
+        return unsafe { product_avx::<R, C, SUB>(m, v, out) };
+    }
+    product_lanes::<R, C, SUB>(m, v, out)
+}
+
+#[inline(always)]
+fn product_lanes<const R: usize, const C: usize, const SUB: bool>(m: &[[f64; R]; C], v: &[f64], out: &mut [f64; R]) {
     for (col, &vj) in m.iter().zip(&v[..C]) {
         for (o, a) in out.iter_mut().zip(col) {
-            *o -= a * vj;
+            if SUB {
+                *o -= a * vj;
+            } else {
+                *o += a * vj;
+            }
         }
+    }
+}
+
+/// The products compiled for AVX: four lanes instead of SSE2's two, half the instructions.
+/// Bit-identical to the portable build: the lanes are independent rows, each row's
+/// multiply-adds stay in their order, and Rust never fuses a multiply and an add (so no FMA).
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx")]
+fn product_avx<const R: usize, const C: usize, const SUB: bool>(m: &[[f64; R]; C], v: &[f64], out: &mut [f64; R]) {
+    product_lanes::<R, C, SUB>(m, v, out)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The dispatched products (AVX where the CPU has it) equal the portable loops bit for bit,
+    /// on values spread over many magnitudes and signs, so a run's figures do not depend on the
+    /// CPU it ran on.
+    #[test]
+    fn products_are_bit_identical_to_the_portable_loops() {
+        let mut seed = 0x9e37_79b9_7f4a_7c15_u64;
+        let mut draw = || {
+            seed ^= seed << 13;
+            seed ^= seed >> 7;
+            seed ^= seed << 17;
+            let mantissa = (seed >> 11) as f64 / (1u64 << 53) as f64 - 0.5;
+            mantissa * 10f64.powi((seed % 13) as i32 - 6)
+        };
+        let mut m = Box::new([[0.0; N_STATE]; N_RES]);
+        for col in m.iter_mut() {
+            for v in col.iter_mut() {
+                *v = draw();
+            }
+        }
+        let v: Vec<f64> = (0..N_RES).map(|_| draw()).collect();
+        let base: [f64; N_STATE] = std::array::from_fn(|_| draw());
+        let (mut fast, mut slow) = (base, base);
+        add_product(&m, &v, &mut fast);
+        product_lanes::<N_STATE, N_RES, false>(&m, &v, &mut slow);
+        assert!(fast.iter().zip(&slow).all(|(a, b)| a.to_bits() == b.to_bits()), "add: {fast:?} vs {slow:?}");
+        sub_product(&m, &v, &mut fast);
+        product_lanes::<N_STATE, N_RES, true>(&m, &v, &mut slow);
+        assert!(fast.iter().zip(&slow).all(|(a, b)| a.to_bits() == b.to_bits()), "sub: {fast:?} vs {slow:?}");
     }
 }
