@@ -216,39 +216,48 @@ pub fn poles_zeros(gain_dir: &Path, delta: f64) -> anyhow::Result<Vec<PoleZero>>
     Ok(out)
 }
 
+/// One run's figures and its samples after the settling time, from its MCAP file.
+fn read_run(f: &Path) -> anyhow::Result<(Run, Vec<PlantSample>)> {
+    let c = mcapfile::read_topics(f, mcapfile::Topics::PLANT)?;
+    if let Some(e) = mcapfile::truncation_error(f, &c) {
+        eprintln!("rig report: warning: {e}");
+    }
+    anyhow::ensure!(!c.plant.is_empty(), "{}: no /plant/body channel (a `rig sim` run is needed)", f.display());
+    let meta = c.metadata.iter().find(|(n, _)| n == "railrig.sim").map(|(_, m)| m.clone()).unwrap_or_default();
+    let get = |k: &str| meta.get(k).cloned().unwrap_or_default();
+    let skip = (SETTLE_S * FS) as usize;
+    anyhow::ensure!(c.plant.len() >= skip + (10.0 * FS) as usize, "{}: shorter than 13 s", f.display());
+    let p: Vec<PlantSample> = c.plant[skip..].iter().map(|(_, s)| *s).collect();
+    let name = meta
+        .get("controller")
+        .cloned()
+        .unwrap_or_else(|| f.file_stem().map(|s| s.to_string_lossy().to_string()).unwrap_or_default());
+    let run = Run {
+        controller: name,
+        file: f.display().to_string(),
+        track: get("track"),
+        seed: get("seed"),
+        noise_seed: get("noise_seed"),
+        speed_kmh: get("speed_kmh"),
+        samples: p.len(),
+        failsafe_ticks: p.iter().filter(|s| s.failsafe).count(),
+        motions: motions(&p),
+    };
+    Ok((run, p))
+}
+
 /// Reads the runs and computes every figure.
 pub fn build(files: &[PathBuf], gain_dir: &Path, delta: f64) -> anyhow::Result<Loaded> {
     // The pole tables of K(1 + δ): a finite δ in [-1, 10] (an eigenvalue search on inf or NaN
     // gains never ends).
     anyhow::ensure!(delta.is_finite() && (-1.0..=10.0).contains(&delta), "--delta {delta}: must be in [-1, 10]");
+    // The files are read on all cores (decompressing and parsing 60 000 samples a minute of run
+    // was a fifth of a default `rig sim`, one file after another); the runs keep their order.
     let mut runs = Vec::new();
     let mut series = Vec::new();
-    for f in files {
-        let c = mcapfile::read_topics(f, mcapfile::Topics::PLANT)?;
-        if let Some(e) = mcapfile::truncation_error(f, &c) {
-            eprintln!("rig report: warning: {e}");
-        }
-        anyhow::ensure!(!c.plant.is_empty(), "{}: no /plant/body channel (a `rig sim` run is needed)", f.display());
-        let meta = c.metadata.iter().find(|(n, _)| n == "railrig.sim").map(|(_, m)| m.clone()).unwrap_or_default();
-        let get = |k: &str| meta.get(k).cloned().unwrap_or_default();
-        let skip = (SETTLE_S * FS) as usize;
-        anyhow::ensure!(c.plant.len() >= skip + (10.0 * FS) as usize, "{}: shorter than 13 s", f.display());
-        let p: Vec<PlantSample> = c.plant[skip..].iter().map(|(_, s)| *s).collect();
-        let name = meta
-            .get("controller")
-            .cloned()
-            .unwrap_or_else(|| f.file_stem().map(|s| s.to_string_lossy().to_string()).unwrap_or_default());
-        runs.push(Run {
-            controller: name,
-            file: f.display().to_string(),
-            track: get("track"),
-            seed: get("seed"),
-            noise_seed: get("noise_seed"),
-            speed_kmh: get("speed_kmh"),
-            samples: p.len(),
-            failsafe_ticks: p.iter().filter(|s| s.failsafe).count(),
-            motions: motions(&p),
-        });
+    for read in crate::sim::on_all_cores(files, |f| read_run(f)) {
+        let (run, p) = read?;
+        runs.push(run);
         series.push(p);
     }
     let changes = changes(&runs);
