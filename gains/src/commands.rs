@@ -520,8 +520,10 @@ pub const DEFAULT_SET: [(&str, ControllerKind, Subsystem); 4] = [
 /// How a setting's checked-in set is designed; each figure's reason is at its constant.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Recipe {
-    /// ρ of the comfort-weighted (Sperling, track-shaped) models, (m/s²)/N.
-    pub rho: f64,
+    /// ρ of the comfort-weighted (Sperling, track-shaped) yaw models, (m/s²)/N.
+    pub rho_yaw: f64,
+    /// ρ of the lateral models, (m/s²)/N.
+    pub rho_lateral: f64,
     /// Weight of the unweighted acceleration as a third output (0: none).
     pub raw_accel_weight: f64,
     /// The nonfragile class of the yaw design.
@@ -552,15 +554,19 @@ pub enum RecipeClass {
 /// minimises the H2 norm; the H∞ certificate is kept at γ = 2·γ_min (back-off 1) for the regular
 /// kind and at γ = 5·γ_min (back-off 4) over the class for the nonfragile kind: at 2·γ_min the
 /// class leaves its H2 stage so little room that it rode 0.9–3.0 % r.m.s. worse in 16 of the 18 sweep
-/// cases (docs/study.md). ρ = 3e-5 with the unweighted acceleration at weight 1 rides best of the
-/// measured settings (ρ 1e-4 and 3e-4 ride behind continuous skyhook). The classes, each one in
+/// cases (docs/study.md). Yaw ρ = 3e-5 with the unweighted acceleration at weight 1 rides best of
+/// the measured settings (ρ 1e-4 and 3e-4 for both ride behind continuous skyhook); the lateral
+/// design at ρ = 1e-5 (a cheaper force, so the law can act on the body modes where skyhook does
+/// not reach) moved the set from 14 to 17 of the 18 sweep cases ahead of skyhook (lateral ρ 1e-4:
+/// 8, 3e-5: 14, 3e-6: 16; docs/gains.md, "The lateral force weight"). The classes, each one in
 /// which its regular design loses stability: yaw, each gain of the regular yaw design off by up
 /// to 60 % of itself (docs/gains.md, "A relative class": the typical-amplitude class priced the
 /// yaw body-velocity gain at 91 kN·s/m, which the damper turns into transmission above 4 Hz);
 /// lateral, 1.5 × the regular design's radius in typical amplitudes (the relative class holds no
 /// destabilising error of the regular lateral design, whose radius is 0.69 of its gains).
 pub const SEMI_ACTIVE: Recipe = Recipe {
-    rho: 3e-5,
+    rho_yaw: 3e-5,
+    rho_lateral: 1e-5,
     raw_accel_weight: 1.0,
     class_yaw: RecipeClass::Relative(0.6),
     class_lateral: RecipeClass::RadiusFactor(1.5),
@@ -578,7 +584,8 @@ pub const SEMI_ACTIVE: Recipe = Recipe {
 /// γ_min, where the nonfragile gain is not unique and runs to 1e7 N per state unit (demands above
 /// any actuator's range); 30 % of γ buys gains the actuator can follow (docs/gains.md).
 pub const ACTIVE: Recipe = Recipe {
-    rho: 1e-4,
+    rho_yaw: 1e-4,
+    rho_lateral: 1e-4,
     raw_accel_weight: 0.0,
     class_yaw: RecipeClass::RadiusFactor(2.0),
     class_lateral: RecipeClass::RadiusFactor(2.0),
@@ -589,6 +596,14 @@ pub const ACTIVE: Recipe = Recipe {
 };
 
 impl Recipe {
+    /// ρ of a subsystem's designs.
+    pub fn rho_of(&self, subsystem: Subsystem) -> f64 {
+        match subsystem {
+            Subsystem::Yaw => self.rho_yaw,
+            Subsystem::Lateral => self.rho_lateral,
+        }
+    }
+
     /// The nonfragile class of a subsystem's design.
     pub fn class_of(&self, subsystem: Subsystem) -> RecipeClass {
         match subsystem {
@@ -641,7 +656,7 @@ pub fn run_regenerate(vehicle: &Path, out_dir: &Path, setting: Setting) -> anyho
             vehicle: vehicle.to_path_buf(),
             kind,
             subsystem,
-            weights: Weights { rho: recipe.rho },
+            weights: Weights { rho: recipe.rho_of(subsystem) },
             settings: SynthesisSettings {
                 backoff,
                 objective: recipe.objective,

@@ -216,7 +216,20 @@ fn report_json_layout_is_pinned() {
         assert!(dir.join(f).exists(), "{f}");
     }
     assert_eq!(loaded.report.poles_zeros.len(), 8);
-    assert!(loaded.report.poles_zeros.iter().all(|p| p.poles.iter().all(|z| z[0] < 0.0)), "stable at K and K(1.2)");
+    // Every file's loop is stable at its own K; the nonfragile ones also at K(1.2). The regular
+    // lateral design at ρ = 1e-5 is not (largest Re +0.093 at K(1.2), docs/gains.md): the
+    // report's table has to say so, and says every other row's largest real part.
+    let stable = |p: &rig::report::PoleZero| p.poles.iter().all(|z| z[0] < 0.0);
+    for p in &loaded.report.poles_zeros {
+        assert!(p.delta != 0.0 || stable(p), "{} unstable at its own K", p.gain_file);
+        assert!(!p.gain_file.starts_with("nonfragile") || stable(p), "{} unstable at δ {}", p.gain_file, p.delta);
+        let row = md
+            .lines()
+            .find(|l| l.starts_with(&format!("| {} | {} |", p.gain_file, p.delta)))
+            .unwrap_or_else(|| panic!("no pole row for {} δ {}", p.gain_file, p.delta));
+        assert_eq!(row.contains("(unstable)"), !stable(p), "{row}");
+    }
+    assert!(md.contains("| hinf_lateral.toml | 0.2 | **+"), "the fragile regular lateral design at K(1.2)");
 }
 
 /// `rig sim --jobs`: the runs on one thread and on one thread each write the same MCAP content

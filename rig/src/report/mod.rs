@@ -511,12 +511,17 @@ pub fn write(l: &Loaded, dir: &Path, command: &str) -> anyhow::Result<String> {
     }
     let _ = writeln!(md, "\n## Closed-loop poles and zeros of the design models (Tables 4–6)\n");
     let _ = writeln!(md, "![poles yaw](poles_yaw.svg)\n\n![poles lateral](poles_lateral.svg)\n");
-    let _ = writeln!(md, "| gain file | δ | poles | zeros w → acceleration |");
-    let _ = writeln!(md, "|---|---|---|---|");
+    let _ = writeln!(md, "| gain file | δ | largest Re(p) | poles | zeros w → acceleration |");
+    let _ = writeln!(md, "|---|---|---|---|---|");
     for p in &r.poles_zeros {
         let poles: Vec<String> = p.poles.iter().map(cfmt).collect();
         let zeros: Vec<String> = p.zeros.iter().map(cfmt).collect();
-        let _ = writeln!(md, "| {} | {} | {} | {} |", p.gain_file, p.delta, poles.join(", "), zeros.join(", "));
+        // A gain scaled by 1 + δ may leave the design model unstable (a fragile design): said
+        // here, not left to the reader of the pole list.
+        let re = p.poles.iter().map(|z| z[0]).fold(f64::NEG_INFINITY, f64::max);
+        let verdict = if re < 0.0 { format!("{re:.4}") } else { format!("**{re:+.4} (unstable)**") };
+        let _ =
+            writeln!(md, "| {} | {} | {verdict} | {} | {} |", p.gain_file, p.delta, poles.join(", "), zeros.join(", "));
     }
     if let Some(t) = &r.paper_conditions {
         let _ = writeln!(md, "\n## Paper conditions (Table 1)\n");
