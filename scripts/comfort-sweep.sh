@@ -6,6 +6,9 @@
 #
 #   scripts/comfort-sweep.sh [GAIN_DIR] [OUT]      (defaults: gains/default, sweep-out)
 #
+# SEEDS="4 5 6" (default "1 2 3") sweeps other track seeds: a held-out check of a design chosen
+# on the default ones.
+#
 # REPEATS=N (default 1) also runs each case under N-1 further sensor-noise realisations on the
 # same track (`rig sim --noise-seed`, seeds 100, 102, ...: even, because the sensors' xorshift
 # word is (seed + 1000) | 1, so seeds 2k and 2k+1 give the same noise) and adds the ensemble
@@ -22,11 +25,12 @@ out=${2:-sweep-out}
 controllers=${CONTROLLERS:-passive,skyhook_continuous,hinf,nonfragile_hinf}
 duration=${DURATION:-60}
 repeats=${REPEATS:-1}
+read -r -a seeds <<< "${SEEDS:-1 2 3}"
 mkdir -p "$out"
 cargo build --release -q -p rig || exit 1
 for speed in 200 300 350; do
   for track in low high; do
-    for seed in 1 2 3; do
+    for seed in "${seeds[@]}"; do
       case="${track}_${speed}_s${seed}"
       for ((r = 0; r < repeats; r++)); do
         if ((r == 0)); then run=$case noise=(); else ns=$((98 + 2 * r)) run="$case@n$((98 + 2 * r))" noise=(--noise-seed "$ns"); fi
