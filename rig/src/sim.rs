@@ -197,6 +197,9 @@ pub struct SimRun {
     pub failsafe_entries: u32,
     /// The running-stability verdict of the run.
     pub stability: plant_emulator::hunting::StabilityReport,
+    /// Its figures and its samples after the settle time, evaluated from memory on the run's
+    /// thread: the same as `rig report` computes from the MCAP file.
+    pub evaluated: (crate::report::Run, Vec<PlantSample>),
 }
 
 /// The name used in files and tables.
@@ -465,9 +468,11 @@ pub fn run(o: &SimOptions, progress: impl Fn(usize, u64) + Sync) -> anyhow::Resu
         for (i, g) in cfg.gain_fingerprints.iter().enumerate() {
             meta.insert(format!("gains_{i}"), g.clone());
         }
-        m.metadata("railrig.sim", meta)?;
-        for (tick, r) in outcome.records.iter().enumerate() {
-            let p = PlantSample {
+        m.metadata("railrig.sim", meta.clone())?;
+        let samples: Vec<PlantSample> = outcome
+            .records
+            .iter()
+            .map(|r| PlantSample {
                 lateral_mps2: r.body.lateral_mps2,
                 front_mps2: r.body.front_mps2,
                 rear_mps2: r.body.rear_mps2,
@@ -476,19 +481,23 @@ pub fn run(o: &SimOptions, progress: impl Fn(usize, u64) + Sync) -> anyhow::Resu
                 current_front_a: r.currents_a[0],
                 current_rear_a: r.currents_a[1],
                 failsafe: r.failsafe,
-            };
-            m.plant(tick as u64 * 1_000_000, &p)?;
+            })
+            .collect();
+        for (tick, p) in samples.iter().enumerate() {
+            m.plant(tick as u64 * 1_000_000, p)?;
         }
         for s in &sink.states {
             m.state(s.cycle * 1_000_000, s)?;
         }
         m.finish()?;
+        let evaluated = crate::report::run_of(&path, &meta, &samples)?;
         Ok(SimRun {
             controller: c,
             mcap: path,
             emulator: outcome.emulator,
             failsafe_entries: outcome.failsafe_entries.saturating_sub(1),
             stability: outcome.stability,
+            evaluated,
         })
     };
     on_cores(&jobs, o.jobs, one).into_iter().collect()

@@ -188,6 +188,13 @@ fn report_json_layout_is_pinned() {
     let files: Vec<_> = runs.iter().map(|r| r.mcap.clone()).collect();
     let gain_dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../gains/default");
     let loaded = rig::report::build(&files, &gain_dir, 0.2).unwrap();
+    // `rig sim` evaluates its runs from memory: the same report, bit for bit, as from the files.
+    let from_memory = rig::report::build_from(runs.iter().map(|r| r.evaluated.clone()).collect(), &gain_dir, 0.2);
+    let from_memory = from_memory.unwrap();
+    assert!(from_memory.report == loaded.report, "the report from memory differs from the files'");
+    assert!(from_memory.series == loaded.series);
+    assert_eq!(loaded.report.runs.len(), 2);
+    assert!(loaded.report.runs.iter().all(|r| r.samples == 12_000), "15 s less the 3 s settle");
     rig::report::write(&loaded, &dir, "test").unwrap();
     // report.html: every figure of report.md inlined, no external asset, no script.
     let md = std::fs::read_to_string(dir.join("report.md")).unwrap();

@@ -137,7 +137,6 @@ pub fn sim(a: SimArgs) -> anyhow::Result<()> {
             r.emulator
         );
     }
-    let files: Vec<_> = runs.iter().map(|r| r.mcap.clone()).collect();
     let gain_dir = match gains {
         Some(g) => g,
         None => crate::sim::gain_dir_for(&config, actuator)?,
@@ -146,7 +145,9 @@ pub fn sim(a: SimArgs) -> anyhow::Result<()> {
         Some(crate::sim::Perturbation::Scale(d)) => d,
         _ => 0.2,
     };
-    let mut loaded = crate::report::build(&files, &gain_dir, delta)?;
+    // The runs' figures were computed from memory on their threads: the same as `rig report`
+    // gives from the MCAP files (test `report_json_layout_is_pinned`).
+    let mut loaded = crate::report::build_from(runs.iter().map(|r| r.evaluated.clone()).collect(), &gain_dir, delta)?;
     if let Some(crate::sim::Perturbation::ClassDraws(n)) = perturbation {
         let bar = indicatif::ProgressBar::new(0);
         bar.set_style(

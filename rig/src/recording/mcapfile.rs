@@ -265,6 +265,8 @@ pub struct McapOut {
     last_flush_ns: u64,
     /// Messages written.
     pub messages: u64,
+    /// The JSON of the message being written, reused: no allocation per message.
+    json: Vec<u8>,
 }
 
 fn mcap_err(path: &Path, e: impl Into<McapProblem>) -> FileError {
@@ -286,6 +288,7 @@ impl McapOut {
             .compression(Some(mcap::Compression::Zstd))
             .compression_level(ZSTD_LEVEL)
             .chunk_size(Some(256 * 1024))
+            .compression_threads(0)
             .profile("")
             .library(format!("railrig rig {}", env!("CARGO_PKG_VERSION")))
             .create(Counted::new(BufWriter::new(f), end.clone()))
@@ -301,6 +304,7 @@ impl McapOut {
             decoded: BTreeMap::new(),
             last_flush_ns: 0,
             messages: 0,
+            json: Vec::with_capacity(1024),
         })
     }
 
@@ -314,6 +318,26 @@ impl McapOut {
         self.w
             .write_metadata(&mcap::records::Metadata { name: name.into(), metadata: values })
             .map_err(|e| mcap_err(&self.path, e))
+    }
+
+    /// Writes `value` as JSON into the reused buffer, then as a message.
+    fn write_json(&mut self, channel: u16, t_ns: u64, value: &impl Serialize) -> Result<(), FileError> {
+        let mut json = std::mem::take(&mut self.json);
+        json.clear();
+        let written = serde_json::to_writer(&mut json, value).map_err(|e| mcap_err(&self.path, e));
+        let r = written.and_then(|()| self.write(channel, t_ns, &json));
+        self.json = json;
+        r
+    }
+
+    /// Writes the message `encode` appends to the reused buffer.
+    fn write_encoded(&mut self, channel: u16, t_ns: u64, encode: impl FnOnce(&mut Vec<u8>)) -> Result<(), FileError> {
+        let mut json = std::mem::take(&mut self.json);
+        json.clear();
+        encode(&mut json);
+        let r = self.write(channel, t_ns, &json);
+        self.json = json;
+        r
     }
 
     fn write(&mut self, channel: u16, t_ns: u64, data: &[u8]) -> Result<(), FileError> {
@@ -342,8 +366,7 @@ impl McapOut {
                 c
             }
         };
-        let data = serde_json::to_vec(s).map_err(|e| mcap_err(&self.path, e))?;
-        self.write(ch, t_ns, &data)
+        self.write_encoded(ch, t_ns, |buf| super::json::state(s, buf))
     }
 
     /// Writes one sample of the plant's true motion; `t_ns` wall clock (or simulated time).
@@ -377,8 +400,7 @@ impl McapOut {
                 c
             }
         };
-        let data = serde_json::to_vec(p).map_err(|e| mcap_err(&self.path, e))?;
-        self.write(ch, t_ns, &data)
+        self.write_encoded(ch, t_ns, |buf| super::json::plant(p, buf))
     }
 
     /// Writes one raw frame, and with `decoded` its physical values on the message's topic.
@@ -396,8 +418,7 @@ impl McapOut {
                 c
             }
         };
-        let data = serde_json::to_vec(&RawFrame::new(&r.iface, &r.frame)).map_err(|e| mcap_err(&self.path, e))?;
-        self.write(ch, r.t_ns, &data)?;
+        self.write_json(ch, r.t_ns, &RawFrame::new(&r.iface, &r.frame))?;
         if decoded && let Some(spec) = dbc::message_by_id(r.frame.id()) {
             let mut values = [0.0; 16];
             let n = spec.signals.len().min(16);
@@ -426,8 +447,7 @@ impl McapOut {
                 for (s, v) in spec.signals.iter().zip(&values[..n]) {
                     obj.insert(s.name.to_string(), serde_json::json!(v));
                 }
-                let data = serde_json::to_vec(&obj).map_err(|e| mcap_err(&self.path, e))?;
-                self.write(ch, r.t_ns, &data)?;
+                self.write_json(ch, r.t_ns, &obj)?;
             }
         }
         Ok(())

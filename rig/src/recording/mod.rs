@@ -2,6 +2,7 @@
 //! (file → bus, original timing), `rig convert` and `rig decode`.
 
 pub mod convert;
+mod json;
 pub mod log;
 pub mod mcapfile;
 pub mod record;

@@ -224,10 +224,22 @@ fn read_run(f: &Path) -> anyhow::Result<(Run, Vec<PlantSample>)> {
     }
     anyhow::ensure!(!c.plant.is_empty(), "{}: no /plant/body channel (a `rig sim` run is needed)", f.display());
     let meta = c.metadata.iter().find(|(n, _)| n == "railrig.sim").map(|(_, m)| m.clone()).unwrap_or_default();
+    let samples: Vec<PlantSample> = c.plant.iter().map(|(_, s)| *s).collect();
+    run_of(f, &meta, &samples)
+}
+
+/// One run's figures and its samples after the settling time, from the run's `railrig.sim`
+/// metadata and every tick's sample (what its MCAP file holds): `rig sim` evaluates its runs
+/// from memory with it, without writing and reading back 60 000 samples a minute of run.
+pub fn run_of(
+    f: &Path,
+    meta: &std::collections::BTreeMap<String, String>,
+    samples: &[PlantSample],
+) -> anyhow::Result<(Run, Vec<PlantSample>)> {
     let get = |k: &str| meta.get(k).cloned().unwrap_or_default();
     let skip = (SETTLE_S * FS) as usize;
-    anyhow::ensure!(c.plant.len() >= skip + (10.0 * FS) as usize, "{}: shorter than 13 s", f.display());
-    let p: Vec<PlantSample> = c.plant[skip..].iter().map(|(_, s)| *s).collect();
+    anyhow::ensure!(samples.len() >= skip + (10.0 * FS) as usize, "{}: shorter than 13 s", f.display());
+    let p = samples[skip..].to_vec();
     let name = meta
         .get("controller")
         .cloned()
@@ -248,18 +260,24 @@ fn read_run(f: &Path) -> anyhow::Result<(Run, Vec<PlantSample>)> {
 
 /// Reads the runs and computes every figure.
 pub fn build(files: &[PathBuf], gain_dir: &Path, delta: f64) -> anyhow::Result<Loaded> {
-    // The pole tables of K(1 + δ): a finite δ in [-1, 10] (an eigenvalue search on inf or NaN
-    // gains never ends).
-    anyhow::ensure!(delta.is_finite() && (-1.0..=10.0).contains(&delta), "--delta {delta}: must be in [-1, 10]");
+    check_delta(delta)?;
     // The files are read on all cores (decompressing and parsing 60 000 samples a minute of run
     // was a fifth of a default `rig sim`, one file after another); the runs keep their order.
-    let mut runs = Vec::new();
-    let mut series = Vec::new();
-    for read in crate::sim::on_all_cores(files, |f| read_run(f)) {
-        let (run, p) = read?;
-        runs.push(run);
-        series.push(p);
-    }
+    let read = crate::sim::on_all_cores(files, |f| read_run(f));
+    build_from(read.into_iter().collect::<anyhow::Result<Vec<_>>>()?, gain_dir, delta)
+}
+
+/// The pole tables of K(1 + δ) need a finite δ in [-1, 10] (an eigenvalue search on inf or NaN
+/// gains never ends).
+fn check_delta(delta: f64) -> anyhow::Result<()> {
+    anyhow::ensure!(delta.is_finite() && (-1.0..=10.0).contains(&delta), "--delta {delta}: must be in [-1, 10]");
+    Ok(())
+}
+
+/// Every figure from runs already evaluated ([`run_of`]), in their order.
+pub fn build_from(read: Vec<(Run, Vec<PlantSample>)>, gain_dir: &Path, delta: f64) -> anyhow::Result<Loaded> {
+    check_delta(delta)?;
+    let (runs, series): (Vec<Run>, Vec<Vec<PlantSample>>) = read.into_iter().unzip();
     let changes = changes(&runs);
     let report = Report {
         schema: SCHEMA.into(),
