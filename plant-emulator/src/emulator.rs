@@ -386,6 +386,11 @@ impl Emulator {
         let start = tokio::time::Instant::now();
         let mut frames = Vec::with_capacity(4);
         let mut next_deadline = start;
+        // Lockstep: one timer for the wait on the controller's command, re-armed only when it
+        // fires before this tick's deadline (a timer per tick cost a lock and a wake of the
+        // runtime's driver each).
+        let lockstep_timer = tokio::time::sleep(self.cfg.lockstep_wait);
+        tokio::pin!(lockstep_timer);
         while self.summary.ticks < self.cfg.ticks {
             if let Err(e) = self.tick_frames(&mut frames) {
                 // Sensor values are saturated to the DBC range, so this is a defect: stop loudly.
@@ -404,19 +409,21 @@ impl Emulator {
                     let deadline = Instant::now() + self.cfg.lockstep_wait;
                     let mut got = false;
                     while !got {
-                        let wait = deadline.saturating_duration_since(Instant::now());
                         tokio::select! {
                             biased;
                             () = &mut shutdown => { self.summary.interrupted = true; return Ok(self.summary); }
-                            r = tokio::time::timeout(wait, bus.recv()) => match r {
-                                Err(_) => { self.summary.commands_missed += 1; break; }
-                                Ok(Ok(tf)) => got = self.offer(&tf),
-                                Ok(Err(BusError::RxOverflow { dropped, .. })) => self.summary.rx_lost += dropped,
-                                Ok(Err(_)) => {
+                            r = bus.recv() => match r {
+                                Ok(tf) => got = self.offer(&tf),
+                                Err(BusError::RxOverflow { dropped, .. }) => self.summary.rx_lost += dropped,
+                                Err(_) => {
                                     self.summary.rx_errors += 1;
                                     tokio::time::sleep(Duration::from_millis(10)).await;
                                     if Instant::now() >= deadline { self.summary.commands_missed += 1; break; }
                                 }
+                            },
+                            () = &mut lockstep_timer => {
+                                lockstep_timer.as_mut().reset(tokio::time::Instant::from_std(deadline));
+                                if Instant::now() >= deadline { self.summary.commands_missed += 1; break; }
                             }
                         }
                     }

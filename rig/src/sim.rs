@@ -65,7 +65,7 @@ pub fn closed_loop_with<S: StateSink>(
     let mut bus_d = bus_e.join();
     let rt = tokio::runtime::Builder::new_current_thread().enable_all().build()?;
     let done = tokio::sync::Notify::new();
-    let emulator = rt.block_on(async {
+    let emulator = lockstep_block_on(&rt, async {
         let e = async {
             let s = emu.run(&mut bus_e, std::future::pending()).await;
             done.notify_one();
@@ -84,6 +84,57 @@ pub fn closed_loop_with<S: StateSink>(
         latency_p99_ns: core.latency().quantile_ns(0.99),
         emulator,
     })
+}
+
+/// Drives the lockstep loop `fut` to its end on `rt`. While the loop wakes itself — the
+/// emulator's frames wake the daemon and its commands wake the emulator, over the in-process
+/// bus — it is polled here directly; only when it waits for something else (a wall-clock
+/// timeout: a silent daemon, a lost command) does `rt.block_on` park on the OS until that
+/// fires. The runtime parked on `epoll_wait` at every hand-over, 40 000 system calls in a 20 s
+/// run (`strace -c`); the figures do not change, since a lockstep run does not depend on time.
+fn lockstep_block_on<F: std::future::Future>(rt: &tokio::runtime::Runtime, fut: F) -> F::Output {
+    use std::sync::Arc;
+    use std::sync::atomic::{AtomicBool, Ordering};
+    use std::task::{Context, Poll, Wake, Waker};
+    struct Flag(AtomicBool);
+    impl Wake for Flag {
+        fn wake(self: Arc<Self>) {
+            self.0.store(true, Ordering::Release);
+        }
+        fn wake_by_ref(self: &Arc<Self>) {
+            self.0.store(true, Ordering::Release);
+        }
+    }
+    // Timers and the bus find the runtime through its context.
+    let _context = rt.enter();
+    let mut fut = std::pin::pin!(fut);
+    let woken = Arc::new(Flag(AtomicBool::new(true)));
+    let waker = Waker::from(woken.clone());
+    let mut cx = Context::from_waker(&waker);
+    loop {
+        if woken.0.swap(false, Ordering::Acquire) {
+            if let Poll::Ready(v) = fut.as_mut().poll(&mut cx) {
+                return v;
+            }
+            continue;
+        }
+        // Nothing of ours woke it: the runtime waits for the timer (or whatever it awaits), and
+        // polls once more after the first wake; then back to polling here.
+        let mut polls = 0;
+        let out = rt.block_on(std::future::poll_fn(|rcx| {
+            polls += 1;
+            match fut.as_mut().poll(rcx) {
+                Poll::Ready(v) => Poll::Ready(Some(v)),
+                Poll::Pending if polls == 1 => Poll::Pending,
+                Poll::Pending => Poll::Ready(None),
+            }
+        }));
+        if let Some(v) = out {
+            return v;
+        }
+        // Its wakers are the runtime's now: poll with ours again to register them.
+        woken.0.store(true, Ordering::Release);
+    }
 }
 
 /// How the gains of the H∞ laws are perturbed in a fragility study.
@@ -333,6 +384,84 @@ pub fn on_cores<J: Sync, R: Send>(jobs: &[J], threads: usize, f: impl Fn(&J) -> 
     all.into_iter().map(|(_, r)| r).collect()
 }
 
+/// [`on_cores`] for jobs of two stages: `first` on every job, `second` on each first result,
+/// on at most `threads` threads (0: one per core). A free thread takes a first stage while any
+/// is left, else a finished one's second stage, so no thread idles while another has two
+/// stages of work queued. The results come back in the jobs' order.
+pub fn on_cores_staged<J: Sync, M: Send, R: Send>(
+    jobs: &[J],
+    threads: usize,
+    first: impl Fn(&J) -> M + Sync,
+    second: impl Fn(M) -> R + Sync,
+) -> Vec<R> {
+    use std::sync::{Condvar, Mutex, PoisonError};
+    struct Queue<M> {
+        next: usize,
+        running: usize,
+        ready: Vec<(usize, M)>,
+    }
+    enum Task<M> {
+        First(usize),
+        Second(usize, M),
+        Done,
+    }
+    /// Counts a first stage finished even when it panics, so the other threads never wait on
+    /// it (the panic is re-raised at the join).
+    struct Running<'a, M>(&'a Mutex<Queue<M>>, &'a Condvar);
+    impl<M> Drop for Running<'_, M> {
+        fn drop(&mut self) {
+            self.0.lock().unwrap_or_else(PoisonError::into_inner).running -= 1;
+            self.1.notify_all();
+        }
+    }
+    let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
+    let threads = if threads == 0 { cores } else { threads }.min(jobs.len()).max(1);
+    let queue = Mutex::new(Queue { next: 0, running: 0, ready: Vec::new() });
+    let cv = Condvar::new();
+    let mut all: Vec<(usize, R)> = std::thread::scope(|scope| {
+        let workers: Vec<_> = (0..threads)
+            .map(|_| {
+                scope.spawn(|| {
+                    let mut mine = Vec::new();
+                    loop {
+                        let task = {
+                            let mut q = queue.lock().unwrap_or_else(PoisonError::into_inner);
+                            loop {
+                                if q.next < jobs.len() {
+                                    q.next += 1;
+                                    q.running += 1;
+                                    break Task::First(q.next - 1);
+                                }
+                                if let Some((k, m)) = q.ready.pop() {
+                                    break Task::Second(k, m);
+                                }
+                                if q.running == 0 {
+                                    break Task::Done;
+                                }
+                                q = cv.wait(q).unwrap_or_else(PoisonError::into_inner);
+                            }
+                        };
+                        match task {
+                            Task::First(k) => {
+                                let running = Running(&queue, &cv);
+                                let m = first(&jobs[k]);
+                                queue.lock().unwrap_or_else(PoisonError::into_inner).ready.push((k, m));
+                                drop(running);
+                            }
+                            Task::Second(k, m) => mine.push((k, second(m))),
+                            Task::Done => break,
+                        }
+                    }
+                    mine
+                })
+            })
+            .collect();
+        workers.into_iter().flat_map(|w| w.join().unwrap_or_else(|e| std::panic::resume_unwind(e))).collect()
+    });
+    all.sort_by_key(|(k, _)| *k);
+    all.into_iter().map(|(_, r)| r).collect()
+}
+
 /// Whether a controller runs from gain files (the LQ baseline from the conventional files' models).
 pub fn is_hinf(c: ControllerChoice) -> bool {
     c.uses_gain_files()
@@ -432,7 +561,10 @@ pub fn run(o: &SimOptions, progress: impl Fn(usize, u64) + Sync) -> anyhow::Resu
     };
     let nf_files = class_files(&gain_dir)?;
     let jobs: Vec<(usize, ControllerChoice)> = o.controllers.iter().copied().enumerate().collect();
-    let one = |&(k, c): &(usize, ControllerChoice)| -> anyhow::Result<SimRun> {
+    // A run is two jobs: the closed loop, then its file and figures. Every loop is taken before
+    // any file, so the cores stay busy to the end (five runs on two cores: 3 + 2 whole runs
+    // before; now the files fill the gap).
+    let simulate = |&(k, c): &(usize, ControllerChoice)| -> anyhow::Result<Simulated> {
         let cfg = run_config(&o.config, c, o.actuator, &gain_dir)?;
         let plant = o.plant()?;
         let speed_kmh = plant.vehicle.operation.speed_m_per_s * 3.6;
@@ -441,6 +573,11 @@ pub fn run(o: &SimOptions, progress: impl Fn(usize, u64) + Sync) -> anyhow::Resu
         let mut p = |cycle: u64| progress(k, cycle);
         let mut sink = Collect { states: Vec::with_capacity((o.duration_s * 1000.0) as usize + 2), progress: &mut p };
         let outcome = closed_loop(&cfg, law.clone(), plant, &mut sink)?;
+        let states = sink.states;
+        Ok(Simulated { c, speed_kmh, integrator, law, gain_fingerprints: cfg.gain_fingerprints, outcome, states })
+    };
+    let write = |simulated: anyhow::Result<Simulated>| -> anyhow::Result<SimRun> {
+        let Simulated { c, speed_kmh, integrator, law, gain_fingerprints, outcome, states } = simulated?;
         let path = o.out.join(format!("{}.mcap", controller_name(c)));
         let mut m = McapOut::create(&path)?;
         let mut meta = std::collections::BTreeMap::from([
@@ -465,7 +602,7 @@ pub fn run(o: &SimOptions, progress: impl Fn(usize, u64) + Sync) -> anyhow::Resu
             ("integrator".to_string(), integrator),
             ("emulator".to_string(), outcome.emulator.to_string()),
         ]);
-        for (i, g) in cfg.gain_fingerprints.iter().enumerate() {
+        for (i, g) in gain_fingerprints.iter().enumerate() {
             meta.insert(format!("gains_{i}"), g.clone());
         }
         m.metadata("railrig.sim", meta.clone())?;
@@ -486,7 +623,7 @@ pub fn run(o: &SimOptions, progress: impl Fn(usize, u64) + Sync) -> anyhow::Resu
         for (tick, p) in samples.iter().enumerate() {
             m.plant(tick as u64 * 1_000_000, p)?;
         }
-        for s in &sink.states {
+        for s in &states {
             m.state(s.cycle * 1_000_000, s)?;
         }
         m.finish()?;
@@ -500,5 +637,43 @@ pub fn run(o: &SimOptions, progress: impl Fn(usize, u64) + Sync) -> anyhow::Resu
             evaluated,
         })
     };
-    on_cores(&jobs, o.jobs, one).into_iter().collect()
+    on_cores_staged(&jobs, o.jobs, simulate, write).into_iter().collect()
+}
+
+/// A closed loop done, its file not yet written.
+struct Simulated {
+    c: ControllerChoice,
+    speed_kmh: f64,
+    integrator: String,
+    law: Law,
+    gain_fingerprints: Vec<String>,
+    outcome: LoopOutcome,
+    states: Vec<RigState>,
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Both stages of every job, in the jobs' order, whatever the threads.
+    #[test]
+    fn staged_jobs_come_back_in_order() {
+        let jobs: Vec<u64> = (0..9).collect();
+        for threads in [0, 1, 2, 5, 20] {
+            let out = on_cores_staged(&jobs, threads, |&j| j * 10, |m| m + 1);
+            assert_eq!(out, (0..9).map(|j| j * 10 + 1).collect::<Vec<_>>(), "{threads} threads");
+        }
+        assert!(on_cores_staged(&[] as &[u64], 2, |&j| j, |m| m).is_empty());
+    }
+
+    /// A first stage that panics ends the call with its panic; the other threads do not wait
+    /// for it forever.
+    #[test]
+    fn a_panicking_stage_does_not_hang_the_others() {
+        let jobs: Vec<u64> = (0..6).collect();
+        let r = std::panic::catch_unwind(|| {
+            on_cores_staged(&jobs, 3, |&j| if j == 2 { panic!("job 2") } else { j }, |m| m)
+        });
+        assert!(r.is_err());
+    }
 }

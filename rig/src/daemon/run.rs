@@ -224,6 +224,11 @@ pub async fn run<B: Bus, S: StateSink, H: Hooks>(
         describe: String::with_capacity(64),
     };
     let mut deadline = Instant::now() + timeout;
+    // One timer for the silence, re-armed only when it fires before `deadline` (which every
+    // frame moves): a timer registered per frame cost a lock and a wake of the runtime's driver
+    // each, a tenth of a lockstep run's cycles.
+    let silence = tokio::time::sleep_until(deadline);
+    tokio::pin!(silence);
     let mut recv_backoff_until: Option<Instant> = None;
     loop {
         let can_recv = recv_backoff_until.is_none_or(|t| Instant::now() >= t);
@@ -253,9 +258,12 @@ pub async fn run<B: Bus, S: StateSink, H: Hooks>(
                 }
             },
             () = tokio::time::sleep_until(backoff), if !can_recv => {}
-            () = tokio::time::sleep_until(deadline) => {
-                lp.emit(CycleKind::Timeout, true).await;
-                deadline = Instant::now() + status_period;
+            () = &mut silence => {
+                if Instant::now() >= deadline {
+                    lp.emit(CycleKind::Timeout, true).await;
+                    deadline = Instant::now() + status_period;
+                }
+                silence.as_mut().reset(deadline);
             }
         }
     }
