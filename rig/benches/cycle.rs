@@ -112,6 +112,41 @@ fn main() {
     );
     let (p50, p99, n) = two_threads(&cfg, 20.0);
     println!("  two threads            p50 {:>7.1} us   p99 {:>7.1} us   over {n} cycles", p50 / 1e3, p99 / 1e3);
+
+    // Issue 19's loop figure: the whole lockstep loop of `rig sim` on one thread, without its
+    // recording (emulator with the MR-damper plant, codec, E2E, in-process bus, daemon core).
+    // Runs of 10 and 20 s: the whole run's rate, and the loop's own from their difference (the
+    // set-up — track, integrator matrices, gain-file checks — is the same in both).
+    println!("closed loop, emulator + codec + E2E + bus + daemon core in lockstep on one thread (medians of 5 runs):");
+    for controller in ["passive", "skyhook_continuous", "nonfragile_hinf"] {
+        let cfg = common::config(controller, &[]);
+        let wall = |seconds: f64| {
+            let mut t: Vec<f64> = (0..5)
+                .map(|_| {
+                    let plant = PlantConfig::new(
+                        Vehicle::default_vehicle(),
+                        TrackKind::parse("low").unwrap(),
+                        3,
+                        seconds,
+                        LateralDampers::SemiActive,
+                    );
+                    let t0 = Instant::now();
+                    let sink = &mut common::NoSinkKeep;
+                    let out = rig::sim::closed_loop_with(&cfg, cfg.law.clone(), plant, sink, false).unwrap();
+                    assert!(out.counters.cycles as f64 >= seconds * 1000.0);
+                    t0.elapsed().as_secs_f64()
+                })
+                .collect();
+            t.sort_by(f64::total_cmp);
+            t[2]
+        };
+        let (t10, t20) = (wall(10.0), wall(20.0));
+        println!(
+            "  {controller:<20} whole 20 s run {:>6.1}, the loop alone {:>6.1} simulated s per wall s",
+            20.0 / t20,
+            10.0 / (t20 - t10)
+        );
+    }
 }
 
 /// Emulator and daemon on two runtime threads (two processes in shape).

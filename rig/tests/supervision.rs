@@ -416,6 +416,74 @@ fn lockstep_sensor_timeout_counts_the_emulators_ticks() {
     silent_sensors_go_failsafe("lockstep", 3);
 }
 
+/// The daemon's one silence timer, in real time on tokio's paused clock (so the times are exact
+/// on any machine): sensors for 200 ms, silent 250 ms (a timeout cycle after the 20 ms sensor
+/// timeout, then one per 100 ms status period, the last arming the timer 100 ms ahead), back for
+/// 20 ms, silent again: the next timeout cycle comes 20 ms after the last frame, not when the
+/// status period's timer would have fired.
+#[test]
+fn the_silence_timer_follows_the_sensor_timeout_after_a_silence() {
+    struct Stamped(Vec<(tokio::time::Instant, rig::state::RigState)>);
+    impl rig::publish::StateSink for Stamped {
+        fn publish(&mut self, s: &rig::state::RigState) {
+            self.0.push((tokio::time::Instant::now(), *s));
+        }
+        fn counts(&self) -> rig::publish::PublishCounts {
+            rig::publish::PublishCounts { published: self.0.len() as u64, ..Default::default() }
+        }
+    }
+    let c = cfg(&[("control.clock", "realtime".into()), ("supervision.sensor_timeout_cycles", 20.into())]);
+    let mut core = rig::daemon::controller(&c).unwrap();
+    let mut emu = emulator(1.0);
+    let mut frames = Vec::new();
+    let mut ticks = Vec::new();
+    for _ in 0..800 {
+        emu.tick_frames(&mut frames).unwrap();
+        ticks.push(frames.clone());
+        emu.advance();
+    }
+    let silent = |tick: usize| (200..450).contains(&tick) || tick >= 470;
+    let mut bus_d = MemBus::new(4096, MemClock::Monotonic);
+    let mut bus_s = bus_d.join();
+    let mut sink = Stamped(Vec::new());
+    let rt = tokio::runtime::Builder::new_current_thread().enable_all().start_paused(true).build().unwrap();
+    let t0 = rt.block_on(async {
+        use dbc::Bus;
+        let t0 = tokio::time::Instant::now();
+        let sensors = async {
+            for (tick, f) in ticks.iter().enumerate() {
+                tokio::time::sleep_until(t0 + Duration::from_millis(tick as u64)).await;
+                if !silent(tick) {
+                    for f in f {
+                        bus_s.send(f).await.unwrap();
+                    }
+                }
+            }
+        };
+        let mut hooks = rig::daemon::run::NoHooks;
+        let d = rig::daemon::run::run(&mut core, &mut bus_d, &mut sink, &mut hooks, sensors);
+        d.await;
+        t0
+    });
+    let ms = |t: tokio::time::Instant| (t - t0).as_secs_f64() * 1e3;
+    // Timeout cycles are the states published while no sensor frame is due.
+    let timeouts: Vec<f64> = sink
+        .0
+        .iter()
+        .filter(|(_, s)| s.faults & fault::SENSOR_TIMEOUT != 0)
+        .map(|(t, _)| ms(*t))
+        .filter(|&t| silent(t as usize - 1) && silent(t as usize))
+        .collect();
+    println!("timeout cycles at {timeouts:?} ms");
+    let near = |want: f64| timeouts.iter().any(|t| (t - want).abs() <= 2.0);
+    // First silence: after the sensor timeout, then a status period apart.
+    assert!(near(219.0) && near(319.0) && near(419.0), "{timeouts:?}");
+    // Second silence: the last frame at 469 ms, its timeout 20 ms later, nothing in between.
+    assert!(near(489.0), "{timeouts:?}");
+    assert!(!timeouts.iter().any(|&t| (471.0..487.0).contains(&t)), "{timeouts:?}");
+    assert!(!near(519.0), "{timeouts:?}: the status period's timer, not the sensor timeout");
+}
+
 /// A paused machine (the whole loop held 300 ms at tick 500) or a stopped plant (its frames held
 /// 300 ms while the daemon runs on), with the default 3-cycle sensor timeout: in lockstep
 /// nothing happens — no timeout, no fail-safe, no overrun, the same commands as the run without

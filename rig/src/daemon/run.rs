@@ -224,9 +224,9 @@ pub async fn run<B: Bus, S: StateSink, H: Hooks>(
         describe: String::with_capacity(64),
     };
     let mut deadline = Instant::now() + timeout;
-    // One timer for the silence, re-armed only when it fires before `deadline` (which every
-    // frame moves): a timer registered per frame cost a lock and a wake of the runtime's driver
-    // each, a tenth of a lockstep run's cycles.
+    // One timer for the silence, re-armed when it fires before `deadline` (which every frame
+    // moves later) or when `deadline` moves earlier than it: a timer registered per frame cost
+    // a lock and a wake of the runtime's driver each, a tenth of a lockstep run's cycles.
     let silence = tokio::time::sleep_until(deadline);
     tokio::pin!(silence);
     let mut recv_backoff_until: Option<Instant> = None;
@@ -243,6 +243,11 @@ pub async fn run<B: Bus, S: StateSink, H: Hooks>(
                     // plant alive; lost sensor frames are judged in simulated time).
                     if lockstep || is_sensor(&tf) {
                         deadline = Instant::now() + timeout;
+                        // After a silence the timer is armed a status period ahead: bring it
+                        // back to the sensor timeout.
+                        if deadline < silence.deadline() {
+                            silence.as_mut().reset(deadline);
+                        }
                     }
                     lp.on_frame(tf).await;
                 }
