@@ -360,28 +360,7 @@ pub fn on_all_cores<J: Sync, R: Send>(jobs: &[J], f: impl Fn(&J) -> R + Sync) ->
 
 /// [`on_all_cores`] on at most `threads` threads (0: one per core).
 pub fn on_cores<J: Sync, R: Send>(jobs: &[J], threads: usize, f: impl Fn(&J) -> R + Sync) -> Vec<R> {
-    let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
-    let threads = if threads == 0 { cores } else { threads }.min(jobs.len()).max(1);
-    let next = std::sync::atomic::AtomicUsize::new(0);
-    let mut all: Vec<(usize, R)> = std::thread::scope(|scope| {
-        let workers: Vec<_> = (0..threads)
-            .map(|_| {
-                scope.spawn(|| {
-                    let mut mine = Vec::new();
-                    loop {
-                        let k = next.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
-                        let Some(j) = jobs.get(k) else { break };
-                        mine.push((k, f(j)));
-                    }
-                    mine
-                })
-            })
-            .collect();
-        // A worker that panicked is a defect: re-raise it here rather than lose its jobs.
-        workers.into_iter().flat_map(|w| w.join().unwrap_or_else(|e| std::panic::resume_unwind(e))).collect()
-    });
-    all.sort_by_key(|(k, _)| *k);
-    all.into_iter().map(|(_, r)| r).collect()
+    on_cores_staged(jobs, threads, f, |r| r)
 }
 
 /// [`on_cores`] for jobs of two stages: `first` on every job, `second` on each first result,
