@@ -320,22 +320,21 @@ impl McapOut {
             .map_err(|e| mcap_err(&self.path, e))
     }
 
-    /// Writes `value` as JSON into the reused buffer, then as a message.
+    /// Writes `value` as JSON (serde_json) as a message.
     fn write_json(&mut self, channel: u16, t_ns: u64, value: &impl Serialize) -> Result<(), FileError> {
-        let mut json = std::mem::take(&mut self.json);
-        json.clear();
-        let written = serde_json::to_writer(&mut json, value).map_err(|e| mcap_err(&self.path, e));
-        let r = written.and_then(|()| self.write(channel, t_ns, &json));
-        self.json = json;
-        r
+        self.write_encoded(channel, t_ns, |buf| serde_json::to_writer(buf, value))
     }
 
-    /// Writes the message `encode` appends to the reused buffer.
-    fn write_encoded(&mut self, channel: u16, t_ns: u64, encode: impl FnOnce(&mut Vec<u8>)) -> Result<(), FileError> {
+    /// Writes the message `encode` appends to the reused buffer (no allocation per message).
+    fn write_encoded(
+        &mut self,
+        channel: u16,
+        t_ns: u64,
+        encode: impl FnOnce(&mut Vec<u8>) -> Result<(), serde_json::Error>,
+    ) -> Result<(), FileError> {
         let mut json = std::mem::take(&mut self.json);
         json.clear();
-        encode(&mut json);
-        let r = self.write(channel, t_ns, &json);
+        let r = encode(&mut json).map_err(|e| mcap_err(&self.path, e)).and_then(|()| self.write(channel, t_ns, &json));
         self.json = json;
         r
     }
@@ -366,7 +365,10 @@ impl McapOut {
                 c
             }
         };
-        self.write_encoded(ch, t_ns, |buf| super::json::state(s, buf))
+        self.write_encoded(ch, t_ns, |buf| {
+            super::json::state(s, buf);
+            Ok(())
+        })
     }
 
     /// Writes one sample of the plant's true motion; `t_ns` wall clock (or simulated time).
@@ -400,7 +402,10 @@ impl McapOut {
                 c
             }
         };
-        self.write_encoded(ch, t_ns, |buf| super::json::plant(p, buf))
+        self.write_encoded(ch, t_ns, |buf| {
+            super::json::plant(p, buf);
+            Ok(())
+        })
     }
 
     /// Writes one raw frame, and with `decoded` its physical values on the message's topic.
