@@ -3,14 +3,16 @@
 //! integrators ([`Integrator`]).
 //!
 //! - **Exponential** (the default): the linear part exactly (Φ at the step), the residual of the
-//!   full right-hand side linear over the step (ETD2RK, [`crate::exponential`]); the MR dampers'
-//!   internal states by L-stable ROS2 steps along the stroke, the coil lag and the active
-//!   actuator's loop solved exactly. One step per control period costs two right-hand sides and
-//!   one track evaluation.
+//!   full right-hand side by ETDRK4 ([`crate::exponential`]); the MR dampers' internal states by
+//!   L-stable ROS2 steps along the stroke, the coil lag and the active actuator's loop solved
+//!   exactly. One step per control period costs four right-hand sides and two track
+//!   evaluations (the middle and the end; the start is the last step's end).
 //! - **RK4** with sub-steps, the reference: classical RK4 at `substeps` per control period; with
 //!   MR dampers more, to keep the Bouc–Wen variable's |λh| ≤ 1 (up to 64). The accuracy tests
 //!   of both against the matrix exponential and against each other are in `tests/model.rs` and
 //!   `tests/integrator.rs`.
+
+use std::sync::Arc;
 
 use crate::damper::{Damper, DamperState, StrokePath};
 use crate::design_body::DesignBody;
@@ -379,7 +381,8 @@ pub struct Plant {
     el: Elements,
     cfg: PlantConfig,
     damper: Damper,
-    track: Track,
+    /// Shared with the other runs on the same track ([`Track::shared`]); never changed.
+    track: Arc<Track>,
     /// Full state [q, q̇, p, (y, z, i_eff) × 2].
     x: [f64; N_FULL],
     /// Derivative at the current state (for accelerations).
@@ -410,7 +413,7 @@ impl Plant {
     pub fn new(cfg: PlantConfig) -> Self {
         let el = Elements::new(&cfg.vehicle);
         let length = cfg.vehicle.operation.speed_m_per_s * (cfg.duration_s + 1.0) + el.lags[3] + 10.0;
-        let track = Track::generate(cfg.track, length, cfg.seed);
+        let track = Track::shared(cfg.track, length, cfg.seed);
         let damper = Damper::new(&cfg.vehicle.mr_damper);
         let fs = cfg.vehicle.mr_damper.failsafe_current_a;
         // The linear part the residual is taken against: with the passive C2y in A wherever it

@@ -5,6 +5,7 @@
 //! that ẏ_a = V·y′ and ÿ_a = V²·y″ are exact), then sampled per axle at s − lag.
 
 use std::f64::consts::PI;
+use std::sync::{Arc, Mutex};
 
 /// One-sided spatial PSD parameters of the German spectra (Ω in rad/m, S in m²/(rad/m)).
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -209,11 +210,44 @@ fn unit(state: &mut u64) -> f64 {
 /// whole grid at once by one inverse FFT (the same sum, in O(N log N)), and the slope and
 /// curvature come from the same spectrum times iΩ and −Ω². The profile does not repeat within L.
 pub fn harmonic_profile(psd: impl Fn(f64) -> f64, length_m: f64, ds: f64, seed: u64) -> Channel {
-    use rustfft::FftPlanner;
+    harmonic_profile_with(&*inverse_fft(grid_len(length_m, ds)), psd, ds, seed)
+}
+
+/// The inverse FFT of length `n`, planned once per process for each of the last
+/// [`SHARED_TRACKS`] lengths. A track's grid length has a large prime factor as a rule, and
+/// planning one (Bluestein's twiddles, a sine and a cosine per point) cost three times its three
+/// transforms (`valgrind --tool=callgrind`: 47 M of 62 M instructions for a 13 s run's track);
+/// the runs of one study at one speed all have the same length. The plan is the same for the
+/// same length, so the transform is the same bit for bit.
+fn inverse_fft(n: usize) -> Arc<dyn rustfft::Fft<f64>> {
+    static PLANNED: Mutex<Vec<Arc<dyn rustfft::Fft<f64>>>> = Mutex::new(Vec::new());
+    if let Some(p) = PLANNED.lock().unwrap_or_else(|p| p.into_inner()).iter().find(|p| p.len() == n) {
+        return p.clone();
+    }
+    let plan = rustfft::FftPlanner::<f64>::new().plan_fft_inverse(n);
+    let mut planned = PLANNED.lock().unwrap_or_else(|p| p.into_inner());
+    if !planned.iter().any(|p| p.len() == n) {
+        if planned.len() == SHARED_TRACKS {
+            planned.remove(0);
+        }
+        planned.push(plan.clone());
+    }
+    plan
+}
+
+/// Grid length of a random profile: at least the track, and long enough that ΔΩ resolves the
+/// band's low end.
+fn grid_len(length_m: f64, ds: f64) -> usize {
+    ((length_m / ds).ceil() as usize + 2).max((4.0 * WAVELENGTH_BAND_M.1 / ds) as usize)
+}
+
+/// [`harmonic_profile`] with the inverse FFT of the grid's length already planned: the three
+/// channels of a track share one plan (planning a length with a large prime factor — Bluestein's
+/// twiddles — cost as much as the transforms themselves).
+fn harmonic_profile_with(ifft: &dyn rustfft::Fft<f64>, psd: impl Fn(f64) -> f64, ds: f64, seed: u64) -> Channel {
     use rustfft::num_complex::Complex;
     let (wmin, wmax) = (2.0 * PI / WAVELENGTH_BAND_M.1, 2.0 * PI / WAVELENGTH_BAND_M.0);
-    // Grid length: at least the track, and long enough that ΔΩ resolves the band's low end.
-    let n = ((length_m / ds).ceil() as usize + 2).max((4.0 * WAVELENGTH_BAND_M.1 / ds) as usize);
+    let n = ifft.len();
     let dw = 2.0 * PI / (n as f64 * ds);
     let mut st = seed ^ 0x5EED_7EAC;
     let (mut y, mut dy, mut ddy) =
@@ -229,7 +263,6 @@ pub fn harmonic_profile(psd: impl Fn(f64) -> f64, length_m: f64, ds: f64, seed: 
         dy[k] = c * Complex::new(0.0, w);
         ddy[k] = c * (-w * w);
     }
-    let ifft = FftPlanner::<f64>::new().plan_fft_inverse(n);
     for v in [&mut y, &mut dy, &mut ddy] {
         ifft.process(v);
     }
@@ -300,6 +333,10 @@ pub struct Track {
     pub kind: TrackKind,
 }
 
+/// How many generated tracks [`Track::shared`] keeps: a few study cases in flight at once, one
+/// per thread on this 2-core machine with room to spare.
+pub const SHARED_TRACKS: usize = 4;
+
 /// Grid spacing of generated profiles, m.
 pub const GRID_M: f64 = 0.05;
 
@@ -308,17 +345,19 @@ impl Track {
     pub fn generate(kind: TrackKind, length_m: f64, seed: u64) -> Self {
         match kind {
             TrackKind::Random(sp) => {
-                let alignment = harmonic_profile(|w| sp.alignment(w), length_m, GRID_M, seed);
+                let ifft = inverse_fft(grid_len(length_m, GRID_M));
+                let profile = |psd: &dyn Fn(f64) -> f64, seed| harmonic_profile_with(&*ifft, psd, GRID_M, seed);
+                let alignment = profile(&|w| sp.alignment(w), seed);
                 // The cross-level spectrum is of the height difference over 2·B_SPECTRUM, i.e.
                 // of b·φ: divide by b to get the angle.
-                let cl = harmonic_profile(|w| sp.cross_level(w), length_m, GRID_M, seed.wrapping_add(1));
+                let cl = profile(&|w| sp.cross_level(w), seed.wrapping_add(1));
                 let cross_level_rad = Channel {
                     ds: cl.ds,
                     y: cl.y.iter().map(|v| v / B_SPECTRUM).collect(),
                     dy: cl.dy.iter().map(|v| v / B_SPECTRUM).collect(),
                     ddy: cl.ddy.iter().map(|v| v / B_SPECTRUM).collect(),
                 };
-                let gauge = harmonic_profile(|w| sp.gauge(w), length_m, GRID_M, seed.wrapping_add(2));
+                let gauge = profile(&|w| sp.gauge(w), seed.wrapping_add(2));
                 Self { alignment, cross_level_rad, gauge, kind }
             }
             k => Self {
@@ -328,6 +367,36 @@ impl Track {
                 kind: k,
             },
         }
+    }
+
+    /// [`Track::generate`], shared with the other runs of this process that drive the same track.
+    ///
+    /// A track is a pure function of (kind, length, seed), and generating one (three inverse
+    /// FFTs of ~10⁴–10⁵ points) was 4 % of a 13 s run's instructions; the runs of one `rig sim`,
+    /// and the controllers and gain draws of one study case, drive the same track one after
+    /// another.
+    /// The last [`SHARED_TRACKS`] tracks asked for are kept (an entry of a 60 s run at 300 km/h
+    /// is 7 MB), so the memory stays bounded whatever the number of runs.
+    pub fn shared(kind: TrackKind, length_m: f64, seed: u64) -> Arc<Self> {
+        type Entry = (TrackKind, u64, u64, Arc<Track>);
+        static KEPT: Mutex<Vec<Entry>> = Mutex::new(Vec::new());
+        let same = |e: &Entry| e.0 == kind && e.1 == length_m.to_bits() && e.2 == seed;
+        // A poisoned lock only means another run panicked while holding it; the list itself is
+        // always whole (each change is one push or remove), so keep using it.
+        if let Some(e) = KEPT.lock().unwrap_or_else(|p| p.into_inner()).iter().find(|e| same(e)) {
+            return e.3.clone();
+        }
+        // Generated outside the lock: another thread's track of another case need not wait.
+        // Two threads asking for the same new track at once both generate it, equal bit for bit.
+        let track = Arc::new(Self::generate(kind, length_m, seed));
+        let mut kept = KEPT.lock().unwrap_or_else(|p| p.into_inner());
+        if !kept.iter().any(same) {
+            if kept.len() == SHARED_TRACKS {
+                kept.remove(0);
+            }
+            kept.push((kind, length_m.to_bits(), seed, track.clone()));
+        }
+        track
     }
 
     /// The 20 model inputs at distance `s` of the leading axle, speed `v`:
@@ -381,6 +450,35 @@ pub fn welch(x: &[f64], ds: f64, seg: usize) -> Vec<(f64, f64)> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_shared_track_is_the_generated_one_and_is_generated_once() {
+        // A length no other test asks for, so the process-wide list is this test's own.
+        let (kind, length_m, seed) = (TrackKind::Random(GERMAN_HIGH), 1_234.5, 77);
+        let first = Track::shared(kind, length_m, seed);
+        assert_eq!(*first, Track::generate(kind, length_m, seed), "the shared track must be the generated one");
+        assert!(Arc::ptr_eq(&first, &Track::shared(kind, length_m, seed)), "asked again, the same track");
+        // Another seed, length or kind is another track.
+        assert_ne!(*Track::shared(kind, length_m, seed + 1), *first);
+        assert_ne!(*Track::shared(kind, length_m + 100.0, seed), *first);
+        assert_ne!(*Track::shared(TrackKind::Random(GERMAN_LOW), length_m, seed), *first);
+    }
+
+    #[test]
+    fn a_planned_transform_gives_the_profile_of_a_fresh_plan() {
+        // The plan list keeps the last lengths: asked for twice, the kept plan must give what a
+        // fresh planner's does, bit for bit.
+        let fresh = |seed| {
+            let n = grid_len(987.0, GRID_M);
+            let plan = rustfft::FftPlanner::<f64>::new().plan_fft_inverse(n);
+            harmonic_profile_with(&*plan, |w| GERMAN_LOW.alignment(w), GRID_M, seed)
+        };
+        for seed in [1, 2] {
+            let kept = harmonic_profile(|w| GERMAN_LOW.alignment(w), 987.0, GRID_M, seed);
+            assert_eq!(kept, fresh(seed));
+            assert!(kept.values().iter().any(|v| *v != 0.0));
+        }
+    }
 
     #[test]
     fn track_specs_out_of_range_or_non_finite_are_refused() {
