@@ -8,7 +8,9 @@
 //! - [`e2e`]: counter + CRC protection and the receiver's EN 50159 threat classification;
 //! - [`busload`]: the worst-case load of the DBC's schedule;
 //! - [`transport`]: the async [`Bus`] trait with SocketCAN and in-process backends;
-//! - [`candump`]: can-utils log files.
+//! - [`candump`]: can-utils log files;
+//! - [`shutdown`] and [`deadline`]: the one stop signal, and the one moving timer, that the
+//!   daemon and the emulator select on.
 //!
 //! ```
 //! use dbc::{Bus, E2eRx, E2eTx, MemBus, MemClock, SensorFront, TypedMessage};
@@ -34,6 +36,7 @@
 pub mod busload;
 pub mod candump;
 pub mod codec;
+pub mod deadline;
 pub mod e2e;
 pub mod frame;
 pub mod messages;
@@ -41,6 +44,7 @@ pub mod shutdown;
 pub mod transport;
 
 pub use codec::{DecodeError, EncodeError, MessageSpec, SignalSpec, TypedMessage};
+pub use deadline::Deadline;
 pub use e2e::{E2eCounters, E2eRx, E2eStatus, E2eTx};
 pub use frame::{CanFrame, CanId, TimedFrame, monotonic_ns, realtime_ns};
 pub use messages::*;

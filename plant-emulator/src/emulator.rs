@@ -15,12 +15,12 @@
 //! (`DamperCommand` currents or `ActuatorCommand` forces) follows its `[actuator] kind`.
 
 use std::future::Future;
-use std::time::{Duration, Instant};
+use std::time::Duration;
 
 use dbc::e2e::{E2eRx, E2eStatus, E2eTx};
 use dbc::{
-    ActuatorCommand, ActuatorFeedback, Bus, BusError, ClockMode, DamperCommand, DamperFeedback, EmulatorState,
-    EmulatorStatus, SensorFront, SensorRear, TypedMessage,
+    ActuatorCommand, ActuatorFeedback, Bus, BusError, ClockMode, DamperCommand, DamperFeedback, Deadline,
+    EmulatorState, EmulatorStatus, SensorFront, SensorRear, TypedMessage,
 };
 
 use crate::plant::{Plant, PlantConfig};
@@ -386,11 +386,9 @@ impl Emulator {
         let start = tokio::time::Instant::now();
         let mut frames = Vec::with_capacity(4);
         let mut next_deadline = start;
-        // Lockstep: one timer for the wait on the controller's command, re-armed only when it
-        // fires before this tick's deadline (a timer per tick cost a lock and a wake of the
-        // runtime's driver each).
-        let lockstep_timer = tokio::time::sleep(self.cfg.lockstep_wait);
-        tokio::pin!(lockstep_timer);
+        // Lockstep: the wait on the controller's command, set anew every tick on one timer
+        // (dbc::Deadline).
+        let mut command_wait = Deadline::new(tokio::time::Instant::now() + self.cfg.lockstep_wait);
         while self.summary.ticks < self.cfg.ticks {
             if let Err(e) = self.tick_frames(&mut frames) {
                 // Sensor values are saturated to the DBC range, so this is a defect: stop loudly.
@@ -406,7 +404,7 @@ impl Emulator {
             }
             match self.cfg.clock {
                 Clock::Lockstep => {
-                    let deadline = Instant::now() + self.cfg.lockstep_wait;
+                    command_wait.set(tokio::time::Instant::now() + self.cfg.lockstep_wait);
                     let mut got = false;
                     while !got {
                         tokio::select! {
@@ -418,13 +416,10 @@ impl Emulator {
                                 Err(_) => {
                                     self.summary.rx_errors += 1;
                                     tokio::time::sleep(Duration::from_millis(10)).await;
-                                    if Instant::now() >= deadline { self.summary.commands_missed += 1; break; }
+                                    if command_wait.passed() { self.summary.commands_missed += 1; break; }
                                 }
                             },
-                            () = &mut lockstep_timer => {
-                                lockstep_timer.as_mut().reset(tokio::time::Instant::from_std(deadline));
-                                if Instant::now() >= deadline { self.summary.commands_missed += 1; break; }
-                            }
+                            () = command_wait.reached() => { self.summary.commands_missed += 1; break; }
                         }
                     }
                 }

@@ -12,7 +12,7 @@
 
 use std::time::Duration;
 
-use dbc::{Bus, BusError, SensorFront, SensorRear, TimedFrame, TypedMessage};
+use dbc::{Bus, BusError, Deadline, SensorFront, SensorRear, TimedFrame, TypedMessage};
 use tokio::time::Instant;
 
 use super::core::Controller;
@@ -223,12 +223,9 @@ pub async fn run<B: Bus, S: StateSink, H: Hooks>(
         skipped_in_a_row: 0,
         describe: String::with_capacity(64),
     };
-    let mut deadline = Instant::now() + timeout;
-    // One timer for the silence, re-armed when it fires before `deadline` (which every frame
-    // moves later) or when `deadline` moves earlier than it: a timer registered per frame cost
-    // a lock and a wake of the runtime's driver each, a tenth of a lockstep run's cycles.
-    let silence = tokio::time::sleep_until(deadline);
-    tokio::pin!(silence);
+    // The silence guard: every frame moves it later, and it almost never fires (dbc::Deadline
+    // keeps one timer for it instead of one per frame).
+    let mut silence = Deadline::new(Instant::now() + timeout);
     let mut recv_backoff_until: Option<Instant> = None;
     loop {
         let can_recv = recv_backoff_until.is_none_or(|t| Instant::now() >= t);
@@ -241,13 +238,10 @@ pub async fn run<B: Bus, S: StateSink, H: Hooks>(
                     recv_backoff_until = None;
                     // Real time: the sensors' silence; lockstep: the bus's (any frame is the
                     // plant alive; lost sensor frames are judged in simulated time).
+                    // After a silence the guard is a status period ahead: this brings it back
+                    // to the sensor timeout.
                     if lockstep || is_sensor(&tf) {
-                        deadline = Instant::now() + timeout;
-                        // After a silence the timer is armed a status period ahead: bring it
-                        // back to the sensor timeout.
-                        if deadline < silence.deadline() {
-                            silence.as_mut().reset(deadline);
-                        }
+                        silence.set(Instant::now() + timeout);
                     }
                     lp.on_frame(tf).await;
                 }
@@ -263,12 +257,9 @@ pub async fn run<B: Bus, S: StateSink, H: Hooks>(
                 }
             },
             () = tokio::time::sleep_until(backoff), if !can_recv => {}
-            () = &mut silence => {
-                if Instant::now() >= deadline {
-                    lp.emit(CycleKind::Timeout, true).await;
-                    deadline = Instant::now() + status_period;
-                }
-                silence.as_mut().reset(deadline);
+            () = silence.reached() => {
+                lp.emit(CycleKind::Timeout, true).await;
+                silence.set(Instant::now() + status_period);
             }
         }
     }
