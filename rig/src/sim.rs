@@ -606,7 +606,7 @@ pub fn run(o: &SimOptions, progress: impl Fn(usize, u64) + Sync) -> anyhow::Resu
             m.state(s.cycle * 1_000_000, s)?;
         }
         m.finish()?;
-        let evaluated = crate::report::run_of(&path, &meta, &samples)?;
+        let evaluated = crate::report::run_of(&path, &meta, samples)?;
         Ok(SimRun {
             controller: c,
             mcap: path,

@@ -123,7 +123,7 @@ pub fn sim(a: SimArgs) -> anyhow::Result<()> {
     let done: Vec<std::sync::atomic::AtomicU64> = o.controllers.iter().map(|_| Default::default()).collect();
     bar.set_message(format!("{} runs", o.controllers.len()));
     let t0 = std::time::Instant::now();
-    let runs = crate::sim::run(&o, |run, cycle| {
+    let mut runs = crate::sim::run(&o, |run, cycle| {
         done[run].store(cycle.min(ticks), std::sync::atomic::Ordering::Relaxed);
         bar.set_position(done.iter().map(|d| d.load(std::sync::atomic::Ordering::Relaxed)).sum());
     })?;
@@ -147,7 +147,9 @@ pub fn sim(a: SimArgs) -> anyhow::Result<()> {
     };
     // The runs' figures were computed from memory on their threads: the same as `rig report`
     // gives from the MCAP files (test `report_json_layout_is_pinned`).
-    let mut loaded = crate::report::build_from(runs.iter().map(|r| r.evaluated.clone()).collect(), &gain_dir, delta)?;
+    // The samples are handed over, not copied: `runs` keeps only what is printed below.
+    let evaluated = runs.iter_mut().map(|r| (r.evaluated.0.clone(), std::mem::take(&mut r.evaluated.1))).collect();
+    let mut loaded = crate::report::build_from(evaluated, &gain_dir, delta)?;
     if let Some(crate::sim::Perturbation::ClassDraws(n)) = perturbation {
         let bar = indicatif::ProgressBar::new(0);
         bar.set_style(

@@ -225,7 +225,7 @@ fn read_run(f: &Path) -> anyhow::Result<(Run, Vec<PlantSample>)> {
     anyhow::ensure!(!c.plant.is_empty(), "{}: no /plant/body channel (a `rig sim` run is needed)", f.display());
     let meta = c.metadata.iter().find(|(n, _)| n == "railrig.sim").map(|(_, m)| m.clone()).unwrap_or_default();
     let samples: Vec<PlantSample> = c.plant.iter().map(|(_, s)| *s).collect();
-    run_of(f, &meta, &samples)
+    run_of(f, &meta, samples)
 }
 
 /// One run's figures and its samples after the settling time, from the run's `railrig.sim`
@@ -234,12 +234,14 @@ fn read_run(f: &Path) -> anyhow::Result<(Run, Vec<PlantSample>)> {
 pub fn run_of(
     f: &Path,
     meta: &std::collections::BTreeMap<String, String>,
-    samples: &[PlantSample],
+    mut samples: Vec<PlantSample>,
 ) -> anyhow::Result<(Run, Vec<PlantSample>)> {
     let get = |k: &str| meta.get(k).cloned().unwrap_or_default();
     let skip = (SETTLE_S * FS) as usize;
     anyhow::ensure!(samples.len() >= skip + (10.0 * FS) as usize, "{}: shorter than 13 s", f.display());
-    let p = samples[skip..].to_vec();
+    // The run's own samples, the settle time dropped in place (no second copy of the run).
+    samples.drain(..skip);
+    let p = samples;
     let name = meta
         .get("controller")
         .cloned()
