@@ -157,15 +157,29 @@ pub struct Channel {
 impl Channel {
     /// (value, d/ds, d²/ds²) at s, cubic Hermite in value, linear in curvature; zero outside.
     pub fn at(&self, s: f64) -> (f64, f64, f64) {
+        match self.locate(s) {
+            Some((i, t)) => self.at_cell(i, t),
+            None => (0.0, 0.0, 0.0),
+        }
+    }
+
+    /// The grid cell of `s` and the position within it, t ∈ [0, 1); `None` outside the grid.
+    fn locate(&self, s: f64) -> Option<(usize, f64)> {
         if s < 0.0 || self.y.len() < 2 {
-            return (0.0, 0.0, 0.0);
+            return None;
         }
         let x = s / self.ds;
-        let i = x.floor() as usize;
-        if i + 1 >= self.y.len() {
-            return (0.0, 0.0, 0.0);
+        // x ≥ 0 (or NaN, which casts to 0 as its floor did): the cast truncates, which is the
+        // floor here, without the call into libm that `floor` is on baseline x86-64.
+        let i = x as usize;
+        if i >= self.y.len() - 1 {
+            return None;
         }
-        let t = x - i as f64;
+        Some((i, x - i as f64))
+    }
+
+    /// The interpolation within cell `i` at `t`.
+    fn at_cell(&self, i: usize, t: f64) -> (f64, f64, f64) {
         let h = self.ds;
         let (y0, y1, m0, m1) = (self.y[i], self.y[i + 1], self.dy[i] * h, self.dy[i + 1] * h);
         let t2 = t * t;
@@ -402,9 +416,15 @@ impl Track {
     /// The 20 model inputs at distance `s` of the leading axle, speed `v`:
     /// per axle [y_a, ẏ_a, ÿ_a, φ_w, φ̇_w].
     pub fn inputs(&self, s: f64, v: f64, lags: &[f64; 4], out: &mut [f64; 20]) {
+        // Generated tracks have both channels on one grid: locate the cell once for both.
+        let (a, c) = (&self.alignment, &self.cross_level_rad);
+        let one_grid = a.ds == c.ds && a.y.len() == c.y.len();
         for (j, lag) in lags.iter().enumerate() {
-            let (y, dy, ddy) = self.alignment.at(s - lag);
-            let (p, dp, _) = self.cross_level_rad.at(s - lag);
+            let ((y, dy, ddy), (p, dp, _)) = match a.locate(s - lag) {
+                Some((i, t)) if one_grid => (a.at_cell(i, t), c.at_cell(i, t)),
+                None if one_grid => ((0.0, 0.0, 0.0), (0.0, 0.0, 0.0)),
+                _ => (a.at(s - lag), c.at(s - lag)),
+            };
             out[5 * j..5 * j + 5].copy_from_slice(&[y, v * dy, v * v * ddy, p, v * dp]);
         }
     }
@@ -462,6 +482,36 @@ mod tests {
         assert_ne!(*Track::shared(kind, length_m, seed + 1), *first);
         assert_ne!(*Track::shared(kind, length_m + 100.0, seed), *first);
         assert_ne!(*Track::shared(TrackKind::Random(GERMAN_LOW), length_m, seed), *first);
+    }
+
+    #[test]
+    fn the_inputs_are_each_channel_sampled_where_the_axle_is() {
+        // The one-grid path of `inputs` against `Channel::at` per channel, and `at` against
+        // its definition with `floor`, everywhere a run can ask: inside, on the grid points,
+        // before the start, past the end, NaN.
+        let track = Track::generate(TrackKind::Random(GERMAN_LOW), 400.0, 5);
+        let (a, c) = (&track.alignment, &track.cross_level_rad);
+        let by_floor = |ch: &Channel, s: f64| {
+            let x = s / ch.ds;
+            let i = x.floor() as usize;
+            if s < 0.0 || i >= ch.y.len() - 1 { (0.0, 0.0, 0.0) } else { ch.at_cell(i, x - i as f64) }
+        };
+        let lags = [0.0, 2.5, 17.5, 20.0];
+        let (v, mut out) = (83.3, [0.0; 20]);
+        let len_m = a.ds * a.y.len() as f64;
+        let mut probes: Vec<f64> = (0..2000).map(|k| -30.0 + k as f64 * 0.2371).collect();
+        probes.extend([0.0, a.ds, 7.0 * a.ds, len_m - a.ds, len_m, len_m + 20.0, 1e300]);
+        for s in probes {
+            track.inputs(s, v, &lags, &mut out);
+            for (j, lag) in lags.iter().enumerate() {
+                let (y, dy, ddy) = a.at(s - lag);
+                let (p, dp, _) = c.at(s - lag);
+                assert_eq!(out[5 * j..5 * j + 5], [y, v * dy, v * v * ddy, p, v * dp], "s = {s}, axle {j}");
+                assert_eq!(a.at(s - lag), by_floor(a, s - lag), "s = {s}, axle {j}");
+            }
+        }
+        assert!(a.at(f64::NAN).0.is_nan() && by_floor(a, f64::NAN).0.is_nan());
+        assert_eq!(a.at(1e300), (0.0, 0.0, 0.0));
     }
 
     #[test]
