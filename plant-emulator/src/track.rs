@@ -234,19 +234,31 @@ pub fn harmonic_profile(psd: impl Fn(f64) -> f64, length_m: f64, ds: f64, seed: 
 /// the runs of one study at one speed all have the same length. The plan is the same for the
 /// same length, so the transform is the same bit for bit.
 fn inverse_fft(n: usize) -> Arc<dyn rustfft::Fft<f64>> {
-    static PLANNED: Mutex<Vec<Arc<dyn rustfft::Fft<f64>>>> = Mutex::new(Vec::new());
-    if let Some(p) = PLANNED.lock().unwrap_or_else(|p| p.into_inner()).iter().find(|p| p.len() == n) {
-        return p.clone();
+    type Plan = Arc<dyn rustfft::Fft<f64>>;
+    static PLANNED: Mutex<Vec<(usize, Plan)>> = Mutex::new(Vec::new());
+    kept(&PLANNED, n, || rustfft::FftPlanner::<f64>::new().plan_fft_inverse(n))
+}
+
+/// The value kept in `list` for `key`, or `make()` kept there in place of the oldest of the
+/// last [`SHARED_TRACKS`]: the one bounded memo of [`Track::shared`] and [`inverse_fft`], both
+/// pure functions of their key. `make` runs outside the lock, so another thread's other key need
+/// not wait; two threads making the same new key at once both make it, equal bit for bit. A
+/// poisoned lock only means another run panicked while holding it; the list is always whole
+/// (each change is one push or remove), so it is used on.
+fn kept<K: PartialEq, V: Clone>(list: &Mutex<Vec<(K, V)>>, key: K, make: impl FnOnce() -> V) -> V {
+    let lock = || list.lock().unwrap_or_else(|p| p.into_inner());
+    if let Some((_, v)) = lock().iter().find(|(k, _)| *k == key) {
+        return v.clone();
     }
-    let plan = rustfft::FftPlanner::<f64>::new().plan_fft_inverse(n);
-    let mut planned = PLANNED.lock().unwrap_or_else(|p| p.into_inner());
-    if !planned.iter().any(|p| p.len() == n) {
-        if planned.len() == SHARED_TRACKS {
-            planned.remove(0);
+    let v = make();
+    let mut kept = lock();
+    if !kept.iter().any(|(k, _)| *k == key) {
+        if kept.len() == SHARED_TRACKS {
+            kept.remove(0);
         }
-        planned.push(plan.clone());
+        kept.push((key, v.clone()));
     }
-    plan
+    v
 }
 
 /// Grid length of a random profile: at least the track, and long enough that ΔΩ resolves the
@@ -255,9 +267,8 @@ fn grid_len(length_m: f64, ds: f64) -> usize {
     ((length_m / ds).ceil() as usize + 2).max((4.0 * WAVELENGTH_BAND_M.1 / ds) as usize)
 }
 
-/// [`harmonic_profile`] with the inverse FFT of the grid's length already planned: the three
-/// channels of a track share one plan (planning a length with a large prime factor — Bluestein's
-/// twiddles — cost as much as the transforms themselves).
+/// [`harmonic_profile`] with the inverse FFT of the grid's length already planned, so the three
+/// channels of a track share one plan ([`inverse_fft`]).
 fn harmonic_profile_with(ifft: &dyn rustfft::Fft<f64>, psd: impl Fn(f64) -> f64, ds: f64, seed: u64) -> Channel {
     use rustfft::num_complex::Complex;
     let (wmin, wmax) = (2.0 * PI / WAVELENGTH_BAND_M.1, 2.0 * PI / WAVELENGTH_BAND_M.0);
@@ -347,8 +358,8 @@ pub struct Track {
     pub kind: TrackKind,
 }
 
-/// How many generated tracks [`Track::shared`] keeps: a few study cases in flight at once, one
-/// per thread on this 2-core machine with room to spare.
+/// How many generated tracks [`Track::shared`] (and FFT plans, [`inverse_fft`]) are kept: a few
+/// study cases in flight at once, one per thread on this 2-core machine with room to spare.
 pub const SHARED_TRACKS: usize = 4;
 
 /// Grid spacing of generated profiles, m.
@@ -392,25 +403,9 @@ impl Track {
     /// The last [`SHARED_TRACKS`] tracks asked for are kept (an entry of a 60 s run at 300 km/h
     /// is 7 MB), so the memory stays bounded whatever the number of runs.
     pub fn shared(kind: TrackKind, length_m: f64, seed: u64) -> Arc<Self> {
-        type Entry = (TrackKind, u64, u64, Arc<Track>);
-        static KEPT: Mutex<Vec<Entry>> = Mutex::new(Vec::new());
-        let same = |e: &Entry| e.0 == kind && e.1 == length_m.to_bits() && e.2 == seed;
-        // A poisoned lock only means another run panicked while holding it; the list itself is
-        // always whole (each change is one push or remove), so keep using it.
-        if let Some(e) = KEPT.lock().unwrap_or_else(|p| p.into_inner()).iter().find(|e| same(e)) {
-            return e.3.clone();
-        }
-        // Generated outside the lock: another thread's track of another case need not wait.
-        // Two threads asking for the same new track at once both generate it, equal bit for bit.
-        let track = Arc::new(Self::generate(kind, length_m, seed));
-        let mut kept = KEPT.lock().unwrap_or_else(|p| p.into_inner());
-        if !kept.iter().any(same) {
-            if kept.len() == SHARED_TRACKS {
-                kept.remove(0);
-            }
-            kept.push((kind, length_m.to_bits(), seed, track.clone()));
-        }
-        track
+        type Key = (TrackKind, u64, u64);
+        static KEPT: Mutex<Vec<(Key, Arc<Track>)>> = Mutex::new(Vec::new());
+        kept(&KEPT, (kind, length_m.to_bits(), seed), || Arc::new(Self::generate(kind, length_m, seed)))
     }
 
     /// The 20 model inputs at distance `s` of the leading axle, speed `v`:

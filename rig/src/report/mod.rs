@@ -241,7 +241,6 @@ pub fn run_of(
     anyhow::ensure!(samples.len() >= skip + (10.0 * FS) as usize, "{}: shorter than 13 s", f.display());
     // The run's own samples, the settle time dropped in place (no second copy of the run).
     samples.drain(..skip);
-    let p = samples;
     let name = meta
         .get("controller")
         .cloned()
@@ -253,11 +252,11 @@ pub fn run_of(
         seed: get("seed"),
         noise_seed: get("noise_seed"),
         speed_kmh: get("speed_kmh"),
-        samples: p.len(),
-        failsafe_ticks: p.iter().filter(|s| s.failsafe).count(),
-        motions: motions(&p),
+        samples: samples.len(),
+        failsafe_ticks: samples.iter().filter(|s| s.failsafe).count(),
+        motions: motions(&samples),
     };
-    Ok((run, p))
+    Ok((run, samples))
 }
 
 /// Reads the runs and computes every figure.
