@@ -20,9 +20,17 @@ pub struct DamperState {
 #[derive(Debug, Clone, PartialEq)]
 pub struct Damper {
     p: MrDamper,
-    /// |z|^(n−1) at the yield value of z, (A/(γ+β))^(1/n).
-    z_yield_n1: f64,
+    /// The yield value of z, (A/(γ+β))^(1/n), m.
+    z_yield: f64,
+    /// Tolerance of the ROS2 steps' error control, relative to z's yield value.
+    tol: f64,
 }
+
+/// Tolerance of the ROS2 steps' error control, relative to z's yield value: the local error
+/// of z (and of y, weighed by its force k0/α against z's) per step. 1e-3 makes the damper alone
+/// five times closer to fine-step RK4 than the fixed step bound it replaced, in fewer steps;
+/// 3e-3 and 1e-2 were measured too (docs/plant.md).
+pub const ROS2_TOL: f64 = 1e-3;
 
 /// Derivatives of a damper's state, and its force.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -37,7 +45,16 @@ impl Damper {
     /// A damper with the vehicle file's parameters.
     pub fn new(p: &MrDamper) -> Self {
         let z_yield = (p.a_coeff / (p.gamma_per_m2 + p.beta_per_m2)).powf(1.0 / p.n_exp);
-        Self { p: p.clone(), z_yield_n1: z_yield.powf(p.n_exp - 1.0) }
+        Self { p: p.clone(), z_yield, tol: ROS2_TOL }
+    }
+
+    /// The same damper with another tolerance for the ROS2 error control (a positive number;
+    /// for convergence studies).
+    pub fn with_ros2_tolerance(mut self, tol: f64) -> Self {
+        if tol.is_finite() && tol > 0.0 {
+            self.tol = tol;
+        }
+        self
     }
 
     /// Parameters.
@@ -106,60 +123,90 @@ impl Damper {
     /// Advances a damper's state over `h` with the command held and the stroke and stroke
     /// velocity along `path`: the coil lag exactly, the Bouc–Wen (y, z) by ROS2 steps (Verwer
     /// et al., SIAM J. Sci. Comput. 20, 1999; second order, L-stable, a W-method so the
-    /// Jacobian's lag within a step costs no order). ż's own rate reaches 1e4 1/s at ride stroke
-    /// velocities, where an explicit step needs 0.1 ms; ROS2 is stable at any step, and the step
-    /// count keeps |λ|·step ≤ 1 for accuracy. Returns the state and the number of ROS2 steps.
-    pub fn advance(&self, s: &DamperState, path: &StrokePath, i_cmd: f64, h: f64) -> (DamperState, usize) {
+    /// Jacobian's lag within a step costs no order) with their step size controlled by the
+    /// embedded first-order solution. ż's own rate reaches 1e4 1/s at ride stroke velocities,
+    /// where an explicit step needs 0.1 ms; ROS2 is stable at any step, and the error control
+    /// takes short steps only where z moves (from rest, through a reversal) and long ones on
+    /// its yield plateau. `tau0` is the first step to try (the last call's suggestion).
+    /// Returns the state, the number of ROS2 steps taken (accepted and rejected) and the step
+    /// to try next.
+    pub fn advance(
+        &self,
+        s: &DamperState,
+        path: &StrokePath,
+        i_cmd: f64,
+        h: f64,
+        tau0: f64,
+    ) -> (DamperState, usize, f64) {
         let i_eff = self.coil_current(s.i_eff, i_cmd, h);
         if self.p.model != DamperModelKind::BoucWen {
-            return (DamperState { y: s.y, z: s.z, i_eff }, 0);
+            return (DamperState { y: s.y, z: s.z, i_eff }, 0, h);
         }
         let p = &self.p;
-        // Stiffest rate over the step: ż's own, ∂ż/∂z ≈ −n(γ+β)|rel||z|^(n−1), with |rel| up to
-        // twice the largest stroke velocity and |z| at its yield value (A/(γ+β))^(1/n), which z
-        // reaches within the step from rest or through a reversal; and the pre-yield relaxation
-        // A·α/(c0 + c1).
-        let vmax = path.v.iter().fold(0.0f64, |m, v| m.max(v.abs()));
-        let zn1 = self.z_yield_n1.max(if p.n_exp == 2.0 { s.z.abs() } else { s.z.abs().powf(p.n_exp - 1.0) });
-        let u_max = s.i_eff.max(i_eff).max(0.0);
-        let sc = p.force_scale;
-        let alpha = sc * (p.alpha_a_n_per_m + p.alpha_b_n_per_m_a * u_max);
-        let d = sc * (p.c0a_ns_per_m + p.c1a_ns_per_m);
-        let lam = p.n_exp * (p.gamma_per_m2 + p.beta_per_m2) * 2.0 * vmax * zn1 + p.a_coeff * alpha / d;
-        let steps = ((lam * h).ceil() as usize).clamp(1, 256);
-        let tau = h / steps as f64;
         const GAMMA: f64 = 1.0 + std::f64::consts::FRAC_1_SQRT_2;
-        // The coil current at the ROS2 steps' ends: i − i_cmd decays by e^{−ητ} per step.
-        let (i_target, decay) = (self.clamp_current(i_cmd), (-p.coil_rate_per_s * tau).exp());
-        let mut gap_b = s.i_eff - i_target;
+        let i_target = self.clamp_current(i_cmd);
+        let gap0 = s.i_eff - i_target;
+        let current = |t: f64| (i_target + gap0 * (-p.coil_rate_per_s * t).exp()).max(0.0);
+        // The error is weighed as force: z at its yield value is the scale, y by its force's
+        // weight k0/α against z's (α at the lowest current, where y weighs most).
+        let z_scale = self.z_yield;
+        let alpha_min = p.alpha_a_n_per_m + p.alpha_b_n_per_m_a * p.min_current_a.max(0.0);
+        let y_weight = p.k0_n_per_m / alpha_min.max(f64::MIN_POSITIVE);
         let (mut y, mut z) = (s.y, s.z);
-        // Each step's end is the next one's start: the path is evaluated once per node.
+        let mut t = 0.0;
+        let mut tau = if tau0.is_finite() && tau0 > 0.0 { tau0.min(h) } else { h };
+        let tau_min = h / 256.0;
         let mut start = path.at(0.0);
-        for k in 0..steps {
-            let ua = (i_target + gap_b).max(0.0);
-            gap_b *= decay;
-            let ub = (i_target + gap_b).max(0.0);
+        let mut ua = current(0.0);
+        let mut steps = 0usize;
+        while t < h {
+            // The last step ends on h exactly (and a remainder below a millionth of the
+            // shortest step is not a step of its own).
+            let last = t + tau >= h - 1e-6 * tau_min;
+            let tau_k = if last { h - t } else { tau };
+            let t1 = if last { h } else { t + tau_k };
             let (xa, va) = start;
-            let (xb, vb) = path.at((k + 1) as f64 / steps as f64);
-            start = (xb, vb);
+            let end = path.at(t1 / h);
+            let ub = current(t1);
             let f1 = self.bouc_wen(y, z, ua, xa, va);
             let j = f1.jac;
             // W = I − γτJ and its inverse (2×2).
             let (w11, w12, w21, w22) = (
-                1.0 - GAMMA * tau * j[0][0],
-                -GAMMA * tau * j[0][1],
-                -GAMMA * tau * j[1][0],
-                1.0 - GAMMA * tau * j[1][1],
+                1.0 - GAMMA * tau_k * j[0][0],
+                -GAMMA * tau_k * j[0][1],
+                -GAMMA * tau_k * j[1][0],
+                1.0 - GAMMA * tau_k * j[1][1],
             );
             let det = w11 * w22 - w12 * w21;
             let solve = |r0: f64, r1: f64| ((w22 * r0 - w12 * r1) / det, (w11 * r1 - w21 * r0) / det);
-            let k1 = solve(tau * f1.ydot, tau * f1.zdot);
-            let f2 = self.bouc_wen(y + k1.0, z + k1.1, ub, xb, vb);
-            let k2 = solve(tau * f2.ydot - 2.0 * k1.0, tau * f2.zdot - 2.0 * k1.1);
-            y += 1.5 * k1.0 + 0.5 * k2.0;
-            z += 1.5 * k1.1 + 0.5 * k2.1;
+            let k1 = solve(tau_k * f1.ydot, tau_k * f1.zdot);
+            let f2 = self.bouc_wen(y + k1.0, z + k1.1, ub, end.0, end.1);
+            let k2 = solve(tau_k * f2.ydot - 2.0 * k1.0, tau_k * f2.zdot - 2.0 * k1.1);
+            steps += 1;
+            // The embedded first-order solution is y + k1: the error estimate (k1 + k2)/2.
+            let (ey, ez) = (0.5 * (k1.0 + k2.0), 0.5 * (k1.1 + k2.1));
+            let err = (ez.abs().max(y_weight * ey.abs())) / (self.tol * z_scale);
+            // The shortest step is always taken, and after 512 trials every step is: the call
+            // ends after at most 512 + 256 of them whatever the state (NaN included).
+            let accept = err <= 1.0 || tau_k <= tau_min || steps >= 512;
+            // Next step: the second-order rule's error grows as τ², within ×0.2 … ×4.
+            let fac = if err > 0.0 { (0.9 / err.sqrt()).clamp(0.2, 4.0) } else { 4.0 };
+            let fac = if fac.is_finite() { fac } else { 0.2 };
+            if accept {
+                y += 1.5 * k1.0 + 0.5 * k2.0;
+                z += 1.5 * k1.1 + 0.5 * k2.1;
+                t = t1;
+                start = end;
+                ua = ub;
+                if !last || fac < 1.0 {
+                    tau = tau_k * fac;
+                }
+            } else {
+                tau = tau_k * fac;
+            }
+            tau = tau.clamp(tau_min, h);
         }
-        (DamperState { y, z, i_eff }, steps)
+        (DamperState { y, z, i_eff }, steps, tau)
     }
 }
 

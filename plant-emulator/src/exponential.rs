@@ -155,36 +155,37 @@ fn sub_product<const R: usize, const C: usize>(m: &[[f64; R]; C], v: &[f64], out
     product::<R, C, true>(m, v, out)
 }
 
-/// out ± M v: compiled for AVX where the CPU has it, else the portable loop.
+/// out ± M v: compiled for AVX and FMA where the CPU has them, else the portable loop.
 #[inline]
 fn product<const R: usize, const C: usize, const SUB: bool>(m: &[[f64; R]; C], v: &[f64], out: &mut [f64; R]) {
     #[cfg(target_arch = "x86_64")]
-    if std::arch::is_x86_feature_detected!("avx") {
-        // SAFETY: the CPU has AVX (checked just above).
-        return unsafe { product_avx::<R, C, SUB>(m, v, out) };
+    if std::arch::is_x86_feature_detected!("avx") && std::arch::is_x86_feature_detected!("fma") {
+        // SAFETY: the CPU has AVX and FMA (checked just above).
+        return unsafe { product_avx_fma::<R, C, SUB>(m, v, out) };
     }
     product_lanes::<R, C, SUB>(m, v, out)
 }
 
+/// Each row's multiply-adds in column order, each one fused (`mul_add`: a·v + o rounded once).
+/// A fused multiply-add has one correct result, so the value does not depend on the CPU:
+/// without FMA instructions `mul_add` is libm's `fma`, slower and bit-identical.
 #[inline(always)]
 fn product_lanes<const R: usize, const C: usize, const SUB: bool>(m: &[[f64; R]; C], v: &[f64], out: &mut [f64; R]) {
     for (col, &vj) in m.iter().zip(&v[..C]) {
+        let vj = if SUB { -vj } else { vj };
         for (o, a) in out.iter_mut().zip(col) {
-            if SUB {
-                *o -= a * vj;
-            } else {
-                *o += a * vj;
-            }
+            *o = a.mul_add(vj, *o);
         }
     }
 }
 
-/// The products compiled for AVX: four lanes instead of SSE2's two, half the instructions.
+/// The products compiled for AVX and FMA: four rows per instruction, one fused multiply-add
+/// each instead of a multiply and an add (half the instructions of the AVX build before).
 /// Bit-identical to the portable build: the lanes are independent rows, each row's
-/// multiply-adds stay in their order, and Rust never fuses a multiply and an add (so no FMA).
+/// multiply-adds stay in their order, and a fused multiply-add is exact before its one rounding.
 #[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx")]
-fn product_avx<const R: usize, const C: usize, const SUB: bool>(m: &[[f64; R]; C], v: &[f64], out: &mut [f64; R]) {
+#[target_feature(enable = "avx,fma")]
+fn product_avx_fma<const R: usize, const C: usize, const SUB: bool>(m: &[[f64; R]; C], v: &[f64], out: &mut [f64; R]) {
     product_lanes::<R, C, SUB>(m, v, out)
 }
 

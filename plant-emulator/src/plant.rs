@@ -4,7 +4,8 @@
 //!
 //! - **Exponential** (the default): the linear part exactly (Φ at the step), the residual of the
 //!   full right-hand side by ETDRK4 ([`crate::exponential`]); the MR dampers' internal states by
-//!   L-stable ROS2 steps along the stroke, the coil lag and the active actuator's loop solved
+//!   L-stable ROS2 steps along the stroke, their size set by an error estimate
+//!   ([`Damper::advance`]), the coil lag and the active actuator's loop solved
 //!   exactly. One step per control period costs four right-hand sides and two track
 //!   evaluations (the middle and the end; the start is the last step's end).
 //! - **RK4** with sub-steps, the reference: classical RK4 at `substeps` per control period; with
@@ -291,8 +292,10 @@ impl Elements {
         let yrel = q[y_w(j)] - ya;
         let creep_y = (qd[y_w(j)] - dya) / v - q[psi_w(j)];
         let creep_x = self.b * (qd[psi_w(j)] - ddya / v) / v + self.lam * yrel / self.r0;
-        let eps =
-            if self.saturate { she_factor((self.f11 * creep_x).hypot(self.f22 * creep_y), self.mu_n) } else { 1.0 };
+        // The resultant as √(a² + b²), not `hypot`: creep forces (≤ 1e7 N) cannot overflow a
+        // square, and libm's careful `hypot` was a twentieth of the plant's instructions.
+        let (lin_x, lin_y) = (self.f11 * creep_x, self.f22 * creep_y);
+        let eps = if self.saturate { she_factor((lin_x * lin_x + lin_y * lin_y).sqrt(), self.mu_n) } else { 1.0 };
         let fy = -2.0 * eps * self.f22 * creep_y - self.kgy * yrel
             + flange_force_n(yrel, self.flange_clearance, self.rail_k);
         let mz = -2.0 * eps * self.f11 * self.b * creep_x + self.kgpsi * q[psi_w(j)];
@@ -402,6 +405,9 @@ pub struct Plant {
     res_valid: bool,
     /// The track inputs at the current time.
     r_now: [f64; N_TRACK],
+    /// The first ROS2 step each MR damper tries in the next period (the error control's last
+    /// suggestion; a period at first).
+    ros2_tau: std::cell::Cell<[f64; 2]>,
 }
 
 fn dof_slices(x: &[f64; N_FULL]) -> (&[f64], &[f64], &[f64]) {
@@ -442,6 +448,7 @@ impl Plant {
             res: [0.0; N_RES],
             res_valid: false,
             r_now: [0.0; N_TRACK],
+            ros2_tau: std::cell::Cell::new([f64::INFINITY; 2]),
             cfg,
         };
         if p.cfg.lateral == LateralDampers::SemiActive {
@@ -794,7 +801,13 @@ impl Plant {
                     }
                     let o = N_STATE + N_DAMPER * i;
                     let st = DamperState { y: x0[o], z: x0[o + 1], i_eff: x0[o + 2] };
-                    *n = self.damper.advance(&st, &path, self.commands[i], h).0;
+                    let (state, _, tau) = self.damper.advance(&st, &path, self.commands[i], h, self.ros2_tau.get()[i]);
+                    *n = state;
+                    if mid.is_some() {
+                        let mut t = self.ros2_tau.get();
+                        t[i] = tau;
+                        self.ros2_tau.set(t);
+                    }
                 }
                 for (i, n) in next.iter().enumerate() {
                     let o = N_STATE + N_DAMPER * i;
@@ -863,6 +876,7 @@ impl Plant {
         self.r_now = self.track_at(self.time_s());
         self.xdot = self.rhs_at(&self.x, &self.r_now).0;
         self.res_valid = false;
+        self.ros2_tau.set([f64::INFINITY; 2]);
         self.refresh_view();
     }
 

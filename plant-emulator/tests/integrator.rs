@@ -46,57 +46,109 @@ fn rk4_damper(d: &Damper, s: DamperState, stroke: impl Fn(f64) -> (f64, f64), i:
     }
 }
 
+/// The damper alone against RK4 at 5 µs over 2 s of a sinusoidal stroke, the current
+/// switching 0 ↔ 2 A every 0.1 s, `advance` at 1 ms.
+struct DamperError {
+    /// R.m.s. of the force error over the r.m.s. force.
+    rms_frac: f64,
+    /// Largest force error and the largest force, N.
+    max_n: f64,
+    peak_n: f64,
+    /// Dissipated energy, J: `advance`, reference.
+    energy_j: (f64, f64),
+    /// ROS2 steps (accepted and rejected) per millisecond.
+    steps_per_ms: f64,
+}
+
+fn damper_against_rk4(d: &Damper, freq_hz: f64, vmax: f64) -> DamperError {
+    let w = std::f64::consts::TAU * freq_hz;
+    let amp = vmax / w;
+    let stroke = |t: f64| (amp * (w * t).sin(), amp * w * (w * t).cos());
+    let current = |t: f64| if ((t / 0.1) as usize).is_multiple_of(2) { 2.0 } else { 0.0 };
+    let (h, fine) = (1e-3, 200);
+    let (mut s_new, mut s_ref) = (DamperState::default(), DamperState::default());
+    let (mut err, mut peak, mut e_new, mut e_ref, mut steps) = (0.0f64, 0.0f64, 0.0, 0.0, 0usize);
+    let (mut err_sq, mut ref_sq) = (0.0, 0.0);
+    let mut prev: Option<(f64, f64, f64)> = None;
+    let mut tau = h;
+    for k in 0..2000 {
+        let t0 = k as f64 * h;
+        let i = current(t0);
+        let (x0, v0) = stroke(t0);
+        let (x1, v1) = stroke(t0 + h);
+        let (next, n, t) = d.advance(&s_new, &StrokePath::linear((x0, x1), (v0, v1)), i, h, tau);
+        s_new = next;
+        tau = t;
+        steps += n;
+        for m in 0..fine {
+            s_ref = rk4_damper(d, s_ref, stroke, i, t0 + m as f64 * h / fine as f64, h / fine as f64);
+        }
+        let f_new = d.rates(&s_new, x1, v1, i).force_n;
+        let f_ref = d.rates(&s_ref, x1, v1, i).force_n;
+        err = err.max((f_new - f_ref).abs());
+        err_sq += (f_new - f_ref).powi(2);
+        ref_sq += f_ref * f_ref;
+        peak = peak.max(f_ref.abs());
+        if let Some((xp, fnp, frp)) = prev {
+            e_new += 0.5 * (f_new + fnp) * (x1 - xp);
+            e_ref += 0.5 * (f_ref + frp) * (x1 - xp);
+        }
+        prev = Some((x1, f_new, f_ref));
+    }
+    DamperError {
+        rms_frac: (err_sq / ref_sq).sqrt(),
+        max_n: err,
+        peak_n: peak,
+        energy_j: (e_new, e_ref),
+        steps_per_ms: steps as f64 / 2000.0,
+    }
+}
+
 /// The damper alone on a sinusoidal stroke (1.5 Hz and 8 Hz, up to 0.3 m/s) with the current
 /// switching 0 ↔ 2 A every 0.1 s: `advance` at 1 ms against RK4 at 5 µs, the force's r.m.s.
-/// error within 0.5 %, the dissipated energy within 0.5 %.
+/// error within 0.1 %, the largest within 0.5 % of the peak, the dissipated energy within
+/// 0.05 % (measured at the default tolerance: at most 0.065 %, 0.085 % and 0.002 %).
 #[test]
 fn damper_update_matches_fine_rk4() {
     let d = Damper::new(&Vehicle::default_vehicle().mr_damper);
     for (freq_hz, vmax) in [(1.5, 0.05), (1.5, 0.3), (8.0, 0.3)] {
-        let w = std::f64::consts::TAU * freq_hz;
-        let amp = vmax / w;
-        let stroke = |t: f64| (amp * (w * t).sin(), amp * w * (w * t).cos());
-        let current = |t: f64| if ((t / 0.1) as usize).is_multiple_of(2) { 2.0 } else { 0.0 };
-        let (h, fine) = (1e-3, 200);
-        let (mut s_new, mut s_ref) = (DamperState::default(), DamperState::default());
-        let (mut err, mut peak, mut e_new, mut e_ref, mut steps) = (0.0f64, 0.0f64, 0.0, 0.0, 0usize);
-        let (mut err_sq, mut ref_sq) = (0.0, 0.0);
-        let mut prev: Option<(f64, f64, f64)> = None;
-        for k in 0..2000 {
-            let t0 = k as f64 * h;
-            let i = current(t0);
-            let (x0, v0) = stroke(t0);
-            let (x1, v1) = stroke(t0 + h);
-            let (next, n) = d.advance(&s_new, &StrokePath::linear((x0, x1), (v0, v1)), i, h);
-            s_new = next;
-            steps += n;
-            for m in 0..fine {
-                s_ref = rk4_damper(&d, s_ref, stroke, i, t0 + m as f64 * h / fine as f64, h / fine as f64);
-            }
-            let f_new = d.rates(&s_new, x1, v1, i).force_n;
-            let f_ref = d.rates(&s_ref, x1, v1, i).force_n;
-            err = err.max((f_new - f_ref).abs());
-            err_sq += (f_new - f_ref).powi(2);
-            ref_sq += f_ref * f_ref;
-            peak = peak.max(f_ref.abs());
-            if let Some((xp, fnp, frp)) = prev {
-                e_new += 0.5 * (f_new + fnp) * (x1 - xp);
-                e_ref += 0.5 * (f_ref + frp) * (x1 - xp);
-            }
-            prev = Some((x1, f_new, f_ref));
-        }
+        let e = damper_against_rk4(&d, freq_hz, vmax);
         println!(
-            "{freq_hz} Hz, {vmax} m/s: force error r.m.s. {:.3} % of the force's, max {err:.1} N of peak {peak:.0} N ({:.3} %), energy {e_new:.3} J vs {e_ref:.3} J, {:.1} ROS2 steps per ms",
-            100.0 * (err_sq / ref_sq).sqrt(),
-            100.0 * err / peak,
-            steps as f64 / 2000.0
+            "{freq_hz} Hz, {vmax} m/s: force error r.m.s. {:.3} % of the force's, max {:.1} N of peak {:.0} N ({:.3} %), energy {:.3} J vs {:.3} J, {:.1} ROS2 steps per ms",
+            100.0 * e.rms_frac,
+            e.max_n,
+            e.peak_n,
+            100.0 * e.max_n / e.peak_n,
+            e.energy_j.0,
+            e.energy_j.1,
+            e.steps_per_ms
         );
-        assert!((err_sq / ref_sq).sqrt() < 0.005, "force error r.m.s. {}", (err_sq / ref_sq).sqrt());
-        // The largest errors are at stroke reversals, where the force swings from one yield
-        // level to the other within a fraction of a millisecond and a timing error of a few µs
-        // is a large force error (measured: up to 2 % of the peak).
-        assert!(err < 0.03 * peak, "force error {err} N of {peak} N");
-        assert!((e_new - e_ref).abs() < 0.005 * e_ref.abs(), "energy {e_new} vs {e_ref}");
+        assert!(e.rms_frac < 0.001, "force error r.m.s. {}", e.rms_frac);
+        assert!(e.max_n < 0.005 * e.peak_n, "force error {} N of {} N", e.max_n, e.peak_n);
+        assert!((e.energy_j.0 - e.energy_j.1).abs() < 0.0005 * e.energy_j.1.abs(), "energy {:?}", e.energy_j);
+    }
+}
+
+/// The error control converges: each tenfold tighter tolerance takes more steps and comes
+/// closer to the fine-step reference, by at least a factor of 3 in the force's r.m.s. error
+/// (a second-order rule under a first-order estimate: √10 expected per decade).
+#[test]
+fn damper_error_control_converges() {
+    let base = Damper::new(&Vehicle::default_vehicle().mr_damper);
+    let mut last: Option<DamperError> = None;
+    for tol in [1e-2, 1e-3, 1e-4] {
+        let e = damper_against_rk4(&base.clone().with_ros2_tolerance(tol), 1.5, 0.3);
+        println!(
+            "tolerance {tol:.0e}: force error r.m.s. {:.4} %, max {:.1} N, {:.2} ROS2 steps per ms",
+            100.0 * e.rms_frac,
+            e.max_n,
+            e.steps_per_ms
+        );
+        if let Some(l) = &last {
+            assert!(e.steps_per_ms > l.steps_per_ms, "steps {} after {}", e.steps_per_ms, l.steps_per_ms);
+            assert!(e.rms_frac * 3.0 < l.rms_frac, "error {} after {}", e.rms_frac, l.rms_frac);
+        }
+        last = Some(e);
     }
 }
 
@@ -263,13 +315,14 @@ fn whole_plant_matches_fine_rk4_on_the_default_track() {
 
 /// The high-interference track, where the wheelsets reach the flange and the creep saturates.
 /// Every figure within the bar except the MR dampers' largest lateral acceleration: measured
-/// +0.82 % at 1 ms (−0.01 % at RK4:4). The pointwise error there is 0.7 % of the signal, at
-/// damper reversals at low stroke velocity, where the Bouc–Wen force is steepest and the
-/// largest acceleration of the run happens (a 0 → 2 A command step at 0.01 m/s).
+/// +0.65 % at 1 ms (+0.82 % with the fixed ROS2 step bound before the error control; −0.01 %
+/// at RK4:4). The pointwise error there is at damper reversals at low stroke velocity, where
+/// the Bouc–Wen force is steepest and the largest acceleration of the run happens (a 0 → 2 A
+/// command step at 0.01 m/s).
 #[test]
 fn whole_plant_matches_fine_rk4_on_the_high_track() {
     let v = Vehicle::default_vehicle();
-    compare(&v, LateralDampers::SemiActive, "high", 10.0, "MR (Bouc-Wen)", Tolerance { rms_pct: 0.5, max_pct: 1.0 });
+    compare(&v, LateralDampers::SemiActive, "high", 10.0, "MR (Bouc-Wen)", Tolerance { rms_pct: 0.5, max_pct: 0.75 });
     compare(&bingham_vehicle(), LateralDampers::SemiActive, "high", 10.0, "MR (Bingham)", BAR);
     compare(&v, LateralDampers::Passive, "high", 10.0, "passive", BAR);
     compare(&vehicle_with(ActuatorKind::Active), LateralDampers::Active, "high", 10.0, "active", BAR);
