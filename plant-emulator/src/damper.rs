@@ -347,3 +347,45 @@ pub fn table_csv(points: &[BenchPoint]) -> String {
     }
     s
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::vehicle::Vehicle;
+
+    /// The error control ends every call, whatever the path: a NaN stroke, an absurd stroke
+    /// velocity, a zero or a tiny step. It takes at most 512 + 256 steps and never hangs.
+    #[test]
+    fn advance_ends_on_any_input() {
+        let d = Damper::new(&Vehicle::default_vehicle().mr_damper);
+        let s = DamperState { y: 0.0, z: 0.0, i_eff: 1.0 };
+        let cases = [
+            (StrokePath::linear((0.0, f64::NAN), (0.0, f64::NAN)), 1e-3),
+            (StrokePath::linear((0.0, 1e3), (1e6, -1e6)), 1e-3),
+            (StrokePath::linear((0.0, 1e-3), (0.1, 0.1)), 0.0),
+            (StrokePath::linear((0.0, 1e-3), (0.1, 0.1)), 1e-12),
+            (StrokePath::linear((0.0, 1e-3), (f64::INFINITY, 0.1)), 1e-3),
+        ];
+        for (path, h) in cases {
+            for tau0 in [f64::NAN, 0.0, -1.0, 1e-9, h, 1.0] {
+                let (_, steps, tau) = d.advance(&s, &path, 2.0, h, tau0);
+                assert!(steps <= 768, "{steps} steps for {path:?} over {h}");
+                assert!(h == 0.0 || !(tau > h), "next step {tau} over a period {h}");
+            }
+        }
+        // At a constant 0.1 m/s, once z sits on its yield plateau, a period takes one or two
+        // long steps; a reversal (to −0.1 m/s within the period) takes more.
+        let mut st = DamperState { y: 0.0, z: 0.0, i_eff: 1.0 };
+        let (mut x, mut tau) = (0.0, 1e-3);
+        for _ in 0..50 {
+            let (next, _, t) = d.advance(&st, &StrokePath::linear((x, x + 1e-4), (0.1, 0.1)), 1.0, 1e-3, tau);
+            (st, tau, x) = (next, t, x + 1e-4);
+        }
+        let (_, on_plateau, _) = d.advance(&st, &StrokePath::linear((x, x + 1e-4), (0.1, 0.1)), 1.0, 1e-3, tau);
+        let reversal = StrokePath { x: [x, x + 3.75e-5, x], v: [0.1, 0.0, -0.1] };
+        let (_, at_reversal, _) = d.advance(&st, &reversal, 1.0, 1e-3, tau);
+        println!("{on_plateau} steps on the plateau, {at_reversal} at a reversal");
+        assert!(on_plateau <= 2, "{on_plateau} steps on the plateau");
+        assert!(at_reversal > on_plateau, "{at_reversal} steps at a reversal, {on_plateau} on the plateau");
+    }
+}
