@@ -370,7 +370,7 @@ mod tests {
             for tau0 in [f64::NAN, 0.0, -1.0, 1e-9, h, 1.0] {
                 let (_, steps, tau) = d.advance(&s, &path, 2.0, h, tau0);
                 assert!(steps <= 768, "{steps} steps for {path:?} over {h}");
-                assert!(h == 0.0 || !(tau > h), "next step {tau} over a period {h}");
+                assert!(tau <= h, "next step {tau} over a period {h}");
             }
         }
         // At a constant 0.1 m/s, once z sits on its yield plateau, a period takes one or two
