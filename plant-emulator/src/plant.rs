@@ -407,7 +407,7 @@ pub struct Plant {
     r_now: [f64; N_TRACK],
     /// The first ROS2 step each MR damper tries in the next period (the error control's last
     /// suggestion; a period at first).
-    ros2_tau: std::cell::Cell<[f64; 2]>,
+    ros2_tau: [f64; 2],
 }
 
 fn dof_slices(x: &[f64; N_FULL]) -> (&[f64], &[f64], &[f64]) {
@@ -448,7 +448,7 @@ impl Plant {
             res: [0.0; N_RES],
             res_valid: false,
             r_now: [0.0; N_TRACK],
-            ros2_tau: std::cell::Cell::new([f64::INFINITY; 2]),
+            ros2_tau: [f64::INFINITY; 2],
             cfg,
         };
         if p.cfg.lateral == LateralDampers::SemiActive {
@@ -738,6 +738,8 @@ impl Plant {
             // the straight path.
             let mut a = self.x;
             etd.half_forced(&free, &nx, &mut a);
+            // (Both damper updates start from the step's start, so both try the last step's
+            // suggestion; the whole step's suggestion is kept for the next one.)
             self.advance_internal(&self.x, &mut a, None, h / 2.0);
             let na = self.residual_at(etd, &a, &r_half);
             // b: the middle again with a's residual, the same damper states.
@@ -753,7 +755,7 @@ impl Plant {
                 *o = 2.0 * b - x;
             }
             etd.half_forced(&free, &n2, &mut c);
-            self.advance_internal(&self.x, &mut c, Some(&b), h);
+            let taus = self.advance_internal(&self.x, &mut c, Some(&b), h);
             let nc = self.residual_at(etd, &c, &r_end);
             let mut nab = na;
             for (o, b) in nab.iter_mut().zip(&nb) {
@@ -762,6 +764,7 @@ impl Plant {
             let mut x1 = c;
             etd.full(&self.x, &nx, &nab, &nc, &mut x1);
             self.x = x1;
+            self.ros2_tau = taus;
             self.r_now = r_end;
             let (f, forces) = self.rhs_at(&self.x, &r_end);
             etd.residual(&self.x, &f, &mut self.res);
@@ -782,8 +785,16 @@ impl Plant {
 
     /// Advances the dampers' and actuators' own states from `x0` over `h` into `end` (whose
     /// linear part is already at the end of the step), the commands held: along the straight
-    /// path from `x0` to `end`, or the quadratic through `mid` when given.
-    fn advance_internal(&self, x0: &[f64; N_FULL], end: &mut [f64; N_FULL], mid: Option<&[f64; N_FULL]>, h: f64) {
+    /// path from `x0` to `end`, or the quadratic through `mid` when given. Returns the MR
+    /// dampers' suggested first ROS2 steps for a next call.
+    fn advance_internal(
+        &self,
+        x0: &[f64; N_FULL],
+        end: &mut [f64; N_FULL],
+        mid: Option<&[f64; N_FULL]>,
+        h: f64,
+    ) -> [f64; 2] {
+        let mut taus = self.ros2_tau;
         match self.cfg.lateral {
             LateralDampers::SemiActive => {
                 let (q0, qd0, _) = dof_slices(x0);
@@ -801,13 +812,9 @@ impl Plant {
                     }
                     let o = N_STATE + N_DAMPER * i;
                     let st = DamperState { y: x0[o], z: x0[o + 1], i_eff: x0[o + 2] };
-                    let (state, _, tau) = self.damper.advance(&st, &path, self.commands[i], h, self.ros2_tau.get()[i]);
+                    let (state, _, tau) = self.damper.advance(&st, &path, self.commands[i], h, self.ros2_tau[i]);
                     *n = state;
-                    if mid.is_some() {
-                        let mut t = self.ros2_tau.get();
-                        t[i] = tau;
-                        self.ros2_tau.set(t);
-                    }
+                    taus[i] = tau;
                 }
                 for (i, n) in next.iter().enumerate() {
                     let o = N_STATE + N_DAMPER * i;
@@ -824,6 +831,7 @@ impl Plant {
             }
             LateralDampers::Passive | LateralDampers::Ideal => {}
         }
+        taus
     }
 
     /// One control period of RK4 with sub-steps.
@@ -876,7 +884,7 @@ impl Plant {
         self.r_now = self.track_at(self.time_s());
         self.xdot = self.rhs_at(&self.x, &self.r_now).0;
         self.res_valid = false;
-        self.ros2_tau.set([f64::INFINITY; 2]);
+        self.ros2_tau = [f64::INFINITY; 2];
         self.refresh_view();
     }
 
