@@ -22,6 +22,9 @@ pub struct Damper {
     p: MrDamper,
     /// The yield value of z, (A/(γ+β))^(1/n), m.
     z_yield: f64,
+    /// The weight of y's error against z's in the error control: its force k0/α, α at the
+    /// lowest current (where y weighs most).
+    y_weight: f64,
     /// Tolerance of the ROS2 steps' error control, relative to z's yield value.
     tol: f64,
 }
@@ -45,7 +48,9 @@ impl Damper {
     /// A damper with the vehicle file's parameters.
     pub fn new(p: &MrDamper) -> Self {
         let z_yield = (p.a_coeff / (p.gamma_per_m2 + p.beta_per_m2)).powf(1.0 / p.n_exp);
-        Self { p: p.clone(), z_yield, tol: ROS2_TOL }
+        let alpha_min = p.alpha_a_n_per_m + p.alpha_b_n_per_m_a * p.min_current_a.max(0.0);
+        let y_weight = p.k0_n_per_m / alpha_min.max(f64::MIN_POSITIVE);
+        Self { p: p.clone(), z_yield, y_weight, tol: ROS2_TOL }
     }
 
     /// The same damper with another tolerance for the ROS2 error control (a positive number;
@@ -142,16 +147,9 @@ impl Damper {
         if self.p.model != DamperModelKind::BoucWen {
             return (DamperState { y: s.y, z: s.z, i_eff }, 0, h);
         }
-        let p = &self.p;
         const GAMMA: f64 = 1.0 + std::f64::consts::FRAC_1_SQRT_2;
-        let i_target = self.clamp_current(i_cmd);
-        let gap0 = s.i_eff - i_target;
-        let current = |t: f64| (i_target + gap0 * (-p.coil_rate_per_s * t).exp()).max(0.0);
-        // The error is weighed as force: z at its yield value is the scale, y by its force's
-        // weight k0/α against z's (α at the lowest current, where y weighs most).
-        let z_scale = self.z_yield;
-        let alpha_min = p.alpha_a_n_per_m + p.alpha_b_n_per_m_a * p.min_current_a.max(0.0);
-        let y_weight = p.k0_n_per_m / alpha_min.max(f64::MIN_POSITIVE);
+        // The coil current at a step's end, from the exact coil lag.
+        let current = |t: f64| self.coil_current(s.i_eff, i_cmd, t).max(0.0);
         let (mut y, mut z) = (s.y, s.z);
         let mut t = 0.0;
         let mut tau = if tau0.is_finite() && tau0 > 0.0 { tau0.min(h) } else { h };
@@ -185,7 +183,8 @@ impl Damper {
             steps += 1;
             // The embedded first-order solution is y + k1: the error estimate (k1 + k2)/2.
             let (ey, ez) = (0.5 * (k1.0 + k2.0), 0.5 * (k1.1 + k2.1));
-            let err = (ez.abs().max(y_weight * ey.abs())) / (self.tol * z_scale);
+            // Weighed as force: z at its yield value is the scale, y by its force's weight.
+            let err = (ez.abs().max(self.y_weight * ey.abs())) / (self.tol * self.z_yield);
             // The shortest step is always taken, and after 512 trials every step is: the call
             // ends after at most 512 + 256 of them whatever the state (NaN included).
             let accept = err <= 1.0 || tau_k <= tau_min || steps >= 512;
