@@ -1,14 +1,18 @@
 #!/usr/bin/env python3
-"""One run's /rig/state messages as JSON (as written) and as the 264-byte CDR body of RigState
+"""One run's /rig/state messages as compact JSON and as the 264-byte CDR body of RigState
 (4-byte header), compressed by zstd level 1 in 256 KiB chunks: bytes and time (best of 5).
 
     .venv-test/bin/python scripts/state-encoding-probe.py sim-out/hinf.mcap
 
-The measurement behind a binary /rig/state (docs/study.md, stop 41); needs the test venv's
-`mcap` and `zstandard` (tests/interop/requirements.txt)."""
-import json, struct, time, sys
+The measurement behind the binary /rig/state (docs/study.md, stops 41-42). Reads either kind of
+file: JSON channels (before stop 42; the CDR is packed here) or CDR channels (decoded by
+mcap-ros2-support, the JSON formed here as serde_json forms it: NaN as null). Needs the test
+venv (tests/interop/requirements.txt)."""
+import json, math, pathlib, struct, time, sys
 import zstandard
 from mcap.reader import make_reader
+sys.path.insert(0, str(pathlib.Path(__file__).resolve().parents[1] / "tests" / "interop"))
+import rigmcap  # noqa: E402
 
 F64 = ["body_accel_front_mps2","body_accel_rear_mps2","bogie_accel_front_mps2","bogie_accel_rear_mps2",
        "lat_stroke_front_m","lat_stroke_rear_m","roll_stroke_front_m","body_roll_rate_radps"]
@@ -17,9 +21,16 @@ U64 = ["latency_ns","compute_ns","overruns","skipped_cycles","e2e_errors","bus_l
 fmt = "<3Q8d14d6QIBBHII"
 assert struct.calcsize(fmt) == 264
 js, cdr = [], []
+def null_nan(v):
+    if isinstance(v, list):
+        return [null_nan(x) for x in v]
+    return None if isinstance(v, float) and math.isnan(v) else v
 with open(sys.argv[1], "rb") as f:
-    for schema, channel, message in make_reader(f).iter_messages(topics=["/rig/state"]):
-        d = json.loads(message.data)
+    for schema, channel, message, d in rigmcap.messages(f, topics=["/rig/state"]):
+        if channel.message_encoding == "cdr":
+            js.append(json.dumps({k: null_nan(v) for k, v in d.items()}, separators=(",", ":")).encode())
+            cdr.append(message.data)
+            continue
         js.append(message.data)
         vals = [d["cycle"], d["t_sensor_ns"], d["t_command_ns"]] + [d[k] if d[k] is not None else float("nan") for k in F64]
         for k in ARR:

@@ -116,6 +116,53 @@ fn mcap_round_trip_is_bit_exact() {
     );
 }
 
+/// A file whose `/rig/state` and `/plant/body` channels are JSON, as railrig wrote them before
+/// stop 42 (the writer is the mcap crate's, the JSON serde_json's), reads as before; a channel
+/// in an encoding we do not write, or a CDR message that does not parse, is a one-line error.
+#[test]
+fn json_recordings_of_before_stop_42_still_read() {
+    let write = |path: &std::path::Path, state_encoding: &str, state_payload: &dyn Fn(&RigState) -> Vec<u8>| {
+        let mut w = mcap::Writer::new(std::io::BufWriter::new(std::fs::File::create(path).unwrap())).unwrap();
+        let ss = w.add_schema("railrig.RigState", "jsonschema", mcapfile::state_schema().as_bytes()).unwrap();
+        let sc = w.add_channel(ss, mcapfile::STATE_TOPIC, state_encoding, &Default::default()).unwrap();
+        let ps = w.add_schema("railrig.PlantSample", "jsonschema", b"{}").unwrap();
+        let pc = w.add_channel(ps, mcapfile::PLANT_TOPIC, "json", &Default::default()).unwrap();
+        let mut want = (Vec::new(), Vec::new());
+        for k in 0..300u64 {
+            let s = RigState { cycle: k, x_lateral: [k as f64 / 7.0, -1e-9, 0.5, 3.0], mode: 2, ..RigState::default() };
+            let p = mcapfile::PlantSample { lateral_mps2: (k as f64).sqrt(), failsafe: k == 7, ..Default::default() };
+            let h = |channel_id, t| mcap::records::MessageHeader {
+                channel_id,
+                sequence: k as u32,
+                log_time: t,
+                publish_time: t,
+            };
+            w.write_to_known_channel(&h(sc, k * 1000), &state_payload(&s)).unwrap();
+            w.write_to_known_channel(&h(pc, k * 1000), &serde_json::to_vec(&p).unwrap()).unwrap();
+            want.0.push((k * 1000, s));
+            want.1.push((k * 1000, p));
+        }
+        w.finish().unwrap();
+        want
+    };
+    let path = tmp("json-era.mcap");
+    let (states, plant) = write(&path, "json", &|s| serde_json::to_vec(s).unwrap());
+    let c = mcapfile::read(&path).unwrap();
+    assert!(c.truncated.is_none());
+    assert_eq!((c.states, c.plant), (states, plant));
+
+    let path = tmp("protobuf.mcap");
+    write(&path, "protobuf", &|_| vec![8, 1]);
+    let e = mcapfile::read(&path).unwrap_err().to_string();
+    assert!(e.contains("message 1 on /rig/state") && e.contains("neither cdr nor json"), "{e}");
+    assert_eq!(e.lines().count(), 1, "{e}");
+
+    let path = tmp("bad-cdr.mcap");
+    write(&path, "cdr", &|_| vec![0, 1, 0, 0, 1, 2, 3]);
+    let e = mcapfile::read(&path).unwrap_err().to_string();
+    assert!(e.contains("message 1 on /rig/state") && e.contains("CDR"), "{e}");
+}
+
 #[test]
 fn bad_files_are_clear_errors() {
     let (frames, _) = (traffic(50), ());

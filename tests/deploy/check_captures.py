@@ -4,7 +4,6 @@ rig-log.service's files read by the official mcap reader (finished, indexed, Rig
 and the emulator's summary (its dampers held the fail-safe current while the daemon was stopped).
 Usage: check_captures.py ROOT RESULTS"""
 import glob
-import json
 import os
 import re
 import sys
@@ -12,6 +11,9 @@ import tomllib
 
 import cantools
 from mcap.reader import make_reader
+
+sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), "..", "interop"))
+import rigmcap  # noqa: E402  (JSON or CDR channels, by the official decoders)
 
 root, results = sys.argv[1], sys.argv[2]
 db = cantools.database.load_file(os.path.join(root, "dbc", "railrig.dbc"))
@@ -50,7 +52,7 @@ for path in files:
         assert summary is not None, f"{path}: not finished (no summary)"
         topics = {c.topic for c in summary.channels.values()}
         assert "/rig/state" in topics, (path, topics)
-        cycles = [json.loads(m.data)["cycle"] for _, _, m in r.iter_messages(topics=["/rig/state"])]
+    cycles = [d["cycle"] for _, d in rigmcap.topic(path, "/rig/state")]
     total += len(cycles)
 print(f"  rig-log.service (official mcap reader): {len(files)} file(s), {total} RigStates, every file finished and indexed")
 assert total > 1000, total

@@ -117,7 +117,8 @@ def test_foxglove_client_receives_every_state_the_watcher_got(tmp_path):
     assert sent == received and len(got) == sent, (sent, len(got))
     assert all(sub == 1 for sub, _, _ in client.messages)
     assert got == ours, "the client's states differ from the published ones"
-    # The same JSON Schema as rig log's /rig/state channel: every field, nothing else.
+    # Every field of RigState, nothing else: the fields of rig log's /rig/state channel (CDR there,
+    # JSON here; test_mcap.py checks the CDR side).
     assert set(schema["properties"]) == set(ours[0]) and schema["required"] and schema["additionalProperties"] is False
     times = [t for _, t, _ in client.messages]
     assert times == sorted(times) and times[0] > 1_600_000_000 * 10**9, "log times: wall clock, in order"

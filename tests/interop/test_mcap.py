@@ -1,5 +1,6 @@
-"""Our MCAP files through the official Python `mcap` reader (mcap 1.6.0, pinned): the indexed
-reader sees exactly what our Rust reader sees, channel schemas included; and a file cut short,
+"""Our MCAP files through the official Python `mcap` reader (mcap 1.6.0, pinned) and the official
+ROS 2 CDR decoder (mcap-ros2-support 0.6.0, pinned; `/rig/state` and `/plant/body` are CDR): the
+indexed reader sees exactly what our Rust reader sees, channel schemas included; and a file cut short,
 as a killed writer leaves it, gives back through the Python stream reader the same complete
 messages our reader recovers, in the same order, up to the chunk the cut went through (the Rust
 mcap crate's stream decoder also yields that chunk's complete messages; the Python one drops the
@@ -12,7 +13,9 @@ import pytest
 from mcap.reader import make_reader
 from mcap.stream_reader import StreamReader
 from mcap.records import Channel, Message, Schema
+from mcap_ros2.decoder import DecoderFactory
 
+import rigmcap
 from conftest import cargo_example
 
 
@@ -43,16 +46,16 @@ def test_indexed_reader_matches_ours(sample):
         s = reader.get_summary()
         topics = {c.topic: c for c in s.channels.values()}
         assert {"/rig/state", "/can/raw", "/can/decoded/SensorFront", "/can/decoded/DamperCommand"} <= set(topics)
-        for t in ("/rig/state", "/can/raw"):
-            ch = topics[t]
-            assert ch.message_encoding == "json"
-            schema = s.schemas[ch.schema_id]
-            assert schema.encoding == "jsonschema"
-            json.loads(schema.data)
-        theirs = {}
-        for schema, channel, message in reader.iter_messages(topics=["/rig/state", "/can/raw"]):
-            theirs.setdefault(channel.topic, []).append((message.log_time, json.loads(message.data)))
+        state, raw = topics["/rig/state"], topics["/can/raw"]
+        assert state.message_encoding == "cdr" and raw.message_encoding == "json"
+        assert s.schemas[state.schema_id].encoding == "ros2msg" and s.schemas[state.schema_id].name == "railrig/msg/RigState"
+        assert s.schemas[raw.schema_id].encoding == "jsonschema"
+        json.loads(s.schemas[raw.schema_id].data)
         names = [m.name for m in reader.iter_metadata()]
+        f.seek(0)
+        theirs = {}
+        for _, channel, message, fields in rigmcap.messages(f, topics=["/rig/state", "/can/raw"], reencode=True):
+            theirs.setdefault(channel.topic, []).append((message.log_time, fields))
     mine = key(ours(out / "sample.jsonl"))
     assert len(theirs["/rig/state"]) == summary["states"] == 3000
     assert len(theirs["/can/raw"]) == summary["frames"]
@@ -68,16 +71,23 @@ def test_indexed_reader_matches_ours(sample):
 
 def test_cut_file_recovers_the_same_messages(sample):
     out, summary = sample
-    channels, got = {}, {}
+    schemas, channels, decoders, got = {}, {}, {}, {}
+    factory = DecoderFactory()
     with open(out / "cut.mcap", "rb") as f:
         try:
             for record in StreamReader(f, skip_magic=False).records:
-                if isinstance(record, Channel):
-                    channels[record.id] = record.topic
+                if isinstance(record, Schema):
+                    schemas[record.id] = record
+                elif isinstance(record, Channel):
+                    channels[record.id] = record
+                    if record.message_encoding == "cdr":
+                        decoders[record.id] = factory.decoder_for("cdr", schemas[record.schema_id])
                 elif isinstance(record, Message):
-                    t = channels[record.channel_id]
+                    t = channels[record.channel_id].topic
                     if t in ("/rig/state", "/can/raw"):
-                        got.setdefault(t, []).append((record.log_time, json.loads(record.data)))
+                        d = decoders.get(record.channel_id)
+                        fields = rigmcap.fields(d(record.data)) if d else json.loads(record.data)
+                        got.setdefault(t, []).append((record.log_time, fields))
         except Exception as e:  # the cut: the stream reader stops at the broken record
             print(f"python stream reader stopped: {type(e).__name__}: {e}")
     mine = key(ours(out / "cut.jsonl"))
@@ -112,48 +122,63 @@ def cut_chunk_times(path):
 
 
 def _validate_file(path):
-    """Every message of every channel against its channel's JSON Schema (jsonschema, Draft 2020-12),
-    and the header and statistics Foxglove shows: {topic: messages checked}."""
+    """Every message of every channel against its channel's schema: a JSON Schema (jsonschema,
+    Draft 2020-12) for JSON channels; for CDR channels the ros2msg schema, through which the
+    official decoder reads the message and its encoder writes it again byte for byte. Then the
+    header and statistics Foxglove shows: {topic: messages checked}."""
     import jsonschema
     with open(path, "rb") as f:
         reader = make_reader(f)
         header = reader.get_header()
         summary = reader.get_summary()
-        validators, counts, times = {}, {}, []
-        for schema, channel, message in reader.iter_messages():
-            assert schema is not None and schema.encoding == "jsonschema", (channel.topic, schema)
-            assert channel.message_encoding == "json", channel
-            v = validators.get(channel.id)
-            if v is None:
-                s = json.loads(schema.data)
-                jsonschema.Draft202012Validator.check_schema(s)
-                v = validators[channel.id] = jsonschema.Draft202012Validator(s)
-                # The schema has teeth: a field it does not name, or one missing, is refused.
-                first = json.loads(message.data)
-                assert not v.is_valid({**first, "not_a_field": 1}), channel.topic
-                assert not v.is_valid({k: x for k, x in first.items() if k != next(iter(first))}), channel.topic
-            doc = json.loads(message.data)
-            errors = list(v.iter_errors(doc))
-            assert not errors, (path.name, channel.topic, message.log_time, [e.message for e in errors[:3]])
+        f.seek(0)
+        validators, counts, times, cdr_fields = {}, {}, [], {}
+        for schema, channel, message, doc in rigmcap.messages(f, reencode=True):
+            assert schema is not None, channel.topic
+            if channel.message_encoding == "cdr":
+                # Decoded and re-encoded to the same bytes above; the field list is the schema's.
+                assert schema.encoding == "ros2msg", (channel.topic, schema.encoding)
+                cdr_fields.setdefault(channel.topic, list(doc))
+                validators.setdefault(channel.id, None)
+            else:
+                assert schema.encoding == "jsonschema" and channel.message_encoding == "json", (channel.topic, schema)
+                v = validators.get(channel.id)
+                if v is None:
+                    s = json.loads(schema.data)
+                    jsonschema.Draft202012Validator.check_schema(s)
+                    v = validators[channel.id] = jsonschema.Draft202012Validator(s)
+                    # The schema has teeth: a field it does not name, or one missing, is refused.
+                    assert not v.is_valid({**doc, "not_a_field": 1}), channel.topic
+                    assert not v.is_valid({k: x for k, x in doc.items() if k != next(iter(doc))}), channel.topic
+                errors = list(v.iter_errors(doc))
+                assert not errors, (path.name, channel.topic, message.log_time, [e.message for e in errors[:3]])
             counts[channel.topic] = counts.get(channel.topic, 0) + 1
             times.append(message.log_time)
     assert header.library.startswith("railrig rig "), header
-    # No ROS profile applies: JSON messages with a JSON Schema per channel.
+    # No single profile applies (the ros2 profile would make every channel CDR): profile "".
     assert header.profile == "", header
     st = summary.statistics
     assert st.message_count == sum(counts.values()), (st.message_count, counts)
     assert (st.message_start_time, st.message_end_time) == (min(times), max(times)), st
     assert st.channel_count == len(counts) and st.schema_count == len(validators), st
-    return counts
+    return counts, cdr_fields
 
 
 def test_every_message_validates_against_its_channel_schema(sample, sim_out):
     out, _ = sample
-    checked = {"sample.mcap": _validate_file(out / "sample.mcap")}
-    for run in sorted(sim_out.glob("*.mcap")):
-        checked[run.name] = _validate_file(run)
+    checked, layouts = {}, {}
+    for path in [out / "sample.mcap", *sorted(sim_out.glob("*.mcap"))]:
+        checked[path.name], layouts[path.name] = _validate_file(path)
+    # The CDR channels carry every field of the structs, named as in JSON (the live view's JSON
+    # Schema has the same fields: test_foxglove_live.py).
+    state_fields = layouts["sample.mcap"]["/rig/state"]
+    assert len(state_fields) == 29 and state_fields[:2] == ["cycle", "t_sensor_ns"] and state_fields[-1] == "reserved"
+    plant_fields = ["lateral_mps2", "front_mps2", "rear_mps2", "yaw_radps2", "roll_radps2",
+                    "current_front_a", "current_rear_a", "failsafe"]
+    assert all(l == {"/rig/state": state_fields, "/plant/body": plant_fields}
+               for n, l in layouts.items() if n != "sample.mcap"), layouts
     assert {"/rig/state", "/can/raw", "/can/decoded/SensorFront", "/can/decoded/DamperCommand"} <= set(checked["sample.mcap"])
     sims = [c for name, c in checked.items() if name != "sample.mcap"]
     assert len(sims) == 3 and all(set(c) == {"/rig/state", "/plant/body"} and c["/plant/body"] >= 13000 for c in sims), checked
-    print("jsonschema: every message valid; " + "; ".join(
+    print("jsonschema and ros2msg: every message valid; " + "; ".join(
         f"{name}: " + ", ".join(f"{t} {n}" for t, n in sorted(c.items())) for name, c in checked.items()))

@@ -1,6 +1,6 @@
 """Checks a loop case: every tick commanded, the controlled run's lateral r.m.s. below the
 baseline's by the given ratio, one RigState per daemon cycle in the MCAP (official mcap reader),
-no sample missed (the JSON Schema check of every message runs on the host afterwards:
+no sample missed (the schema check of every message runs on the host afterwards:
 check_schemas.py); with --active, force commands and no currents in the controlled run.
 
 Usage: check_loop.py RESULTS BASELINE CONTROLLED TICKS MAX_RATIO [--active]"""
@@ -9,6 +9,9 @@ import sys
 from pathlib import Path
 
 from mcap.reader import make_reader
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "interop"))
+import rigmcap  # noqa: E402  (JSON or CDR channels, by the official decoders)
 
 res = Path(sys.argv[1])
 baseline, controlled, want_ticks, max_ratio = sys.argv[2], sys.argv[3], int(sys.argv[4]), float(sys.argv[5])
@@ -34,9 +37,8 @@ for name in (baseline, controlled):
     cycles = daemon_cycles(name)
     with open(res / f"{name}.mcap", "rb") as f:
         r = make_reader(f)
-        states = [json.loads(m.data) for _, _, m in r.iter_messages(topics=["/rig/state"])]
-
         meta = {m.name: m.metadata for m in r.iter_metadata()}
+    states = [d for _, d in rigmcap.topic(res / f"{name}.mcap", "/rig/state")]
     seq = [s["cycle"] for s in states]
     if seq != list(range(seq[0], seq[0] + len(seq))):
         # Say where and how, with what the logger and the daemon counted, before failing: a gap

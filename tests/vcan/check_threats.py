@@ -9,7 +9,8 @@ import re
 import sys
 from pathlib import Path
 
-from mcap.reader import make_reader
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "interop"))
+import rigmcap  # noqa: E402  (JSON or CDR channels, by the official decoders)
 
 res = Path(sys.argv[1])
 ACTIVE, FAILSAFE = 2, 3
@@ -20,9 +21,7 @@ for line in (res / "th-inject.txt").read_text().splitlines():
     m = re.match(r"inject (\w+) SensorFront frame (\d+) t_ns (\d+)", line)
     if m:
         inj.append((m.group(1), int(m.group(2)), int(m.group(3))))
-with open(res / "th.mcap", "rb") as f:
-    states = sorted((json.loads(m.data) for _, _, m in make_reader(f).iter_messages(topics=["/rig/state"])),
-                    key=lambda s: s["cycle"])
+states = sorted((d for _, d in rigmcap.topic(res / "th.mcap", "/rig/state")), key=lambda s: s["cycle"])
 # The daemon's --summary-json: E2E verdicts by kind, front and rear together.
 kinds = json.loads((res / "th-daemon.json").read_text())["e2e_by_kind"]
 

@@ -1,16 +1,21 @@
 //! MCAP files of railrig: the channels, their schemas, a writer that survives being killed, and
 //! a reader that recovers what a killed writer left.
 //!
-//! Encoding: **JSON with a JSON Schema** per channel. Foxglove plots JSON channels directly
-//! (`/rig/state.x_lateral[0]`), the official `mcap` tools and Python read them without any
-//! generated code, and zstd chunks take most of JSON's size back (`cargo bench -p rig --bench
+//! Encoding: the two 1 kHz channels are **ROS 2 CDR** with a `ros2msg` schema ([`super::cdr`]);
+//! the frame channels are **JSON with a JSON Schema**. Foxglove decodes both and plots fields
+//! directly (`/rig/state.x_lateral[0]`), the official `mcap` tools read both (CDR through
+//! `mcap-ros2-support`), and zstd chunks take most of the size back (`cargo bench -p rig --bench
 //! recording` prints bytes per minute). Channels:
 //!
-//! | topic | schema | one message per |
-//! |---|---|---|
-//! | `/rig/state` | `railrig.RigState` | control cycle (`rig log`) |
-//! | `/can/raw` | `railrig.CanFrame` | CAN frame: interface, ID, exact bytes (`rig record`, enough to replay bit-exactly) |
-//! | `/can/decoded/<Message>` | `railrig.<Message>` | CAN frame of a DBC message: physical values (`rig record --decoded`) |
+//! | topic | encoding | schema | one message per |
+//! |---|---|---|---|
+//! | `/rig/state` | cdr | `railrig/msg/RigState` | control cycle (`rig log`, `rig sim`) |
+//! | `/plant/body` | cdr | `railrig/msg/PlantSample` | plant tick (`rig sim`) |
+//! | `/can/raw` | json | `railrig.CanFrame` | CAN frame: interface, ID, exact bytes (`rig record`, enough to replay bit-exactly) |
+//! | `/can/decoded/<Message>` | json | `railrig.<Message>` | CAN frame of a DBC message: physical values (`rig record --decoded`) |
+//!
+//! Files written before stop 42 hold JSON on `/rig/state` and `/plant/body`; the reader goes by
+//! each channel's message encoding and reads both.
 //!
 //! Log and publish times are wall-clock ns (CLOCK_REALTIME, as Foxglove and candump expect);
 //! the bus's monotonic timestamps are moved to it by one offset taken at start.
@@ -66,6 +71,9 @@ pub enum McapProblem {
     /// A message's JSON encoding.
     #[error("JSON encoding: {0}")]
     Json(#[from] serde_json::Error),
+    /// A message's CDR encoding.
+    #[error("CDR encoding: {0}")]
+    Cdr(#[from] cdr_encoding::Error),
 }
 
 /// Why a file could not be written or read.
@@ -265,8 +273,8 @@ pub struct McapOut {
     last_flush_ns: u64,
     /// Messages written.
     pub messages: u64,
-    /// The JSON of the message being written, reused: no allocation per message.
-    json: Vec<u8>,
+    /// The encoded message being written, reused: no allocation per message.
+    buf: Vec<u8>,
 }
 
 fn mcap_err(path: &Path, e: impl Into<McapProblem>) -> FileError {
@@ -304,7 +312,7 @@ impl McapOut {
             decoded: BTreeMap::new(),
             last_flush_ns: 0,
             messages: 0,
-            json: Vec::with_capacity(1024),
+            buf: Vec::with_capacity(1024),
         })
     }
 
@@ -322,7 +330,12 @@ impl McapOut {
 
     /// Writes `value` as JSON (serde_json) as a message.
     fn write_json(&mut self, channel: u16, t_ns: u64, value: &impl Serialize) -> Result<(), FileError> {
-        self.write_encoded(channel, t_ns, |buf| serde_json::to_writer(buf, value))
+        self.write_encoded(channel, t_ns, |buf| serde_json::to_writer(buf, value).map_err(McapProblem::from))
+    }
+
+    /// Writes `value` as ROS 2 CDR as a message.
+    fn write_cdr(&mut self, channel: u16, t_ns: u64, value: &impl Serialize) -> Result<(), FileError> {
+        self.write_encoded(channel, t_ns, |buf| super::cdr::encode(value, buf).map_err(McapProblem::from))
     }
 
     /// Writes the message `encode` appends to the reused buffer (no allocation per message).
@@ -330,12 +343,12 @@ impl McapOut {
         &mut self,
         channel: u16,
         t_ns: u64,
-        encode: impl FnOnce(&mut Vec<u8>) -> Result<(), serde_json::Error>,
+        encode: impl FnOnce(&mut Vec<u8>) -> Result<(), McapProblem>,
     ) -> Result<(), FileError> {
-        let mut json = std::mem::take(&mut self.json);
-        json.clear();
-        let r = encode(&mut json).map_err(|e| mcap_err(&self.path, e)).and_then(|()| self.write(channel, t_ns, &json));
-        self.json = json;
+        let mut buf = std::mem::take(&mut self.buf);
+        buf.clear();
+        let r = encode(&mut buf).map_err(|e| mcap_err(&self.path, e)).and_then(|()| self.write(channel, t_ns, &buf));
+        self.buf = buf;
         r
     }
 
@@ -352,60 +365,40 @@ impl McapOut {
         Ok(())
     }
 
-    /// Writes one state; `t_ns` wall clock.
+    /// Writes one state (CDR); `t_ns` wall clock.
     pub fn state(&mut self, t_ns: u64, s: &RigState) -> Result<(), FileError> {
         let ch = match self.state_channel {
             Some(c) => c,
             None => {
-                let schema = self.w.add_schema("railrig.RigState", "jsonschema", state_schema().as_bytes());
+                let schema =
+                    self.w.add_schema(super::cdr::STATE_SCHEMA_NAME, "ros2msg", super::cdr::STATE_MSG.as_bytes());
                 let schema = schema.map_err(|e| mcap_err(&self.path, e))?;
                 let meta = BTreeMap::from([("state_version".to_string(), crate::state::STATE_VERSION.to_string())]);
-                let c = self.w.add_channel(schema, STATE_TOPIC, "json", &meta).map_err(|e| mcap_err(&self.path, e))?;
+                let c = self.w.add_channel(schema, STATE_TOPIC, "cdr", &meta).map_err(|e| mcap_err(&self.path, e))?;
                 self.state_channel = Some(c);
                 c
             }
         };
-        self.write_encoded(ch, t_ns, |buf| {
-            super::json::state(s, buf);
-            Ok(())
-        })
+        self.write_cdr(ch, t_ns, s)
     }
 
-    /// Writes one sample of the plant's true motion; `t_ns` wall clock (or simulated time).
+    /// Writes one sample of the plant's true motion (CDR); `t_ns` wall clock (or simulated time).
     pub fn plant(&mut self, t_ns: u64, p: &PlantSample) -> Result<(), FileError> {
         let ch = match self.plant_channel {
             Some(c) => c,
             None => {
-                let schema = serde_json::json!({
-                    "$schema": "https://json-schema.org/draft/2020-12/schema",
-                    "title": "railrig.PlantSample",
-                    "description": "The emulated car body's true motion (rig sim).",
-                    "type": "object",
-                    "properties": {
-                        "lateral_mps2": {"type": "number"}, "front_mps2": {"type": "number"},
-                        "rear_mps2": {"type": "number"}, "yaw_radps2": {"type": "number"},
-                        "roll_radps2": {"type": "number"}, "current_front_a": {"type": "number"},
-                        "current_rear_a": {"type": "number"}, "failsafe": {"type": "boolean"},
-                    },
-                    "required": ["lateral_mps2", "front_mps2", "rear_mps2", "yaw_radps2", "roll_radps2",
-                                 "current_front_a", "current_rear_a", "failsafe"],
-                    "additionalProperties": false,
-                })
-                .to_string();
-                let schema = self.w.add_schema("railrig.PlantSample", "jsonschema", schema.as_bytes());
+                let schema =
+                    self.w.add_schema(super::cdr::PLANT_SCHEMA_NAME, "ros2msg", super::cdr::PLANT_MSG.as_bytes());
                 let schema = schema.map_err(|e| mcap_err(&self.path, e))?;
                 let c = self
                     .w
-                    .add_channel(schema, PLANT_TOPIC, "json", &BTreeMap::new())
+                    .add_channel(schema, PLANT_TOPIC, "cdr", &BTreeMap::new())
                     .map_err(|e| mcap_err(&self.path, e))?;
                 self.plant_channel = Some(c);
                 c
             }
         };
-        self.write_encoded(ch, t_ns, |buf| {
-            super::json::plant(p, buf);
-            Ok(())
-        })
+        self.write_cdr(ch, t_ns, p)
     }
 
     /// Writes one raw frame, and with `decoded` its physical values on the message's topic.
@@ -762,7 +755,7 @@ fn read_pass(
         };
         n += 1;
         match m.channel.topic.as_str() {
-            STATE_TOPIC if topics.states => match serde_json::from_slice::<RigState>(&m.data) {
+            STATE_TOPIC if topics.states => match decode_message::<RigState>(&m.channel.message_encoding, &m.data) {
                 Ok(s) => out.states.push((m.log_time, s)),
                 Err(e) => {
                     return Err(FileError::Foreign {
@@ -771,7 +764,7 @@ fn read_pass(
                     });
                 }
             },
-            PLANT_TOPIC if topics.plant => match serde_json::from_slice::<PlantSample>(&m.data) {
+            PLANT_TOPIC if topics.plant => match decode_message::<PlantSample>(&m.channel.message_encoding, &m.data) {
                 Ok(p) => out.plant.push((m.log_time, p)),
                 Err(e) => {
                     return Err(FileError::Foreign {
@@ -795,6 +788,15 @@ fn read_pass(
         }
     }
     Ok((out, ending))
+}
+
+/// One message by its channel's encoding: `cdr` (what we write) or `json` (files before stop 42).
+fn decode_message<T: serde::de::DeserializeOwned>(encoding: &str, data: &[u8]) -> Result<T, String> {
+    match encoding {
+        "cdr" => super::cdr::decode(data),
+        "json" => serde_json::from_slice(data).map_err(|e| e.to_string()),
+        other => Err(format!("message encoding {other:?}: neither cdr nor json")),
+    }
 }
 
 /// The error for a cut file, if the content says so (for tools that want to report it).

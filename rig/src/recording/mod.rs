@@ -1,8 +1,8 @@
 //! Recordings: `rig log` (RigState → MCAP), `rig record` (bus → MCAP or candump), `rig replay`
 //! (file → bus, original timing), `rig convert` and `rig decode`.
 
+mod cdr;
 pub mod convert;
-mod json;
 pub mod log;
 pub mod mcapfile;
 pub mod record;
