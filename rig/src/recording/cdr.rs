@@ -162,6 +162,7 @@ mod tests {
         let mut s = RigState { cycle: 0x0102_0304_0506_0708, t_sensor_ns: 2, t_command_ns: 3, ..Default::default() };
         s.body_accel_front_mps2 = -1.25e-3;
         s.body_roll_rate_radps = f64::MIN_POSITIVE;
+        s.bogie_accel_rear_mps2 = f64::from_bits(0x7ff8_0000_dead_beef); // a NaN with a payload
         s.x_lateral = [1.0, -2.0, 3.5, 4.0e300];
         s.force_cmd_n = [-0.0, 7.0];
         s.bus_lost_frames = u64::MAX;
@@ -182,7 +183,9 @@ mod tests {
         let at = 4 + 8 * 31 + 4 + 2;
         assert_eq!(&buf[at..at + 2], &0xa55au16.to_le_bytes());
         let back: RigState = decode(&buf).unwrap_or_default();
-        assert_eq!(back, s);
+        // NaN != NaN: compare that field's bits, then the rest with it set equal.
+        assert_eq!(back.bogie_accel_rear_mps2.to_bits(), 0x7ff8_0000_dead_beef);
+        assert_eq!(RigState { bogie_accel_rear_mps2: 0.0, ..back }, RigState { bogie_accel_rear_mps2: 0.0, ..s });
         assert!(back.force_cmd_n[0].is_sign_negative());
 
         let p = PlantSample {
