@@ -2,7 +2,8 @@
 //! `OUT/sample.mcap` (RigState, raw and decoded frames from a real closed-loop second),
 //! `OUT/sample.jsonl` (what our reader reads back: topic, log time, message JSON),
 //! `OUT/cut.mcap` (the same file cut at 60 % of its bytes, as a killed writer leaves it) and
-//! `OUT/cut.jsonl` (what our reader recovers from it).
+//! `OUT/cut.jsonl` (what our reader recovers from it). `mcap_sample --read FILE OUT.jsonl` only
+//! reads FILE (one another tool wrote) and dumps what our reader reads, `/plant/body` included.
 #![allow(clippy::unwrap_used, clippy::expect_used)] // tool code: a panic is a failed run
 
 use std::io::Write;
@@ -20,6 +21,9 @@ fn dump(path: &std::path::Path, c: &mcapfile::McapContent) {
     for (t, s) in &c.states {
         writeln!(f, "{}", serde_json::json!({"topic": mcapfile::STATE_TOPIC, "log_time": t, "message": s})).unwrap();
     }
+    for (t, p) in &c.plant {
+        writeln!(f, "{}", serde_json::json!({"topic": mcapfile::PLANT_TOPIC, "log_time": t, "message": p})).unwrap();
+    }
     for r in &c.frames {
         let raw = RawFrame::new(&r.iface, &r.frame);
         writeln!(f, "{}", serde_json::json!({"topic": mcapfile::RAW_TOPIC, "log_time": r.t_ns, "message": raw}))
@@ -28,7 +32,14 @@ fn dump(path: &std::path::Path, c: &mcapfile::McapContent) {
 }
 
 fn main() {
-    let out = PathBuf::from(std::env::args().nth(1).expect("usage: mcap_sample OUT_DIR"));
+    let args: Vec<String> = std::env::args().collect();
+    if args.len() == 4 && args[1] == "--read" {
+        let c = mcapfile::read(std::path::Path::new(&args[2])).unwrap();
+        assert!(c.truncated.is_none(), "{:?}", c.truncated);
+        dump(std::path::Path::new(&args[3]), &c);
+        return;
+    }
+    let out = PathBuf::from(args.get(1).expect("usage: mcap_sample OUT_DIR | --read FILE OUT.jsonl"));
     std::fs::create_dir_all(&out).unwrap();
     let v = Vehicle::default_vehicle();
     let plant = PlantConfig::new(v, TrackKind::parse("low").unwrap(), 1, 3.0, LateralDampers::SemiActive);

@@ -107,6 +107,49 @@ def test_cut_file_recovers_the_same_messages(sample):
     )
 
 
+def test_a_file_of_the_official_ros2_writer_reads_in_rust(sample, tmp_path):
+    """The other direction: mcap-ros2-support's own Writer encodes states and plant samples with
+    the schemas our files declare; our Rust reader (mcap_sample --read) gets every value back."""
+    from mcap_ros2.writer import Writer
+    out, _ = sample
+    with open(out / "sample.mcap", "rb") as f:
+        s = make_reader(f).get_summary()
+    state_schema = next(x for x in s.schemas.values() if x.name == "railrig/msg/RigState")
+    plant_text = (
+        "float64 lateral_mps2\nfloat64 front_mps2\nfloat64 rear_mps2\nfloat64 yaw_radps2\n"
+        "float64 roll_radps2\nfloat64 current_front_a\nfloat64 current_rear_a\nbool failsafe\n")
+    path = tmp_path / "ros2-writer.mcap"
+    want = {"/rig/state": [], "/plant/body": []}
+    with open(path, "wb") as f:
+        w = Writer(f)
+        ss = w.register_msgdef("railrig/msg/RigState", state_schema.data.decode())
+        ps = w.register_msgdef("railrig/msg/PlantSample", plant_text)
+        for k in range(500):
+            x = (k * 0.37) % 1.0 - 0.5
+            st = {"cycle": k, "t_sensor_ns": 10**15 + k * 10**6, "t_command_ns": 10**15 + k * 10**6 + 1234,
+                  "body_accel_front_mps2": x, "body_accel_rear_mps2": -x / 3, "bogie_accel_front_mps2": 5e-324,
+                  "bogie_accel_rear_mps2": 1e300, "lat_stroke_front_m": x * 1e-3, "lat_stroke_rear_m": -0.0,
+                  "roll_stroke_front_m": 1 / 3, "body_roll_rate_radps": -x * x,
+                  "x_yaw": [x, 2 * x], "x_lateral": [1.0, -2.0, x, 0.1], "stroke_velocity_mps": [x, -x],
+                  "force_demand_n": [1e4 * x, -7.5], "current_cmd_a": [0.6, 0.6 + k * 1e-4], "force_cmd_n": [0.0, 0.0],
+                  "latency_ns": 2000 + k, "compute_ns": 500, "overruns": k // 100, "skipped_cycles": 0,
+                  "e2e_errors": 2**63 + k, "bus_lost_frames": 0, "failsafe_entries": k % 3, "mode": 2,
+                  "controller_kind": 4, "faults": k % 65536, "version": 2, "reserved": 0}
+            pl = {"lateral_mps2": x, "front_mps2": x / 7, "rear_mps2": -x, "yaw_radps2": x * 1e-2,
+                  "roll_radps2": 0.5, "current_front_a": 0.2, "current_rear_a": 1.9, "failsafe": k % 50 == 0}
+            w.write_message("/rig/state", ss, st, log_time=k * 10**6)
+            w.write_message("/plant/body", ps, pl, log_time=k * 10**6)
+            want["/rig/state"].append((k * 10**6, st))
+            want["/plant/body"].append((k * 10**6, pl))
+        w.finish()
+    dumped = tmp_path / "ros2-writer.jsonl"
+    cargo_example("mcap_sample", "--read", str(path), str(dumped))
+    got = key(ours(dumped))
+    assert got == want
+    print(f"official ROS 2 writer -> our reader: {len(got['/rig/state'])} states and "
+          f"{len(got['/plant/body'])} plant samples, every value equal")
+
+
 def cut_chunk_times(path):
     """The message time range of the record the file ends in, if it is a chunk (else empty)."""
     b = path.read_bytes()
