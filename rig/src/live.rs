@@ -1,7 +1,8 @@
 //! `rig watch --foxglove ADDR:PORT`: the RigState stream served live over the Foxglove
-//! WebSocket protocol by the official Foxglove SDK, on the same topic, with the same JSON Schema
-//! and the same JSON as the `/rig/state` channel of `rig log`'s MCAP files — so one Foxglove
-//! layout serves a live rig and a recording.
+//! WebSocket protocol by the official Foxglove SDK, on the same topic and with the same field
+//! names as the `/rig/state` channel of `rig log`'s MCAP files — so one Foxglove layout serves a
+//! live rig and a recording. Live is JSON with a JSON Schema (the files are CDR since stop 42):
+//! any client reads it without a schema parser, and it carries one client's volume.
 
 use std::sync::Arc;
 

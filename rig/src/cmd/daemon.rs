@@ -73,7 +73,7 @@ pub struct WatchArgs {
     #[arg(long, hide = true, default_value_t = 0)]
     pub slow_us: u64,
     /// Also serve the states live to Foxglove over its WebSocket protocol on HOST:PORT (port 0:
-    /// a free one, printed): topic /rig/state, the JSON and JSON Schema of `rig log`'s MCAP.
+    /// a free one, printed): topic /rig/state as JSON, the fields of `rig log`'s MCAP channel.
     #[arg(long, value_name = "HOST:PORT")]
     pub foxglove: Option<String>,
 }

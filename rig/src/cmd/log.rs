@@ -1,6 +1,6 @@
 //! `rig log`: the daemon's RigState stream to MCAP.
 
-/// Log the daemon's RigState stream to MCAP (zstd chunks, JSON schema'd channel /rig/state).
+/// Log the daemon's RigState stream to MCAP (zstd chunks, channel /rig/state in ROS 2 CDR).
 ///
 /// Starts before or after the daemon and follows it across restarts; lost samples are
 /// counted and recorded; SIGINT/SIGTERM write what is still queued (even if the daemon has

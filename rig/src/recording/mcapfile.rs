@@ -528,7 +528,8 @@ pub fn read(path: &Path) -> Result<McapContent, FileError> {
 /// Which of the known topics a read decodes. A topic left out is still walked (its chunks are
 /// checked like any other) but its messages are not parsed: they are counted in
 /// [`McapContent::other_messages`]. `rig report` needs `/plant/body` alone; parsing the
-/// `/rig/state` JSON it does not use was more than half of its read (callgrind, docs/study.md).
+/// `/rig/state` JSON it does not use was more than half of its read (callgrind, docs/study.md;
+/// the channel is CDR since stop 42, cheaper to parse, and still not parsed).
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct Topics {
     /// `/rig/state`.
