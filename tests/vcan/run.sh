@@ -128,17 +128,17 @@ for c in "${CASES[@]}"; do
     sed 's/^/    | /' "$RESULTS/$c.log" | tail -n 80
   fi
 done
-# The loggers' MCAP files against their channels' JSON Schemas, here on the host: in the
-# emulated guest the validation took minutes.
+# The loggers' MCAP files against their channels' schemas (JSON Schema; ros2msg by the official
+# decoder and encoder, byte for byte), here on the host: in the emulated guest it took minutes.
 present=()
 for f in passive.mcap nonfragile.mcap active-passive.mcap active-nonfragile.mcap th.mcap; do
   if [ -f "$RESULTS/$f" ]; then present+=("$f"); fi
 done
 if [ ${#present[@]} -gt 0 ]; then
   if out=$("$ROOT/.venv-test/bin/python" "$ROOT/tests/vcan/check_schemas.py" "$RESULTS" "${present[@]}" 2>&1); then
-    echo "PASS JSON Schema of every logged message"; echo "$out" | sed 's/^/     /'
+    echo "PASS schema of every logged message"; echo "$out" | sed 's/^/     /'
   else
-    echo "FAIL JSON Schema of the logged messages:"; echo "$out" | sed 's/^/    | /' | tail -n 20; failed=$((failed + 1))
+    echo "FAIL schema of the logged messages:"; echo "$out" | sed 's/^/    | /' | tail -n 20; failed=$((failed + 1))
   fi
 fi
 # The monitor's screen as a picture (docs/monitor.png is one), where Chromium is installed.
