@@ -1,7 +1,7 @@
 //! `cargo bench -p plant-emulator`: simulated seconds per wall second in lockstep, median of five
 //! runs of 5 simulated seconds each: the plant alone (passive and semi-active dampers) with the
-//! default exponential integrator and with RK4 at 4 sub-steps (the integrator before it), side by
-//! side in one run, and the emulator with codec, E2E and the in-process bus against a minimal
+//! default exponential integrator (ETDRK4), with RK4 at 4 sub-steps (the integrator before it)
+//! and with ETD2RK (`etd2`, second order, less accurate: docs/plant.md), side by side in one run, and the emulator with codec, E2E and the in-process bus against a minimal
 //! controller task.
 #![allow(clippy::unwrap_used, clippy::expect_used)] // benchmark code
 
@@ -30,6 +30,8 @@ fn main() {
         ("plant alone, passive dampers, rk4:4", LateralDampers::Passive, Some(Integrator::Rk4 { substeps: 4 })),
         ("plant alone, MR dampers", LateralDampers::SemiActive, None),
         ("plant alone, MR dampers, rk4:4", LateralDampers::SemiActive, Some(Integrator::Rk4 { substeps: 4 })),
+        ("plant alone, passive dampers, etd2", LateralDampers::Passive, Some(Integrator::Etd2 { substeps: 1 })),
+        ("plant alone, MR dampers, etd2", LateralDampers::SemiActive, Some(Integrator::Etd2 { substeps: 1 })),
     ] {
         let r = median(
             (0..5)

@@ -94,12 +94,6 @@ impl Discretised {
         let w_x = &p1 - &p2 * 3.0 + &p3 * 4.0;
         let w_ab = (&p2 - &p3 * 2.0) * 2.0;
         let w_c = &p3 * 4.0 - &p2;
-        let mut a_res = Box::new([[0.0; N_RES]; N_STATE]);
-        for (c, col) in a_res.iter_mut().enumerate() {
-            for (k, v) in col.iter_mut().enumerate() {
-                *v = a[(N_DOF + k, c)];
-            }
-        }
         Self {
             h_s,
             phi: square(&phi),
@@ -108,15 +102,14 @@ impl Discretised {
             w_x: tall(&w_x),
             w_ab: tall(&w_ab),
             w_c: tall(&w_c),
-            a_res,
+            a_res: residual_rows(a),
         }
     }
 
     /// The residual N = f − A x in its non-zero rows, from the state `x` and the full
     /// right-hand side `f` there.
     pub fn residual(&self, x: &[f64], f: &[f64], out: &mut [f64; N_RES]) {
-        out.copy_from_slice(&f[N_DOF..N_STATE]);
-        sub_product(&self.a_res, x, out);
+        residual(&self.a_res, x, f, out);
     }
 
     /// Φ½ x.
@@ -139,6 +132,73 @@ impl Discretised {
         add_product(&self.w_x, nx, &mut o);
         add_product(&self.w_ab, nab, &mut o);
         add_product(&self.w_c, nc, &mut o);
+        out[..N_STATE].copy_from_slice(&o);
+    }
+}
+
+/// Rows N_DOF.. of A, by columns: what the residual subtracts from the right-hand side.
+fn residual_rows(a: &DMatrix<f64>) -> Box<[[f64; N_RES]; N_STATE]> {
+    let mut a_res = Box::new([[0.0; N_RES]; N_STATE]);
+    for (c, col) in a_res.iter_mut().enumerate() {
+        for (k, v) in col.iter_mut().enumerate() {
+            *v = a[(N_DOF + k, c)];
+        }
+    }
+    a_res
+}
+
+fn residual(a_res: &[[f64; N_RES]; N_STATE], x: &[f64], f: &[f64], out: &mut [f64; N_RES]) {
+    out.copy_from_slice(&f[N_DOF..N_STATE]);
+    sub_product(a_res, x, out);
+}
+
+/// The second-order rule, ETD2RK (Cox and Matthews 2002, their eq. (22)): two residual
+/// evaluations a step where ETDRK4 takes four, one track evaluation, one damper update.
+///
+/// ```text
+/// a  = Φ x + h φ₁ N(x, t)
+/// x₁ = a + h φ₂ (N(a, t + h) − N(x, t))
+/// ```
+///
+/// Exact on the linear part like ETDRK4; its error is the residual's second derivative, so it
+/// is as good as ETDRK4 where the residual is small and slow (linear creep, the low track) and
+/// worse where it is large and fast (saturated creep and the flange, the high track).
+#[derive(Debug, Clone)]
+pub struct Discretised2 {
+    /// Step, s.
+    pub h_s: f64,
+    phi: Square,
+    p1: Tall,
+    p2: Tall,
+    a_res: Box<[[f64; N_RES]; N_STATE]>,
+}
+
+impl Discretised2 {
+    /// Discretises ẋ = A x + E N at step `h_s`.
+    pub fn new(a: &DMatrix<f64>, h_s: f64) -> Self {
+        assert_eq!(a.shape(), (N_STATE, N_STATE), "linear part of the wrong size");
+        let (phi, [p1, p2, _]) = phis(a, h_s);
+        Self { h_s, phi: square(&phi), p1: tall(&p1), p2: tall(&p2), a_res: residual_rows(a) }
+    }
+
+    /// The residual N = f − A x in its non-zero rows (as [`Discretised::residual`]).
+    pub fn residual(&self, x: &[f64], f: &[f64], out: &mut [f64; N_RES]) {
+        residual(&self.a_res, x, f, out);
+    }
+
+    /// The predictor a = Φ x + hφ₁ N(x) into `out`'s linear states.
+    pub fn predict(&self, x: &[f64], nx: &[f64; N_RES], out: &mut [f64]) {
+        let mut o = [0.0; N_STATE];
+        add_product(&self.phi, x, &mut o);
+        add_product(&self.p1, nx, &mut o);
+        out[..N_STATE].copy_from_slice(&o);
+    }
+
+    /// The corrector: `out`'s linear states (the predictor) += hφ₂ (N(a) − N(x)).
+    pub fn correct(&self, dn: &[f64; N_RES], out: &mut [f64]) {
+        let mut o = [0.0; N_STATE];
+        o.copy_from_slice(&out[..N_STATE]);
+        add_product(&self.p2, dn, &mut o);
         out[..N_STATE].copy_from_slice(&o);
     }
 }

@@ -17,7 +17,7 @@ use std::sync::Arc;
 
 use crate::damper::{Damper, DamperState, StrokePath};
 use crate::design_body::DesignBody;
-use crate::exponential::{Discretised, N_RES};
+use crate::exponential::{Discretised, Discretised2, N_RES};
 use crate::model::{LinearModel, N_DOF, N_STATE, N_TRACK, dof, yaw_damper_velocity};
 use crate::track::{Track, TrackKind};
 use crate::vehicle::{ActuatorKind, Vehicle};
@@ -74,6 +74,14 @@ pub enum Integrator {
         /// Steps per control period.
         substeps: usize,
     },
+    /// The exponential integrator's second-order rule, ETD2RK ([`crate::exponential::Discretised2`]):
+    /// half the right-hand sides, one damper update per step, for studies that can take its
+    /// accuracy (stated per track in docs/plant.md). The design-model body runs RK4 instead,
+    /// as with [`Integrator::Exponential`].
+    Etd2 {
+        /// Steps per control period.
+        substeps: usize,
+    },
     /// Classical RK4 at `substeps` per control period (more when the MR dampers are stiff).
     Rk4 {
         /// Sub-steps per control period, at least.
@@ -99,11 +107,26 @@ impl Integrator {
     /// Steps (or sub-steps) per control period.
     pub fn substeps(self) -> usize {
         match self {
-            Self::Exponential { substeps } | Self::Rk4 { substeps } => substeps.max(1),
+            Self::Exponential { substeps } | Self::Etd2 { substeps } | Self::Rk4 { substeps } => substeps.max(1),
         }
     }
 
-    /// Parses `exponential[:N]` or `rk4[:N]` (N steps per control period).
+    /// Whether this integrator may run `lateral` dampers of vehicle `v`: ETD2RK is refused
+    /// with Bingham MR dampers, whose smoothed sign (a 6 MN·s/m viscous element around v = 0) is
+    /// explicit in its residual: 10 % off at one step per millisecond and 4.6 % at two
+    /// (`tests/integrator.rs`), where ETDRK4 at two is 0.1 %.
+    pub fn check(self, v: &Vehicle, lateral: LateralDampers) -> Result<(), String> {
+        let bingham =
+            lateral == LateralDampers::SemiActive && v.mr_damper.model == crate::vehicle::DamperModelKind::Bingham;
+        match self {
+            Self::Etd2 { .. } if bingham => Err(format!(
+                "integrator {self}: not with Bingham MR dampers (4.6-10 % off, docs/plant.md); use exponential:2"
+            )),
+            _ => Ok(()),
+        }
+    }
+
+    /// Parses `exponential[:N]`, `etd2[:N]` or `rk4[:N]` (N steps per control period).
     pub fn parse(s: &str) -> Result<Self, String> {
         let (name, n) = match s.split_once(':') {
             Some((a, b)) => {
@@ -117,8 +140,9 @@ impl Integrator {
         };
         match name {
             "exponential" => Ok(Self::Exponential { substeps: n.unwrap_or(1) }),
+            "etd2" => Ok(Self::Etd2 { substeps: n.unwrap_or(1) }),
             "rk4" => Ok(Self::Rk4 { substeps: n.unwrap_or(4) }),
-            _ => Err(format!("integrator `{s}`: expected exponential[:N] or rk4[:N]")),
+            _ => Err(format!("integrator `{s}`: expected exponential[:N], etd2[:N] or rk4[:N]")),
         }
     }
 }
@@ -127,6 +151,7 @@ impl std::fmt::Display for Integrator {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         match self {
             Self::Exponential { substeps } => write!(f, "exponential:{substeps}"),
+            Self::Etd2 { substeps } => write!(f, "etd2:{substeps}"),
             Self::Rk4 { substeps } => write!(f, "rk4:{substeps}"),
         }
     }
@@ -177,7 +202,9 @@ impl PlantConfig {
     /// design-model body (outside the exponential integrator's discretised part).
     pub fn effective_integrator(&self) -> Integrator {
         match (self.integrator, self.body) {
-            (Integrator::Exponential { .. }, BodyModel::DesignModels) => Integrator::Rk4 { substeps: 4 },
+            (Integrator::Exponential { .. } | Integrator::Etd2 { .. }, BodyModel::DesignModels) => {
+                Integrator::Rk4 { substeps: 4 }
+            }
             (i, _) => i,
         }
     }
@@ -399,7 +426,7 @@ pub struct Plant {
     tick: u64,
     forces_n: [f64; 2],
     /// The exponential integrator's matrices, when it runs.
-    etd: Option<Discretised>,
+    etd: Option<Etd>,
     /// Its residual at the current state (valid unless `res_valid` is false).
     res: [f64; N_RES],
     res_valid: bool,
@@ -408,6 +435,15 @@ pub struct Plant {
     /// The first ROS2 step each MR damper tries in the next period (the error control's last
     /// suggestion; a period at first).
     ros2_tau: [f64; 2],
+}
+
+/// The exponential integrator's rule and its matrices.
+#[derive(Debug, Clone)]
+enum Etd {
+    /// ETDRK4, the default.
+    Four(Discretised),
+    /// ETD2RK.
+    Two(Discretised2),
 }
 
 fn dof_slices(x: &[f64; N_FULL]) -> (&[f64], &[f64], &[f64]) {
@@ -424,13 +460,13 @@ impl Plant {
         let fs = cfg.vehicle.mr_damper.failsafe_current_a;
         // The linear part the residual is taken against: with the passive C2y in A wherever it
         // acts (passive, and beside the active and ideal actuators); the MR dampers replace it.
+        // (A viscous part of the MR damper in A, 26 or 113 kN·s/m, was measured: no change in
+        // accuracy.)
+        let linear_a = || LinearModel::new(&cfg.vehicle, cfg.lateral != LateralDampers::SemiActive).state_space().a;
+        let step_s = 1.0 / (cfg.rate_hz * cfg.effective_integrator().substeps() as f64);
         let etd = match cfg.effective_integrator() {
-            Integrator::Exponential { substeps } => {
-                // (A viscous part of the MR damper in A, 26 or 113 kN·s/m, was measured: no
-                // change in accuracy.)
-                let lin = LinearModel::new(&cfg.vehicle, cfg.lateral != LateralDampers::SemiActive);
-                Some(Discretised::new(&lin.state_space().a, 1.0 / (cfg.rate_hz * substeps as f64)))
-            }
+            Integrator::Exponential { .. } => Some(Etd::Four(Discretised::new(&linear_a(), step_s))),
+            Integrator::Etd2 { .. } => Some(Etd::Two(Discretised2::new(&linear_a(), step_s))),
             Integrator::Rk4 { .. } => None,
         };
         let mut p = Self {
@@ -709,9 +745,13 @@ impl Plant {
 
     /// Advances one control period.
     pub fn step(&mut self) {
+        let steps = self.cfg.effective_integrator().substeps();
         match self.etd.take() {
             Some(etd) => {
-                self.step_exponential(&etd, self.cfg.effective_integrator().substeps());
+                match &etd {
+                    Etd::Four(d) => self.step_exponential(d, steps),
+                    Etd::Two(d) => self.step_etd2(d, steps),
+                }
                 self.etd = Some(etd);
             }
             None => self.step_rk4(),
@@ -763,6 +803,44 @@ impl Plant {
             }
             let mut x1 = c;
             etd.full(&self.x, &nx, &nab, &nc, &mut x1);
+            self.x = x1;
+            self.ros2_tau = taus;
+            self.r_now = r_end;
+            let (f, forces) = self.rhs_at(&self.x, &r_end);
+            etd.residual(&self.x, &f, &mut self.res);
+            self.res_valid = true;
+            self.xdot = f;
+            self.forces_n = forces;
+        }
+        self.tick += 1;
+        self.refresh_view();
+    }
+
+    /// One control period of ETD2RK ([`Discretised2`]): the predictor at the step's end, the
+    /// damper or actuator states advanced once along the straight path to it, the corrector
+    /// from the residual there. The damper path misses the corrector's O(h²) change of the
+    /// stroke velocity, which moves the damper states by O(h³): second order is kept.
+    fn step_etd2(&mut self, etd: &Discretised2, steps: usize) {
+        let h = etd.h_s;
+        let t0 = self.time_s();
+        for k in 0..steps {
+            let t = t0 + k as f64 * h;
+            if !self.res_valid {
+                let f = self.rhs_at(&self.x, &self.r_now).0;
+                etd.residual(&self.x, &f, &mut self.res);
+            }
+            let nx = self.res;
+            let r_end = self.track_at(t + h);
+            let mut x1 = self.x;
+            etd.predict(&self.x, &nx, &mut x1);
+            let taus = self.advance_internal(&self.x, &mut x1, None, h);
+            let f = self.rhs_at(&x1, &r_end).0;
+            let mut dn = [0.0; N_RES];
+            etd.residual(&x1, &f, &mut dn);
+            for (d, x) in dn.iter_mut().zip(&nx) {
+                *d -= x;
+            }
+            etd.correct(&dn, &mut x1);
             self.x = x1;
             self.ros2_tau = taus;
             self.r_now = r_end;

@@ -258,8 +258,20 @@ const BAR: Tolerance = Tolerance { rms_pct: 0.5, max_pct: 0.5 };
 /// Runs the reference (RK4:32), the default integrator and RK4:4 (the integrator before it) and
 /// compares every reported motion's r.m.s. and maximum with the reference's.
 fn compare(v: &Vehicle, lateral: LateralDampers, track: &str, seconds: f64, what: &str, tol: Tolerance) {
+    compare_with(v, lateral, Integrator::default_for(v), track, seconds, what, tol);
+}
+
+/// [`compare`] with the integrator under test given.
+fn compare_with(
+    v: &Vehicle,
+    lateral: LateralDampers,
+    under_test: Integrator,
+    track: &str,
+    seconds: f64,
+    what: &str,
+    tol: Tolerance,
+) {
     let (r, t_ref) = run(v, lateral, Integrator::REFERENCE, track, seconds);
-    let under_test = Integrator::default_for(v);
     let (e, t_exp) = run(v, lateral, under_test, track, seconds);
     let (o, t_old) = run(v, lateral, Integrator::Rk4 { substeps: 4 }, track, seconds);
     println!(
@@ -338,4 +350,62 @@ fn whole_plant_matches_fine_rk4_over_60_s() {
     compare(&v, LateralDampers::Passive, "low", 60.0, "passive, 60 s", BAR);
     compare(&vehicle_with(ActuatorKind::Active), LateralDampers::Active, "low", 60.0, "active, 60 s", BAR);
     compare(&vehicle_with(ActuatorKind::Ideal), LateralDampers::Ideal, "low", 60.0, "ideal, 60 s", BAR);
+}
+
+/// ETD2RK, the second-order rule (`--integrator etd2`), against the same reference: its stated
+/// accuracy is what it measured here, and it does not meet issue 19's 0.5 % on the default
+/// track — the wheelset and front-damper r.m.s. are 0.66 % off with MR dampers (passive
+/// 0.37 %, active 0.12 %, ideal 0.32 %; maxima within 0.53 %). On the high track the largest
+/// lateral acceleration with MR dampers is 1.64 % off and the ideal actuator's largest force
+/// 1.06 %. Two steps per millisecond bring the default track to 0.20 % (second order: 3.3×
+/// less), at the cost of ETDRK4 at one. The tolerances are these figures rounded up: a change
+/// that makes ETD2RK worse fails here.
+#[test]
+fn etd2_matches_fine_rk4_to_its_stated_accuracy() {
+    let v = Vehicle::default_vehicle();
+    let e = Integrator::Etd2 { substeps: 1 };
+    let low = Tolerance { rms_pct: 0.7, max_pct: 0.6 };
+    compare_with(&v, LateralDampers::SemiActive, e, "low", 10.0, "MR (Bouc-Wen), etd2", low);
+    compare_with(&v, LateralDampers::Passive, e, "low", 10.0, "passive, etd2", low);
+    compare_with(&vehicle_with(ActuatorKind::Active), LateralDampers::Active, e, "low", 10.0, "active, etd2", low);
+    compare_with(&vehicle_with(ActuatorKind::Ideal), LateralDampers::Ideal, e, "low", 10.0, "ideal, etd2", low);
+    let high = Tolerance { rms_pct: 0.5, max_pct: 1.75 };
+    compare_with(&v, LateralDampers::SemiActive, e, "high", 10.0, "MR (Bouc-Wen), etd2", high);
+    compare_with(&v, LateralDampers::Passive, e, "high", 10.0, "passive, etd2", high);
+    compare_with(&vehicle_with(ActuatorKind::Active), LateralDampers::Active, e, "high", 10.0, "active, etd2", high);
+    compare_with(&vehicle_with(ActuatorKind::Ideal), LateralDampers::Ideal, e, "high", 10.0, "ideal, etd2", high);
+    let two = Tolerance { rms_pct: 0.25, max_pct: 0.25 };
+    compare_with(
+        &v,
+        LateralDampers::SemiActive,
+        Integrator::Etd2 { substeps: 2 },
+        "low",
+        10.0,
+        "MR (Bouc-Wen), etd2:2",
+        two,
+    );
+}
+
+/// ETD2RK is exact on the linear model, as ETDRK4 is: the residual is zero.
+#[test]
+fn etd2_steps_are_exact_on_the_linear_model() {
+    let (q, exact) = common::linear_free_decay(1.0);
+    let (err, norm) = common::decay_error(Integrator::Etd2 { substeps: 1 }, &q, &exact, 1000);
+    println!("etd2, 1 step per ms: max error after 1 s {err:.3e} (state max {norm:.3e})");
+    assert!(err < 1e-10 * norm, "relative error {:e}", err / norm);
+}
+
+/// ETD2RK is refused with Bingham dampers (10 % off at one step, 4.6 % at two, measured with
+/// this file's comparison), and taken with every other kind.
+#[test]
+fn etd2_is_refused_with_bingham_dampers() {
+    let e = Integrator::Etd2 { substeps: 2 };
+    let err = e.check(&bingham_vehicle(), LateralDampers::SemiActive).unwrap_err();
+    assert!(err.contains("Bingham") && err.contains("exponential:2"), "{err}");
+    assert!(e.check(&bingham_vehicle(), LateralDampers::Passive).is_ok());
+    assert!(e.check(&Vehicle::default_vehicle(), LateralDampers::SemiActive).is_ok());
+    assert!(Integrator::Exponential { substeps: 2 }.check(&bingham_vehicle(), LateralDampers::SemiActive).is_ok());
+    assert_eq!(Integrator::parse("etd2").unwrap(), Integrator::Etd2 { substeps: 1 });
+    assert_eq!(Integrator::parse("etd2:3").unwrap().to_string(), "etd2:3");
+    assert!(Integrator::parse("etd3").unwrap_err().contains("etd2[:N]"));
 }

@@ -229,6 +229,7 @@ impl SimOptions {
         plant.sensor_seed = self.noise_seed;
         plant.body = self.body;
         if let Some(i) = self.integrator {
+            i.check(&plant.vehicle, lateral).map_err(anyhow::Error::msg)?;
             plant.integrator = i;
         }
         Ok(plant)

@@ -84,6 +84,7 @@ impl StateSink for Window {
 fn heap_calls(
     controller: ControllerChoice,
     actuator: ActuatorKind,
+    integrator: Option<plant_emulator::Integrator>,
     allocate: bool,
     inner: Option<StatePublisher>,
 ) -> (u64, u64) {
@@ -103,7 +104,7 @@ fn heap_calls(
         actuator,
         gains: None,
         body: plant_emulator::BodyModel::Full,
-        integrator: None,
+        integrator,
         jobs: 1,
     };
     let gain_dir = rig::sim::gain_dir_for(&config, actuator).unwrap();
@@ -133,19 +134,26 @@ fn the_loop_allocates_nothing_per_cycle() {
         (C::SkyhookContinuous, ActuatorKind::Active),
     ];
     // The control: a sink that allocates once per cycle is seen doing so, once per cycle.
-    let (calls, _) = heap_calls(C::Passive, ActuatorKind::MrDamper, true, None);
+    let (calls, _) = heap_calls(C::Passive, ActuatorKind::MrDamper, None, true, None);
     println!("control (a sink that boxes each cycle): {calls} heap calls in cycles 2000..6000");
     assert_eq!(calls, 4000, "the counter sees one allocation per cycle of the control");
     let mut bad = Vec::new();
-    for (c, a) in cases {
-        let (calls, cycles) = heap_calls(c, a, false, None);
+    // Every case on the default integrator; two on ETD2RK (`--integrator etd2`) too.
+    let etd2 = Some(plant_emulator::Integrator::Etd2 { substeps: 1 });
+    let runs = cases
+        .iter()
+        .map(|&(c, a)| (c, a, None))
+        .chain([(C::NonfragileHinf, ActuatorKind::MrDamper, etd2), (C::NonfragileHinf, ActuatorKind::Active, etd2)]);
+    for (c, a, i) in runs {
+        let (calls, cycles) = heap_calls(c, a, i, false, None);
+        let integrator = i.map_or("default".to_string(), |i| i.to_string());
         println!(
-            "{:<26} {:<11} {calls} heap calls in cycles 2000..6000 (of {cycles})",
+            "{:<26} {:<11} {integrator:<8} {calls} heap calls in cycles 2000..6000 (of {cycles})",
             rig::sim::controller_name(c),
             a.name()
         );
         if calls != 0 {
-            bad.push(format!("{} ({}): {calls}", rig::sim::controller_name(c), a.name()));
+            bad.push(format!("{} ({}, {integrator}): {calls}", rig::sim::controller_name(c), a.name()));
         }
     }
     // The daemon's real sink: the iceoryx2 publisher, with a subscriber attached. iceoryx2 0.10
@@ -156,7 +164,7 @@ fn the_loop_allocates_nothing_per_cycle() {
     let service = format!("railrig/test/no-alloc/{}", std::process::id());
     let publisher = StatePublisher::new(&service).unwrap();
     let _subscriber = StateSubscriber::new(&service, "no-alloc-test").unwrap();
-    let (calls, _) = heap_calls(C::NonfragileHinf, ActuatorKind::MrDamper, false, Some(publisher));
+    let (calls, _) = heap_calls(C::NonfragileHinf, ActuatorKind::MrDamper, None, false, Some(publisher));
     println!(
         "nonfragile_hinf over the iceoryx2 publisher, a subscriber attached: {calls} heap calls (iceoryx2's loan: 1 per cycle)"
     );

@@ -369,3 +369,25 @@ fn octave_bands_hold_each_sine_in_its_band() {
     let sum: f64 = bands.iter().map(|b| b * b).sum();
     assert!((sum / var - 1.0).abs() < 0.02, "bands {sum} against the variance {var}");
 }
+
+/// `--integrator etd2` with Bingham MR dampers is refused before a run starts, with the reason
+/// and what to use; with the default (Bouc–Wen) vehicle it is taken.
+#[test]
+fn etd2_with_bingham_dampers_is_refused_in_one_line() {
+    let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).parent().unwrap();
+    let text = std::fs::read_to_string(root.join("plant-emulator/vehicles/default.toml")).unwrap();
+    let text = text.replace("model = \"bouc_wen\"", "model = \"bingham\"");
+    let path = std::env::temp_dir().join(format!("railrig-bingham-{}.toml", std::process::id()));
+    std::fs::write(&path, text).unwrap();
+    let mut o = sim_options(vec![rig::daemon::config::ControllerChoice::Passive], "low", 15.0, 1, std::env::temp_dir());
+    o.integrator = Some(plant_emulator::Integrator::Etd2 { substeps: 1 });
+    assert!(o.plant().is_ok(), "etd2 with the default vehicle");
+    o.vehicle = Some(path.clone());
+    let e = o.plant().unwrap_err().to_string();
+    o.integrator = Some(plant_emulator::Integrator::Exponential { substeps: 2 });
+    let bingham_default = o.plant();
+    std::fs::remove_file(&path).unwrap();
+    assert!(e.contains("etd2:1") && e.contains("Bingham") && e.contains("exponential:2"), "{e}");
+    assert!(!e.contains('\n'), "one line: {e}");
+    assert!(bingham_default.is_ok(), "exponential:2 with Bingham dampers");
+}

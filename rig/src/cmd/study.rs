@@ -63,8 +63,9 @@ pub struct SimArgs {
     /// Runs at a time (default: one per core). The figures are the same for any value.
     #[arg(long, default_value_t = 0, hide_default_value = true)]
     pub jobs: usize,
-    /// The plant's integrator: exponential[:N] (the default, N steps per millisecond; 2 with
-    /// Bingham dampers) or rk4[:N] (the reference, rk4:32, for accuracy checks).
+    /// The plant's integrator: exponential[:N] (the default, ETDRK4, N steps per millisecond; 2
+    /// with Bingham dampers), etd2[:N] (second order, about twice as fast, 0.7 % off where
+    /// exponential is 0.05 %: docs/plant.md) or rk4[:N] (the reference, rk4:32).
     #[arg(long, value_parser = parse_integrator)]
     pub integrator: Option<plant_emulator::Integrator>,
 }

@@ -125,7 +125,7 @@ fn one(study: &Study, key: &RunKey, gain_dir: &Path, class: &Files) -> anyhow::R
         actuator: study.actuator,
         gains: Some(gain_dir.to_path_buf()),
         body: plant_emulator::BodyModel::Full,
-        integrator: None,
+        integrator: study.integrator,
         jobs: 1,
     };
     let cfg = run_config(&o.config, c, o.actuator, gain_dir)?;

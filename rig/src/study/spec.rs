@@ -65,6 +65,10 @@ pub struct StudySpec {
     /// the nominal gains (draw 0). Laws without gains run once.
     #[serde(default)]
     pub draws: u64,
+    /// The plant's integrator (as `rig sim --integrator`; empty: the default, ETDRK4). Left
+    /// out of the fingerprint when empty, so a spec without it is the same study as before.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub integrator: Option<String>,
 }
 
 fn default_config() -> PathBuf {
@@ -131,6 +135,8 @@ pub struct Study {
     /// FNV-1a 64 of the spec and of the bytes of the files it names (config, vehicle, the gain
     /// files the config points to): runs of another spec or other inputs are never mixed in.
     pub fingerprint: String,
+    /// The plant's integrator (`None`: the default).
+    pub integrator: Option<plant_emulator::Integrator>,
 }
 
 /// `I/N`: the I-th (0-based) of N disjoint slices of the runs (run k is in slice k mod N).
@@ -250,6 +256,12 @@ impl Study {
             crate::sim::MAX_CLASS_DRAWS
         );
 
+        let integrator = s
+            .integrator
+            .as_deref()
+            .map(plant_emulator::Integrator::parse)
+            .transpose()
+            .map_err(|e| anyhow::anyhow!("integrator: {e}"))?;
         let config = dir.join(&s.config);
         let vehicle = s.vehicle.as_ref().map(|v| dir.join(v));
         let runs = list_runs(s, &controllers)?;
@@ -257,7 +269,7 @@ impl Study {
             Some(f) => f,
             None => fingerprint(s, &config, vehicle.as_deref(), actuator)?,
         };
-        Ok(Self { spec, config, vehicle, actuator, controllers, runs, fingerprint })
+        Ok(Self { spec, config, vehicle, actuator, controllers, runs, fingerprint, integrator })
     }
 }
 
@@ -401,8 +413,9 @@ mod tests {
     #[test]
     fn bad_specs_are_refused_with_the_field_named() {
         type Edit = fn(&mut StudySpec);
-        let cases: [(&str, Edit); 7] = [
+        let cases: [(&str, Edit); 8] = [
             ("duration_s", |s| s.duration_s = 5.0),
+            ("integrator", |s| s.integrator = Some("euler".into())),
             ("controllers", |s| s.controllers = vec!["bogus".into()]),
             ("tracks", |s| s.tracks = vec!["gravel".into()]),
             ("speeds_kmh", |s| s.speeds_kmh = vec![f64::NAN]),
@@ -435,6 +448,13 @@ mod tests {
         assert_eq!(a, Study::new(s.clone(), &root()).unwrap().fingerprint);
         s.noise_seeds = vec![100];
         assert_ne!(a, Study::new(s, &root()).unwrap().fingerprint);
+        // Likewise the integrator: absent is the default study, set is another one.
+        let mut s = spec();
+        s.integrator = Some("etd2".into());
+        let st = Study::new(s, &root()).unwrap();
+        assert_eq!(st.integrator, Some(plant_emulator::Integrator::Etd2 { substeps: 1 }));
+        assert_ne!(a, st.fingerprint);
+        assert_eq!(Study::new(spec(), &root()).unwrap().integrator, None);
     }
 
     #[test]
