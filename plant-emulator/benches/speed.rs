@@ -1,8 +1,8 @@
 //! `cargo bench -p plant-emulator`: simulated seconds per wall second in lockstep, median of five
 //! runs of 5 simulated seconds each: the plant alone (passive and semi-active dampers) with the
 //! default exponential integrator (ETDRK4), with RK4 at 4 sub-steps (the integrator before it)
-//! and with ETD2RK (`etd2`, second order, less accurate: docs/plant.md), side by side in one run, and the emulator with codec, E2E and the in-process bus against a minimal
-//! controller task.
+//! and with ETD2RK (`etd2`, second order: docs/plant.md), side by side in one run, and the
+//! emulator with codec, E2E and the in-process bus against a minimal controller task.
 #![allow(clippy::unwrap_used, clippy::expect_used)] // benchmark code
 
 use std::time::Instant;

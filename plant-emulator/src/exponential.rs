@@ -52,17 +52,24 @@ pub struct Discretised {
 /// matrix [[Ah, Eh, 0, 0], [0, 0, I, 0], [0, 0, 0, I], [0, 0, 0, 0]], whose first block row is
 /// [e^{hA}, hφ₁E, hφ₂E, hφ₃E] (Van Loan's method: block k of the first row is Σ Xʲ Y/(j+k)!).
 fn phis(a: &DMatrix<f64>, h_s: f64) -> (DMatrix<f64>, [DMatrix<f64>; 3]) {
-    let n = N_STATE + 3 * N_RES;
+    let (e, [p1, p2, p3]) = phis_to::<3>(a, h_s);
+    (e, [p1, p2, p3])
+}
+
+/// e^{hA} and hφ₁(hA)E … hφ_K(hA)E: [`phis`] with K blocks (a block matrix of 36 + 19K rows).
+fn phis_to<const K: usize>(a: &DMatrix<f64>, h_s: f64) -> (DMatrix<f64>, [DMatrix<f64>; K]) {
+    let n = N_STATE + K * N_RES;
     let mut m = DMatrix::zeros(n, n);
     m.view_mut((0, 0), (N_STATE, N_STATE)).copy_from(&(a * h_s));
     for k in 0..N_RES {
         m[(N_DOF + k, N_STATE + k)] = h_s;
-        m[(N_STATE + k, N_STATE + N_RES + k)] = 1.0;
-        m[(N_STATE + N_RES + k, N_STATE + 2 * N_RES + k)] = 1.0;
+        for j in 1..K {
+            m[(N_STATE + (j - 1) * N_RES + k, N_STATE + j * N_RES + k)] = 1.0;
+        }
     }
     let e = m.exp();
     let block = |j: usize| e.view((0, N_STATE + j * N_RES), (N_STATE, N_RES)).into_owned();
-    (e.view((0, 0), (N_STATE, N_STATE)).into_owned(), [block(0), block(1), block(2)])
+    (e.view((0, 0), (N_STATE, N_STATE)).into_owned(), std::array::from_fn(block))
 }
 
 fn square(m: &DMatrix<f64>) -> Square {
@@ -170,6 +177,9 @@ pub struct Discretised2 {
     phi: Square,
     p1: Tall,
     p2: Tall,
+    /// 2h(2φ₃ − φ₂)E: what the track forcing's curvature over the step adds
+    /// ([`Discretised2::correct_track`]).
+    curv: Tall,
     a_res: Box<[[f64; N_RES]; N_STATE]>,
 }
 
@@ -177,8 +187,9 @@ impl Discretised2 {
     /// Discretises ẋ = A x + E N at step `h_s`.
     pub fn new(a: &DMatrix<f64>, h_s: f64) -> Self {
         assert_eq!(a.shape(), (N_STATE, N_STATE), "linear part of the wrong size");
-        let (phi, [p1, p2, _]) = phis(a, h_s);
-        Self { h_s, phi: square(&phi), p1: tall(&p1), p2: tall(&p2), a_res: residual_rows(a) }
+        let (phi, [p1, p2, p3]) = phis_to::<3>(a, h_s);
+        let curv = &p3 * 4.0 - &p2 * 2.0;
+        Self { h_s, phi: square(&phi), p1: tall(&p1), p2: tall(&p2), curv: tall(&curv), a_res: residual_rows(a) }
     }
 
     /// The residual N = f − A x in its non-zero rows (as [`Discretised::residual`]).
@@ -191,6 +202,18 @@ impl Discretised2 {
         let mut o = [0.0; N_STATE];
         add_product(&self.phi, x, &mut o);
         add_product(&self.p1, nx, &mut o);
+        out[..N_STATE].copy_from_slice(&o);
+    }
+
+    /// The track forcing's curvature: the corrector takes the residual as linear in time over
+    /// the step, but the track inputs (wavelengths down to 1.5 m: 55 Hz at 300 km/h) curve
+    /// within it. With the forcing g at the step's start, middle and end (at one state), its
+    /// quadratic part g₀ − 2g½ + g₁ integrates exactly to 2h(2φ₃ − φ₂)E (g₀ − 2g½ + g₁), added to
+    /// `out`'s linear states.
+    pub fn correct_track(&self, curvature: &[f64; N_RES], out: &mut [f64]) {
+        let mut o = [0.0; N_STATE];
+        o.copy_from_slice(&out[..N_STATE]);
+        add_product(&self.curv, curvature, &mut o);
         out[..N_STATE].copy_from_slice(&o);
     }
 

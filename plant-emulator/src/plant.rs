@@ -213,6 +213,8 @@ impl PlantConfig {
 /// Number of MR damper states per damper (y, z, i_eff); an active actuator uses the first for
 /// its force.
 const N_DAMPER: usize = 3;
+/// Offset of the yaw-damper pistons in the full state.
+const PISTON: usize = 2 * N_DOF;
 /// Offset of the design-model body states [x_Y (2), x_L (4)] in the full state.
 const DESIGN: usize = N_STATE + 2 * N_DAMPER;
 /// Full state: linear part, two dampers (or actuators), the design-model body.
@@ -297,6 +299,11 @@ impl Elements {
             flange_clearance: wr.flange_clearance_m,
             rail_k: wr.rail_lateral_stiffness_n_per_m,
         }
+    }
+
+    /// Yaw damper deflection at bogie i (the lever times body minus bogie yaw), m.
+    fn yaw_deflection(&self, x: &[f64], i: usize) -> f64 {
+        self.yd[4] * (x[dof::PSI_C] - x[dof::psi_t(i)])
     }
 
     /// Secondary lateral damper stroke and stroke velocity at bogie i (body minus bogie).
@@ -430,6 +437,8 @@ pub struct Plant {
     /// Its residual at the current state (valid unless `res_valid` is false).
     res: [f64; N_RES],
     res_valid: bool,
+    /// ETD2RK: the yaw-damper regimes `res` was taken against.
+    res_regimes: usize,
     /// The track inputs at the current time.
     r_now: [f64; N_TRACK],
     /// The first ROS2 step each MR damper tries in the next period (the error control's last
@@ -442,8 +451,47 @@ pub struct Plant {
 enum Etd {
     /// ETDRK4, the default.
     Four(Discretised),
-    /// ETD2RK.
-    Two(Discretised2),
+    /// ETD2RK, one discretisation per regime of the two yaw dampers ([`yaw_regime`]).
+    Two(Arc<[Discretised2; 9]>),
+}
+
+/// A yaw damper's regime: 0 above the blow-off force pushing −, 1 below it, 2 above it +.
+fn yaw_regime(yd: &[f64; 5], spring_force_n: f64) -> usize {
+    if spring_force_n.abs() <= yd[2] {
+        1
+    } else if spring_force_n > 0.0 {
+        2
+    } else {
+        0
+    }
+}
+
+/// ETD2RK's discretisations, one per pair of yaw-damper regimes (index 3·front + rear): A with
+/// each piston's row at its regime's damping (c1 below the blow-off force, c2 above it), so the
+/// piston's own rate — 500 1/s above blow-off for the default vehicle, hλ = 0.5 — is in the
+/// exact linear part and its residual is the constant ±f_b(1/c1 − 1/c2) within a regime.
+///
+/// Nine matrix exponentials are about 40 M instructions, a tenth of a 30 s run: they are shared
+/// with the other runs of the process on the same vehicle and speed ([`crate::track::kept`],
+/// keyed by the bits of A, the yaw-damper parameters and the step).
+fn etd2_by_regime(a: &nalgebra::DMatrix<f64>, yd: &[f64; 5], step_s: f64) -> Arc<[Discretised2; 9]> {
+    type Key = Vec<u64>;
+    static KEPT: std::sync::Mutex<Vec<(Key, Arc<[Discretised2; 9]>)>> = std::sync::Mutex::new(Vec::new());
+    let key: Key = a.iter().chain(yd).chain([&step_s]).map(|v| v.to_bits()).collect();
+    crate::track::kept(&KEPT, key, || Arc::new(etd2_matrices(a, yd, step_s)))
+}
+
+fn etd2_matrices(a: &nalgebra::DMatrix<f64>, yd: &[f64; 5], step_s: f64) -> [Discretised2; 9] {
+    let (c1, c2) = (yd[1], yd[3]);
+    std::array::from_fn(|k| {
+        let mut a = a.clone();
+        for (i, regime) in [k / 3, k % 3].into_iter().enumerate() {
+            if regime != 1 {
+                a.row_mut(PISTON + i).scale_mut(c1 / c2);
+            }
+        }
+        Discretised2::new(&a, step_s)
+    })
 }
 
 fn dof_slices(x: &[f64; N_FULL]) -> (&[f64], &[f64], &[f64]) {
@@ -462,11 +510,11 @@ impl Plant {
         // acts (passive, and beside the active and ideal actuators); the MR dampers replace it.
         // (A viscous part of the MR damper in A, 26 or 113 kN·s/m, was measured: no change in
         // accuracy.)
-        let linear_a = || LinearModel::new(&cfg.vehicle, cfg.lateral != LateralDampers::SemiActive).state_space().a;
+        let linear = || LinearModel::new(&cfg.vehicle, cfg.lateral != LateralDampers::SemiActive).state_space();
         let step_s = 1.0 / (cfg.rate_hz * cfg.effective_integrator().substeps() as f64);
         let etd = match cfg.effective_integrator() {
-            Integrator::Exponential { .. } => Some(Etd::Four(Discretised::new(&linear_a(), step_s))),
-            Integrator::Etd2 { .. } => Some(Etd::Two(Discretised2::new(&linear_a(), step_s))),
+            Integrator::Exponential { .. } => Some(Etd::Four(Discretised::new(&linear().a, step_s))),
+            Integrator::Etd2 { .. } => Some(Etd::Two(etd2_by_regime(&linear().a, &el.yd, step_s))),
             Integrator::Rk4 { .. } => None,
         };
         let mut p = Self {
@@ -483,6 +531,7 @@ impl Plant {
             etd,
             res: [0.0; N_RES],
             res_valid: false,
+            res_regimes: 4,
             r_now: [0.0; N_TRACK],
             ros2_tau: [f64::INFINITY; 2],
             cfg,
@@ -750,7 +799,7 @@ impl Plant {
             Some(etd) => {
                 match &etd {
                     Etd::Four(d) => self.step_exponential(d, steps),
-                    Etd::Two(d) => self.step_etd2(d, steps),
+                    Etd::Two(by_regime) => self.step_etd2(by_regime, steps),
                 }
                 self.etd = Some(etd);
             }
@@ -820,12 +869,19 @@ impl Plant {
     /// damper or actuator states advanced once along the straight path to it, the corrector
     /// from the residual there. The damper path misses the corrector's O(h²) change of the
     /// stroke velocity, which moves the damper states by O(h³): second order is kept.
-    fn step_etd2(&mut self, etd: &Discretised2, steps: usize) {
-        let h = etd.h_s;
+    fn step_etd2(&mut self, by_regime: &[Discretised2; 9], steps: usize) {
+        let h = by_regime[0].h_s;
         let t0 = self.time_s();
         for k in 0..steps {
             let t = t0 + k as f64 * h;
-            if !self.res_valid {
+            let [front, rear] = [0, 1].map(|i| {
+                let force = self.el.yd[0] * (self.el.yaw_deflection(&self.x, i) - self.x[PISTON + i]);
+                yaw_regime(&self.el.yd, force)
+            });
+            let regimes = 3 * front + rear;
+            let etd = &by_regime[regimes];
+            // The residual of the step before was taken against that step's regimes.
+            if !self.res_valid || self.res_regimes != regimes {
                 let f = self.rhs_at(&self.x, &self.r_now).0;
                 etd.residual(&self.x, &f, &mut self.res);
             }
@@ -841,6 +897,9 @@ impl Plant {
                 *d -= x;
             }
             etd.correct(&dn, &mut x1);
+            let curvature = self.track_curvature(&x1, [&self.r_now, &self.track_at(t + h / 2.0), &r_end]);
+            etd.correct_track(&curvature, &mut x1);
+            self.res_regimes = regimes;
             self.x = x1;
             self.ros2_tau = taus;
             self.r_now = r_end;
@@ -852,6 +911,24 @@ impl Plant {
         }
         self.tick += 1;
         self.refresh_view();
+    }
+
+    /// The curvature g(r₀) − 2g(r½) + g(r₁) of the track forcing over a step, at the state `x`
+    /// (residual rows): the wheel–rail forces with their creep saturation and flange, and the
+    /// primary vertical elements' cross-level terms — every place the track inputs enter.
+    fn track_curvature(&self, x: &[f64; N_FULL], r: [&[f64; N_TRACK]; 3]) -> [f64; N_RES] {
+        use dof::*;
+        let (q, qd, _) = dof_slices(x);
+        let mut c = [0.0; N_RES];
+        for j in 0..4 {
+            let f = r.map(|r| self.el.wheel_rail(q, qd, r, j));
+            c[y_w(j)] = (f[0].0 - 2.0 * f[1].0 + f[2].0) / self.el.mass[y_w(j)];
+            c[psi_w(j)] = (f[0].1 - 2.0 * f[1].1 + f[2].1) / self.el.mass[psi_w(j)];
+            let i = j / 2;
+            let roll = r.map(|r| self.el.kproll * r[5 * j + 3] + self.el.cproll * r[5 * j + 4]);
+            c[theta_t(i)] += (roll[0] - 2.0 * roll[1] + roll[2]) / self.el.mass[theta_t(i)];
+        }
+        c
     }
 
     fn residual_at(&self, etd: &Discretised, x: &[f64; N_FULL], r: &[f64; N_TRACK]) -> [f64; N_RES] {

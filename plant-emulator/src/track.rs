@@ -245,7 +245,7 @@ fn inverse_fft(n: usize) -> Arc<dyn rustfft::Fft<f64>> {
 /// not wait; two threads making the same new key at once both make it, equal bit for bit. A
 /// poisoned lock only means another run panicked while holding it; the list is always whole
 /// (each change is one push or remove), so it is used on.
-fn kept<K: PartialEq, V: Clone>(list: &Mutex<Vec<(K, V)>>, key: K, make: impl FnOnce() -> V) -> V {
+pub(crate) fn kept<K: PartialEq, V: Clone>(list: &Mutex<Vec<(K, V)>>, key: K, make: impl FnOnce() -> V) -> V {
     let lock = || list.lock().unwrap_or_else(|p| p.into_inner());
     if let Some((_, v)) = lock().iter().find(|(k, _)| *k == key) {
         return v.clone();

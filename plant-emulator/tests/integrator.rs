@@ -352,29 +352,29 @@ fn whole_plant_matches_fine_rk4_over_60_s() {
     compare(&vehicle_with(ActuatorKind::Ideal), LateralDampers::Ideal, "low", 60.0, "ideal, 60 s", BAR);
 }
 
-/// ETD2RK, the second-order rule (`--integrator etd2`), against the same reference: its stated
-/// accuracy is what it measured here, and it does not meet issue 19's 0.5 % on the default
-/// track — the wheelset and front-damper r.m.s. are 0.66 % off with MR dampers (passive
-/// 0.37 %, active 0.12 %, ideal 0.32 %; maxima within 0.53 %). On the high track the largest
-/// lateral acceleration with MR dampers is 1.64 % off and the ideal actuator's largest force
-/// 1.06 %. Two steps per millisecond bring the default track to 0.20 % (second order: 3.3×
-/// less), at the cost of ETDRK4 at one. The tolerances are these figures rounded up: a change
-/// that makes ETD2RK worse fails here.
+/// ETD2RK, the second-order rule (`--integrator etd2`), against the same reference, to issue
+/// 19's bar. Measured at this seed (r.m.s. / max, worst motion): on the default track MR
+/// 0.089 / 0.086 %, passive 0.054 / 0.126 %, active 0.041 / 0.296 %, ideal 0.102 / 0.124 %; on
+/// the high track MR 0.129 / 0.181 % (ETDRK4 there: 0.121 / 0.65 %), passive 0.046 / 0.095 %,
+/// active 0.059 / 0.258 %, ideal 0.059 / 0.369 %. It takes two things to get there (docs/plant.md):
+/// the yaw dampers' regime in the linear part (without it 0.66 % on the default track) and the
+/// track forcing's curvature (without it 0.27 %). Two steps per millisecond: 0.030 / 0.029 %.
+/// Other track seeds, measured once (not asserted): on the default track within 0.248 % r.m.s.
+/// and 0.350 % max at seeds 1-3 but for one figure, the passive car's largest track-shift force
+/// at seed 3 (a flange impact), 0.634 % where ETDRK4 is 0.051 %; on the high track up to
+/// 0.69 % (seed 2) and 1.67 % (seed 3, ETDRK4 0.99 %), and at seed 1 both integrators are
+/// 1.7 % / 4.9 % off (body yaw, stroke), a motion too sensitive to compare this way.
 #[test]
-fn etd2_matches_fine_rk4_to_its_stated_accuracy() {
+fn etd2_matches_fine_rk4_on_both_tracks() {
     let v = Vehicle::default_vehicle();
     let e = Integrator::Etd2 { substeps: 1 };
-    let low = Tolerance { rms_pct: 0.7, max_pct: 0.6 };
-    compare_with(&v, LateralDampers::SemiActive, e, "low", 10.0, "MR (Bouc-Wen), etd2", low);
-    compare_with(&v, LateralDampers::Passive, e, "low", 10.0, "passive, etd2", low);
-    compare_with(&vehicle_with(ActuatorKind::Active), LateralDampers::Active, e, "low", 10.0, "active, etd2", low);
-    compare_with(&vehicle_with(ActuatorKind::Ideal), LateralDampers::Ideal, e, "low", 10.0, "ideal, etd2", low);
-    let high = Tolerance { rms_pct: 0.5, max_pct: 1.75 };
-    compare_with(&v, LateralDampers::SemiActive, e, "high", 10.0, "MR (Bouc-Wen), etd2", high);
-    compare_with(&v, LateralDampers::Passive, e, "high", 10.0, "passive, etd2", high);
-    compare_with(&vehicle_with(ActuatorKind::Active), LateralDampers::Active, e, "high", 10.0, "active, etd2", high);
-    compare_with(&vehicle_with(ActuatorKind::Ideal), LateralDampers::Ideal, e, "high", 10.0, "ideal, etd2", high);
-    let two = Tolerance { rms_pct: 0.25, max_pct: 0.25 };
+    for track in ["low", "high"] {
+        compare_with(&v, LateralDampers::SemiActive, e, track, 10.0, "MR (Bouc-Wen), etd2", BAR);
+        compare_with(&v, LateralDampers::Passive, e, track, 10.0, "passive, etd2", BAR);
+        compare_with(&vehicle_with(ActuatorKind::Active), LateralDampers::Active, e, track, 10.0, "active, etd2", BAR);
+        compare_with(&vehicle_with(ActuatorKind::Ideal), LateralDampers::Ideal, e, track, 10.0, "ideal, etd2", BAR);
+    }
+    let two = Tolerance { rms_pct: 0.1, max_pct: 0.1 };
     compare_with(
         &v,
         LateralDampers::SemiActive,
