@@ -852,17 +852,29 @@ impl Plant {
             }
             let mut x1 = c;
             etd.full(&self.x, &nx, &nab, &nc, &mut x1);
-            self.x = x1;
-            self.ros2_tau = taus;
-            self.r_now = r_end;
-            let (f, forces) = self.rhs_at(&self.x, &r_end);
-            etd.residual(&self.x, &f, &mut self.res);
-            self.res_valid = true;
-            self.xdot = f;
-            self.forces_n = forces;
+            self.end_step(x1, taus, r_end, |x, f, n| etd.residual(x, f, n));
         }
         self.tick += 1;
         self.refresh_view();
+    }
+
+    /// An exponential step's end: the new state, and there the residual (the next step's start,
+    /// by the rule's own `residual`), the derivative and the damper forces the outside sees.
+    fn end_step(
+        &mut self,
+        x1: [f64; N_FULL],
+        taus: [f64; 2],
+        r_end: [f64; N_TRACK],
+        residual: impl Fn(&[f64], &[f64], &mut [f64; N_RES]),
+    ) {
+        self.x = x1;
+        self.ros2_tau = taus;
+        self.r_now = r_end;
+        let (f, forces) = self.rhs_at(&self.x, &r_end);
+        residual(&self.x, &f, &mut self.res);
+        self.res_valid = true;
+        self.xdot = f;
+        self.forces_n = forces;
     }
 
     /// One control period of ETD2RK ([`Discretised2`]): the predictor at the step's end, the
@@ -900,14 +912,7 @@ impl Plant {
             let curvature = self.track_curvature(&x1, [&self.r_now, &self.track_at(t + h / 2.0), &r_end]);
             etd.correct_track(&curvature, &mut x1);
             self.res_regimes = regimes;
-            self.x = x1;
-            self.ros2_tau = taus;
-            self.r_now = r_end;
-            let (f, forces) = self.rhs_at(&self.x, &r_end);
-            etd.residual(&self.x, &f, &mut self.res);
-            self.res_valid = true;
-            self.xdot = f;
-            self.forces_n = forces;
+            self.end_step(x1, taus, r_end, |x, f, n| etd.residual(x, f, n));
         }
         self.tick += 1;
         self.refresh_view();

@@ -15,13 +15,15 @@ use plant_emulator::vehicle::{ActuatorKind, DamperModelKind};
 use plant_emulator::{Integrator, LateralDampers, Plant, PlantConfig, Vehicle};
 
 /// The linear model (unbounded Kalker creep, yaw dampers below blow-off, straight track, passive
-/// dampers): the residual is zero and one exponential step per period is exact.
+/// dampers): the residual is zero and one exponential step per period is exact, with either rule.
 #[test]
 fn exponential_steps_are_exact_on_the_linear_model() {
     let (q, exact) = common::linear_free_decay(1.0);
-    let (err, norm) = common::decay_error(Integrator::Exponential { substeps: 1 }, &q, &exact, 1000);
-    println!("exponential, 1 step per ms: max error after 1 s {err:.3e} (state max {norm:.3e})");
-    assert!(err < 1e-10 * norm, "relative error {:e}", err / norm);
+    for integrator in [Integrator::Exponential { substeps: 1 }, Integrator::Etd2 { substeps: 1 }] {
+        let (err, norm) = common::decay_error(integrator, &q, &exact, 1000);
+        println!("{integrator}, 1 step per ms: max error after 1 s {err:.3e} (state max {norm:.3e})");
+        assert!(err < 1e-10 * norm, "{integrator}: relative error {:e}", err / norm);
+    }
 }
 
 /// RK4 on the damper alone, with the stroke prescribed: the reference for [`Damper::advance`].
@@ -384,15 +386,6 @@ fn etd2_matches_fine_rk4_on_both_tracks() {
         "MR (Bouc-Wen), etd2:2",
         two,
     );
-}
-
-/// ETD2RK is exact on the linear model, as ETDRK4 is: the residual is zero.
-#[test]
-fn etd2_steps_are_exact_on_the_linear_model() {
-    let (q, exact) = common::linear_free_decay(1.0);
-    let (err, norm) = common::decay_error(Integrator::Etd2 { substeps: 1 }, &q, &exact, 1000);
-    println!("etd2, 1 step per ms: max error after 1 s {err:.3e} (state max {norm:.3e})");
-    assert!(err < 1e-10 * norm, "relative error {:e}", err / norm);
 }
 
 /// ETD2RK is refused with Bingham dampers (10 % off at one step, 4.6 % at two, measured with
