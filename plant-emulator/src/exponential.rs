@@ -211,19 +211,21 @@ impl Discretised2 {
     /// quadratic part g₀ − 2g½ + g₁ integrates exactly to 2h(2φ₃ − φ₂)E (g₀ − 2g½ + g₁), added to
     /// `out`'s linear states.
     pub fn correct_track(&self, curvature: &[f64; N_RES], out: &mut [f64]) {
-        let mut o = [0.0; N_STATE];
-        o.copy_from_slice(&out[..N_STATE]);
-        add_product(&self.curv, curvature, &mut o);
-        out[..N_STATE].copy_from_slice(&o);
+        add_to_linear(&self.curv, curvature, out);
     }
 
     /// The corrector: `out`'s linear states (the predictor) += hφ₂ (N(a) − N(x)).
     pub fn correct(&self, dn: &[f64; N_RES], out: &mut [f64]) {
-        let mut o = [0.0; N_STATE];
-        o.copy_from_slice(&out[..N_STATE]);
-        add_product(&self.p2, dn, &mut o);
-        out[..N_STATE].copy_from_slice(&o);
+        add_to_linear(&self.p2, dn, out);
     }
+}
+
+/// `out`'s linear states += M n.
+fn add_to_linear(m: &Tall, n: &[f64; N_RES], out: &mut [f64]) {
+    let mut o = [0.0; N_STATE];
+    o.copy_from_slice(&out[..N_STATE]);
+    add_product(m, n, &mut o);
+    out[..N_STATE].copy_from_slice(&o);
 }
 
 /// out += M v, M by columns.

@@ -455,6 +455,9 @@ enum Etd {
     Two(Arc<[Discretised2; 9]>),
 }
 
+/// The regime pair index (3·front + rear) of both yaw dampers below their blow-off force.
+const BOTH_BELOW_BLOWOFF: usize = 4;
+
 /// A yaw damper's regime: 0 above the blow-off force pushing −, 1 below it, 2 above it +.
 fn yaw_regime(yd: &[f64; 5], spring_force_n: f64) -> usize {
     if spring_force_n.abs() <= yd[2] {
@@ -531,7 +534,7 @@ impl Plant {
             etd,
             res: [0.0; N_RES],
             res_valid: false,
-            res_regimes: 4,
+            res_regimes: BOTH_BELOW_BLOWOFF,
             r_now: [0.0; N_TRACK],
             ros2_tau: [f64::INFINITY; 2],
             cfg,
@@ -892,10 +895,13 @@ impl Plant {
             });
             let regimes = 3 * front + rear;
             let etd = &by_regime[regimes];
-            // The residual of the step before was taken against that step's regimes.
-            if !self.res_valid || self.res_regimes != regimes {
+            if !self.res_valid {
                 let f = self.rhs_at(&self.x, &self.r_now).0;
                 etd.residual(&self.x, &f, &mut self.res);
+            } else if self.res_regimes != regimes {
+                // Taken against the step before's regimes: the same right-hand side (`xdot`, its
+                // residual rows do not depend on the commands) against this step's A.
+                etd.residual(&self.x, &self.xdot, &mut self.res);
             }
             let nx = self.res;
             let r_end = self.track_at(t + h);
