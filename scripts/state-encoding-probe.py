@@ -1,14 +1,17 @@
 #!/usr/bin/env python3
 """One run's /rig/state messages as compact JSON and as the 264-byte CDR body of RigState
-(4-byte header), compressed by zstd level 1 in 256 KiB chunks: bytes and time (best of 5).
+(4-byte header), compressed in 256 KiB chunks by zstd level 1 and by LZ4 (lz4.frame's default
+level, as the mcap crate's): bytes and time (best of 5).
 
     .venv-test/bin/python scripts/state-encoding-probe.py sim-out/hinf.mcap
 
-The measurement behind the binary /rig/state (docs/study.md, stops 41-42). Reads either kind of
+The measurement behind the binary /rig/state (docs/study.md, stops 41-42) and the LZ4 chunks
+(stop 44). Reads either kind of
 file: JSON channels (before stop 42; the CDR is packed here) or CDR channels (decoded by
 mcap-ros2-support, the JSON formed here as serde_json forms it: NaN as null). Needs the test
 venv (tests/interop/requirements.txt)."""
 import json, math, pathlib, struct, time, sys
+import lz4.frame
 import zstandard
 from mcap.reader import make_reader
 sys.path.insert(0, str(pathlib.Path(__file__).resolve().parents[1] / "tests" / "interop"))
@@ -37,16 +40,18 @@ with open(sys.argv[1], "rb") as f:
             vals += [v if v is not None else float("nan") for v in d[k]]
         vals += [d[k] for k in U64] + [d["failsafe_entries"], d["mode"], d["controller_kind"], d["faults"], d["version"], d["reserved"]]
         cdr.append(b"\x00\x01\x00\x00" + struct.pack(fmt, *vals))
-def comp(msgs):
-    c = zstandard.ZstdCompressor(level=1)
+def comp(msgs, codec):
+    c = zstandard.ZstdCompressor(level=1) if codec == "zstd-1" else None
+    compress = c.compress if c else lz4.frame.compress
     blob = b"".join(msgs)
     best = 1e9
     for _ in range(5):
         t0 = time.perf_counter(); out = 0
         for i in range(0, len(blob), 256 * 1024):
-            out += len(c.compress(blob[i:i + 256 * 1024]))
+            out += len(compress(blob[i:i + 256 * 1024]))
         best = min(best, time.perf_counter() - t0)
     return len(blob), out, best
 for name, m in (("JSON", js), ("CDR", cdr)):
-    raw, out, t = comp(m)
-    print(f"{name}: {len(m)} messages, {raw/len(m):.0f} B each, {raw/1e6:.1f} MB raw -> {out/1e6:.2f} MB ({raw/out:.2f}x), zstd-1 {t*1e3:.0f} ms ({raw/t/1e6:.0f} MB/s)")
+    for codec in ("zstd-1", "lz4"):
+        raw, out, t = comp(m, codec)
+        print(f"{name}: {len(m)} messages, {raw/len(m):.0f} B each, {raw/1e6:.1f} MB raw -> {out/1e6:.2f} MB ({raw/out:.2f}x, {out/len(m):.0f} B each), {codec} {t*1e3:.0f} ms ({raw/t/1e6:.0f} MB/s)")

@@ -6,7 +6,6 @@
 //! segments, rectangular (amplitudes of periodic components are exact; a Hann window would split
 //! a line over three bins and inflate W), mean removed, W averaged over the segments.
 
-use rustfft::FftPlanner;
 use rustfft::num_complex::Complex;
 
 /// Root mean square.
@@ -54,7 +53,7 @@ pub fn sperling(x: &[f64], fs: f64, weight: fn(f64) -> f64) -> Option<f64> {
     if n == 0 || x.len() < n {
         return None;
     }
-    let fft = FftPlanner::<f64>::new().plan_fft_forward(n);
+    let fft = crate::fft::forward(n);
     let mut buf = vec![Complex::new(0.0, 0.0); n];
     let (mut sum, mut count) = (0.0, 0usize);
     for seg in x.chunks_exact(n) {

@@ -16,7 +16,6 @@
 //!   decaying step). Below the linear critical speed and above the nonlinear one the vehicle is
 //!   bistable: stable to small disturbances, hunting after a large one.
 
-use rustfft::FftPlanner;
 use rustfft::num_complex::Complex;
 
 use crate::biquad::Biquad;
@@ -312,7 +311,7 @@ pub fn dominant_frequency_hz(x: &[f64], fs_hz: f64, lo_hz: f64, hi_hz: f64) -> O
             Complex::new((v - mean) * w, 0.0)
         })
         .collect();
-    FftPlanner::new().plan_fft_forward(n).process(&mut buf);
+    crate::fft::forward(n).process(&mut buf);
     let df = fs_hz / n as f64;
     let (mut best, mut f) = (0.0, None);
     for (k, c) in buf.iter().enumerate().take(n / 2) {

@@ -5,6 +5,7 @@
 //! - [`plant`]: the model in time (full right-hand side, MR dampers, the integrators);
 //! - [`exponential`]: the exact discretisation of the linear part the default integrator uses;
 //! - [`hunting`]: the running-instability criterion and the nonlinear critical speed (run-down);
+//! - [`fft`]: FFT plans shared by the runs of a process;
 //! - [`track`]: German track spectra and deterministic inputs;
 //! - [`wheel_rail`]: creep saturation and flange contact beyond the linear model;
 //! - [`damper`]: Bouc–Wen and Bingham MR dampers and the damper test bench;
@@ -19,6 +20,7 @@ pub mod damper;
 pub mod design_body;
 pub mod emulator;
 pub mod exponential;
+pub mod fft;
 pub mod hunting;
 pub mod model;
 pub mod plant;

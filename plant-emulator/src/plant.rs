@@ -481,7 +481,7 @@ fn etd2_by_regime(a: &nalgebra::DMatrix<f64>, yd: &[f64; 5], step_s: f64) -> Arc
     type Key = Vec<u64>;
     static KEPT: std::sync::Mutex<Vec<(Key, Arc<[Discretised2; 9]>)>> = std::sync::Mutex::new(Vec::new());
     let key: Key = a.iter().chain(yd).chain([&step_s]).map(|v| v.to_bits()).collect();
-    crate::track::kept(&KEPT, key, || Arc::new(etd2_matrices(a, yd, step_s)))
+    crate::track::kept(&KEPT, key, crate::track::SHARED_TRACKS, || Arc::new(etd2_matrices(a, yd, step_s)))
 }
 
 fn etd2_matrices(a: &nalgebra::DMatrix<f64>, yd: &[f64; 5], step_s: f64) -> [Discretised2; 9] {

@@ -224,28 +224,23 @@ fn unit(state: &mut u64) -> f64 {
 /// whole grid at once by one inverse FFT (the same sum, in O(N log N)), and the slope and
 /// curvature come from the same spectrum times iΩ and −Ω². The profile does not repeat within L.
 pub fn harmonic_profile(psd: impl Fn(f64) -> f64, length_m: f64, ds: f64, seed: u64) -> Channel {
-    harmonic_profile_with(&*inverse_fft(grid_len(length_m, ds)), psd, ds, seed)
-}
-
-/// The inverse FFT of length `n`, planned once per process for each of the last
-/// [`SHARED_TRACKS`] lengths. A track's grid length has a large prime factor as a rule, and
-/// planning one (Bluestein's twiddles, a sine and a cosine per point) cost three times its three
-/// transforms (`valgrind --tool=callgrind`: 47 M of 62 M instructions for a 13 s run's track);
-/// the runs of one study at one speed all have the same length. The plan is the same for the
-/// same length, so the transform is the same bit for bit.
-fn inverse_fft(n: usize) -> Arc<dyn rustfft::Fft<f64>> {
-    type Plan = Arc<dyn rustfft::Fft<f64>>;
-    static PLANNED: Mutex<Vec<(usize, Plan)>> = Mutex::new(Vec::new());
-    kept(&PLANNED, n, || rustfft::FftPlanner::<f64>::new().plan_fft_inverse(n))
+    // A track's grid length has a large prime factor as a rule, and planning it cost three times
+    // its three transforms (47 M of 62 M instructions for a 13 s run's track): the plan is shared.
+    harmonic_profile_with(&*crate::fft::inverse(grid_len(length_m, ds)), psd, ds, seed)
 }
 
 /// The value kept in `list` for `key`, or `make()` kept there in place of the oldest of the
-/// last [`SHARED_TRACKS`]: the one bounded memo of [`Track::shared`] and [`inverse_fft`], both
-/// pure functions of their key. `make` runs outside the lock, so another thread's other key need
+/// last `bound`: the one bounded memo of [`Track::shared`], the FFT plans ([`crate::fft`]) and
+/// ETD2RK's matrices, all pure functions of their key. `make` runs outside the lock, so another thread's other key need
 /// not wait; two threads making the same new key at once both make it, equal bit for bit. A
 /// poisoned lock only means another run panicked while holding it; the list is always whole
 /// (each change is one push or remove), so it is used on.
-pub(crate) fn kept<K: PartialEq, V: Clone>(list: &Mutex<Vec<(K, V)>>, key: K, make: impl FnOnce() -> V) -> V {
+pub(crate) fn kept<K: PartialEq, V: Clone>(
+    list: &Mutex<Vec<(K, V)>>,
+    key: K,
+    bound: usize,
+    make: impl FnOnce() -> V,
+) -> V {
     let lock = || list.lock().unwrap_or_else(|p| p.into_inner());
     if let Some((_, v)) = lock().iter().find(|(k, _)| *k == key) {
         return v.clone();
@@ -253,7 +248,7 @@ pub(crate) fn kept<K: PartialEq, V: Clone>(list: &Mutex<Vec<(K, V)>>, key: K, ma
     let v = make();
     let mut kept = lock();
     if !kept.iter().any(|(k, _)| *k == key) {
-        if kept.len() == SHARED_TRACKS {
+        if kept.len() >= bound.max(1) {
             kept.remove(0);
         }
         kept.push((key, v.clone()));
@@ -268,7 +263,7 @@ fn grid_len(length_m: f64, ds: f64) -> usize {
 }
 
 /// [`harmonic_profile`] with the inverse FFT of the grid's length already planned, so the three
-/// channels of a track share one plan ([`inverse_fft`]).
+/// channels of a track share one plan ([`crate::fft::inverse`]).
 fn harmonic_profile_with(ifft: &dyn rustfft::Fft<f64>, psd: impl Fn(f64) -> f64, ds: f64, seed: u64) -> Channel {
     use rustfft::num_complex::Complex;
     let (wmin, wmax) = (2.0 * PI / WAVELENGTH_BAND_M.1, 2.0 * PI / WAVELENGTH_BAND_M.0);
@@ -358,7 +353,7 @@ pub struct Track {
     pub kind: TrackKind,
 }
 
-/// How many generated tracks [`Track::shared`] (and FFT plans, [`inverse_fft`]) are kept: a few
+/// How many generated tracks [`Track::shared`] (and ETD2RK's matrices) are kept: a few
 /// study cases in flight at once, one per thread on this 2-core machine with room to spare.
 pub const SHARED_TRACKS: usize = 4;
 
@@ -370,7 +365,7 @@ impl Track {
     pub fn generate(kind: TrackKind, length_m: f64, seed: u64) -> Self {
         match kind {
             TrackKind::Random(sp) => {
-                let ifft = inverse_fft(grid_len(length_m, GRID_M));
+                let ifft = crate::fft::inverse(grid_len(length_m, GRID_M));
                 let profile = |psd: &dyn Fn(f64) -> f64, seed| harmonic_profile_with(&*ifft, psd, GRID_M, seed);
                 let alignment = profile(&|w| sp.alignment(w), seed);
                 // The cross-level spectrum is of the height difference over 2·B_SPECTRUM, i.e.
@@ -405,7 +400,7 @@ impl Track {
     pub fn shared(kind: TrackKind, length_m: f64, seed: u64) -> Arc<Self> {
         type Key = (TrackKind, u64, u64);
         static KEPT: Mutex<Vec<(Key, Arc<Track>)>> = Mutex::new(Vec::new());
-        kept(&KEPT, (kind, length_m.to_bits(), seed), || Arc::new(Self::generate(kind, length_m, seed)))
+        kept(&KEPT, (kind, length_m.to_bits(), seed), SHARED_TRACKS, || Arc::new(Self::generate(kind, length_m, seed)))
     }
 
     /// The 20 model inputs at distance `s` of the leading axle, speed `v`:
@@ -429,14 +424,13 @@ impl Track {
 /// samples spaced `ds`: returns (Ω rad/m, S m²/(rad/m)). With `ds` in seconds it is the usual
 /// (ω rad/s, units²/(rad/s)).
 pub fn welch(x: &[f64], ds: f64, seg: usize) -> Vec<(f64, f64)> {
-    use rustfft::FftPlanner;
     use rustfft::num_complex::Complex;
     let step = (seg / 2).max(1);
     let win: Vec<f64> = (0..seg).map(|i| 0.5 - 0.5 * (2.0 * PI * i as f64 / seg as f64).cos()).collect();
     let u: f64 = win.iter().map(|w| w * w).sum::<f64>();
     let nfreq = seg / 2 + 1;
     let mut acc = vec![0.0; nfreq];
-    let fft = FftPlanner::<f64>::new().plan_fft_forward(seg);
+    let fft = crate::fft::forward(seg);
     let mut buf = vec![Complex::new(0.0, 0.0); seg];
     let mut count = 0usize;
     let mut start = 0;

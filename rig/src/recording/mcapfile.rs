@@ -4,8 +4,9 @@
 //! Encoding: the two 1 kHz channels are **ROS 2 CDR** with a `ros2msg` schema ([`super::cdr`]);
 //! the frame channels are **JSON with a JSON Schema**. Foxglove decodes both and plots fields
 //! directly (`/rig/state.x_lateral[0]`), the official `mcap` tools read both (CDR through
-//! `mcap-ros2-support`), and zstd chunks take most of the size back (`cargo bench -p rig --bench
-//! recording` prints bytes per minute). Channels:
+//! `mcap-ros2-support`), and compressed chunks take some of the size back (zstd, or LZ4 for
+//! simulated runs: [`Chunks`]; `cargo bench -p rig --bench recording` prints bytes per minute).
+//! Channels:
 //!
 //! | topic | encoding | schema | one message per |
 //! |---|---|---|---|
@@ -281,20 +282,43 @@ fn mcap_err(path: &Path, e: impl Into<McapProblem>) -> FileError {
     FileError::Mcap { path: path.into(), problem: e.into() }
 }
 
-/// zstd level of every chunk written. Level 1 (zstd's fastest strategy) instead of the default 3:
-/// compression was the largest single cost of `rig sim` (`ZSTD_compressBlock_doubleFast`, 12 % of
-/// a default run's samples under `perf`), and on the train computer the logger shares the cores
-/// with the loop; see `docs/study.md` for the measured time and size.
-const ZSTD_LEVEL: u32 = 1;
+/// How a file's chunks are compressed: what the file is for. Our chunks are mostly binary
+/// floats, which compress little whatever the codec. Measured on the default `rig sim` (stop 44,
+/// docs/study.md): of a run's 23.5 MB of chunk data zstd level 1 keeps 11.6 MB (2.01×), LZ4
+/// 13.8 MB (1.70×); a file of `/rig/state` alone (records, chunks and index, as `rig log` writes
+/// it) takes 164 B a state in zstd chunks against 188 B in LZ4.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Chunks {
+    /// zstd level 1 (zstd's fastest strategy; the default 3 had been 12 % of a `rig sim` under
+    /// `perf`): the smaller file, for what runs in real time and is budgeted by disk — the
+    /// train's logs (16 GiB hold 29 hours of states where LZ4's would hold 25), recordings, and
+    /// conversions. At 1 kHz writing a minute of states takes 0.13 s, a five-hundredth of a core.
+    Small,
+    /// LZ4 at its default level: the cheaper to write, for simulated runs, which make a minute
+    /// of messages in a third of a second and a study thousands of files: 6 % fewer instructions
+    /// of the whole default `rig sim` (`valgrind --tool=callgrind`, 18.0 G → 16.9 G).
+    Fast,
+}
 
 impl McapOut {
-    /// Creates the file (zstd chunks of 256 KiB, level [`ZSTD_LEVEL`]).
+    /// Creates the file ([`Chunks::Small`] chunks of 256 KiB).
     pub fn create(path: &Path) -> Result<Self, FileError> {
+        Self::create_with(path, Chunks::Small)
+    }
+
+    /// Creates the file with chunks of 256 KiB compressed as `chunks` says.
+    pub fn create_with(path: &Path, chunks: Chunks) -> Result<Self, FileError> {
         let f = File::create(path).map_err(|error| FileError::Io { path: path.into(), error })?;
         let end = Arc::new(AtomicU64::new(0));
         let w = mcap::WriteOptions::new()
-            .compression(Some(mcap::Compression::Zstd))
-            .compression_level(ZSTD_LEVEL)
+            .compression(Some(match chunks {
+                Chunks::Small => mcap::Compression::Zstd,
+                Chunks::Fast => mcap::Compression::Lz4,
+            }))
+            .compression_level(match chunks {
+                Chunks::Small => 1,
+                Chunks::Fast => 0,
+            })
             .chunk_size(Some(256 * 1024))
             .compression_threads(0)
             .profile("")

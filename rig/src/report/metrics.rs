@@ -4,7 +4,6 @@
 
 use std::f64::consts::PI;
 
-use rustfft::FftPlanner;
 use rustfft::num_complex::Complex;
 use serde::Serialize;
 
@@ -16,7 +15,7 @@ pub fn fft_max(x: &[f64], fs: f64) -> (f64, f64) {
     }
     let mean = x.iter().sum::<f64>() / n as f64;
     let mut buf: Vec<Complex<f64>> = x.iter().map(|v| Complex::new(v - mean, 0.0)).collect();
-    FftPlanner::<f64>::new().plan_fft_forward(n).process(&mut buf);
+    plant_emulator::fft::forward(n).process(&mut buf);
     let mut best = (0.0, 0.0);
     for (k, b) in buf.iter().enumerate().take(n / 2 + 1).skip(1) {
         let a = 2.0 * b.norm() / n as f64;
@@ -85,13 +84,12 @@ pub fn wd_gain(f: f64) -> f64 {
 pub fn wd_weighted(x: &[f64], fs: f64) -> Vec<f64> {
     let n = x.len();
     let mut buf: Vec<Complex<f64>> = x.iter().map(|v| Complex::new(*v, 0.0)).collect();
-    let mut planner = FftPlanner::<f64>::new();
-    planner.plan_fft_forward(n).process(&mut buf);
+    plant_emulator::fft::forward(n).process(&mut buf);
     for (k, b) in buf.iter_mut().enumerate() {
         let kk = if k <= n / 2 { k } else { n - k };
         *b *= wd_gain(kk as f64 * fs / n as f64);
     }
-    planner.plan_fft_inverse(n).process(&mut buf);
+    plant_emulator::fft::inverse(n).process(&mut buf);
     buf.iter().map(|c| c.re / n as f64).collect()
 }
 
