@@ -177,7 +177,7 @@ pub fn sim(a: SimArgs) -> anyhow::Result<()> {
         println!("\nFragility in the closed loop:\n\n{}", crate::fragility::table(f));
     }
     println!(
-        "{} runs of {} s simulated in {:.3} s wall; report: {}, figures: {}",
+        "{} runs of {} s simulated in {:.2} s wall; report: {}, figures: {}",
         runs.len(),
         o.duration_s,
         sim_s,
