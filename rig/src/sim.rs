@@ -15,7 +15,7 @@ use crate::daemon::core::Counters;
 use crate::daemon::run::NoHooks;
 use crate::laws::Law;
 use crate::publish::StateSink;
-use crate::recording::mcapfile::{Chunks, McapOut, PlantSample};
+use crate::recording::mcapfile::{FileUse, McapOut, PlantSample};
 use crate::state::RigState;
 
 /// What a closed-loop run gave.
@@ -559,8 +559,8 @@ pub fn run(o: &SimOptions, progress: impl Fn(usize, u64) + Sync) -> anyhow::Resu
     let write = |simulated: anyhow::Result<Simulated>| -> anyhow::Result<SimRun> {
         let Simulated { c, speed_kmh, integrator, law, gain_fingerprints, outcome, states } = simulated?;
         let path = o.out.join(format!("{}.mcap", controller_name(c)));
-        // LZ4 chunks: a run writes a minute of messages in a third of a second (`Chunks::Fast`).
-        let mut m = McapOut::create_with(&path, Chunks::Fast)?;
+        // LZ4 chunks, not synced: the same command makes the file again (`FileUse::Simulation`).
+        let mut m = McapOut::create_for(&path, FileUse::Simulation)?;
         let mut meta = std::collections::BTreeMap::from([
             ("controller".to_string(), controller_name(c).to_string()),
             ("track".to_string(), o.track.clone()),

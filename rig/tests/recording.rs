@@ -57,19 +57,20 @@ fn traffic(ticks: u64) -> Vec<Recorded> {
     out
 }
 
-/// Both chunk compressions: zstd (`McapOut::create`, the logs and recordings) and LZ4
-/// (`Chunks::Fast`, the simulated runs).
+/// Both kinds of file: zstd chunks (`McapOut::create`, the logs and recordings) and LZ4
+/// (`FileUse::Simulation`, the simulated runs).
 #[test]
 fn mcap_round_trip_is_bit_exact() {
-    for (chunks, name) in [(mcapfile::Chunks::Small, &b"zstd"[..]), (mcapfile::Chunks::Fast, &b"lz4"[..])] {
-        round_trip(chunks, name);
+    for (file_use, name) in [(mcapfile::FileUse::Recording, &b"zstd"[..]), (mcapfile::FileUse::Simulation, &b"lz4"[..])]
+    {
+        round_trip(file_use, name);
     }
 }
 
-fn round_trip(chunks: mcapfile::Chunks, compression: &[u8]) {
+fn round_trip(file_use: mcapfile::FileUse, compression: &[u8]) {
     let frames = traffic(500);
-    let path = tmp(&format!("rt-{chunks:?}.mcap"));
-    let mut m = McapOut::create_with(&path, chunks).unwrap();
+    let path = tmp(&format!("rt-{file_use:?}.mcap"));
+    let mut m = McapOut::create_for(&path, file_use).unwrap();
     let mut states = Vec::new();
     for k in 0..2000u64 {
         let x = (k as f64 * 0.7).sin() / 3.0;
@@ -106,7 +107,10 @@ fn round_trip(chunks: mcapfile::Chunks, compression: &[u8]) {
     }
     m.finish().unwrap();
     let bytes = std::fs::read(&path).unwrap();
-    assert!(bytes.windows(compression.len()).any(|w| w == compression), "{chunks:?}: chunks of the wrong compression");
+    assert!(
+        bytes.windows(compression.len()).any(|w| w == compression),
+        "{file_use:?}: chunks of the wrong compression"
+    );
     let c = mcapfile::read(&path).unwrap();
     assert!(c.truncated.is_none());
     assert_eq!(c.states, states, "every f64 back bit for bit");
@@ -119,7 +123,7 @@ fn round_trip(chunks: mcapfile::Chunks, compression: &[u8]) {
     assert!(only.states.is_empty() && only.frames.is_empty());
     assert_eq!(only.other_messages, c.other_messages + (states.len() + frames.len()) as u64);
     println!(
-        "round trip, {chunks:?}: {} states, {} frames, {} bytes",
+        "round trip, {file_use:?}: {} states, {} frames, {} bytes",
         states.len(),
         frames.len(),
         std::fs::metadata(&path).unwrap().len()

@@ -5,7 +5,7 @@
 //! the frame channels are **JSON with a JSON Schema**. Foxglove decodes both and plots fields
 //! directly (`/rig/state.x_lateral[0]`), the official `mcap` tools read both (CDR through
 //! `mcap-ros2-support`), and compressed chunks take some of the size back (zstd, or LZ4 for
-//! simulated runs: [`Chunks`]; `cargo bench -p rig --bench recording` prints bytes per minute).
+//! simulated runs: [`FileUse`]; `cargo bench -p rig --bench recording` prints bytes per minute).
 //! Channels:
 //!
 //! | topic | encoding | schema | one message per |
@@ -276,48 +276,53 @@ pub struct McapOut {
     pub messages: u64,
     /// The encoded message being written, reused: no allocation per message.
     buf: Vec<u8>,
+    file_use: FileUse,
 }
 
 fn mcap_err(path: &Path, e: impl Into<McapProblem>) -> FileError {
     FileError::Mcap { path: path.into(), problem: e.into() }
 }
 
-/// How a file's chunks are compressed: what the file is for. Our chunks are mostly binary
-/// floats, which compress little whatever the codec. Measured on the default `rig sim` (stop 44,
-/// docs/study.md): of a run's 23.5 MB of chunk data zstd level 1 keeps 11.6 MB (2.01×), LZ4
-/// 13.8 MB (1.70×); a file of `/rig/state` alone (records, chunks and index, as `rig log` writes
-/// it) takes 164 B a state in zstd chunks against 188 B in LZ4.
+/// What a file is for, which decides how its chunks are compressed and whether closing it waits
+/// for the disk. Our chunks are mostly binary floats, which compress little whatever the codec.
+/// Measured on the default `rig sim` (stop 44, docs/study.md): of a run's 23.5 MB of chunk data
+/// zstd level 1 keeps 11.6 MB (2.01×), LZ4 13.8 MB (1.70×); a file of `/rig/state` alone
+/// (records, chunks and index, as `rig log` writes it) takes 164 B a state in zstd chunks
+/// against 188 B in LZ4.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum Chunks {
-    /// zstd level 1 (zstd's fastest strategy; the default 3 had been 12 % of a `rig sim` under
-    /// `perf`): the smaller file, for what runs in real time and is budgeted by disk — the
-    /// train's logs (16 GiB hold 29 hours of states where LZ4's would hold 25), recordings, and
-    /// conversions. At 1 kHz writing a minute of states takes 0.13 s, a five-hundredth of a core.
-    Small,
-    /// LZ4 at its default level: the cheaper to write, for simulated runs, which make a minute
-    /// of messages in a third of a second and a study thousands of files: 6 % fewer instructions
-    /// of the whole default `rig sim` (`valgrind --tool=callgrind`, 18.0 G → 16.9 G).
-    Fast,
+pub enum FileUse {
+    /// What runs in real time and is kept: the train's logs, `rig record`, conversions. zstd
+    /// level 1 (its fastest strategy; the default 3 had been 12 % of a `rig sim` under `perf`),
+    /// the smaller file for a log budgeted by disk (16 GiB hold 29 hours of states where LZ4's
+    /// would hold 25; at 1 kHz writing a minute of states takes 0.13 s, a five-hundredth of a
+    /// core). [`McapOut::finish`] syncs the file to the disk: a log must survive the power going.
+    Recording,
+    /// Simulated runs (`rig sim`), which make a minute of messages in a third of a second. LZ4
+    /// at its default level: 6 % fewer instructions of the whole default `rig sim` (`valgrind
+    /// --tool=callgrind`, 18.0 G → 16.9 G). [`McapOut::finish`] leaves the file to the page
+    /// cache: a file lost with the power is made again, bit for bit, by the same command, and
+    /// the five syncs were 0.1 s of the command's 1.47 s wall.
+    Simulation,
 }
 
 impl McapOut {
-    /// Creates the file ([`Chunks::Small`] chunks of 256 KiB).
+    /// Creates a [`FileUse::Recording`] file (chunks of 256 KiB).
     pub fn create(path: &Path) -> Result<Self, FileError> {
-        Self::create_with(path, Chunks::Small)
+        Self::create_for(path, FileUse::Recording)
     }
 
-    /// Creates the file with chunks of 256 KiB compressed as `chunks` says.
-    pub fn create_with(path: &Path, chunks: Chunks) -> Result<Self, FileError> {
+    /// Creates the file for `file_use` (chunks of 256 KiB).
+    pub fn create_for(path: &Path, file_use: FileUse) -> Result<Self, FileError> {
         let f = File::create(path).map_err(|error| FileError::Io { path: path.into(), error })?;
         let end = Arc::new(AtomicU64::new(0));
         let w = mcap::WriteOptions::new()
-            .compression(Some(match chunks {
-                Chunks::Small => mcap::Compression::Zstd,
-                Chunks::Fast => mcap::Compression::Lz4,
+            .compression(Some(match file_use {
+                FileUse::Recording => mcap::Compression::Zstd,
+                FileUse::Simulation => mcap::Compression::Lz4,
             }))
-            .compression_level(match chunks {
-                Chunks::Small => 1,
-                Chunks::Fast => 0,
+            .compression_level(match file_use {
+                FileUse::Recording => 1,
+                FileUse::Simulation => 0,
             })
             .chunk_size(Some(256 * 1024))
             .compression_threads(0)
@@ -337,6 +342,7 @@ impl McapOut {
             last_flush_ns: 0,
             messages: 0,
             buf: Vec::with_capacity(1024),
+            file_use,
         })
     }
 
@@ -491,12 +497,15 @@ impl McapOut {
         self.end.load(Ordering::Relaxed)
     }
 
-    /// Writes the summary and index and closes the file.
+    /// Writes the summary and index and closes the file; a [`FileUse::Recording`] is synced to
+    /// the disk before this returns.
     pub fn finish(mut self) -> Result<(), FileError> {
         self.w.finish().map_err(|e| mcap_err(&self.path, e))?;
         let mut inner = self.w.into_inner();
         inner.flush().map_err(|error| FileError::Io { path: self.path.clone(), error })?;
-        inner.inner.get_mut().sync_all().map_err(|error| FileError::Io { path: self.path.clone(), error })?;
+        if self.file_use == FileUse::Recording {
+            inner.inner.get_mut().sync_all().map_err(|error| FileError::Io { path: self.path.clone(), error })?;
+        }
         Ok(())
     }
 }
