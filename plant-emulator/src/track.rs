@@ -231,8 +231,9 @@ pub fn harmonic_profile(psd: impl Fn(f64) -> f64, length_m: f64, ds: f64, seed: 
 
 /// The value kept in `list` for `key`, or `make()` kept there in place of the oldest of the
 /// last `bound`: the one bounded memo of [`Track::shared`], the FFT plans ([`crate::fft`]) and
-/// ETD2RK's matrices, all pure functions of their key. `make` runs outside the lock, so another thread's other key need
-/// not wait; two threads making the same new key at once both make it, equal bit for bit. A
+/// ETD2RK's matrices, all pure functions of their key. `make` runs outside the lock, so another
+/// thread's other key need not wait; two threads making the same new key at once both make it,
+/// equal bit for bit. A
 /// poisoned lock only means another run panicked while holding it; the list is always whole
 /// (each change is one push or remove), so it is used on.
 pub(crate) fn kept<K: PartialEq, V: Clone>(
