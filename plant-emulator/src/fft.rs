@@ -18,14 +18,14 @@ const KEPT_PLANS: usize = 12;
 /// [`KEPT_PLANS`] lengths.
 pub fn forward(n: usize) -> Plan {
     static PLANNED: Mutex<Vec<(usize, Plan)>> = Mutex::new(Vec::new());
-    crate::track::kept(&PLANNED, n, KEPT_PLANS, || rustfft::FftPlanner::<f64>::new().plan_fft_forward(n))
+    crate::memo::kept(&PLANNED, n, KEPT_PLANS, || rustfft::FftPlanner::<f64>::new().plan_fft_forward(n))
 }
 
 /// The inverse transform of length `n` (unnormalised), planned once per process like
 /// [`forward`].
 pub fn inverse(n: usize) -> Plan {
     static PLANNED: Mutex<Vec<(usize, Plan)>> = Mutex::new(Vec::new());
-    crate::track::kept(&PLANNED, n, KEPT_PLANS, || rustfft::FftPlanner::<f64>::new().plan_fft_inverse(n))
+    crate::memo::kept(&PLANNED, n, KEPT_PLANS, || rustfft::FftPlanner::<f64>::new().plan_fft_inverse(n))
 }
 
 #[cfg(test)]

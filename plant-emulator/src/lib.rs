@@ -22,6 +22,7 @@ pub mod emulator;
 pub mod exponential;
 pub mod fft;
 pub mod hunting;
+mod memo;
 pub mod model;
 pub mod plant;
 pub mod sensors;

@@ -475,13 +475,13 @@ fn yaw_regime(yd: &[f64; 5], spring_force_n: f64) -> usize {
 /// exact linear part and its residual is the constant ±f_b(1/c1 − 1/c2) within a regime.
 ///
 /// Nine matrix exponentials are about 40 M instructions, a tenth of a 30 s run: they are shared
-/// with the other runs of the process on the same vehicle and speed ([`crate::track::kept`],
+/// with the other runs of the process on the same vehicle and speed ([`crate::memo::kept`],
 /// keyed by the bits of A, the yaw-damper parameters and the step).
 fn etd2_by_regime(a: &nalgebra::DMatrix<f64>, yd: &[f64; 5], step_s: f64) -> Arc<[Discretised2; 9]> {
     type Key = Vec<u64>;
     static KEPT: std::sync::Mutex<Vec<(Key, Arc<[Discretised2; 9]>)>> = std::sync::Mutex::new(Vec::new());
     let key: Key = a.iter().chain(yd).chain([&step_s]).map(|v| v.to_bits()).collect();
-    crate::track::kept(&KEPT, key, crate::track::SHARED_TRACKS, || Arc::new(etd2_matrices(a, yd, step_s)))
+    crate::memo::kept(&KEPT, key, crate::track::SHARED_TRACKS, || Arc::new(etd2_matrices(a, yd, step_s)))
 }
 
 fn etd2_matrices(a: &nalgebra::DMatrix<f64>, yd: &[f64; 5], step_s: f64) -> [Discretised2; 9] {

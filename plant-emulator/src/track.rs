@@ -229,34 +229,6 @@ pub fn harmonic_profile(psd: impl Fn(f64) -> f64, length_m: f64, ds: f64, seed: 
     harmonic_profile_with(&*crate::fft::inverse(grid_len(length_m, ds)), psd, ds, seed)
 }
 
-/// The value kept in `list` for `key`, or `make()` kept there in place of the oldest of the
-/// last `bound`: the one bounded memo of [`Track::shared`], the FFT plans ([`crate::fft`]) and
-/// ETD2RK's matrices, all pure functions of their key. `make` runs outside the lock, so another
-/// thread's other key need not wait; two threads making the same new key at once both make it,
-/// equal bit for bit. A
-/// poisoned lock only means another run panicked while holding it; the list is always whole
-/// (each change is one push or remove), so it is used on.
-pub(crate) fn kept<K: PartialEq, V: Clone>(
-    list: &Mutex<Vec<(K, V)>>,
-    key: K,
-    bound: usize,
-    make: impl FnOnce() -> V,
-) -> V {
-    let lock = || list.lock().unwrap_or_else(|p| p.into_inner());
-    if let Some((_, v)) = lock().iter().find(|(k, _)| *k == key) {
-        return v.clone();
-    }
-    let v = make();
-    let mut kept = lock();
-    if !kept.iter().any(|(k, _)| *k == key) {
-        if kept.len() >= bound.max(1) {
-            kept.remove(0);
-        }
-        kept.push((key, v.clone()));
-    }
-    v
-}
-
 /// Grid length of a random profile: at least the track, and long enough that ΔΩ resolves the
 /// band's low end.
 fn grid_len(length_m: f64, ds: f64) -> usize {
@@ -401,7 +373,9 @@ impl Track {
     pub fn shared(kind: TrackKind, length_m: f64, seed: u64) -> Arc<Self> {
         type Key = (TrackKind, u64, u64);
         static KEPT: Mutex<Vec<(Key, Arc<Track>)>> = Mutex::new(Vec::new());
-        kept(&KEPT, (kind, length_m.to_bits(), seed), SHARED_TRACKS, || Arc::new(Self::generate(kind, length_m, seed)))
+        crate::memo::kept(&KEPT, (kind, length_m.to_bits(), seed), SHARED_TRACKS, || {
+            Arc::new(Self::generate(kind, length_m, seed))
+        })
     }
 
     /// The 20 model inputs at distance `s` of the leading axle, speed `v`:

@@ -315,15 +315,13 @@ impl McapOut {
     pub fn create_for(path: &Path, file_use: FileUse) -> Result<Self, FileError> {
         let f = File::create(path).map_err(|error| FileError::Io { path: path.into(), error })?;
         let end = Arc::new(AtomicU64::new(0));
+        let (compression, level) = match file_use {
+            FileUse::Recording => (mcap::Compression::Zstd, 1),
+            FileUse::Simulation => (mcap::Compression::Lz4, 0),
+        };
         let w = mcap::WriteOptions::new()
-            .compression(Some(match file_use {
-                FileUse::Recording => mcap::Compression::Zstd,
-                FileUse::Simulation => mcap::Compression::Lz4,
-            }))
-            .compression_level(match file_use {
-                FileUse::Recording => 1,
-                FileUse::Simulation => 0,
-            })
+            .compression(Some(compression))
+            .compression_level(level)
             .chunk_size(Some(256 * 1024))
             .compression_threads(0)
             .profile("")
