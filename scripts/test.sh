@@ -16,6 +16,17 @@ ROOT=$PWD
 UNDER_LOAD=
 if [ "${1:-}" = --under-load ]; then UNDER_LOAD=1; fi
 
+# A fresh clone's run writes its builds into this folder (target/, fuzz/target, the VM images
+# under .cache/, .venv-test): builds shared by every part, not one per part. No incremental
+# state: nothing here is rebuilt after an edit, and it was 1.8 GB of target/.
+export CARGO_INCREMENTAL=0
+NEED_GB=${RAILRIG_TEST_DISK_GB:-8}
+free_gb() { df -Pk "$ROOT" | awk 'NR == 2 {printf "%.1f", $4 / 1048576}'; }
+echo "disk: $(free_gb) GB free under $ROOT at the start; a fresh clone's run writes about $NEED_GB GB"
+if awk -v f="$(free_gb)" -v n="$NEED_GB" 'BEGIN {exit !(f < n)}'; then
+  echo "warning: less than $NEED_GB GB free: the run may stop with 'No space left on device'"
+fi
+
 declare -a TIMES=()
 part() { # part NAME COMMAND...
   local name=$1; shift
@@ -31,6 +42,7 @@ summary() {
   echo
   echo "==> time per part${UNDER_LOAD:+ (under load: stress-ng --cpu 2 beside it)}"
   printf '  %s\n' "${TIMES[@]}"
+  echo "disk: $(free_gb) GB free at the end"
 }
 trap summary EXIT
 if [ -n "$UNDER_LOAD" ]; then
@@ -99,10 +111,11 @@ part "cargo clippy -D warnings" cargo clippy --workspace --all-targets --quiet -
 part "cargo test (workspace)" cargo test --workspace
 # The soak, the long closed-loop studies and the slowest design, #[ignore]d so that `cargo test`
 # stays quick (the other ignored tests need a vcan interface: the vcan suite runs them).
+# One --workspace invocation: `-p CRATE` would build that crate and its dependencies again with
+# its features alone (three more builds, a gigabyte more of target/, minutes).
 long_tests() {
-  cargo test -p rig --test log_mcap --test daemon_loop --test closed_loop --test study -- --ignored
-  cargo test -p gains --test comfort -- --ignored
-  cargo test -p plant-emulator --test integrator -- --ignored
+  cargo test --workspace --no-fail-fast --test log_mcap --test daemon_loop --test closed_loop --test study \
+    --test comfort --test integrator -- --ignored
 }
 part "cargo test (soak, long loops)" long_tests
 part "interop (cantools, python-can)" interop

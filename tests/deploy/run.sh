@@ -108,8 +108,9 @@ TREE=$(cd "$ROOT" && cargo tree -q -p rig $TRAIN_FEATURES -e normal --prefix non
 if grep -E '^(plant-emulator|rustfft|indicatif) ' <<< "$TREE"; then log "the train build links the study"; exit 1; fi
 if "$ROOT/target/release/rig" --help | grep -E '^  (sim|report|inject|tour) '; then log "the train binary has study or bench commands"; exit 1; fi
 log "train binary ($TRAIN_FEATURES): $(wc -l <<< "$TREE") crates, none of plant-emulator, rustfft, indicatif; commands: $("$ROOT/target/release/rig" --help | sed -n 's/^  \([a-z]*\) .*/\1/p' | tr '\n' ' ')"
-# The emulator plays the vehicle inside the VM (a test tool, not deployed): the debug build.
-(cd "$ROOT" && cargo build --quiet -p plant-emulator --bin plant-emulator)
+# The emulator plays the vehicle inside the VM (a test tool, not deployed): the debug build that
+# `cargo test --workspace` made (a no-op after the test run; see tests/vcan/run.sh).
+(cd "$ROOT" && cargo test --quiet --workspace --no-run)
 echo "/mnt/repo/target/debug/plant-emulator" > "$RESULTS/emulator-path"
 
 log "booting $KVER with systemd as PID 1 under QEMU (TCG)"

@@ -15,11 +15,13 @@ _BUILT = False
 
 def binary(path):
     """A workspace binary (`gains`) or example (`examples/mcap_sample`), built once per session.
-    One `cargo build --workspace` for all of them: `cargo run -p CRATE` would rebuild the shared
-    dependencies with that crate's feature set alone (minutes, on a fresh checkout)."""
+    One `cargo test --workspace --no-run` for all of them: it builds (and uplifts) the binaries and
+    examples as the Rust tests did, so after them it is a no-op. `cargo build` would unify features
+    without the dev-dependencies, and `cargo run -p CRATE` with that crate's alone: each is another
+    build of the shared dependencies (minutes and a gigabyte, on a fresh checkout)."""
     global _BUILT
     if not _BUILT:
-        subprocess.run(["cargo", "build", "--quiet", "--workspace", "--bins", "--examples"], cwd=ROOT, check=True)
+        subprocess.run(["cargo", "test", "--quiet", "--workspace", "--no-run"], cwd=ROOT, check=True)
         _BUILT = True
     target = pathlib.Path(os.environ.get("CARGO_TARGET_DIR", ROOT / "target"))
     return str(target / "debug" / path)

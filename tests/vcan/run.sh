@@ -74,9 +74,10 @@ fi
 apt_ensure candump can-utils
 apt_ensure tmux tmux
 log "building"
-# --workspace, as the test run builds: `-p CRATE` would rebuild shared dependencies with that
-# crate's features alone.
-cargo build --quiet --workspace --bins
+# The binaries as `cargo test --workspace` builds them (uplifted to target/debug/): after the
+# test run this is a no-op. `cargo build` would unify features without the dev-dependencies and
+# `-p CRATE` with that crate's alone: each is another build of the shared dependencies.
+cargo test --quiet --workspace --no-run
 TRANSPORT_TEST_BIN=$(cargo test --quiet --workspace --test transport_socketcan --no-run --message-format=json 2>/dev/null |
   python3 -c 'import json,sys
 for l in sys.stdin:
