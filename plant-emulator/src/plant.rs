@@ -469,6 +469,10 @@ fn yaw_regime(yd: &[f64; 5], spring_force_n: f64) -> usize {
     }
 }
 
+/// How many vehicle/speed/step combinations keep their ETD2RK matrices: as many as a study's
+/// runs use at once, like the tracks it keeps.
+const KEPT_MATRICES: usize = 4;
+
 /// ETD2RK's discretisations, one per pair of yaw-damper regimes (index 3·front + rear): A with
 /// each piston's row at its regime's damping (c1 below the blow-off force, c2 above it), so the
 /// piston's own rate — 500 1/s above blow-off for the default vehicle, hλ = 0.5 — is in the
@@ -481,7 +485,7 @@ fn etd2_by_regime(a: &nalgebra::DMatrix<f64>, yd: &[f64; 5], step_s: f64) -> Arc
     type Key = Vec<u64>;
     static KEPT: std::sync::Mutex<Vec<(Key, Arc<[Discretised2; 9]>)>> = std::sync::Mutex::new(Vec::new());
     let key: Key = a.iter().chain(yd).chain([&step_s]).map(|v| v.to_bits()).collect();
-    crate::memo::kept(&KEPT, key, crate::track::SHARED_TRACKS, || Arc::new(etd2_matrices(a, yd, step_s)))
+    crate::memo::kept(&KEPT, key, KEPT_MATRICES, || Arc::new(etd2_matrices(a, yd, step_s)))
 }
 
 fn etd2_matrices(a: &nalgebra::DMatrix<f64>, yd: &[f64; 5], step_s: f64) -> [Discretised2; 9] {
