@@ -5,7 +5,9 @@
 //! instructions). A plan is a pure function of its length and direction, so a shared one
 //! transforms bit for bit as a fresh planner's does.
 
-use std::sync::{Arc, Mutex};
+use std::sync::Arc;
+
+use crate::memo::Kept;
 
 /// A planned transform.
 pub type Plan = Arc<dyn rustfft::Fft<f64>>;
@@ -17,15 +19,15 @@ const KEPT_PLANS: usize = 12;
 /// The forward transform of length `n`, planned once per process for each of the last
 /// [`KEPT_PLANS`] lengths.
 pub fn forward(n: usize) -> Plan {
-    static PLANNED: Mutex<Vec<(usize, Plan)>> = Mutex::new(Vec::new());
-    crate::memo::kept(&PLANNED, n, KEPT_PLANS, || rustfft::FftPlanner::<f64>::new().plan_fft_forward(n))
+    static PLANNED: Kept<usize, Plan> = Kept::new();
+    PLANNED.get(n, KEPT_PLANS, || rustfft::FftPlanner::<f64>::new().plan_fft_forward(n))
 }
 
 /// The inverse transform of length `n` (unnormalised), planned once per process like
 /// [`forward`].
 pub fn inverse(n: usize) -> Plan {
-    static PLANNED: Mutex<Vec<(usize, Plan)>> = Mutex::new(Vec::new());
-    crate::memo::kept(&PLANNED, n, KEPT_PLANS, || rustfft::FftPlanner::<f64>::new().plan_fft_inverse(n))
+    static PLANNED: Kept<usize, Plan> = Kept::new();
+    PLANNED.get(n, KEPT_PLANS, || rustfft::FftPlanner::<f64>::new().plan_fft_inverse(n))
 }
 
 #[cfg(test)]

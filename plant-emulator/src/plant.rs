@@ -479,13 +479,13 @@ const KEPT_MATRICES: usize = 4;
 /// exact linear part and its residual is the constant ±f_b(1/c1 − 1/c2) within a regime.
 ///
 /// Nine matrix exponentials are about 40 M instructions, a tenth of a 30 s run: they are shared
-/// with the other runs of the process on the same vehicle and speed ([`crate::memo::kept`],
+/// with the other runs of the process on the same vehicle and speed ([`crate::memo::Kept`],
 /// keyed by the bits of A, the yaw-damper parameters and the step).
 fn etd2_by_regime(a: &nalgebra::DMatrix<f64>, yd: &[f64; 5], step_s: f64) -> Arc<[Discretised2; 9]> {
     type Key = Vec<u64>;
-    static KEPT: std::sync::Mutex<Vec<(Key, Arc<[Discretised2; 9]>)>> = std::sync::Mutex::new(Vec::new());
+    static KEPT: crate::memo::Kept<Key, Arc<[Discretised2; 9]>> = crate::memo::Kept::new();
     let key: Key = a.iter().chain(yd).chain([&step_s]).map(|v| v.to_bits()).collect();
-    crate::memo::kept(&KEPT, key, KEPT_MATRICES, || Arc::new(etd2_matrices(a, yd, step_s)))
+    KEPT.get(key, KEPT_MATRICES, || Arc::new(etd2_matrices(a, yd, step_s)))
 }
 
 fn etd2_matrices(a: &nalgebra::DMatrix<f64>, yd: &[f64; 5], step_s: f64) -> [Discretised2; 9] {

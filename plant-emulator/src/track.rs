@@ -5,7 +5,7 @@
 //! that ẏ_a = V·y′ and ÿ_a = V²·y″ are exact), then sampled per axle at s − lag.
 
 use std::f64::consts::PI;
-use std::sync::{Arc, Mutex};
+use std::sync::Arc;
 
 /// One-sided spatial PSD parameters of the German spectra (Ω in rad/m, S in m²/(rad/m)).
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -372,10 +372,8 @@ impl Track {
     /// is 7 MB), so the memory stays bounded whatever the number of runs.
     pub fn shared(kind: TrackKind, length_m: f64, seed: u64) -> Arc<Self> {
         type Key = (TrackKind, u64, u64);
-        static KEPT: Mutex<Vec<(Key, Arc<Track>)>> = Mutex::new(Vec::new());
-        crate::memo::kept(&KEPT, (kind, length_m.to_bits(), seed), SHARED_TRACKS, || {
-            Arc::new(Self::generate(kind, length_m, seed))
-        })
+        static KEPT: crate::memo::Kept<Key, Arc<Track>> = crate::memo::Kept::new();
+        KEPT.get((kind, length_m.to_bits(), seed), SHARED_TRACKS, || Arc::new(Self::generate(kind, length_m, seed)))
     }
 
     /// The 20 model inputs at distance `s` of the leading axle, speed `v`:

@@ -559,7 +559,8 @@ pub fn run(o: &SimOptions, progress: impl Fn(usize, u64) + Sync) -> anyhow::Resu
     let write = |simulated: anyhow::Result<Simulated>| -> anyhow::Result<SimRun> {
         let Simulated { c, speed_kmh, integrator, law, gain_fingerprints, outcome, states } = simulated?;
         let path = o.out.join(format!("{}.mcap", controller_name(c)));
-        // LZ4 chunks, not synced: the same command makes the file again (`FileUse::Simulation`).
+        // Uncompressed chunks, not synced: the same command makes the file again
+        // (`FileUse::Simulation`).
         let mut m = McapOut::create_for(&path, FileUse::Simulation)?;
         let mut meta = std::collections::BTreeMap::from([
             ("controller".to_string(), controller_name(c).to_string()),

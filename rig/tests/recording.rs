@@ -57,17 +57,16 @@ fn traffic(ticks: u64) -> Vec<Recorded> {
     out
 }
 
-/// Both kinds of file: zstd chunks (`McapOut::create`, the logs and recordings) and LZ4
-/// (`FileUse::Simulation`, the simulated runs).
+/// Both kinds of file: zstd chunks (`McapOut::create`, the logs and recordings) and
+/// uncompressed ones (`FileUse::Simulation`, the simulated runs).
 #[test]
 fn mcap_round_trip_is_bit_exact() {
-    for (file_use, name) in [(mcapfile::FileUse::Recording, &b"zstd"[..]), (mcapfile::FileUse::Simulation, &b"lz4"[..])]
-    {
+    for (file_use, name) in [(mcapfile::FileUse::Recording, "zstd"), (mcapfile::FileUse::Simulation, "")] {
         round_trip(file_use, name);
     }
 }
 
-fn round_trip(file_use: mcapfile::FileUse, compression: &[u8]) {
+fn round_trip(file_use: mcapfile::FileUse, compression: &str) {
     let frames = traffic(500);
     let path = tmp(&format!("rt-{file_use:?}.mcap"));
     let mut m = McapOut::create_for(&path, file_use).unwrap();
@@ -107,10 +106,11 @@ fn round_trip(file_use: mcapfile::FileUse, compression: &[u8]) {
     }
     m.finish().unwrap();
     let bytes = std::fs::read(&path).unwrap();
-    assert!(
-        bytes.windows(compression.len()).any(|w| w == compression),
-        "{file_use:?}: chunks of the wrong compression"
-    );
+    let summary = mcap::Summary::read(&bytes).unwrap().expect("a summary");
+    assert!(!summary.chunk_indexes.is_empty());
+    for c in &summary.chunk_indexes {
+        assert_eq!(c.compression, compression, "{file_use:?}: chunks of the wrong compression");
+    }
     let c = mcapfile::read(&path).unwrap();
     assert!(c.truncated.is_none());
     assert_eq!(c.states, states, "every f64 back bit for bit");

@@ -4,8 +4,8 @@
 //! Encoding: the two 1 kHz channels are **ROS 2 CDR** with a `ros2msg` schema ([`super::cdr`]);
 //! the frame channels are **JSON with a JSON Schema**. Foxglove decodes both and plots fields
 //! directly (`/rig/state.x_lateral[0]`), the official `mcap` tools read both (CDR through
-//! `mcap-ros2-support`), and compressed chunks take some of the size back (zstd, or LZ4 for
-//! simulated runs: [`FileUse`]; `cargo bench -p rig --bench recording` prints bytes per minute).
+//! `mcap-ros2-support`), and compressed chunks take some of the size back (zstd; simulated
+//! runs' chunks are left uncompressed: [`FileUse`]; `cargo bench -p rig --bench recording` prints bytes per minute).
 //! Channels:
 //!
 //! | topic | encoding | schema | one message per |
@@ -297,11 +297,13 @@ pub enum FileUse {
     /// would hold 25; at 1 kHz writing a minute of states takes 0.13 s, a five-hundredth of a
     /// core). [`McapOut::finish`] syncs the file to the disk: a log must survive the power going.
     Recording,
-    /// Simulated runs (`rig sim`), which make a minute of messages in a third of a second. LZ4
-    /// at its default level: 6 % fewer instructions of the whole default `rig sim` (`valgrind
-    /// --tool=callgrind`, 18.0 G → 16.9 G). [`McapOut::finish`] leaves the file to the page
-    /// cache: a file lost with the power is made again, bit for bit, by the same command, and
-    /// the five syncs were 0.1 s of the command's 1.47 s wall.
+    /// Simulated runs (`rig sim`), which make a minute of messages in a third of a second.
+    /// Uncompressed chunks (stop 46): LZ4 at its default level (stops 44–45) was still 16 % of
+    /// the default `rig sim`'s instructions (`valgrind --tool=callgrind`, 16.95 G → 14.23 G
+    /// without it; LZ4's frame checksum alone 1.5 k instructions a tick) to keep 1.70× of the
+    /// bytes back: the five files are 127 MB where they were 80 MB. [`McapOut::finish`] leaves
+    /// the file to the page cache: a file lost with the power is made again, bit for bit, by
+    /// the same command, and the five syncs were 0.1 s of the command's 1.47 s wall.
     Simulation,
 }
 
@@ -316,11 +318,11 @@ impl McapOut {
         let f = File::create(path).map_err(|error| FileError::Io { path: path.into(), error })?;
         let end = Arc::new(AtomicU64::new(0));
         let (compression, level) = match file_use {
-            FileUse::Recording => (mcap::Compression::Zstd, 1),
-            FileUse::Simulation => (mcap::Compression::Lz4, 0),
+            FileUse::Recording => (Some(mcap::Compression::Zstd), 1),
+            FileUse::Simulation => (None, 0),
         };
         let w = mcap::WriteOptions::new()
-            .compression(Some(compression))
+            .compression(compression)
             .compression_level(level)
             .chunk_size(Some(256 * 1024))
             .compression_threads(0)
