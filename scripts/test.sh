@@ -22,8 +22,9 @@ if [ "${1:-}" = --under-load ]; then UNDER_LOAD=1; fi
 export CARGO_INCREMENTAL=0
 NEED_GB=${RAILRIG_TEST_DISK_GB:-8}
 free_gb() { df -Pk "$ROOT" | awk 'NR == 2 {printf "%.1f", $4 / 1048576}'; }
-echo "disk: $(free_gb) GB free under $ROOT at the start; a fresh clone's run writes about $NEED_GB GB"
-if awk -v f="$(free_gb)" -v n="$NEED_GB" 'BEGIN {exit !(f < n)}'; then
+FREE_AT_START=$(free_gb)
+echo "disk: $FREE_AT_START GB free under $ROOT at the start; a fresh clone's run writes about $NEED_GB GB"
+if awk -v f="$FREE_AT_START" -v n="$NEED_GB" 'BEGIN {exit !(f < n)}'; then
   echo "warning: less than $NEED_GB GB free: the run may stop with 'No space left on device'"
 fi
 

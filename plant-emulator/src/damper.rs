@@ -148,8 +148,19 @@ impl Damper {
             return (DamperState { y: s.y, z: s.z, i_eff }, 0, h);
         }
         const GAMMA: f64 = 1.0 + std::f64::consts::FRAC_1_SQRT_2;
-        // The coil current at a step's end, from the exact coil lag.
-        let current = |t: f64| self.coil_current(s.i_eff, i_cmd, t).max(0.0);
+        // The coil current at a step's end, from the exact coil lag. At the start e⁰ = 1 and at
+        // h it is `i_eff`: the same bits, two fewer `exp` calls of the 2 + steps a call made.
+        let i_target = self.clamp_current(i_cmd);
+        let current = |t: f64| {
+            let i = if t == 0.0 {
+                i_target + (s.i_eff - i_target)
+            } else if t == h {
+                i_eff
+            } else {
+                self.coil_current(s.i_eff, i_cmd, t)
+            };
+            i.max(0.0)
+        };
         let (mut y, mut z) = (s.y, s.z);
         let mut t = 0.0;
         let mut tau = if tau0.is_finite() && tau0 > 0.0 { tau0.min(h) } else { h };

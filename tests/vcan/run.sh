@@ -77,12 +77,14 @@ log "building"
 # The binaries as `cargo test --workspace` builds them (uplifted to target/debug/): after the
 # test run this is a no-op. `cargo build` would unify features without the dev-dependencies and
 # `-p CRATE` with that crate's alone: each is another build of the shared dependencies.
-cargo test --quiet --workspace --no-run
-TRANSPORT_TEST_BIN=$(cargo test --quiet --workspace --test transport_socketcan --no-run --message-format=json 2>/dev/null |
+# One cargo run: the JSON messages name the transport test's executable.
+TRANSPORT_TEST_BIN=$(cargo test --quiet --workspace --no-run --message-format=json |
   python3 -c 'import json,sys
 for l in sys.stdin:
     m=json.loads(l)
-    if m.get("reason")=="compiler-artifact" and m.get("executable"): print(m["executable"])' | tail -n 1)
+    t=m.get("target") or {}
+    if m.get("reason")=="compiler-artifact" and m.get("executable") and t.get("name")=="transport_socketcan" and "test" in t.get("kind",[]):
+        print(m["executable"])' | tail -n 1)
 [ -x "$TRANSPORT_TEST_BIN" ] || { log "transport test binary not found"; exit 1; }
 
 RESULTS=$(mktemp -d /tmp/railrig-vcan.XXXXXX)
