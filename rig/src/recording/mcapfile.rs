@@ -4,8 +4,9 @@
 //! Encoding: the two 1 kHz channels are **ROS 2 CDR** with a `ros2msg` schema ([`super::cdr`]);
 //! the frame channels are **JSON with a JSON Schema**. Foxglove decodes both and plots fields
 //! directly (`/rig/state.x_lateral[0]`), the official `mcap` tools read both (CDR through
-//! `mcap-ros2-support`), and compressed chunks take some of the size back (zstd; simulated
-//! runs' chunks are left uncompressed: [`FileUse`]; `cargo bench -p rig --bench recording` prints bytes per minute).
+//! `mcap-ros2-support`), and zstd chunks take some of the size back (simulated runs' chunks are
+//! left uncompressed: [`FileUse`]; `cargo bench -p rig --bench recording` prints bytes per
+//! minute).
 //! Channels:
 //!
 //! | topic | encoding | schema | one message per |
