@@ -120,9 +120,10 @@ impl Damper {
     }
 
     /// The effective coil current `t` after `i0`, the command held: the coil lag solved exactly.
+    /// At t = 0 without its `exp`: e⁰ = 1, the same bits.
     fn coil_current(&self, i0: f64, i_cmd: f64, t: f64) -> f64 {
         let i = self.clamp_current(i_cmd);
-        i + (i0 - i) * (-self.p.coil_rate_per_s * t).exp()
+        if t == 0.0 { i + (i0 - i) } else { i + (i0 - i) * (-self.p.coil_rate_per_s * t).exp() }
     }
 
     /// Advances a damper's state over `h` with the command held and the stroke and stroke
@@ -148,19 +149,9 @@ impl Damper {
             return (DamperState { y: s.y, z: s.z, i_eff }, 0, h);
         }
         const GAMMA: f64 = 1.0 + std::f64::consts::FRAC_1_SQRT_2;
-        // The coil current at a step's end, from the exact coil lag. At the start e⁰ = 1 and at
-        // h it is `i_eff`: the same bits, two fewer `exp` calls of the 2 + steps a call made.
-        let i_target = self.clamp_current(i_cmd);
-        let current = |t: f64| {
-            let i = if t == 0.0 {
-                i_target + (s.i_eff - i_target)
-            } else if t == h {
-                i_eff
-            } else {
-                self.coil_current(s.i_eff, i_cmd, t)
-            };
-            i.max(0.0)
-        };
+        // The coil current at a step's end, from the exact coil lag; at h it is `i_eff`, already
+        // taken (the same bits, one `exp` fewer a call).
+        let current = |t: f64| if t == h { i_eff } else { self.coil_current(s.i_eff, i_cmd, t) }.max(0.0);
         let (mut y, mut z) = (s.y, s.z);
         let mut t = 0.0;
         let mut tau = if tau0.is_finite() && tau0 > 0.0 { tau0.min(h) } else { h };
