@@ -44,13 +44,18 @@ pub fn signal() -> std::io::Result<impl Future<Output = Signal> + Send + 'static
 }
 
 /// A stop request for a synchronous loop: set once SIGINT or SIGTERM arrived.
-#[derive(Debug, Clone)]
+#[derive(Debug, Clone, Default)]
 pub struct StopFlag(Arc<AtomicBool>);
 
 impl StopFlag {
     /// True once a stop was asked for.
     pub fn is_set(&self) -> bool {
         self.0.load(Ordering::Relaxed)
+    }
+
+    /// Asks for the stop, as a signal would: for a loop's own end condition, and for tests.
+    pub fn set(&self) {
+        self.0.store(true, Ordering::Relaxed);
     }
 }
 

@@ -83,8 +83,9 @@ pub fn read_class_file(path: &Path) -> anyhow::Result<(DMatrix<f64>, Option<DMat
         H: Vec<Vec<f64>>,
         E: Option<Vec<Vec<f64>>>,
     }
-    let text = std::fs::read_to_string(path).map_err(|e| anyhow::anyhow!("{}: {e}", path.display()))?;
-    let f: ClassFile = toml::from_str(&text).map_err(|e| anyhow::anyhow!("{}: {e}", path.display()))?;
+    let text =
+        fileio::read_text(path, fileio::TEXT_MAX_BYTES).map_err(|e| anyhow::anyhow!("{}: {e}", path.display()))?;
+    let f: ClassFile = fileio::parse_toml(&text).map_err(|e| anyhow::anyhow!("{}: {e}", path.display()))?;
     let to_m = |name: &str, rows: &[Vec<f64>]| -> anyhow::Result<DMatrix<f64>> {
         let c = rows.first().map_or(0, Vec::len);
         anyhow::ensure!(
@@ -623,8 +624,9 @@ impl Recipe {
 
 /// The run speed of a vehicle file (`operation.speed_m_per_s`), m/s.
 pub fn vehicle_speed_mps(vehicle: &Path) -> anyhow::Result<f64> {
-    let text = std::fs::read_to_string(vehicle).map_err(|e| anyhow::anyhow!("{}: {e}", vehicle.display()))?;
-    let v: toml::Value = toml::from_str(&text).map_err(|e| anyhow::anyhow!("{}: {e}", vehicle.display()))?;
+    let text = fileio::read_text(vehicle, fileio::TEXT_MAX_BYTES)
+        .map_err(|e| anyhow::anyhow!("{}: {e}", vehicle.display()))?;
+    let v: toml::Value = fileio::parse_toml(&text).map_err(|e| anyhow::anyhow!("{}: {e}", vehicle.display()))?;
     let speed = v.get("operation").and_then(|o| o.get("speed_m_per_s")).and_then(toml::Value::as_float);
     match speed {
         Some(s) if s.is_finite() && s > 0.0 => Ok(s),

@@ -554,7 +554,7 @@ impl GainFile {
     /// Writes the file (only after everything above succeeded: no partial files).
     pub fn save(&self, path: &Path) -> Result<(), GainFileError> {
         let text = self.to_toml()?;
-        std::fs::write(path, text)
+        fileio::write_atomic(path, text)
             .map_err(|e| GainFileError::Io { path: path.display().to_string(), message: e.to_string() })
     }
 
@@ -566,15 +566,15 @@ impl GainFile {
         {
             return Err(GainFileError::SchemaVersion { path: path.into(), found: found.max(0) as u32 });
         }
-        let f: GainFile =
-            toml::from_str(text).map_err(|e| GainFileError::Parse { path: path.into(), message: e.to_string() })?;
+        let f: GainFile = toml::from_str(text)
+            .map_err(|e| GainFileError::Parse { path: path.into(), message: fileio::toml_error(text, &e) })?;
         f.validate(path, expected_fingerprint)
     }
 
     /// Reads and validates a gain file.
     pub fn load(path: &Path, expected_fingerprint: Option<&str>) -> Result<LoadedGains, GainFileError> {
         let shown = path.display().to_string();
-        let text = std::fs::read_to_string(path)
+        let text = fileio::read_text(path, fileio::TEXT_MAX_BYTES)
             .map_err(|e| GainFileError::Io { path: shown.clone(), message: e.to_string() })?;
         Self::parse(&text, &shown, expected_fingerprint)
     }

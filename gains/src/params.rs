@@ -111,8 +111,10 @@ pub fn typical_state_from_vehicle_file(
         typical_state_yaw: Option<Vec<f64>>,
         typical_state_lateral: Option<Vec<f64>>,
     }
-    let text = std::fs::read_to_string(path).map_err(|e| DesignError::Vehicle(format!("{}: {e}", path.display())))?;
-    let f: WithDesign = toml::from_str(&text).map_err(|e| DesignError::Vehicle(format!("{}: {e}", path.display())))?;
+    let text = fileio::read_text(path, fileio::TEXT_MAX_BYTES)
+        .map_err(|e| DesignError::Vehicle(format!("{}: {e}", path.display())))?;
+    let f: WithDesign =
+        fileio::parse_toml(&text).map_err(|e| DesignError::Vehicle(format!("{}: {e}", path.display())))?;
     Ok(f.design.and_then(|d| match subsystem {
         crate::model::Subsystem::Yaw => d.typical_state_yaw,
         crate::model::Subsystem::Lateral => d.typical_state_lateral,
@@ -128,7 +130,7 @@ impl DesignParams {
 
     /// Reads the design parameters of a setting from a vehicle file's text.
     pub fn from_vehicle_toml_for(text: &str, setting: Setting) -> Result<Self, DesignError> {
-        let f: File = toml::from_str(text).map_err(|e| DesignError::Vehicle(e.to_string()))?;
+        let f: File = fileio::parse_toml(text).map_err(DesignError::Vehicle)?;
         let p = Self {
             mc: f.car_body.mass_kg,
             jcx: f.car_body.roll_inertia_kgm2,
@@ -163,8 +165,8 @@ impl DesignParams {
 
     /// Reads a vehicle file for a setting.
     pub fn from_vehicle_file_for(path: &std::path::Path, setting: Setting) -> Result<Self, DesignError> {
-        let text =
-            std::fs::read_to_string(path).map_err(|e| DesignError::Vehicle(format!("{}: {e}", path.display())))?;
+        let text = fileio::read_text(path, fileio::TEXT_MAX_BYTES)
+            .map_err(|e| DesignError::Vehicle(format!("{}: {e}", path.display())))?;
         Self::from_vehicle_toml_for(&text, setting).map_err(|e| match e {
             DesignError::Vehicle(m) => DesignError::Vehicle(format!("{}: {m}", path.display())),
             other => other,

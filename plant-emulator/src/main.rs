@@ -222,7 +222,7 @@ fn run(cli: Cli) -> anyhow::Result<()> {
                 }
                 if let Some(path) = &summary_json {
                     let text = serde_json::to_string_pretty(&RunReport { summary, ride })?;
-                    std::fs::write(path, text + "\n")
+                    fileio::write_atomic(path, text + "\n")
                         .map_err(|e| anyhow::anyhow!("--summary-json {}: {e}", path.display()))?;
                 }
                 anyhow::Ok(())
@@ -349,7 +349,7 @@ fn run(cli: Cli) -> anyhow::Result<()> {
             let velocities = [0.005, 0.01, 0.02, 0.04, 0.06, 0.08, 0.1, 0.15, 0.2, 0.3];
             let table = table_csv(&characterise(&d, &currents, &velocities));
             match out {
-                Some(p) => std::fs::write(&p, table)?,
+                Some(p) => fileio::write_atomic(&p, table).map_err(|e| anyhow::anyhow!("{}: {e}", p.display()))?,
                 None => print!("{table}"),
             }
             Ok(())

@@ -428,7 +428,8 @@ fn first_out_of_range(prefix: &str, v: &toml::Value) -> Option<(String, f64, f64
 impl Vehicle {
     /// Parses and validates a vehicle file's text; `path` appears in errors.
     pub fn from_toml_str(text: &str, path: &str) -> Result<Self, VehicleError> {
-        let parse = |e: toml::de::Error| VehicleError::Parse { path: path.into(), message: e.to_string() };
+        let parse =
+            |e: toml::de::Error| VehicleError::Parse { path: path.into(), message: fileio::toml_error(text, &e) };
         let value: toml::Value = toml::from_str(text).map_err(parse)?;
         if let Some(found) = value.get("schema_version").and_then(toml::Value::as_integer)
             && found != SCHEMA_VERSION
@@ -458,7 +459,8 @@ impl Vehicle {
     pub fn from_file(path: impl AsRef<Path>) -> Result<Self, VehicleError> {
         let path = path.as_ref();
         let shown = path.display().to_string();
-        let text = std::fs::read_to_string(path).map_err(|source| VehicleError::Io { path: shown.clone(), source })?;
+        let text = fileio::read_text(path, fileio::TEXT_MAX_BYTES)
+            .map_err(|source| VehicleError::Io { path: shown.clone(), source })?;
         Self::from_toml_str(&text, &shown)
     }
 

@@ -3,6 +3,19 @@
 
 use std::time::Duration;
 
+/// An input refused before any work was done: a command-line value, a study spec, a file a
+/// command reads. The process exits 2 with its one line (`cmd::failure`), as for a bad config.
+#[derive(Debug, thiserror::Error)]
+#[error("{0}")]
+pub struct BadInput(pub String);
+
+impl BadInput {
+    /// The error `e` (any error, with its causes on one line) as bad input.
+    pub fn from_error(e: &anyhow::Error) -> anyhow::Error {
+        anyhow::Error::new(BadInput(crate::cmd::failure::one_line(e)))
+    }
+}
+
 /// The longest duration any option takes: a year, far beyond any run, far below what
 /// `Duration` and `Instant` arithmetic overflow at (~5.8e11 years).
 pub const MAX_DURATION_S: f64 = 365.0 * 24.0 * 3600.0;
@@ -36,7 +49,7 @@ pub fn parse_set(s: &str) -> Result<(String, toml::Value), String> {
 pub fn write_json(path: &std::path::Path, value: &impl serde::Serialize) -> anyhow::Result<()> {
     use anyhow::Context as _;
     let text = serde_json::to_string_pretty(value).context("summary as JSON")?;
-    std::fs::write(path, text + "\n").with_context(|| format!("--summary-json {}", path.display()))
+    fileio::write_atomic(path, text + "\n").with_context(|| format!("--summary-json {}", path.display()))
 }
 
 /// `rig sim --perturb`: a gain scale factor or `class:N` draws (ranges checked by

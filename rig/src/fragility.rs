@@ -273,7 +273,7 @@ pub fn write(s: &Study, dir: &Path, command: &str) -> anyhow::Result<String> {
     let plot = svg::plot("Sperling index per class draw", "draw (seed)", "Sperling W_z", &svg_series, false, true);
     let w = |name: &str, text: &str| -> anyhow::Result<PathBuf> {
         let p = dir.join(name);
-        std::fs::write(&p, text).map_err(|e| anyhow::anyhow!("{}: {e}", p.display()))?;
+        fileio::write_atomic(&p, text).map_err(|e| anyhow::anyhow!("{}: {e}", p.display()))?;
         Ok(p)
     };
     w("fragility_sperling.svg", &plot)?;

@@ -186,9 +186,28 @@ pub struct SimOptions {
     pub jobs: usize,
 }
 
+/// Slowest and fastest run speed, km/h. Below walking pace the track's spectra (per metre)
+/// put nothing in the band the comfort figures weigh, and a speed of 1e-300 km/h passed a
+/// positivity check only to make the run's time scales overflow to NaN; above 1000 km/h no
+/// wheel-rail model here holds.
+pub const SPEED_RANGE_KMH: (f64, f64) = (1.0, 1000.0);
+
+/// A run speed within [`SPEED_RANGE_KMH`], or why not.
+pub fn check_speed_kmh(v: f64) -> Result<(), String> {
+    let (lo, hi) = SPEED_RANGE_KMH;
+    if v.is_finite() && (lo..=hi).contains(&v) {
+        Ok(())
+    } else {
+        Err(format!("{v} km/h: a speed must be in [{lo}, {hi}] km/h"))
+    }
+}
+
 impl SimOptions {
-    /// Checks the options that bound the work (duration, perturbation) before any is done.
+    /// Checks the options that bound the work (duration, perturbation, speed) before any is done.
     pub fn validate(&self) -> anyhow::Result<()> {
+        if let Some(v) = self.speed_kmh {
+            check_speed_kmh(v).map_err(|e| anyhow::anyhow!("--speed {e}"))?;
+        }
         anyhow::ensure!(
             self.duration_s.is_finite() && (MIN_DURATION_S..=MAX_DURATION_S).contains(&self.duration_s),
             "--duration must be in [{MIN_DURATION_S}, {MAX_DURATION_S}] s (the report drops a 3 s settle and needs 10 s after it), got {:.6e}",
@@ -215,7 +234,7 @@ impl SimOptions {
             None => Vehicle::default_vehicle(),
         };
         if let Some(v) = self.speed_kmh {
-            anyhow::ensure!(v.is_finite() && v > 0.0 && v < 1000.0, "--speed must be in (0, 1000) km/h");
+            check_speed_kmh(v).map_err(|e| anyhow::anyhow!("--speed {e}"))?;
             vehicle.operation.speed_m_per_s = v / 3.6;
         }
         anyhow::ensure!(
@@ -291,8 +310,10 @@ pub fn parse_controller(s: &str) -> Result<ControllerChoice, String> {
 /// next to the config, as the daemon resolves it), so an installed binary never points into the
 /// tree it was built in.
 pub fn gain_dir_of(config: &Path) -> anyhow::Result<PathBuf> {
-    let text = std::fs::read_to_string(config).map_err(|e| anyhow::anyhow!("{}: {e}", config.display()))?;
-    let v: toml::Value = toml::from_str(&text).map_err(|e| anyhow::anyhow!("{}: {e}", config.display()))?;
+    let text =
+        fileio::read_text(config, fileio::TEXT_MAX_BYTES).map_err(|e| anyhow::anyhow!("{}: {e}", config.display()))?;
+    let v: toml::Value = toml::from_str(&text)
+        .map_err(|e| anyhow::anyhow!("{}: {}", config.display(), fileio::toml_error(&text, &e)))?;
     let yaw = v.get("control").and_then(|c| c.get("gains_yaw")).and_then(toml::Value::as_str).ok_or_else(|| {
         anyhow::anyhow!(
             "{}: control.gains_yaw is not set: the study takes its gain files from its folder",
@@ -561,7 +582,7 @@ pub fn run(o: &SimOptions, progress: impl Fn(usize, u64) + Sync) -> anyhow::Resu
         let path = o.out.join(format!("{}.mcap", controller_name(c)));
         // Uncompressed chunks, not synced: the same command makes the file again
         // (`FileUse::Simulation`).
-        let mut m = McapOut::create_for(&path, FileUse::Simulation)?;
+        let mut m = McapOut::create_whole(&path, FileUse::Simulation)?;
         let mut meta = std::collections::BTreeMap::from([
             ("controller".to_string(), controller_name(c).to_string()),
             ("track".to_string(), o.track.clone()),

@@ -69,7 +69,7 @@ fn mcap_round_trip_is_bit_exact() {
 fn round_trip(file_use: mcapfile::FileUse, compression: &str) {
     let frames = traffic(500);
     let path = tmp(&format!("rt-{file_use:?}.mcap"));
-    let mut m = McapOut::create_for(&path, file_use).unwrap();
+    let mut m = McapOut::create_whole(&path, file_use).unwrap();
     let mut states = Vec::new();
     for k in 0..2000u64 {
         let x = (k as f64 * 0.7).sin() / 3.0;

@@ -4,13 +4,14 @@
 # own folder), with overrides given to `rig run` and `rig log` alike as --set (validated like the
 # file; the logger records the config as the daemon ran it). Lockstep in a TCG VM: a few ms of
 # silence between ticks is the VM, not a fault, so they raise the sensor timeout, the deadline
-# (20 periods: an overrun is a VM pause, not the loop) and the overrun budget.
+# (a whole period, the loosest the real-time clock allows: an overrun is a VM pause, not the
+# loop) and the overrun budget.
 LOOP_CONFIG=$ROOT/rig/config/default.toml
 loop_config() { # loop_config CONTROLLER [TIMEOUT_CYCLES] [KEY=VALUE...]: sets the array SET, checks it
   local controller=$1 timeout=${2:-200}
   shift; if [ $# -gt 0 ]; then shift; fi
   SET=(--set "control.controller=$controller" --set "supervision.sensor_timeout_cycles=$timeout"
-       --set supervision.overruns_per_100_to_failsafe=100 --set control.deadline_fraction=20)
+       --set supervision.overruns_per_100_to_failsafe=100 --set control.deadline_fraction=1)
   local kv
   for kv in "$@"; do SET+=(--set "$kv"); done
   "$RIG_BIN" run --config "$LOOP_CONFIG" "${SET[@]}" --check

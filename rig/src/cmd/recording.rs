@@ -91,9 +91,15 @@ pub struct ReplayArgs {
     /// repeatable; with maps, other interfaces are skipped (like canplayer).
     #[arg(long = "map", value_parser = crate::recording::replay::parse_map)]
     pub map: Vec<(String, String)>,
-    /// Time scale (2 = twice as fast).
+    /// Time scale (2 = twice as fast), from 0.001 to 1000.
     #[arg(long, default_value_t = 1.0)]
     pub speed: f64,
+    /// Longest wait between two frames at the replay's speed, s (see --long-gap).
+    #[arg(long, default_value_t = 10.0)]
+    pub max_gap: f64,
+    /// A gap longer than --max-gap: cap (cut to it, counted), refuse (before sending) or keep.
+    #[arg(long, value_enum, default_value = "cap")]
+    pub long_gap: crate::recording::replay::LongGap,
     /// Passes through the file; 0 = until SIGINT.
     #[arg(long = "loop", default_value_t = 1)]
     pub loops: u32,
@@ -110,7 +116,7 @@ pub struct ReplayArgs {
 
 /// `rig replay`.
 pub fn replay(a: ReplayArgs) -> anyhow::Result<()> {
-    let ReplayArgs { file, bus, map, speed, loops, filter, ignore_timestamps, gap_ms } = a;
+    let ReplayArgs { file, bus, map, speed, max_gap, long_gap, loops, filter, ignore_timestamps, gap_ms } = a;
     let (frames, warn) = crate::recording::read_frames(&file)?;
     if let Some(w) = &warn {
         eprintln!("rig replay: warning: {w}");
@@ -129,6 +135,8 @@ pub fn replay(a: ReplayArgs) -> anyhow::Result<()> {
         filter: filter.as_deref().map(crate::recording::parse_filter).transpose()?.unwrap_or_default(),
         ignore_timestamps,
         gap: crate::cli::secs_in("--gap-ms / 1000", gap_ms / 1000.0, 0.0)?,
+        max_gap: crate::cli::secs_in("--max-gap", max_gap, 0.001)?,
+        long_gap,
     };
     let s = crate::recording::replay::run(&frames, &o)?;
     eprintln!("rig replay: {s}");

@@ -112,7 +112,7 @@ pub fn sim(a: SimArgs) -> anyhow::Result<()> {
         jobs,
         integrator,
     };
-    o.validate()?;
+    o.validate().map_err(|e| crate::cli::BadInput::from_error(&e))?;
     let ticks = (o.duration_s * 1000.0) as u64;
     let bar = indicatif::ProgressBar::new(ticks * o.controllers.len() as u64);
     bar.set_style(

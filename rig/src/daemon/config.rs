@@ -442,7 +442,8 @@ pub struct DaemonConfig {
 impl DaemonConfig {
     /// Reads and validates a config file and everything it names.
     pub fn load(path: &Path) -> Result<Self, ConfigError> {
-        let text = std::fs::read_to_string(path).map_err(|error| ConfigError::Read { path: path.into(), error })?;
+        let text = fileio::read_text(path, fileio::TEXT_MAX_BYTES)
+            .map_err(|error| ConfigError::Read { path: path.into(), error })?;
         Self::from_toml(&text, path)
     }
 
@@ -451,8 +452,9 @@ impl DaemonConfig {
     /// base file without a copy of it.
     pub fn load_with<K: AsRef<str>>(path: &Path, edits: &[(K, toml::Value)]) -> Result<Self, ConfigError> {
         let parse = |message: String| ConfigError::Parse { path: path.into(), message };
-        let text = std::fs::read_to_string(path).map_err(|error| ConfigError::Read { path: path.into(), error })?;
-        let mut t: toml::Table = toml::from_str(&text).map_err(|e| parse(e.to_string()))?;
+        let text = fileio::read_text(path, fileio::TEXT_MAX_BYTES)
+            .map_err(|error| ConfigError::Read { path: path.into(), error })?;
+        let mut t: toml::Table = toml::from_str(&text).map_err(|e| parse(fileio::toml_error(&text, &e)))?;
         for (key, v) in edits {
             let key = key.as_ref();
             let Some((sec, field)) = key.split_once('.') else {
@@ -470,15 +472,15 @@ impl DaemonConfig {
 
     /// Validates a config given as text; `path` names it in errors and anchors relative paths.
     pub fn from_toml(text: &str, path: &Path) -> Result<Self, ConfigError> {
-        let f: File =
-            toml::from_str(text).map_err(|e| ConfigError::Parse { path: path.into(), message: e.to_string() })?;
+        let f: File = toml::from_str(text)
+            .map_err(|e| ConfigError::Parse { path: path.into(), message: fileio::toml_error(text, &e) })?;
         let dir = path.parent().map(Path::to_path_buf).unwrap_or_default();
         let resolve = |p: &Path| if p.is_absolute() { p.to_path_buf() } else { dir.join(p) };
-        let value = |field: &'static str, v: f64, reason: &'static str| ConfigError::Value {
+        let value = |field: &'static str, v: f64, reason: &str| ConfigError::Value {
             path: path.into(),
             field,
             value: short(v),
-            reason: reason.into(),
+            reason: reason.to_string().into(),
         };
         let file_err = |field: &'static str, file: &Path, problem: FileProblem| {
             ConfigError::File(Box::new(FileFault { path: path.into(), field, file: file.to_path_buf(), problem }))
@@ -487,9 +489,20 @@ impl DaemonConfig {
         if !(c.rate_hz.is_finite() && (10.0..=10_000.0).contains(&c.rate_hz)) {
             return Err(value("control.rate_hz", c.rate_hz, "must be 10 … 10000 Hz"));
         }
-        // Above 1 only makes sense off real time: a lockstep loop on a slow (emulated) machine.
-        if !(c.deadline_fraction.is_finite() && (0.01..=100.0).contains(&c.deadline_fraction)) {
-            return Err(value("control.deadline_fraction", c.deadline_fraction, "must be in [0.01, 100]"));
+        // On the wall clock a deadline past the period is none: the next cycle's frames are
+        // due before the late command. Above 1 only off real time: a lockstep loop on a slow
+        // (emulated) machine, where a late command delays simulated time instead.
+        let deadline_max = if c.clock == LoopClock::Lockstep { 100.0 } else { 1.0 };
+        if !(c.deadline_fraction.is_finite() && (0.01..=deadline_max).contains(&c.deadline_fraction)) {
+            return Err(value(
+                "control.deadline_fraction",
+                c.deadline_fraction,
+                if c.clock == LoopClock::Lockstep {
+                    "must be in [0.01, 100] periods"
+                } else {
+                    "must be in [0.01, 1] periods on the real-time clock (up to 100 with control.clock = \"lockstep\")"
+                },
+            ));
         }
         if let Err(e) = dbc::transport::parse_spec(&f.bus.spec) {
             return Err(ConfigError::Value {
@@ -532,12 +545,26 @@ impl DaemonConfig {
         if !(l.min_current_a..=l.max_current_a).contains(&l.passive_current_a) {
             return Err(value("limits.passive_current_a", l.passive_current_a, "must lie within the current limits"));
         }
-        // A step as large as the whole range is no rate limit at all.
-        if !(l.max_current_step_a > 0.0 && l.max_current_step_a < l.max_current_a - l.min_current_a) {
+        // The passive command is the fail-safe state: the damper's softest (its off state at the
+        // lowest current) rides like no passive damper and leaves the yaw and lateral modes
+        // without the damping the passive design has.
+        if l.passive_current_a <= l.min_current_a {
+            return Err(value(
+                "limits.passive_current_a",
+                l.passive_current_a,
+                "must be above limits.min_current_a: the damper's off state is no passive-equivalent (fail-safe) current",
+            ));
+        }
+        // A step as large as the whole range is no rate limit at all; one below the bus's
+        // resolution never moves the command (and 1e-320 is a subnormal, not a current).
+        let step_min = dbc_current_resolution();
+        if !(l.max_current_step_a >= step_min && l.max_current_step_a < l.max_current_a - l.min_current_a) {
             return Err(value(
                 "limits.max_current_step_a",
                 l.max_current_step_a,
-                "must be > 0 and below the current range (limits.max_current_a - limits.min_current_a)",
+                &format!(
+                    "must be at least the DBC's current resolution ({step_min} A) and below the current range (limits.max_current_a - limits.min_current_a)"
+                ),
             ));
         }
         if !(MAX_FORCE_RANGE_N.0..=MAX_FORCE_RANGE_N.1).contains(&l.max_force_n) {
@@ -655,7 +682,7 @@ impl DaemonConfig {
                 .c2y;
 
         let table_path = resolve(&c.damper_table);
-        let table_text = std::fs::read_to_string(&table_path)
+        let table_text = fileio::read_text(&table_path, fileio::TEXT_MAX_BYTES)
             .map_err(|e| file_err("control.damper_table", &table_path, e.into()))?;
         let table =
             DamperTable::from_csv(&table_text).map_err(|e| file_err("control.damper_table", &table_path, e.into()))?;
@@ -827,10 +854,17 @@ pub fn dbc_force_range() -> (f64, f64) {
 /// `[mr_damper] min_current_a, max_current_a` of a vehicle file, if it states both (the
 /// emulator's built-in range applies otherwise, which the DBC range already bounds).
 fn vehicle_damper_range(vehicle: &Path) -> Option<(f64, f64)> {
-    let t: toml::Table = toml::from_str(&std::fs::read_to_string(vehicle).ok()?).ok()?;
+    let t: toml::Table = toml::from_str(&fileio::read_text(vehicle, fileio::TEXT_MAX_BYTES).ok()?).ok()?;
     let d = t.get("mr_damper")?;
     let get = |k: &str| d.get(k).and_then(|v| v.as_float().or_else(|| v.as_integer().map(|i| i as f64)));
     Some((get("min_current_a")?, get("max_current_a")?))
+}
+
+/// The coarser resolution of the two damper current signals of `DamperCommand`, A per bit.
+pub fn dbc_current_resolution() -> f64 {
+    use dbc::{DamperCommand, TypedMessage};
+    let s = DamperCommand::spec().signals;
+    s.iter().filter(|g| g.name.starts_with("current_")).map(|g| g.factor.abs()).fold(0.0, f64::max)
 }
 
 /// The range both damper current signals of `DamperCommand` allow, from the generated codec.
@@ -851,13 +885,20 @@ mod tests {
     fn overrides_apply_and_are_validated() {
         let c = DaemonConfig::load_with(
             &default_toml(),
-            &[("bus.spec", "mem:x".into()), ("control.deadline_fraction", 20.0.into())],
+            &[
+                ("bus.spec", "mem:x".into()),
+                ("control.clock", "lockstep".into()),
+                ("control.deadline_fraction", 20.0.into()),
+            ],
         );
         let c = c.unwrap_or_else(|e| panic!("{e}"));
         assert_eq!(c.bus, "mem:x");
         assert_eq!(c.deadline_fraction, 20.0);
         assert_eq!(c.publish.as_deref(), Some("railrig/state"));
-        let e = DaemonConfig::load_with(&default_toml(), &[("control.deadline_fraction", 200.0.into())]);
+        let e = DaemonConfig::load_with(
+            &default_toml(),
+            &[("control.clock", "lockstep".into()), ("control.deadline_fraction", 200.0.into())],
+        );
         assert!(matches!(e, Err(ConfigError::Value { field: "control.deadline_fraction", .. })), "{e:?}");
         let e = DaemonConfig::load_with(&default_toml(), &[("spec", "mem:x".into())]);
         assert!(matches!(&e, Err(ConfigError::Parse { message, .. }) if message.contains("not section.field")));
@@ -921,8 +962,10 @@ mod tests {
         assert!(ok.is_ok(), "{:?}", ok.err());
     }
 
-    /// Every setting issue 16 found accepted although it disarms a safeguard is refused at load
-    /// (what `rig run --check` does), naming the field and its range.
+    /// Every setting that passed a plain range check although it disarms a safeguard, or fails
+    /// only later, is refused at load (what `rig run --check` does), naming the field and its
+    /// range: counts that never trip, a subnormal step, a deadline past the period on the wall
+    /// clock, a fail-safe current at the damper's off state.
     #[test]
     fn settings_that_disarm_the_safety_are_refused() {
         let big = toml::Value::Integer(4_294_967_295);
@@ -943,7 +986,11 @@ mod tests {
             ("skyhook.c_gnd_ns_per_m", 1e308.into(), "[0, 1e6] N s/m"),
             ("skyhook.hybrid_alpha", 1.5.into(), "must be in [0, 1]"),
             ("skyhook.hybrid_alpha", f64::NAN.into(), "must be in [0, 1]"),
-            ("control.deadline_fraction", 1e-300.into(), "[0.01, 100]"),
+            ("control.deadline_fraction", 1e-300.into(), "[0.01, 1] periods on the real-time clock"),
+            ("control.deadline_fraction", 2.0.into(), "[0.01, 1] periods on the real-time clock"),
+            ("limits.max_current_step_a", 1e-320.into(), "at least the DBC's current resolution (0.001 A)"),
+            ("limits.max_current_step_a", 0.0005.into(), "at least the DBC's current resolution (0.001 A)"),
+            ("limits.passive_current_a", 0.0.into(), "the damper's off state"),
             ("limits.min_current_a", 1e308.into(), "limits.min_current_a"),
         ];
         for (field, v, want) in cases {

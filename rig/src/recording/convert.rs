@@ -10,11 +10,17 @@ use super::{Format, read_frames};
 
 /// Converts `input` to `output` (formats by extension). Returns (frames, warning of a cut input).
 pub fn convert(input: &Path, output: &Path, decoded: bool) -> anyhow::Result<(usize, Option<String>)> {
-    anyhow::ensure!(input != output, "input and output are the same file");
+    // By device and inode: `same.mcap` and `./same.mcap`, or a hard link, are one file.
+    anyhow::ensure!(
+        input != output && !fileio::same_file(input, output),
+        "{} and {} are the same file: converting it onto itself would erase it",
+        input.display(),
+        output.display()
+    );
     let (frames, warn) = read_frames(input)?;
     match Format::of(output) {
         Format::Mcap => {
-            let mut m = McapOut::create(output)?;
+            let mut m = McapOut::create_whole(output, super::mcapfile::FileUse::Recording)?;
             m.metadata(
                 "railrig.convert",
                 std::collections::BTreeMap::from([("source".to_string(), input.display().to_string())]),
@@ -25,12 +31,14 @@ pub fn convert(input: &Path, output: &Path, decoded: bool) -> anyhow::Result<(us
             m.finish()?;
         }
         Format::Candump => {
-            let f = std::fs::File::create(output).map_err(|e| anyhow::anyhow!("{}: {e}", output.display()))?;
+            let named = |e: std::io::Error| anyhow::anyhow!("{}: {e}", output.display());
+            let (f, pending) = fileio::Pending::create(output).map_err(named)?;
             let mut w = dbc::candump::CandumpWriter::new(std::io::BufWriter::new(f));
             for r in &frames {
-                w.write(r.t_ns, &r.iface, &r.frame)?;
+                w.write(r.t_ns, &r.iface, &r.frame).map_err(named)?;
             }
-            w.into_inner()?.flush()?;
+            let f = w.into_inner().map_err(named)?.into_inner().map_err(|e| named(e.into_error()))?;
+            pending.commit(Some(&f)).map_err(named)?;
         }
     }
     Ok((frames.len(), warn))

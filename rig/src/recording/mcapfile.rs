@@ -278,6 +278,9 @@ pub struct McapOut {
     /// The encoded message being written, reused: no allocation per message.
     buf: Vec<u8>,
     file_use: FileUse,
+    /// Set for a file made whole ([`McapOut::create_whole`]): the temporary file renamed into
+    /// place by [`McapOut::finish`], removed if the writer is dropped before.
+    pending: Option<fileio::Pending>,
 }
 
 fn mcap_err(path: &Path, e: impl Into<McapProblem>) -> FileError {
@@ -309,14 +312,23 @@ pub enum FileUse {
 }
 
 impl McapOut {
-    /// Creates a [`FileUse::Recording`] file (chunks of 256 KiB).
+    /// Creates a live [`FileUse::Recording`] file (chunks of 256 KiB), written in place: what a
+    /// crash or a power loss leaves is a cut MCAP that the readers take up to its last chunk.
+    /// A symlink or a special file at `path` is refused.
     pub fn create(path: &Path) -> Result<Self, FileError> {
-        Self::create_for(path, FileUse::Recording)
+        let f = fileio::create_in_place(path).map_err(|error| FileError::Io { path: path.into(), error })?;
+        Self::with_file(path, f, FileUse::Recording, None)
     }
 
-    /// Creates the file for `file_use` (chunks of 256 KiB).
-    pub fn create_for(path: &Path, file_use: FileUse) -> Result<Self, FileError> {
-        let f = File::create(path).map_err(|error| FileError::Io { path: path.into(), error })?;
+    /// Creates a file that appears whole or not at all (a simulated run, a conversion): written
+    /// to a temporary file beside `path` and renamed onto it by [`McapOut::finish`]. A symlink at
+    /// `path` is replaced, never written through; an error or a full disk leaves nothing.
+    pub fn create_whole(path: &Path, file_use: FileUse) -> Result<Self, FileError> {
+        let (f, pending) = fileio::Pending::create(path).map_err(|error| FileError::Io { path: path.into(), error })?;
+        Self::with_file(path, f, file_use, Some(pending))
+    }
+
+    fn with_file(path: &Path, f: File, file_use: FileUse, pending: Option<fileio::Pending>) -> Result<Self, FileError> {
         let end = Arc::new(AtomicU64::new(0));
         let (compression, level) = match file_use {
             FileUse::Recording => (Some(mcap::Compression::Zstd), 1),
@@ -344,6 +356,7 @@ impl McapOut {
             messages: 0,
             buf: Vec::with_capacity(1024),
             file_use,
+            pending,
         })
     }
 
@@ -504,10 +517,14 @@ impl McapOut {
         self.w.finish().map_err(|e| mcap_err(&self.path, e))?;
         let mut inner = self.w.into_inner();
         inner.flush().map_err(|error| FileError::Io { path: self.path.clone(), error })?;
+        let io = |error| FileError::Io { path: self.path.clone(), error };
         if self.file_use == FileUse::Recording {
-            inner.inner.get_mut().sync_all().map_err(|error| FileError::Io { path: self.path.clone(), error })?;
+            inner.inner.get_mut().sync_all().map_err(io)?;
         }
-        Ok(())
+        match self.pending.take() {
+            Some(p) => p.commit(None).map_err(io),
+            None => Ok(()),
+        }
     }
 }
 
@@ -634,7 +651,7 @@ struct Scanned {
 fn scan(path: &Path) -> Result<Scanned, FileError> {
     use std::io::Read as _;
     let io_err = |error| FileError::Io { path: path.into(), error };
-    let mut file = File::open(path).map_err(io_err)?;
+    let mut file = fileio::open_regular(path).map_err(io_err)?;
     let len = file.metadata().map_err(io_err)?.len();
     let mut out = Scanned { metadata: Vec::new(), malformed: None };
     let mut reader = mcap::sans_io::LinearReader::new_with_options(reader_options(len, false).with_emit_chunks(true));
@@ -659,7 +676,7 @@ fn scan(path: &Path) -> Result<Scanned, FileError> {
             Err(_) => break,
         }
     }
-    let file = File::open(path).map_err(io_err)?;
+    let file = fileio::open_regular(path).map_err(io_err)?;
     out.malformed = first_overrun_chunk(std::io::BufReader::new(file), len).map_err(io_err)?;
     Ok(out)
 }
@@ -760,7 +777,7 @@ fn read_pass(
 ) -> Result<(McapContent, Ending), FileError> {
     let io_err = |error| FileError::Io { path: path.into(), error };
     let open = || -> Result<(std::io::BufReader<File>, u64), FileError> {
-        let f = File::open(path).map_err(io_err)?;
+        let f = fileio::open_regular(path).map_err(io_err)?;
         let len = f.metadata().map_err(io_err)?.len();
         Ok((std::io::BufReader::with_capacity(1 << 16, f), len))
     };

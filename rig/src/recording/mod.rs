@@ -49,7 +49,7 @@ pub fn read_frames(path: &Path) -> anyhow::Result<(Vec<Recorded>, Option<String>
             Ok((c.frames, warn))
         }
         Format::Candump => {
-            let f = std::fs::File::open(path).map_err(|e| anyhow::anyhow!("{}: {e}", path.display()))?;
+            let f = fileio::open_regular(path).map_err(|e| anyhow::anyhow!("{}: {e}", path.display()))?;
             let mut r = dbc::candump::CandumpReader::new(std::io::BufReader::new(f), path.display().to_string());
             let mut out = Vec::new();
             while let Some(rec) = r.next() {

@@ -76,7 +76,7 @@ impl Sink {
                 Sink::Mcap(Box::new(m))
             }
             Format::Candump => {
-                let f = std::fs::File::create(path).map_err(|e| anyhow::anyhow!("{}: {e}", path.display()))?;
+                let f = fileio::create_in_place(path).map_err(|e| anyhow::anyhow!("{}: {e}", path.display()))?;
                 Sink::Candump(dbc::candump::CandumpWriter::new(BufWriter::new(f)), path.to_path_buf())
             }
         })

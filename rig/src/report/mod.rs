@@ -374,9 +374,9 @@ fn cfmt(v: &[f64; 2]) -> String {
     if v[1].abs() < 1e-9 { format!("{:.4}", v[0]) } else { format!("{:.4}{:+.4}i", v[0], v[1]) }
 }
 
-/// `std::fs::write` with the path in the error.
+/// Writes a report file whole or not at all ([`fileio::write_atomic`]), the path in the error.
 fn put(path: std::path::PathBuf, contents: impl AsRef<[u8]>) -> anyhow::Result<()> {
-    std::fs::write(&path, contents).map_err(|e| anyhow::anyhow!("{}: {e}", path.display()))
+    fileio::write_atomic(&path, contents).map_err(|e| anyhow::anyhow!("{}: {e}", path.display()))
 }
 
 /// Writes report.json, report.md and the SVGs into `dir`; returns the Markdown.

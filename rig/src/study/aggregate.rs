@@ -231,7 +231,7 @@ pub fn write(a: &Aggregate, runs: &[RunSummary], dir: &Path, spec_name: &str) ->
     let plot = svg::plot("Sperling index per run", "case (table order)", "Sperling W_z", &svg_series, false, true);
     let w = |name: &str, text: &str| -> anyhow::Result<()> {
         let p = dir.join(name);
-        std::fs::write(&p, text).map_err(|e| anyhow::anyhow!("{}: {e}", p.display()))
+        fileio::write_atomic(&p, text).map_err(|e| anyhow::anyhow!("{}: {e}", p.display()))
     };
     w("study_sperling.svg", &plot)?;
     w("study.md", &md)?;

@@ -61,16 +61,20 @@ fn save(study: &Study, name: &str, out: &Path) -> anyhow::Result<()> {
         fingerprint: study.fingerprint.clone(),
         spec: study.saved()?,
     };
-    std::fs::write(&path, serde_json::to_string_pretty(&saved)? + "\n")
+    fileio::write_atomic(&path, serde_json::to_string_pretty(&saved)? + "\n")
         .map_err(|e| anyhow::anyhow!("{}: {e}", path.display()))
 }
 
 fn load_saved(dir: &Path) -> anyhow::Result<Saved> {
     let path = dir.join(SPEC_FILE);
-    let text = std::fs::read_to_string(&path)
-        .map_err(|e| anyhow::anyhow!("{}: {e} (not the output folder of a `rig study`?)", path.display()))?;
-    let s: Saved = serde_json::from_str(&text).map_err(|e| anyhow::anyhow!("{}: {e}", path.display()))?;
-    anyhow::ensure!(s.schema == SAVED_SCHEMA, "{}: schema {:?}, expected {SAVED_SCHEMA}", path.display(), s.schema);
+    // A shard folder sits on a shared volume: what it holds is input like any other.
+    let bad = |m: String| anyhow::Error::new(crate::cli::BadInput(format!("{}: {m}", path.display())));
+    let text = fileio::read_text(&path, fileio::TEXT_MAX_BYTES)
+        .map_err(|e| bad(format!("{e} (not the output folder of a `rig study`?)")))?;
+    let s: Saved = serde_json::from_str(&text).map_err(|e| bad(e.to_string()))?;
+    if s.schema != SAVED_SCHEMA {
+        return Err(bad(format!("schema {:?}, expected {SAVED_SCHEMA}", s.schema)));
+    }
     Ok(s)
 }
 
@@ -120,7 +124,8 @@ pub fn merge(dirs: &[PathBuf], out: &Path) -> anyhow::Result<(aggregate::Aggrega
             other.fingerprint
         );
     }
-    let study = Study::from_saved(saved.spec, saved.fingerprint)?;
+    let study = Study::from_saved(saved.spec, saved.fingerprint)
+        .map_err(|e| anyhow::Error::new(crate::cli::BadInput(format!("{}: {}", first.join(SPEC_FILE).display(), e))))?;
     let refs: Vec<&Path> = dirs.iter().map(PathBuf::as_path).collect();
     let all = aggregate::collect(&study, &refs)?;
     save(&study, &saved.name, out)?;
@@ -130,7 +135,7 @@ pub fn merge(dirs: &[PathBuf], out: &Path) -> anyhow::Result<(aggregate::Aggrega
         let name = format!("{}.json", r.key.id());
         let to = runs_out.join(&name);
         if !to.exists() {
-            std::fs::write(&to, serde_json::to_string_pretty(r)? + "\n")
+            fileio::write_atomic(&to, serde_json::to_string_pretty(r)? + "\n")
                 .map_err(|e| anyhow::anyhow!("{}: {e}", to.display()))?;
         }
     }

@@ -101,10 +101,8 @@ pub fn execute(
 /// Written whole or not at all: a study killed mid-write leaves no half file to be taken as done.
 fn write_atomic(dir: &Path, key: &RunKey, s: &RunSummary) -> anyhow::Result<()> {
     let path = dir.join(format!("{}.json", key.id()));
-    let tmp = dir.join(format!(".{}.json.tmp", key.id()));
-    std::fs::write(&tmp, serde_json::to_string_pretty(s)? + "\n")
-        .map_err(|e| anyhow::anyhow!("{}: {e}", tmp.display()))?;
-    std::fs::rename(&tmp, &path).map_err(|e| anyhow::anyhow!("{}: {e}", path.display()))
+    fileio::write_atomic(&path, serde_json::to_string_pretty(s)? + "\n")
+        .map_err(|e| anyhow::anyhow!("{}: {e}", path.display()))
 }
 
 type Files = (gains::gainfile::LoadedGains, gains::gainfile::LoadedGains);

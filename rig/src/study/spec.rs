@@ -13,6 +13,11 @@ use crate::sim::{MAX_DURATION_S, MIN_DURATION_S, controller_name, is_hinf, parse
 /// below what would make the run list itself a problem.
 pub const MAX_RUNS: usize = 1_000_000;
 
+/// Largest spec file: a study of [`MAX_RUNS`] is written as a product of short lists (the
+/// example's 1400 runs take 1 KiB), so a larger file is not a spec. The parser of a 3 MiB TOML
+/// spec of four 65 536-entry lists needed 150 MB before a single check could run.
+pub const SPEC_MAX_BYTES: u64 = 1 << 20;
+
 /// One vehicle variant: the default vehicle (or the spec's file) with its car body's mass and
 /// moments of inertia scaled together, as a uniform payload would.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -191,9 +196,10 @@ fn name_ok(s: &str) -> bool {
 impl Study {
     /// Reads and checks a spec file; every error names the file and the field.
     pub fn load(path: &Path) -> anyhow::Result<Self> {
-        let text = std::fs::read_to_string(path).map_err(|e| anyhow::anyhow!("{}: {e}", path.display()))?;
-        let spec: StudySpec = toml::from_str(&text).map_err(|e| anyhow::anyhow!("{}: {e}", path.display()))?;
-        Self::new(spec, path.parent().unwrap_or(Path::new("."))).map_err(|e| anyhow::anyhow!("{}: {e}", path.display()))
+        let bad = |e: String| anyhow::Error::new(crate::cli::BadInput(format!("{}: {e}", path.display())));
+        let text = fileio::read_text(path, SPEC_MAX_BYTES).map_err(|e| bad(e.to_string()))?;
+        let spec: StudySpec = fileio::parse_toml(&text).map_err(bad)?;
+        Self::new(spec, path.parent().unwrap_or(Path::new("."))).map_err(|e| bad(crate::cmd::failure::one_line(&e)))
     }
 
     /// Checks a spec; relative paths resolve against `dir`.
@@ -204,7 +210,7 @@ impl Study {
     /// A study saved by a run ([`Study::saved`]), with the fingerprint it had there: a merge
     /// step need not see the inputs the runs read.
     pub fn from_saved(spec: StudySpec, fingerprint: String) -> anyhow::Result<Self> {
-        Self::build(spec, Path::new("/"), Some(fingerprint))
+        Self::build(spec, Path::new("/"), Some(fingerprint)).map_err(|e| crate::cli::BadInput::from_error(&e))
     }
 
     /// The spec with its paths made absolute, to be saved beside the runs.
@@ -217,6 +223,21 @@ impl Study {
 
     fn build(spec: StudySpec, dir: &Path, fingerprint_given: Option<String>) -> anyhow::Result<Self> {
         let s = &spec;
+        // First, before any list is parsed, sorted or multiplied: a hostile spec's size is
+        // refused by its lengths alone.
+        anyhow::ensure!(
+            [
+                s.controllers.len(),
+                s.tracks.len(),
+                s.seeds.len(),
+                s.noise_seeds.len(),
+                s.speeds_kmh.len(),
+                s.vehicles.len()
+            ]
+            .iter()
+            .all(|&n| n <= MAX_RUNS),
+            "the spec stands for more than {MAX_RUNS} runs"
+        );
         anyhow::ensure!(
             s.duration_s.is_finite() && (MIN_DURATION_S..=MAX_DURATION_S).contains(&s.duration_s),
             "duration_s must be in [{MIN_DURATION_S}, {MAX_DURATION_S}] s, got {}",
@@ -232,11 +253,21 @@ impl Study {
             plant_emulator::track::TrackKind::parse(t).map_err(|e| anyhow::anyhow!("tracks: {e}"))?;
         }
         anyhow::ensure!(!s.seeds.is_empty(), "seeds: give at least one");
+        // A list entry twice would run one case twice and count it as two samples of the
+        // spread (or, for a law, leave an empty row behind): refused, never collapsed.
+        let dup = |field: &str, d: Option<String>| match d {
+            Some(d) => Err(anyhow::anyhow!("{field}: {d} is listed twice; each entry at most once")),
+            None => Ok(()),
+        };
+        dup("controllers", first_duplicate(&s.controllers, String::clone))?;
+        dup("tracks", first_duplicate(&s.tracks, String::clone))?;
+        dup("seeds", first_duplicate(&s.seeds, |x| *x))?;
+        dup("speeds_kmh", first_duplicate(&s.speeds_kmh, |x| x.to_bits()))?;
         let mut noises = s.noise_seeds.clone();
         noises.sort_unstable();
         anyhow::ensure!(noises.windows(2).all(|w| w[0] != w[1]), "noise_seeds: each at most once");
         for v in &s.speeds_kmh {
-            anyhow::ensure!(v.is_finite() && *v > 0.0 && *v < 1000.0, "speeds_kmh: {v} is not in (0, 1000) km/h");
+            crate::sim::check_speed_kmh(*v).map_err(|e| anyhow::anyhow!("speeds_kmh: {e}"))?;
         }
         for v in &s.vehicles {
             anyhow::ensure!(name_ok(&v.name), "vehicles: name {:?} must be 1-40 letters, digits, - or _", v.name);
@@ -273,6 +304,21 @@ impl Study {
     }
 }
 
+/// The number of runs: the sum of the laws' runs times each list's length, `None` where it
+/// does not fit a `usize`. The lists come from a file, so their product is never trusted: four
+/// lists of 65 536 entries multiply to 2^64, which wraps to 0.
+fn run_count(per_law: impl IntoIterator<Item = Option<usize>>, lists: [usize; 5]) -> Option<usize> {
+    let laws = per_law.into_iter().try_fold(0usize, |sum, n| sum.checked_add(n?))?;
+    lists.into_iter().try_fold(laws, usize::checked_mul)
+}
+
+/// The first entry of `list` that is there twice, shown (by `key`, in O(n log n): the lists
+/// come from a file and may be long).
+fn first_duplicate<T: std::fmt::Debug, K: Ord>(list: &[T], key: impl Fn(&T) -> K) -> Option<String> {
+    let mut seen = std::collections::BTreeSet::new();
+    list.iter().find(|x| !seen.insert(key(x))).map(|x| format!("{x:?}"))
+}
+
 fn list_runs(s: &StudySpec, controllers: &[ControllerChoice]) -> anyhow::Result<Vec<RunKey>> {
     let speeds: Vec<Option<f64>> =
         if s.speeds_kmh.is_empty() { vec![None] } else { s.speeds_kmh.iter().map(|v| Some(*v)).collect() };
@@ -281,16 +327,16 @@ fn list_runs(s: &StudySpec, controllers: &[ControllerChoice]) -> anyhow::Result<
     } else {
         s.vehicles.clone()
     };
-    let per_law = |c: ControllerChoice| if is_hinf(c) { 1 + s.draws as usize } else { 1 };
+    let draws = usize::try_from(s.draws).ok().and_then(|d| d.checked_add(1));
+    let per_law = |c: ControllerChoice| if is_hinf(c) { draws } else { Some(1) };
     let noises: Vec<Option<u64>> =
         if s.noise_seeds.is_empty() { vec![None] } else { s.noise_seeds.iter().map(|n| Some(*n)).collect() };
-    let total = controllers.iter().map(|c| per_law(*c)).sum::<usize>()
-        * s.tracks.len()
-        * s.seeds.len()
-        * noises.len()
-        * speeds.len()
-        * vehicles.len();
-    anyhow::ensure!(total <= MAX_RUNS, "the spec stands for {total} runs, more than {MAX_RUNS}");
+    let total = run_count(
+        controllers.iter().map(|c| per_law(*c)),
+        [s.tracks.len(), s.seeds.len(), noises.len(), speeds.len(), vehicles.len()],
+    )
+    .filter(|&n| n <= MAX_RUNS)
+    .ok_or_else(|| anyhow::anyhow!("the spec stands for more than {MAX_RUNS} runs"))?;
     let mut runs = Vec::with_capacity(total);
     for track in &s.tracks {
         for &speed_kmh in &speeds {
@@ -298,7 +344,7 @@ fn list_runs(s: &StudySpec, controllers: &[ControllerChoice]) -> anyhow::Result<
                 for &seed in &s.seeds {
                     for &noise_seed in &noises {
                         for &c in controllers {
-                            for draw in 0..per_law(c) as u64 {
+                            for draw in 0..per_law(c).unwrap_or(1) as u64 {
                                 runs.push(RunKey {
                                     index: runs.len(),
                                     controller: controller_name(c).into(),
@@ -326,7 +372,8 @@ fn fingerprint(
     vehicle: Option<&Path>,
     actuator: plant_emulator::vehicle::ActuatorKind,
 ) -> anyhow::Result<String> {
-    let read = |p: &Path| std::fs::read(p).map_err(|e| anyhow::anyhow!("{}: {e}", p.display()));
+    let read =
+        |p: &Path| fileio::read_bytes(p, fileio::TEXT_MAX_BYTES).map_err(|e| anyhow::anyhow!("{}: {e}", p.display()));
     // The spec without its paths (the same study from another folder is the same study).
     let mut canonical = s.clone();
     canonical.config = PathBuf::new();
@@ -391,6 +438,42 @@ mod tests {
         ids.sort();
         ids.dedup();
         assert_eq!(ids.len(), st.runs.len(), "IDs are unique");
+    }
+
+    #[test]
+    fn a_run_count_that_would_wrap_is_none_not_zero() {
+        // Four lists of 2^16 entries: 2^64 runs, which a usize product wraps to 0.
+        assert_eq!(run_count([Some(1)], [65_536, 65_536, 65_536, 65_536, 1]), None);
+        assert_eq!(run_count([Some(1), None], [1; 5]), None, "a law whose draws overflow");
+        assert_eq!(run_count([Some(usize::MAX), Some(1)], [1; 5]), None);
+        assert_eq!(run_count([Some(1), Some(3)], [2, 2, 1, 2, 2]), Some(64));
+    }
+
+    #[test]
+    fn a_list_entry_twice_is_refused() {
+        type Edit = fn(&mut StudySpec);
+        let cases: [(&str, Edit); 4] = [
+            ("seeds: 1 is listed twice", |s| s.seeds = vec![1, 1, 1]),
+            ("controllers: \"passive\" is listed twice", |s| s.controllers.push("passive".into())),
+            ("tracks: \"low\" is listed twice", |s| s.tracks.push("low".into())),
+            ("speeds_kmh: 300.0 is listed twice", |s| s.speeds_kmh = vec![300.0, 250.0, 300.0]),
+        ];
+        for (what, edit) in cases {
+            let mut s = spec();
+            edit(&mut s);
+            let e = Study::new(s, &root()).map(|_| ()).unwrap_err().to_string();
+            assert!(e.contains(what), "{what}: {e}");
+        }
+    }
+
+    #[test]
+    fn speeds_below_walking_pace_are_refused() {
+        for v in [1e-300, 0.5, 1000.5, f64::INFINITY] {
+            let mut s = spec();
+            s.speeds_kmh = vec![v];
+            let e = Study::new(s, &root()).map(|_| ()).unwrap_err().to_string();
+            assert!(e.contains("speeds_kmh") && e.contains("[1, 1000] km/h"), "{v}: {e}");
+        }
     }
 
     #[test]
