@@ -12,6 +12,8 @@
 //!   the same file however they are spelt.
 //! - [`toml_error`] says where a TOML file is wrong without quoting it: a config option pointed
 //!   at `/etc/shadow` must not print its first line.
+//! - [`FolderLock`] keeps a second process out of an output folder another one is writing (two
+//!   cluster tasks given one shard, a study started twice).
 
 use std::fs::File;
 use std::io::{self, Read, Write};
@@ -215,6 +217,49 @@ pub fn create_in_place(path: &Path) -> io::Result<File> {
     Ok(f)
 }
 
+/// An exclusive `flock(2)` on `DIR/.lock`, held until dropped (or the process ends, however it
+/// ends: the kernel releases it, so a killed holder leaves no stale lock). The file holds the
+/// holder's PID, for the message of the one refused.
+#[derive(Debug)]
+pub struct FolderLock {
+    _file: File,
+}
+
+impl FolderLock {
+    /// Name of the lock file inside the folder.
+    pub const FILE: &'static str = ".lock";
+
+    /// Takes the lock on `dir` (which must exist), or says who holds it; never waits.
+    pub fn take(dir: &Path) -> io::Result<Self> {
+        let path = dir.join(Self::FILE);
+        let mut f = std::fs::OpenOptions::new()
+            .read(true)
+            .write(true)
+            .create(true)
+            .truncate(false)
+            .mode(0o644)
+            .custom_flags(libc::O_NOFOLLOW | libc::O_NONBLOCK)
+            .open(&path)?;
+        match f.try_lock() {
+            Ok(()) => {}
+            Err(std::fs::TryLockError::WouldBlock) => {
+                let mut pid = String::new();
+                let _ = (&f).take(32).read_to_string(&mut pid);
+                let pid = pid.trim();
+                let by = if pid.is_empty() { String::new() } else { format!(" (pid {pid})") };
+                return Err(io::Error::new(
+                    io::ErrorKind::WouldBlock,
+                    format!("in use by another process{by}: one writer per folder"),
+                ));
+            }
+            Err(std::fs::TryLockError::Error(e)) => return Err(e),
+        }
+        f.set_len(0)?;
+        writeln!(f, "{}", std::process::id())?;
+        Ok(Self { _file: f })
+    }
+}
+
 /// Writes `contents` to `path` whole or not at all ([`Pending`]).
 pub fn write_atomic(path: &Path, contents: impl AsRef<[u8]>) -> io::Result<()> {
     let (mut f, pending) = Pending::create(path)?;
@@ -233,6 +278,17 @@ mod tests {
         let _ = std::fs::remove_dir_all(&d);
         std::fs::create_dir_all(&d).unwrap();
         d
+    }
+
+    #[test]
+    fn a_folder_lock_refuses_a_second_holder_and_names_the_first() {
+        let d = dir("lock");
+        let first = FolderLock::take(&d).unwrap();
+        let e = FolderLock::take(&d).unwrap_err();
+        assert_eq!(e.kind(), io::ErrorKind::WouldBlock);
+        assert!(e.to_string().contains(&format!("(pid {})", std::process::id())), "{e}");
+        drop(first);
+        FolderLock::take(&d).unwrap();
     }
 
     #[test]

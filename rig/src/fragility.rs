@@ -96,16 +96,19 @@ pub struct Study {
     pub laws: Vec<LawFragility>,
 }
 
-/// A sink that keeps only the fault bits a run saw (shutdown excluded): what the fragility
-/// study and `rig study` judge a run by.
+/// A sink that keeps only the fault bits a run saw (shutdown excluded) and its cycles out of
+/// the law: what the fragility study and `rig study` judge a run by.
 #[derive(Default)]
 pub(crate) struct Faults {
     pub(crate) bits: u16,
+    /// The cycles the law was off, for the run's record.
+    pub(crate) modes: crate::sim::DaemonModes,
 }
 impl StateSink for Faults {
     fn publish(&mut self, s: &RigState) {
         // The shutdown cycle is the loop ending, not the law.
         self.bits |= s.faults & !fault::SHUTDOWN;
+        self.modes.add(s);
     }
     fn counts(&self) -> crate::publish::PublishCounts {
         crate::publish::PublishCounts::default()
@@ -140,7 +143,7 @@ fn figures(
         }
         None => false,
     };
-    let mut sink = Faults { bits: 0 };
+    let mut sink = Faults::default();
     let out = closed_loop(&cfg, law, plant, &mut sink)?;
     let skip = (crate::report::SETTLE_S * crate::report::FS) as usize;
     let lat: Vec<f64> = out.records.iter().skip(skip).map(|r| r.body.lateral_mps2).collect();

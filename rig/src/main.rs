@@ -58,7 +58,9 @@ fn main() -> ExitCode {
     match failure {
         cmd::failure::Failure::BrokenPipe => {}
         // Its figures are printed; the line says which runs hunted.
-        cmd::failure::Failure::UnstableRunning => eprintln!("rig: {}", cmd::failure::one_line(&e)),
+        cmd::failure::Failure::UnstableRunning | cmd::failure::Failure::ControllerFailSafe => {
+            eprintln!("rig: {}", cmd::failure::one_line(&e))
+        }
         cmd::failure::Failure::BadInput | cmd::failure::Failure::Other => {
             eprintln!("rig: error: {}", cmd::failure::one_line(&e))
         }

@@ -18,6 +18,64 @@ use crate::publish::StateSink;
 use crate::recording::mcapfile::{FileUse, McapOut, PlantSample};
 use crate::state::RigState;
 
+/// The cycles in which the daemon was not running its law, from its published states: a run's
+/// figures with the controller in fail-safe are the passive car's, and must not read as the
+/// law's. The shutdown cycle (the loop ending) is not counted.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+pub struct DaemonModes {
+    /// Cycles in fail-safe (RigMode 3).
+    pub failsafe_cycles: u64,
+    /// Cycles of a non-passive law back in passive mode after it had been active (a fault
+    /// short of fail-safe took the law off).
+    pub degraded_cycles: u64,
+    /// Fault bits seen in those cycles ([`crate::state::fault`]): what took the law off.
+    pub causes: u16,
+    #[serde(skip)]
+    active_seen: bool,
+}
+
+impl DaemonModes {
+    /// Counts one cycle's state.
+    pub fn add(&mut self, s: &RigState) {
+        use dbc::RigMode;
+        if s.faults & crate::state::fault::SHUTDOWN != 0 {
+            return;
+        }
+        let cause = s.faults & !crate::state::fault::SHUTDOWN;
+        if s.mode == RigMode::FailSafe.raw() as u8 {
+            self.failsafe_cycles += 1;
+            self.causes |= cause;
+        } else if s.mode == RigMode::Active.raw() as u8 {
+            self.active_seen = true;
+        } else if s.mode == RigMode::Passive.raw() as u8 && self.active_seen {
+            self.degraded_cycles += 1;
+            self.causes |= cause;
+        }
+    }
+
+    /// The counts of a run's states.
+    pub fn of(states: &[RigState]) -> Self {
+        let mut m = Self::default();
+        for s in states {
+            m.add(s);
+        }
+        m
+    }
+
+    /// The causes by name (`gain`, `sensor_timeout,e2e`; `none`).
+    pub fn causes_text(&self) -> String {
+        let mut s = String::new();
+        crate::state::fault::describe(self.causes, &mut s);
+        s
+    }
+
+    /// The mark of a run whose controller went fail-safe (`FAIL-SAFE 59983 cycles: gain`), if
+    /// it did.
+    pub fn mark(&self) -> Option<String> {
+        (self.failsafe_cycles > 0).then(|| format!("FAIL-SAFE {} cycles: {}", self.failsafe_cycles, self.causes_text()))
+    }
+}
+
 /// What a closed-loop run gave.
 pub struct LoopOutcome {
     /// Every tick of the plant.
@@ -268,6 +326,8 @@ pub struct SimRun {
     pub failsafe_entries: u32,
     /// The running-stability verdict of the run.
     pub stability: plant_emulator::hunting::StabilityReport,
+    /// The daemon's fail-safe and degraded cycles.
+    pub modes: DaemonModes,
     /// Its figures and its samples after the settle time, evaluated from memory on the run's
     /// thread: the same as `rig report` computes from the MCAP file.
     pub evaluated: (crate::report::Run, Vec<PlantSample>),
@@ -605,6 +665,10 @@ pub fn run(o: &SimOptions, progress: impl Fn(usize, u64) + Sync) -> anyhow::Resu
             ("integrator".to_string(), integrator),
             ("emulator".to_string(), outcome.emulator.to_string()),
         ]);
+        let modes = DaemonModes::of(&states);
+        meta.insert("daemon_failsafe_cycles".to_string(), modes.failsafe_cycles.to_string());
+        meta.insert("daemon_degraded_cycles".to_string(), modes.degraded_cycles.to_string());
+        meta.insert("daemon_causes".to_string(), modes.causes_text());
         for (i, g) in gain_fingerprints.iter().enumerate() {
             meta.insert(format!("gains_{i}"), g.clone());
         }
@@ -637,6 +701,7 @@ pub fn run(o: &SimOptions, progress: impl Fn(usize, u64) + Sync) -> anyhow::Resu
             emulator: outcome.emulator,
             failsafe_entries: outcome.failsafe_entries.saturating_sub(1),
             stability: outcome.stability,
+            modes,
             evaluated,
         })
     };

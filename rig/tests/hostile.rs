@@ -339,3 +339,209 @@ fn replay_ends_within_a_second_of_sigterm() {
         assert!(r.stderr.contains("stopped by a signal"), "{}", r.stderr);
     }
 }
+
+/// The default config with absolute paths and `edits` applied (`key = value` lines replaced),
+/// written into `dir`.
+fn config_in(dir: &Path, edits: &[(&str, &str)]) -> PathBuf {
+    let cfg_dir = root().join("rig/config");
+    let mut text = std::fs::read_to_string(cfg_dir.join("default.toml")).unwrap();
+    for rel in ["../../plant-emulator/vehicles/default.toml", "../../gains/default/", "damper_table.csv"] {
+        text = text.replace(&format!("\"{rel}"), &format!("\"{}/{rel}", cfg_dir.display()));
+    }
+    for (key, value) in edits {
+        let line = text.lines().find(|l| l.starts_with(&format!("{key} ="))).unwrap().to_string();
+        text = text.replace(&line, &format!("{key} = {value}"));
+    }
+    let path = dir.join("rig.toml");
+    std::fs::write(&path, text).unwrap();
+    path
+}
+
+/// A run whose controller went fail-safe read as a result: the row equal to passive (+0.00 %),
+/// `failsafe_ticks 0` in report.json (the plant's flag, not the daemon's mode), exit 0. Here the
+/// law's forces trip the daemon's runtime force guard (`limits.max_force_n` at its floor, as a
+/// gain file with K scaled up would): the row is marked with the cycles and the cause, report.json
+/// carries the daemon's counters beside the plant's, and `rig sim` exits 4.
+#[test]
+fn a_run_whose_controller_went_fail_safe_is_marked_and_exits_non_zero() {
+    let d = scratch("failsafe");
+    let cfg = config_in(&d, &[("max_force_n", "100.0")]);
+    let out = Command::new(env!("CARGO_BIN_EXE_rig"))
+        .args(["sim", "--config", cfg.to_str().unwrap(), "--controllers", "passive,nonfragile_hinf"])
+        .args(["--duration", "13", "--out", d.join("out").to_str().unwrap()])
+        .output()
+        .unwrap();
+    let (stdout, stderr) = (String::from_utf8_lossy(&out.stdout), String::from_utf8_lossy(&out.stderr));
+    assert_eq!(out.status.code(), Some(4), "{stdout}\n{stderr}");
+    let row = stdout.lines().find(|l| l.starts_with("| nonfragile_hinf")).unwrap();
+    assert!(row.contains("(FAIL-SAFE ") && row.contains(" cycles: gain)"), "{row}");
+    assert!(stdout.lines().any(|l| l.starts_with("| passive |")), "passive is not marked: {stdout}");
+    assert!(stderr.contains("went fail-safe in nonfragile_hinf (FAIL-SAFE"), "{stderr}");
+    let json: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(d.join("out/report.json")).unwrap()).unwrap();
+    let runs = json["runs"].as_array().unwrap();
+    let nf = runs.iter().find(|r| r["controller"] == "nonfragile_hinf").unwrap();
+    let cycles = nf["daemon_failsafe_cycles"].as_u64().unwrap();
+    // Fail-safe from its first active cycle after the 1000-cycle warm-up to the end: nearly all
+    // of the 13 000 cycles after it (a recovery is tried every recovery_cycles and trips again).
+    assert!(cycles > 10_000, "{cycles}");
+    assert_eq!(nf["daemon_causes"], "gain");
+    assert!(nf.get("failsafe_ticks").is_some(), "the plant's counter stays beside the daemon's");
+    let passive = runs.iter().find(|r| r["controller"] == "passive").unwrap();
+    assert_eq!(passive["daemon_failsafe_cycles"], 0);
+    assert_eq!(passive["daemon_causes"], "none");
+}
+
+/// FNV-1a 64 as the run files' content hash is defined (length-prefixed parts), written out
+/// here so that the test forges a hash the way someone editing a file on purpose would.
+fn fnv1a64(bytes: &[u8]) -> String {
+    let mut h: u64 = 0xcbf2_9ce4_8422_2325;
+    for b in (bytes.len() as u64).to_le_bytes().iter().chain(bytes) {
+        h ^= u64::from(*b);
+        h = h.wrapping_mul(0x0000_0100_0000_01B3);
+    }
+    format!("fnv1a64:{h:016x}")
+}
+
+/// A run file with `field` set to `value` and its content hash recomputed: a second, different
+/// result of the same run that passes the hash. Edited as text, so the fields keep their order.
+fn forged(run: &Path, field: &str, value: f64) -> String {
+    let text = std::fs::read_to_string(run).unwrap();
+    let set = |text: &str, key: &str, to: &str| -> String {
+        let line = text.lines().find(|l| l.trim_start().starts_with(&format!("\"{key}\": "))).unwrap();
+        let comma = if line.ends_with(',') { "," } else { "" };
+        let indent = &line[..line.len() - line.trim_start().len()];
+        text.replace(line, &format!("{indent}\"{key}\": {to}{comma}"))
+    };
+    let bare = set(&set(&text, field, &value.to_string()), "content", "\"\"");
+    let hash = fnv1a64(bare.trim_end().as_bytes());
+    set(&bare, "content", &format!("\"{hash}\""))
+}
+
+fn study_spec(d: &Path, config: &Path, controllers: &str) -> PathBuf {
+    let p = d.join("spec.toml");
+    std::fs::write(
+        &p,
+        format!(
+            "config = {:?}\nduration_s = 13\ncontrollers = [{controllers}]\ntracks = [\"low\"]\nseeds = [1, 2]\n",
+            config.to_str().unwrap()
+        ),
+    )
+    .unwrap();
+    p
+}
+
+fn rig_out(dir: &Path, args: &[&str]) -> (i32, String, String) {
+    let o = Command::new(env!("CARGO_BIN_EXE_rig")).args(args).current_dir(dir).output().unwrap();
+    (
+        o.status.code().unwrap_or(-1),
+        String::from_utf8_lossy(&o.stdout).into(),
+        String::from_utf8_lossy(&o.stderr).into(),
+    )
+}
+
+/// An edited run file was taken as done (a passive mean moved from 0.1443 to 0.0708), and of two
+/// differing copies of a run the merge kept whichever folder came first. Now: an edited file is
+/// reported and run again (the aggregate back to its true bytes); a merge refuses an edited file
+/// and two copies of one run that differ, naming the files.
+#[test]
+fn an_edited_or_conflicting_run_file_is_reported_not_taken() {
+    let d = scratch("edited");
+    study_spec(&d, &root().join("rig/config/default.toml"), "\"passive\"");
+    let (code, _, err) = rig_out(&d, &["study", "spec.toml", "--out", "a"]);
+    assert_eq!(code, 0, "{err}");
+    let truth = std::fs::read_to_string(d.join("a/study.json")).unwrap();
+    let run = d.join("a/runs/000000-passive-low-s1-vnom-nominal-d0.json");
+    let original = std::fs::read_to_string(&run).unwrap();
+    std::fs::write(&run, original.replace("\"lateral_rms_mps2\": 0.", "\"lateral_rms_mps2\": 0.0")).unwrap();
+    assert_ne!(std::fs::read_to_string(&run).unwrap(), original, "the edit took");
+
+    // Merge: the edited file is refused with its name.
+    let (code, _, err) = rig_out(&d, &["study", "merge", "a", "--out", "m"]);
+    assert_eq!(code, 2, "{err}");
+    assert!(err.contains("000000-passive-low-s1-vnom-nominal-d0.json") && err.contains("edited or damaged"), "{err}");
+
+    // Resume: reported, run again, the aggregate its true self.
+    let (code, out, err) = rig_out(&d, &["study", "spec.toml", "--out", "a"]);
+    assert_eq!(code, 0, "{err}");
+    assert!(err.contains("edited or damaged") && err.contains("not taken, run again"), "{err}");
+    assert!(out.contains("1 done before (skipped), 1 run now"), "{out}");
+    assert_eq!(std::fs::read_to_string(&run).unwrap(), original);
+    assert_eq!(std::fs::read_to_string(d.join("a/study.json")).unwrap(), truth);
+
+    // Two copies of one run that differ, each with a valid hash: neither is taken.
+    std::fs::create_dir_all(d.join("b/runs")).unwrap();
+    std::fs::copy(d.join("a/study-spec.json"), d.join("b/study-spec.json")).unwrap();
+    std::fs::write(d.join("b/runs").join(run.file_name().unwrap()), forged(&run, "lateral_rms_mps2", 0.0708)).unwrap();
+    let (code, _, err) = rig_out(&d, &["study", "merge", "b", "a", "--out", "m"]);
+    assert_eq!(code, 2, "{err}");
+    assert!(err.contains("are two different results of one run"), "{err}");
+    assert!(!d.join("m/study.json").exists());
+    // An identical copy is no conflict.
+    std::fs::copy(&run, d.join("b/runs").join(run.file_name().unwrap())).unwrap();
+    let (code, out, err) = rig_out(&d, &["study", "merge", "b", "a", "--out", "m"]);
+    assert_eq!(code, 0, "{err}");
+    assert!(out.contains("merged 2 runs from 2 folders"), "{out}");
+    assert_eq!(std::fs::read_to_string(d.join("m/study.json")).unwrap(), truth);
+}
+
+/// Two `rig study` processes on one folder both ran everything. Now the second is refused at
+/// once, naming the holder; once the holder is gone the folder is free again.
+#[test]
+fn a_second_study_on_a_folder_in_use_is_refused() {
+    let d = scratch("lock");
+    study_spec(&d, &root().join("rig/config/default.toml"), "\"passive\"");
+    std::fs::create_dir_all(d.join("out")).unwrap();
+    let held = fileio::FolderLock::take(&d.join("out")).unwrap();
+    let (code, _, err) = rig_out(&d, &["study", "spec.toml", "--out", "out"]);
+    assert_ne!(code, 0);
+    assert!(
+        err.contains("in use by another process") && err.contains(&format!("(pid {})", std::process::id())),
+        "{err}"
+    );
+    assert!(!d.join("out/runs").exists(), "nothing was run");
+    drop(held);
+    let (code, _, err) = rig_out(&d, &["study", "spec.toml", "--out", "out"]);
+    assert_eq!(code, 0, "{err}");
+    // A merge into a folder in use is refused the same way.
+    let held = fileio::FolderLock::take(&d.join("out")).unwrap();
+    let (code, _, err) = rig_out(&d, &["study", "merge", "out", "--out", "out"]);
+    assert!(code != 0 && err.contains("in use by another process"), "{err}");
+    drop(held);
+}
+
+/// One run that fails (here: its law's gain files are missing from the gains folder) stopped
+/// the whole invocation. Now that run is marked failed (its error in runs/ID.failed), the others
+/// complete, and the study exits non-zero at the end with the list and no report.
+#[test]
+fn a_failed_run_is_marked_and_the_others_complete() {
+    let d = scratch("failedrun");
+    let gains = d.join("gains");
+    std::fs::create_dir_all(&gains).unwrap();
+    for f in ["nonfragile_yaw.toml", "nonfragile_lateral.toml"] {
+        std::fs::copy(root().join("gains/default").join(f), gains.join(f)).unwrap();
+    }
+    let cfg = config_in(&d, &[]);
+    let text = std::fs::read_to_string(&cfg).unwrap().replace(
+        &format!("{}/../../gains/default/", root().join("rig/config").display()),
+        &format!("{}/", gains.display()),
+    );
+    std::fs::write(&cfg, text).unwrap();
+    study_spec(&d, &cfg, "\"passive\", \"hinf\"");
+    let (code, out, err) = rig_out(&d, &["study", "spec.toml", "--out", "out"]);
+    eprintln!("{out}\n{err}");
+    assert_eq!(code, 1, "{err}");
+    assert!(err.contains("2 of 4 runs failed: 000001-hinf-low-s1-vnom-nominal-d0 ("), "{err}");
+    assert!(err.contains("hinf_yaw.toml"), "the error says what is missing: {err}");
+    assert!(out.contains("4 run now") && out.contains("2 failed, no report"), "{out}");
+    for id in ["000000-passive-low-s1-vnom-nominal-d0", "000002-passive-low-s2-vnom-nominal-d0"] {
+        assert!(d.join(format!("out/runs/{id}.json")).exists(), "{id} completed");
+    }
+    let failed = std::fs::read_to_string(d.join("out/runs/000003-hinf-low-s2-vnom-nominal-d0.failed")).unwrap();
+    assert!(failed.contains("hinf_yaw.toml"), "{failed}");
+    assert!(!d.join("out/study.json").exists(), "no report over half the runs");
+    // Again: the done runs are skipped, the failed ones tried again.
+    let (code, out, _) = rig_out(&d, &["study", "spec.toml", "--out", "out"]);
+    assert_eq!(code, 1);
+    assert!(out.contains("2 done before (skipped), 2 run now"), "{out}");
+}

@@ -110,6 +110,9 @@ fn distribution_and_changes_on_synthetic_data() {
         speed_kmh: String::new(),
         samples: 20_000,
         failsafe_ticks: 0,
+        daemon_failsafe_cycles: 0,
+        daemon_degraded_cycles: 0,
+        daemon_causes: "none".into(),
         motions: rig::report::motions(
             &(0..20_000)
                 .map(|k| {

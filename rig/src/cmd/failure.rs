@@ -12,6 +12,9 @@ pub enum Failure {
     BadInput,
     /// `rig sim`: a run hunted; its figures and report are written. Exit 3.
     UnstableRunning,
+    /// `rig sim`: the daemon went fail-safe in a run, so that its row is not its law's
+    /// figures; the report is written and marks the row. Exit 4.
+    ControllerFailSafe,
     /// Anything else. Exit 1.
     Other,
 }
@@ -30,6 +33,10 @@ impl Failure {
             if cause.is::<super::study::UnstableRunning>() {
                 return Failure::UnstableRunning;
             }
+            #[cfg(feature = "study")]
+            if cause.is::<super::study::ControllerFailSafe>() {
+                return Failure::ControllerFailSafe;
+            }
         }
         Failure::Other
     }
@@ -41,6 +48,7 @@ impl Failure {
             Failure::Other => 1,
             Failure::BadInput => 2,
             Failure::UnstableRunning => 3,
+            Failure::ControllerFailSafe => 4,
         }
     }
 }

@@ -198,8 +198,21 @@ pub fn sim(a: SimArgs) -> anyhow::Result<()> {
     if !unstable.is_empty() {
         return Err(UnstableRunning(unstable.join(", ")).into());
     }
+    let failsafe: Vec<String> = runs
+        .iter()
+        .filter_map(|r| r.modes.mark().map(|m| format!("{} ({m})", crate::sim::controller_name(r.controller))))
+        .collect();
+    if !failsafe.is_empty() {
+        return Err(ControllerFailSafe(failsafe.join(", ")).into());
+    }
     Ok(())
 }
+
+/// `rig sim`: runs in which the daemon went fail-safe, so that their figures are the passive
+/// car's and not their law's (a gain file that trips the force guard, a fault).
+#[derive(Debug, thiserror::Error)]
+#[error("the controller went fail-safe in {0}: those rows are not the law's figures (report written)")]
+pub struct ControllerFailSafe(pub String);
 
 /// Ride-comfort report of `rig sim` runs: per run and motion maxima, r.m.s., Sperling,
 /// EN 12299, spectra, wavelet packets, distribution; changes against passive; poles and
@@ -327,6 +340,9 @@ pub fn study(a: StudyArgs) -> anyhow::Result<()> {
         print!("{md}");
     }
     let e = o.executed;
+    for (file, why) in &e.rerun {
+        eprintln!("rig: warning: {}: {why}; not taken, run again", file.display());
+    }
     println!(
         "{} runs in the study; {} in this {}: {} done before (skipped), {} run now in {wall_s:.1} s wall{}",
         o.total,
@@ -340,8 +356,26 @@ pub fn study(a: StudyArgs) -> anyhow::Result<()> {
         e.ran,
         match &o.aggregate {
             Some(_) => format!("; report in {}", out.join("study.md").display()),
+            None if !e.failed.is_empty() => format!("; {} failed, no report", e.failed.len()),
             None => "; merge the shards with `rig study merge`".into(),
         }
     );
+    if !e.failed.is_empty() {
+        let first: Vec<String> = e.failed.iter().take(5).map(|(id, why)| format!("{id} ({why})")).collect();
+        return Err(RunsFailed(format!(
+            "{} of {} runs failed: {}{}",
+            e.failed.len(),
+            e.ran,
+            first.join(", "),
+            if e.failed.len() > 5 { ", …" } else { "" }
+        ))
+        .into());
+    }
     Ok(())
 }
+
+/// `rig study`: runs that failed (their errors in OUT/runs/ID.failed); the others are done, and
+/// a `rig study` again runs only the failed ones.
+#[derive(Debug, thiserror::Error)]
+#[error("{0}; every error is in runs/ID.failed, and `rig study` again runs only those")]
+pub struct RunsFailed(pub String);

@@ -18,7 +18,7 @@ use crate::recording::mcapfile::{self, PlantSample};
 use metrics::Distribution;
 
 /// Version of the JSON layout (pinned by a golden test).
-pub const SCHEMA: &str = "railrig.report/2";
+pub const SCHEMA: &str = "railrig.report/3";
 /// Seconds dropped at the start of every run (start-up transient and estimator warm-up).
 pub const SETTLE_S: f64 = 3.0;
 /// Sample rate of the plant records, Hz.
@@ -75,8 +75,16 @@ pub struct Run {
     pub speed_kmh: String,
     /// Samples evaluated (after the settle time).
     pub samples: usize,
-    /// Ticks the damper drivers spent in fail-safe.
+    /// Ticks the damper drivers spent in fail-safe (the plant's own flag: a driver that saw no
+    /// valid command for its timeout).
     pub failsafe_ticks: usize,
+    /// Cycles the daemon spent in fail-safe, its law off (`rig sim`'s metadata; 0 in files
+    /// without it).
+    pub daemon_failsafe_cycles: u64,
+    /// Cycles a non-passive law was back in passive mode after a fault.
+    pub daemon_degraded_cycles: u64,
+    /// The faults behind those cycles, by name (`none`).
+    pub daemon_causes: String,
     /// Motions.
     pub motions: Vec<Motion>,
 }
@@ -254,6 +262,9 @@ pub fn run_of(
         speed_kmh: get("speed_kmh"),
         samples: samples.len(),
         failsafe_ticks: samples.iter().filter(|s| s.failsafe).count(),
+        daemon_failsafe_cycles: get("daemon_failsafe_cycles").parse().unwrap_or(0),
+        daemon_degraded_cycles: get("daemon_degraded_cycles").parse().unwrap_or(0),
+        daemon_causes: meta.get("daemon_causes").cloned().unwrap_or_else(|| "none".into()),
         motions: motions(&samples),
     };
     Ok((run, samples))
@@ -292,6 +303,16 @@ pub fn build_from(read: Vec<(Run, Vec<PlantSample>)>, gain_dir: &Path, delta: f6
     Ok(Loaded { report, series })
 }
 
+/// ` (FAIL-SAFE N cycles: causes)` after the name of a run whose controller went fail-safe:
+/// its figures are the passive car's, not its law's.
+pub fn failsafe_mark(run: &Run) -> String {
+    if run.daemon_failsafe_cycles > 0 {
+        format!(" (FAIL-SAFE {} cycles: {})", run.daemon_failsafe_cycles, run.daemon_causes)
+    } else {
+        String::new()
+    }
+}
+
 /// The comparison table for the terminal and the Markdown report.
 pub fn table(r: &Report) -> String {
     let mut s = String::new();
@@ -304,8 +325,9 @@ pub fn table(r: &Report) -> String {
         let [l, y, ro] = [&run.motions[0], &run.motions[1], &run.motions[2]];
         let _ = writeln!(
             s,
-            "| {} | {:.4} | {:.4} | {:.3} | {:.3} ({}) | {:.4} | {:.4} | {:.4} | {:.4} |",
+            "| {}{} | {:.4} | {:.4} | {:.3} | {:.3} ({}) | {:.4} | {:.4} | {:.4} | {:.4} |",
             run.controller,
+            failsafe_mark(run),
             l.max_abs,
             l.rms,
             l.sperling.unwrap_or(f64::NAN),

@@ -8,7 +8,7 @@ use std::path::Path;
 
 use serde::Serialize;
 
-use super::runs::{RunSummary, done};
+use super::runs::{Found, RunSummary, failed_file, find, run_file};
 use super::spec::Study;
 use crate::report::svg;
 
@@ -84,24 +84,56 @@ pub struct Aggregate {
 }
 
 /// Every run's summary from `dirs` (a study's output folders: one, or one per shard), in run
-/// order; an error names the runs missing.
+/// order. A run file that is not this study's as written (edited, damaged, of another schema)
+/// and two copies of one run that differ are refused with their files named: a merge takes
+/// nothing it cannot vouch for. An error names the runs missing, and those that failed.
 pub fn collect(study: &Study, dirs: &[&Path]) -> anyhow::Result<Vec<RunSummary>> {
     let mut out = Vec::with_capacity(study.runs.len());
-    let mut missing = Vec::new();
+    let (mut missing, mut failed, mut refused) = (Vec::new(), 0usize, Vec::new());
     for key in &study.runs {
-        match dirs.iter().find_map(|d| done(study, d, key)) {
-            Some(s) => out.push(s),
-            None => missing.push(key.id()),
+        let mut chosen: Option<(RunSummary, &Path)> = None;
+        for &d in dirs {
+            match find(study, d, key) {
+                Found::Absent => {}
+                Found::Unusable(why) => refused.push(format!("{}: {why}", run_file(d, key).display())),
+                Found::Done(s) => match &chosen {
+                    None => chosen = Some((*s, d)),
+                    Some((c, cd)) if c.content != s.content => refused.push(format!(
+                        "{} and {} are two different results of one run",
+                        run_file(cd, key).display(),
+                        run_file(d, key).display()
+                    )),
+                    Some(_) => {}
+                },
+            }
         }
+        match chosen {
+            Some((s, _)) => out.push(s),
+            None => {
+                failed += usize::from(dirs.iter().any(|d| failed_file(d, key).exists()));
+                missing.push(key.id());
+            }
+        }
+    }
+    if !refused.is_empty() {
+        let first: Vec<&str> = refused.iter().take(5).map(String::as_str).collect();
+        return Err(crate::cli::BadInput(format!(
+            "{} run file(s) not taken: {}{}",
+            refused.len(),
+            first.join("; "),
+            if refused.len() > 5 { "; …" } else { "" }
+        ))
+        .into());
     }
     if !missing.is_empty() {
         let first: Vec<&str> = missing.iter().take(5).map(String::as_str).collect();
         anyhow::bail!(
-            "{} of {} runs of this study are not in {} (first: {}); run the missing shards, or `rig study` again to finish them",
+            "{} of {} runs of this study are not in {} (first: {}{}); run the missing shards, or `rig study` again to finish them",
             missing.len(),
             study.runs.len(),
             dirs.iter().map(|d| d.display().to_string()).collect::<Vec<_>>().join(", "),
-            first.join(", ")
+            first.join(", "),
+            if failed > 0 { format!("; {failed} failed, their errors in runs/ID.failed") } else { String::new() }
         );
     }
     Ok(out)

@@ -35,10 +35,19 @@ struct Saved {
 pub struct Outcome {
     /// Runs of the whole study.
     pub total: usize,
-    /// This shard's runs: skipped (done before), run now.
+    /// This shard's runs: skipped (done before), run now, failed.
     pub executed: runs::Executed,
-    /// The aggregate, when this invocation had every run (no shard, or the last one finished).
+    /// The aggregate, when this invocation had every run (no shard, or the last one finished)
+    /// and none failed.
     pub aggregate: Option<(aggregate::Aggregate, String)>,
+}
+
+/// Holds `out` (created if need be) for this process: a second `rig study` or merge on the
+/// same folder is refused with the holder's PID instead of running every run a second time.
+fn lock(out: &Path) -> anyhow::Result<fileio::FolderLock> {
+    std::fs::create_dir_all(out).map_err(|e| anyhow::anyhow!("{}: {e}", out.display()))?;
+    fileio::FolderLock::take(out)
+        .map_err(|e| anyhow::anyhow!("{}: {e}; wait for it, or use another --out", out.display()))
 }
 
 fn save(study: &Study, name: &str, out: &Path) -> anyhow::Result<()> {
@@ -93,8 +102,12 @@ pub fn run(
 ) -> anyhow::Result<Outcome> {
     let study = Study::load(spec_path)?;
     let name = spec_name(spec_path);
+    let _lock = lock(out)?;
     save(&study, &name, out)?;
     let executed = runs::execute(&study, out, shard, jobs, progress)?;
+    if !executed.failed.is_empty() {
+        return Ok(Outcome { total: study.runs.len(), executed, aggregate: None });
+    }
     let aggregate = match aggregate::collect(&study, &[out]) {
         Ok(all) => {
             let a = aggregate::aggregate(&study, &all);
@@ -128,15 +141,14 @@ pub fn merge(dirs: &[PathBuf], out: &Path) -> anyhow::Result<(aggregate::Aggrega
         .map_err(|e| anyhow::Error::new(crate::cli::BadInput(format!("{}: {}", first.join(SPEC_FILE).display(), e))))?;
     let refs: Vec<&Path> = dirs.iter().map(PathBuf::as_path).collect();
     let all = aggregate::collect(&study, &refs)?;
+    let _lock = lock(out)?;
     save(&study, &saved.name, out)?;
     let runs_out = runs::runs_dir(out);
     std::fs::create_dir_all(&runs_out).map_err(|e| anyhow::anyhow!("{}: {e}", runs_out.display()))?;
     for r in &all {
-        let name = format!("{}.json", r.key.id());
-        let to = runs_out.join(&name);
-        if !to.exists() {
-            fileio::write_atomic(&to, serde_json::to_string_pretty(r)? + "\n")
-                .map_err(|e| anyhow::anyhow!("{}: {e}", to.display()))?;
+        let to = runs::run_file(out, &r.key);
+        if runs::find(&study, out, &r.key) != runs::Found::Done(Box::new(r.clone())) {
+            fileio::write_atomic(&to, r.to_file_text()).map_err(|e| anyhow::anyhow!("{}: {e}", to.display()))?;
         }
     }
     let a = aggregate::aggregate(&study, &all);

@@ -1,6 +1,9 @@
 //! Running a study's runs: each one a closed loop in this process (as `rig sim` runs them), its
-//! figures written as one small JSON file named by its run ID. A file that is there and belongs
-//! to this study (same fingerprint, same run) is a run done: a restarted study skips it.
+//! figures written as one small JSON file named by its run ID. A file that is there, belongs to
+//! this study (same fingerprint, same run) and still matches its content hash is a run done: a
+//! restarted study skips it. A file that fails the hash was edited or damaged after it was
+//! written: it is reported and run again, never taken. A run that fails leaves `ID.failed`
+//! (its error) beside the others, which go on.
 
 use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicUsize, Ordering};
@@ -13,7 +16,7 @@ use crate::sim::{Perturbation, SimOptions, closed_loop, perturb, run_config};
 use crate::state::fault;
 
 /// Schema of a run's JSON file.
-pub const RUN_SCHEMA: &str = "railrig.study.run/1";
+pub const RUN_SCHEMA: &str = "railrig.study.run/2";
 
 /// One run's result.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -39,12 +42,85 @@ pub struct RunSummary {
     pub hunting: bool,
     /// The daemon config's gain fingerprints (vehicle parameters each gain file was designed for).
     pub gains: Vec<String>,
+    /// Cycles the daemon spent in fail-safe, its law off (the shutdown cycle excluded).
+    pub daemon_failsafe_cycles: u64,
+    /// Cycles a non-passive law was back in passive mode after a fault.
+    pub daemon_degraded_cycles: u64,
+    /// FNV-1a 64 of this file as written with this field empty ([`RunSummary::seal`]): an edit
+    /// or a damaged copy shows. It detects, it does not sign: whoever edits a file on purpose
+    /// can recompute it.
+    pub content: String,
 }
 
 impl RunSummary {
     /// The loop did not survive: fail-safe, or the supervision saw it run away.
     pub fn broken(&self) -> bool {
         self.failsafe_entries > 0 || self.faults & (fault::DIVERGENCE | fault::ESTIMATOR | fault::GAIN) != 0
+    }
+
+    fn hash(&self) -> String {
+        let mut bare = self.clone();
+        bare.content = String::new();
+        let text = serde_json::to_string_pretty(&bare).unwrap_or_default();
+        super::spec::fnv1a64([text.as_bytes()])
+    }
+
+    /// Sets [`RunSummary::content`].
+    pub fn seal(mut self) -> Self {
+        self.content = self.hash();
+        self
+    }
+
+    /// The file as written: pretty JSON, one newline.
+    pub fn to_file_text(&self) -> String {
+        serde_json::to_string_pretty(self).unwrap_or_default() + "\n"
+    }
+}
+
+/// What a folder holds for one run.
+#[derive(Debug, Clone, PartialEq)]
+pub enum Found {
+    /// No file: the run is to be done.
+    Absent,
+    /// The run, done, its content as written.
+    Done(Box<RunSummary>),
+    /// A file that is not this study's run as written: why (unreadable, another schema or
+    /// study, edited since it was written).
+    Unusable(String),
+}
+
+/// The file of `key`'s run in `out`.
+pub fn run_file(out: &Path, key: &RunKey) -> PathBuf {
+    runs_dir(out).join(format!("{}.json", key.id()))
+}
+
+/// The error of `key`'s run, left by a run that failed.
+pub fn failed_file(out: &Path, key: &RunKey) -> PathBuf {
+    runs_dir(out).join(format!("{}.failed", key.id()))
+}
+
+/// What `out` holds for `key`.
+pub fn find(study: &Study, out: &Path, key: &RunKey) -> Found {
+    let path = run_file(out, key);
+    let text = match fileio::read_text(&path, fileio::TEXT_MAX_BYTES) {
+        Ok(t) => t,
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Found::Absent,
+        Err(e) => return Found::Unusable(e.to_string()),
+    };
+    let s: RunSummary = match serde_json::from_str(&text) {
+        Ok(s) => s,
+        Err(e) => return Found::Unusable(format!("not a run file of schema {RUN_SCHEMA}: {e}")),
+    };
+    if s.schema != RUN_SCHEMA {
+        Found::Unusable(format!("schema {:?}, expected {RUN_SCHEMA}", s.schema))
+    } else if s.study != study.fingerprint {
+        Found::Unusable(format!("a run of study {}, this one is {}", s.study, study.fingerprint))
+    } else if &s.key != key {
+        Found::Unusable("its key is not the run its name says".into())
+    } else if s.hash() != s.content {
+        Found::Unusable(format!("its content does not match its hash {} (edited or damaged)", s.content))
+    } else {
+        Found::Done(Box::new(s))
     }
 }
 
@@ -54,21 +130,18 @@ pub fn runs_dir(out: &Path) -> PathBuf {
 }
 
 /// What [`execute`] did.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[derive(Debug, Clone, PartialEq, Eq)]
 pub struct Executed {
     /// Runs in this shard.
     pub in_shard: usize,
     /// Of them, found done and skipped.
     pub skipped: usize,
-    /// Run now.
+    /// Run now (failed ones included).
     pub ran: usize,
-}
-
-/// The run file of `key`, if it is there and is this study's.
-pub fn done(study: &Study, out: &Path, key: &RunKey) -> Option<RunSummary> {
-    let text = std::fs::read_to_string(runs_dir(out).join(format!("{}.json", key.id()))).ok()?;
-    let s: RunSummary = serde_json::from_str(&text).ok()?;
-    (s.schema == RUN_SCHEMA && s.study == study.fingerprint && &s.key == key).then_some(s)
+    /// Files found but not taken, run again: `(file, why)`.
+    pub rerun: Vec<(PathBuf, String)>,
+    /// Runs that failed: `(run ID, error)`.
+    pub failed: Vec<(String, String)>,
 }
 
 /// Runs the shard's runs not yet done, `jobs` at a time (0: one per core). `progress(done,
@@ -83,26 +156,47 @@ pub fn execute(
     let dir = runs_dir(out);
     std::fs::create_dir_all(&dir).map_err(|e| anyhow::anyhow!("{}: {e}", dir.display()))?;
     let mine: Vec<&RunKey> = study.runs.iter().filter(|r| shard.holds(r.index)).collect();
-    let todo: Vec<&RunKey> = mine.iter().copied().filter(|r| done(study, out, r).is_none()).collect();
+    let mut todo: Vec<&RunKey> = Vec::new();
+    let mut rerun = Vec::new();
+    for key in &mine {
+        match find(study, out, key) {
+            Found::Done(_) => {}
+            Found::Absent => todo.push(key),
+            Found::Unusable(why) => {
+                rerun.push((run_file(out, key), why));
+                todo.push(key);
+            }
+        }
+    }
     let gain_dir = crate::sim::gain_dir_for(&study.config, study.actuator)?;
     let class = crate::sim::class_files(&gain_dir)?;
     let finished = AtomicUsize::new(0);
     let results = crate::sim::on_cores(&todo, jobs, |key| {
-        let r = one(study, key, &gain_dir, &class).and_then(|s| write_atomic(&dir, key, &s));
+        let r = one(study, key, &gain_dir, &class);
         progress(finished.fetch_add(1, Ordering::Relaxed) + 1, todo.len());
         r
     });
-    for r in results {
-        r?;
+    let mut failed = Vec::new();
+    for (key, r) in todo.iter().zip(results) {
+        let failed_path = failed_file(out, key);
+        match r {
+            // Written whole or not at all: a study killed mid-write leaves no half file.
+            Ok(s) => {
+                let path = run_file(out, key);
+                fileio::write_atomic(&path, s.seal().to_file_text())
+                    .map_err(|e| anyhow::anyhow!("{}: {e}", path.display()))?;
+                let _ = std::fs::remove_file(&failed_path);
+            }
+            // The run's own failure (its inputs, its plant): recorded, the others go on.
+            Err(e) => {
+                let why = crate::cmd::failure::one_line(&e);
+                fileio::write_atomic(&failed_path, format!("{why}\n"))
+                    .map_err(|e| anyhow::anyhow!("{}: {e}", failed_path.display()))?;
+                failed.push((key.id(), why));
+            }
+        }
     }
-    Ok(Executed { in_shard: mine.len(), skipped: mine.len() - todo.len(), ran: todo.len() })
-}
-
-/// Written whole or not at all: a study killed mid-write leaves no half file to be taken as done.
-fn write_atomic(dir: &Path, key: &RunKey, s: &RunSummary) -> anyhow::Result<()> {
-    let path = dir.join(format!("{}.json", key.id()));
-    fileio::write_atomic(&path, serde_json::to_string_pretty(s)? + "\n")
-        .map_err(|e| anyhow::anyhow!("{}: {e}", path.display()))
+    Ok(Executed { in_shard: mine.len(), skipped: mine.len() - todo.len(), ran: todo.len(), rerun, failed })
 }
 
 type Files = (gains::gainfile::LoadedGains, gains::gainfile::LoadedGains);
@@ -157,5 +251,8 @@ fn one(study: &Study, key: &RunKey, gain_dir: &Path, class: &Files) -> anyhow::R
         faults: sink.bits,
         hunting: outcome.stability.unstable(),
         gains: cfg.gain_fingerprints.clone(),
+        daemon_failsafe_cycles: sink.modes.failsafe_cycles,
+        daemon_degraded_cycles: sink.modes.degraded_cycles,
+        content: String::new(),
     })
 }
