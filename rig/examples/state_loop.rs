@@ -4,7 +4,10 @@
 //! JSON line each, the JSON `rig log` writes); prints one JSON line: states published, failed,
 //! and a digest of the commands the emulator applied (bit for bit).
 //!
-//! Usage: state_loop SERVICE SECONDS OUT
+//! With `--paced`, each state is published no earlier than its cycle's time after the start
+//! (1 kHz, as a daemon publishes), instead of as fast as the lockstep loop runs.
+//!
+//! Usage: state_loop SERVICE SECONDS OUT [--paced]
 #![allow(clippy::unwrap_used, clippy::expect_used)] // tool code: a panic is a failed run
 
 use std::hash::Hasher;
@@ -18,10 +21,19 @@ use rig::state::RigState;
 struct PublishAndKeep {
     publisher: StatePublisher,
     out: std::io::BufWriter<std::fs::File>,
+    /// `(start, states so far)` when paced.
+    paced: Option<(std::time::Instant, u32)>,
 }
 
 impl StateSink for PublishAndKeep {
     fn publish(&mut self, s: &RigState) {
+        if let Some((t0, n)) = &mut self.paced {
+            let due = *t0 + std::time::Duration::from_millis(u64::from(*n));
+            if let Some(wait) = due.checked_duration_since(std::time::Instant::now()) {
+                std::thread::sleep(wait);
+            }
+            *n += 1;
+        }
         self.publisher.publish(s);
         serde_json::to_writer(&mut self.out, s).unwrap();
         self.out.write_all(b"\n").unwrap();
@@ -33,7 +45,10 @@ impl StateSink for PublishAndKeep {
 
 fn main() {
     let args: Vec<String> = std::env::args().collect();
-    assert_eq!(args.len(), 4, "usage: state_loop SERVICE SECONDS OUT");
+    assert!(
+        args.len() == 4 || (args.len() == 5 && args[4] == "--paced"),
+        "usage: state_loop SERVICE SECONDS OUT [--paced]"
+    );
     let (service, seconds, out) = (&args[1], args[2].parse::<f64>().unwrap(), Path::new(&args[3]));
     let root = Path::new(env!("CARGO_MANIFEST_DIR")).parent().unwrap();
     let cfg = rig::sim::run_config(
@@ -63,6 +78,7 @@ fn main() {
     let mut sink = PublishAndKeep {
         publisher: StatePublisher::new(service).unwrap(),
         out: std::io::BufWriter::new(std::fs::File::create(out).unwrap()),
+        paced: (args.len() == 5).then(|| (std::time::Instant::now(), 0)),
     };
     let outcome = rig::sim::closed_loop(&cfg, cfg.law.clone(), o.plant().unwrap(), &mut sink).unwrap();
     sink.out.flush().unwrap();

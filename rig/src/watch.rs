@@ -28,6 +28,17 @@ fn line(s: &RigState, faults: &mut String) -> String {
     )
 }
 
+/// The Foxglove server's limits, as given on the command line.
+#[derive(Debug, Clone, Copy)]
+pub struct LiveLimits {
+    /// Clients at once.
+    pub max_clients: usize,
+    /// States queued per client.
+    pub queue_states: usize,
+    /// Bind beyond loopback.
+    pub allow_remote: bool,
+}
+
 /// Where the states go besides the terminal.
 struct Outputs {
     #[cfg(feature = "live")]
@@ -37,12 +48,22 @@ struct Outputs {
 }
 
 impl Outputs {
-    fn open(foxglove: Option<&str>) -> anyhow::Result<Self> {
+    fn open(foxglove: Option<(&str, LiveLimits)>) -> anyhow::Result<Self> {
         #[cfg(feature = "live")]
         let live = match foxglove {
-            Some(addr) => {
-                let l = crate::live::Live::start(addr)?;
+            Some((addr, limits)) => {
+                let opts = crate::live::LiveOptions {
+                    max_clients: limits.max_clients,
+                    queue_states: limits.queue_states,
+                    allow_remote: limits.allow_remote,
+                };
+                let l = crate::live::Live::start(addr, opts).map_err(|e| crate::cli::BadInput(e.to_string()))?;
                 let host = addr.rsplit_once(':').map_or(addr, |(h, _)| h);
+                if l.remote {
+                    eprintln!(
+                        "rig watch: warning: serving {addr} beyond this machine; the Foxglove protocol has no authentication: anyone who reaches the port sees the rig (an SSH tunnel to 127.0.0.1 is the safe way)"
+                    );
+                }
                 // Scripts and clients connect on this line.
                 eprintln!("rig watch: Foxglove WebSocket server on ws://{host}:{}", l.port());
                 Some(l)
@@ -68,12 +89,14 @@ impl Outputs {
         }
     }
 
-    fn finish(self) -> Option<u64> {
+    fn finish(self) -> Option<String> {
         #[cfg(feature = "live")]
         if let Some(l) = self.live {
-            let sent = l.sent;
-            l.stop();
-            return Some(sent);
+            let c = l.stop();
+            return Some(format!(
+                "sent to Foxglove {} (dropped for slow clients {}, server behind {}, connections refused {})",
+                c.sent, c.dropped, c.behind, c.refused
+            ));
         }
         None
     }
@@ -81,12 +104,15 @@ impl Outputs {
 
 /// Subscribes and prints until `duration_s` or SIGINT/SIGTERM (serving the states to Foxglove
 /// clients on `foxglove`, HOST:PORT, if given). Ends with the counts.
+///
+/// This thread only receives: with Foxglove clients attached, each state is handed to the
+/// server's own thread without waiting, so no client can make it miss a state.
 pub fn run(
     service: &str,
     duration_s: Option<f64>,
     every: bool,
     slow_us: u64,
-    foxglove: Option<&str>,
+    foxglove: Option<(&str, LiveLimits)>,
 ) -> anyhow::Result<()> {
     let stop = dbc::shutdown::stop_flag()?;
     let mut sub = StateSubscriber::new(service, "rig-watch")?;
@@ -120,9 +146,7 @@ pub fn run(
     }
     let (received, missed, restarts) = sub.counts();
     match out.finish() {
-        Some(sent) => {
-            println!("received {received}, missed {missed}, daemon restarts {restarts}; sent to Foxglove {sent}")
-        }
+        Some(live) => println!("received {received}, missed {missed}, daemon restarts {restarts}; {live}"),
         None => println!("received {received}, missed {missed}, daemon restarts {restarts}"),
     }
     Ok(())

@@ -74,13 +74,27 @@ pub struct WatchArgs {
     pub slow_us: u64,
     /// Also serve the states live to Foxglove over its WebSocket protocol on HOST:PORT (port 0:
     /// a free one, printed): topic /rig/state as JSON, the fields of `rig log`'s MCAP channel.
+    /// Loopback only unless --allow-remote (the protocol has no authentication).
     #[arg(long, value_name = "HOST:PORT")]
     pub foxglove: Option<String>,
+    /// Foxglove clients connected at once; one more is refused (HTTP 503).
+    #[arg(long, default_value_t = 4, value_name = "N")]
+    pub foxglove_max_clients: usize,
+    /// States queued per Foxglove client; a slower client loses the oldest, counted and told.
+    #[arg(long, default_value_t = 1000, value_name = "STATES")]
+    pub foxglove_queue: usize,
+    /// Serve --foxglove on an address other than loopback (anyone who reaches it sees the rig;
+    /// an SSH tunnel to 127.0.0.1 is the safe way: ssh -L 8765:127.0.0.1:8765 HOST).
+    #[arg(long)]
+    pub allow_remote: bool,
 }
 
 /// `rig watch`.
 pub fn watch(a: WatchArgs) -> anyhow::Result<()> {
-    let WatchArgs { service, duration_s, every, slow_us, foxglove } = a;
+    let WatchArgs { service, duration_s, every, slow_us, foxglove, foxglove_max_clients, foxglove_queue, allow_remote } =
+        a;
     let d = duration_s.map(|d| crate::cli::secs_in("--for", d, 0.0)).transpose()?;
-    crate::watch::run(&service, d.map(|d| d.as_secs_f64()), every, slow_us, foxglove.as_deref())
+    let limits =
+        crate::watch::LiveLimits { max_clients: foxglove_max_clients, queue_states: foxglove_queue, allow_remote };
+    crate::watch::run(&service, d.map(|d| d.as_secs_f64()), every, slow_us, foxglove.as_deref().map(|a| (a, limits)))
 }

@@ -80,11 +80,22 @@ fn load_saved(dir: &Path) -> anyhow::Result<Saved> {
     let bad = |m: String| anyhow::Error::new(crate::cli::BadInput(format!("{}: {m}", path.display())));
     let text = fileio::read_text(&path, fileio::TEXT_MAX_BYTES)
         .map_err(|e| bad(format!("{e} (not the output folder of a `rig study`?)")))?;
-    let s: Saved = serde_json::from_str(&text).map_err(|e| bad(e.to_string()))?;
+    parse_saved(&text).map_err(bad)
+}
+
+fn parse_saved(text: &str) -> Result<Saved, String> {
+    let s: Saved = serde_json::from_str(text).map_err(|e| e.to_string())?;
     if s.schema != SAVED_SCHEMA {
-        return Err(bad(format!("schema {:?}, expected {SAVED_SCHEMA}", s.schema)));
+        return Err(format!("schema {:?}, expected {SAVED_SCHEMA}", s.schema));
     }
     Ok(s)
+}
+
+/// The study a saved spec's text stands for, as `merge` reads it from a shard folder (no file
+/// is read: the fingerprint is the one saved).
+pub fn study_of_saved(text: &str) -> anyhow::Result<Study> {
+    let s = parse_saved(text).map_err(|e| crate::cli::BadInput(e.to_string()))?;
+    Study::from_saved(s.spec, s.fingerprint)
 }
 
 fn spec_name(path: &Path) -> String {

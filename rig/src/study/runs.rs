@@ -101,13 +101,16 @@ pub fn failed_file(out: &Path, key: &RunKey) -> PathBuf {
 
 /// What `out` holds for `key`.
 pub fn find(study: &Study, out: &Path, key: &RunKey) -> Found {
-    let path = run_file(out, key);
-    let text = match fileio::read_text(&path, fileio::TEXT_MAX_BYTES) {
-        Ok(t) => t,
-        Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Found::Absent,
-        Err(e) => return Found::Unusable(e.to_string()),
-    };
-    let s: RunSummary = match serde_json::from_str(&text) {
+    match fileio::read_text(&run_file(out, key), fileio::TEXT_MAX_BYTES) {
+        Ok(text) => judge(&text, study, key),
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => Found::Absent,
+        Err(e) => Found::Unusable(e.to_string()),
+    }
+}
+
+/// What the text of `key`'s run file is worth to `study`.
+pub fn judge(text: &str, study: &Study, key: &RunKey) -> Found {
+    let s: RunSummary = match serde_json::from_str(text) {
         Ok(s) => s,
         Err(e) => return Found::Unusable(format!("not a run file of schema {RUN_SCHEMA}: {e}")),
     };
