@@ -31,15 +31,19 @@ struct Ran {
 /// peak RSS (not the test process's other children).
 fn rig_in(dir: &Path, args: &[&str]) -> Ran {
     let t0 = Instant::now();
-    let child = Command::new(env!("CARGO_BIN_EXE_rig"))
+    finish(spawn_in(dir, args), t0)
+}
+
+/// `rig ARGS` started in `dir`, its stderr piped, stdin and stdout closed.
+fn spawn_in(dir: &Path, args: &[&str]) -> std::process::Child {
+    Command::new(env!("CARGO_BIN_EXE_rig"))
         .args(args)
         .current_dir(dir)
         .stdin(Stdio::null())
         .stdout(Stdio::null())
         .stderr(Stdio::piped())
         .spawn()
-        .unwrap();
-    finish(child, t0)
+        .unwrap()
 }
 
 fn finish(mut child: std::process::Child, t0: Instant) -> Ran {
@@ -283,15 +287,7 @@ fn catches_sigterm(pid: i32) -> bool {
 /// Sends SIGTERM to a running `rig replay` `after` its handler is in place and returns how
 /// long it took to end.
 fn replay_until_sigterm(d: &Path, args: &[&str], after: Duration) -> (Ran, Duration) {
-    let child = Command::new(env!("CARGO_BIN_EXE_rig"))
-        .arg("replay")
-        .args(args)
-        .current_dir(d)
-        .stdin(Stdio::null())
-        .stdout(Stdio::null())
-        .stderr(Stdio::piped())
-        .spawn()
-        .unwrap();
+    let child = spawn_in(d, &[&["replay"][..], args].concat());
     let pid = child.id() as i32;
     let signalled = std::sync::Arc::new(std::sync::Mutex::new(None));
     let at = signalled.clone();

@@ -170,7 +170,7 @@ def test_a_client_that_vanishes_does_not_disturb_the_loop(tmp_path):
     assert watched["failed"] == 0 and missed == 0 and received == watched["published"]
 
 
-# The bound for `rig watch` with 50 clients that subscribe and never read (docs/watch.md): the
+# The bound for `rig watch` with 50 clients that subscribe and never read (docs/daemon.md): the
 # per-client queue holds handles of states encoded once, so the clients cost their sockets'
 # buffers and tasks, not 50 copies of a backlog.
 FIFTY_CLIENTS_RSS_BOUND_MIB = 64
