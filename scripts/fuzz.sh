@@ -1,6 +1,6 @@
 #!/usr/bin/env bash
 # Fuzz every target for SECONDS each (default 60), one per core at a time, with libFuzzer through
-# cargo-fuzz (issue 16). Corpora grow in fuzz/corpus/TARGET (the checked-in seeds are the start),
+# cargo-fuzz (docs/fuzzing.md). Corpora grow in fuzz/corpus/TARGET (the checked-in seeds are the start),
 # crashes land in fuzz/artifacts/TARGET and fail the run. Needs cargo-fuzz (`cargo install
 # cargo-fuzz --locked`); the nightly toolchain if there is one, else stable with RUSTC_BOOTSTRAP
 # (cargo-fuzz passes -Z flags).

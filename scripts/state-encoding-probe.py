@@ -5,9 +5,9 @@ level, as the mcap crate's): bytes and time (best of 5).
 
     .venv-test/bin/python scripts/state-encoding-probe.py sim-out/hinf.mcap
 
-The measurement behind the binary /rig/state (docs/study.md, stops 41-42) and the LZ4 chunks
-(stop 44). Reads either kind of
-file: JSON channels (before stop 42; the CDR is packed here) or CDR channels (decoded by
+The measurement behind the binary /rig/state (docs/study.md) and the chunk compression
+chosen for recordings. Reads either kind of
+file: JSON channels (older files; the CDR is packed here) or CDR channels (decoded by
 mcap-ros2-support, the JSON formed here as serde_json forms it: NaN as null). Needs the test
 venv (tests/interop/requirements.txt)."""
 import json, math, pathlib, struct, time, sys

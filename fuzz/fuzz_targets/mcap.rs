@@ -1,5 +1,5 @@
 //! Any file given to `rig decode`, `replay`, `convert` or `report` as MCAP: an error or a
-//! content, never a panic or an allocation abort (issue 16: a flipped length field asked for
+//! content, never a panic or an allocation abort (a flipped length field once asked for
 //! 3.7e18 bytes).
 #![no_main]
 use libfuzzer_sys::fuzz_target;

@@ -1,5 +1,5 @@
 //! Any vehicle file (`--vehicle`): loaded or refused, never a panic, a hang or a NaN model; a
-//! loaded vehicle's linear stability (the hang of issue 16 at 1e300 geometry was in its
+//! loaded vehicle's linear stability (a vehicle of 1e300 geometry once hung in its
 //! eigenvalues) is a number, and the critical-speed search over a 10 m/s band ends. (The full
 //! 1–200 m/s scan of `passive-report` costs up to 200 eigen-decompositions: 20 s per input under
 //! the sanitizer, so the campaign found it "slow", not wrong.)

@@ -1,4 +1,5 @@
-//! Every certificate true (issue 14): the norm cannot miss a peak, unbounded gains are refused,
+//! Every certificate true, checked by a method other than the one that made it: the norm cannot
+//! miss a peak, unbounded gains are refused,
 //! γ is never inflated silently, the certificate states the margin it holds with, the class is
 //! the user's, the regular optimum agrees with a Riccati γ-iteration, bad arguments get clear
 //! messages.

@@ -3,7 +3,8 @@
 //!
 //! The whole-plant comparison runs every kind of lateral damper over a German track and compares
 //! the r.m.s. and the maximum of every motion the rig reports with RK4 at 32 sub-steps: within
-//! 0.5 % (issue 19). 10 s runs here; the default 60 s runs are `#[ignore]`d (scripts/test.sh).
+//! 0.5 % (the accuracy the default integrator is held to, docs/plant.md). 10 s runs here; the
+//! default 60 s runs are `#[ignore]`d (scripts/test.sh).
 #![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)] // test code: a panic is a failed check
 
 mod common;
@@ -254,7 +255,7 @@ struct Tolerance {
     max_pct: f64,
 }
 
-/// The bar of issue 19: every r.m.s. and every maximum within 0.5 %.
+/// The integrator's bar: every r.m.s. and every maximum within 0.5 % of the reference.
 const BAR: Tolerance = Tolerance { rms_pct: 0.5, max_pct: 0.5 };
 
 /// Runs the reference (RK4:32), the default integrator and RK4:4 (the integrator before it) and
@@ -343,7 +344,7 @@ fn whole_plant_matches_fine_rk4_on_the_high_track() {
     compare(&vehicle_with(ActuatorKind::Ideal), LateralDampers::Ideal, "high", 10.0, "ideal", BAR);
 }
 
-/// The default 60 s runs (issue 19's bar), every kind of damper.
+/// The default 60 s runs (the same 0.5 % bar), every kind of damper.
 #[test]
 #[ignore = "long: 60 s runs at rk4:32, run by scripts/test.sh"]
 fn whole_plant_matches_fine_rk4_over_60_s() {

@@ -1,4 +1,4 @@
-//! The daemon with an active actuator (issue 17): force commands within the configured range
+//! The daemon with an active actuator (the paper's setting): force commands within the configured range
 //! and rate, zero force outside Active, the active setting's gain files only, and the
 //! divergence rule catching an unstable gain on the in-process bus within its stated cycles.
 #![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)] // test code: a panic is a failed check

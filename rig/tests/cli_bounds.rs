@@ -1,5 +1,5 @@
 //! Bad command-line values are refused at once with one line naming the option and its range:
-//! no panic, no allocation abort, no hang, no silent success (issue 16's findings).
+//! no panic, no allocation abort, no hang, no silent success (each once happened, docs/fuzzing.md).
 #![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)] // test code: a panic is a failed check
 
 use std::process::Command;

@@ -1,4 +1,4 @@
-//! Every commanded current goes through the configured limits, whatever law made it (issue 15):
+//! Every commanded current goes through the configured limits, whatever law made it:
 //! with limits below the DBC range, each law's commands stay in [min, max] and move at most
 //! `max_current_step_a` per active cycle. Before, a law that asked for currents directly
 //! (`Demand::Current`) was only clamped to the DBC's 0 … 2 A.
@@ -96,7 +96,7 @@ fn a_limit_outside_the_dbc_range_is_refused_citing_both() {
     }
 }
 
-/// An installed binary must not point into the tree it was built in (issue 15): no
+/// An installed binary must not point into the tree it was built in: no
 /// `CARGO_MANIFEST_DIR` path in the `rig` binary, and defaults relative to the working directory.
 #[test]
 fn the_binary_holds_no_source_tree_path() {

@@ -4,7 +4,7 @@
 //! start, for every law and both actuators — and over the daemon's iceoryx2 publisher, exactly
 //! the one allocation per cycle that iceoryx2 0.10 makes inside its loan (below). The
 //! developers' guide asks this of the real-time path ("no allocation"), and a heap call per
-//! cycle is also what would keep the loop from its speed target (issue 19).
+//! cycle is also what would keep the loop from its speed target (docs/study.md).
 #![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)] // test code: a panic is a failed check
 
 use std::alloc::{GlobalAlloc, Layout, System};

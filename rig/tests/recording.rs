@@ -131,10 +131,10 @@ fn round_trip(file_use: mcapfile::FileUse, compression: &str) {
 }
 
 /// A file whose `/rig/state` and `/plant/body` channels are JSON, as railrig wrote them before
-/// stop 42 (the writer is the mcap crate's, the JSON serde_json's), reads as before; a channel
+/// they became CDR (the writer is the mcap crate's, the JSON serde_json's), reads as before; a channel
 /// in an encoding we do not write, or a CDR message that does not parse, is a one-line error.
 #[test]
-fn json_recordings_of_before_stop_42_still_read() {
+fn json_recordings_of_before_cdr_still_read() {
     let write = |path: &std::path::Path, state_encoding: &str, state_payload: &dyn Fn(&RigState) -> Vec<u8>| {
         let mut w = mcap::Writer::new(std::io::BufWriter::new(std::fs::File::create(path).unwrap())).unwrap();
         let ss = w.add_schema("railrig.RigState", "jsonschema", mcapfile::state_schema().as_bytes()).unwrap();

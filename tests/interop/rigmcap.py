@@ -1,5 +1,5 @@
 """railrig's MCAP channels decoded by the official decoders only: JSON channels with `json`, CDR
-channels (`/rig/state` and `/plant/body` since stop 42) with mcap-ros2-support's decoder, which
+channels (`/rig/state` and `/plant/body`) with mcap-ros2-support's decoder, which
 parses the channel's own ros2msg schema (nothing here knows railrig's field layout). Shared by
 the interop tests and the vcan and deploy checks (all run in .venv-test)."""
 

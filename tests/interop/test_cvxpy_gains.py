@@ -70,7 +70,7 @@ def test_h2_stage_via_cvxpy_matches(checked_in, name):
 # The nonfragile yaw problem was a strict expected failure here until our solves ran OpenBLAS on
 # one thread: under its default two threads our stage one stopped at gamma_min 19.4178, 3.8 %
 # above a feasible point CVXPY found (18.6822). On one thread it reaches 18.8416, and CVXPY stops
-# "inaccurate" above it (18.9313): no counterexample (docs/gains.md, "Certificates"; issue 14).
+# "inaccurate" above it (18.9313): no counterexample (docs/gains.md, "Certificates").
 @pytest.mark.parametrize("name", FILES)
 def test_clarabel_via_cvxpy_matches(fresh, name):
     """Where CVXPY's Clarabel reports an optimum it equals ours to 1e-4. On the comfort-weighted

@@ -42,7 +42,7 @@ for name in (baseline, controlled):
     seq = [s["cycle"] for s in states]
     if seq != list(range(seq[0], seq[0] + len(seq))):
         # Say where and how, with what the logger and the daemon counted, before failing: a gap
-        # the logger did not count as missed would be a defect of its own (issue 20).
+        # the logger did not count as missed would be a defect of its own.
         jumps = [(a, b) for a, b in zip(seq, seq[1:]) if b != a + 1][:10]
         daemon = json.loads((res / f"{name}-daemon.json").read_text())
         raise AssertionError(
@@ -50,7 +50,7 @@ for name in (baseline, controlled):
             f"{sum(1 for a, b in zip(seq, seq[1:]) if b != a + 1)}); logger counts "
             f"{meta.get('railrig.logger.counts')}; daemon published {daemon['states_published']}, "
             f"failed {daemon['states_failed']}")
-    # Allowed: the shutdown cycle's state missing. It was missing once in the VM (stop 10, with
+    # Allowed: the shutdown cycle's state missing. It was missing once in the VM (with
     # a 1 s wait before the logger was stopped); the cause was not found: a delivered state
     # survives the daemon's exit and `rig log` now drains its queue when stopped (both checked
     # by rig/tests/log_mcap.rs). Every other cycle must be there, in order.

@@ -28,7 +28,7 @@ PY
 run_loop() { # run_loop NAME CONTROLLER IFACE SECONDS ACTUATOR: emulator, rig run and rig log on IFACE,
   # lockstep, in a background subshell that cleans up after itself; ACTUATOR semi-active or active
   trap 'kill $(jobs -p) 2>/dev/null || true' EXIT
-  # Simulated time: a VM the machine pauses is not a dead sensor (issue 20).
+  # Simulated time: a VM the machine pauses is not a dead sensor.
   local extra=("bus.spec=socketcan:$3" "publish.service=railrig/$1" control.clock=lockstep)
   if [ "$5" = active ]; then
     extra+=(actuator.kind=active control.gains_yaw=../../gains/active/nonfragile_yaw.toml

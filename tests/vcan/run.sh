@@ -11,7 +11,7 @@
 # Usage: tests/vcan/run.sh [--under-load] [CASE...]        (default: every case)
 #
 # --under-load runs `stress-ng --cpu 2` (Debian's package) beside the whole run, building
-# included: the suite's verdicts must not depend on how busy the machine is (issue 20).
+# included: the suite's verdicts must not depend on how busy the machine is.
 set -euo pipefail
 UNDER_LOAD=
 if [ "${1:-}" = --under-load ]; then UNDER_LOAD=1; shift; fi

@@ -208,7 +208,7 @@ pub fn probe_af_can() -> std::io::Result<()> {
 
 /// The kernel stamps a received frame with `CLOCK_REALTIME`; the daemon and the recorder work on
 /// `CLOCK_MONOTONIC`. Reading both clocks afresh per frame let a preemption between the two reads
-/// shift one frame by milliseconds, and recorded stamps went backwards (issue 16: −2.0 ms on an
+/// shift one frame by milliseconds, and recorded stamps went backwards (−2.0 ms on an
 /// idle VM, 1–3 places per 5000 frames). Instead one offset is measured robustly (the tightest of
 /// several monotonic–realtime–monotonic bracketings), refreshed once a second to follow clock
 /// slewing, and the stamps handed out never decrease.

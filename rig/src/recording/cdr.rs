@@ -2,12 +2,13 @@
 //! encoding `cdr`, schema encoding `ros2msg`, the schemas below. Foxglove decodes them natively,
 //! and so does the official `mcap-ros2-support` decoder (the interop tests decode every message
 //! with it and re-encode it byte for byte). JSON text was about a fifth of `rig sim`'s CPU time:
-//! formatting the floats, and zstd on three times the bytes (docs/study.md, stop 42).
+//! formatting the floats, and zstd on three times the bytes (docs/study.md).
 //!
 //! A message is the 4-byte encapsulation header (plain CDR, little-endian) and the struct's
 //! fields in declaration order, each aligned to its own size from the end of the header, arrays
 //! of fixed length without a count. `RigState` is `repr(C)` and padding-free, so its body is
-//! its 264 bytes. Files written before stop 42 hold JSON on these channels; the reader takes both.
+//! its 264 bytes. Older files hold JSON on these channels (written before they became CDR); the
+//! reader takes both.
 
 use byteorder::{BigEndian, LittleEndian};
 use serde::Serialize;

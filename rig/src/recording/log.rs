@@ -101,7 +101,7 @@ pub fn run(o: &LogOptions<'_>) -> anyhow::Result<LogSummary> {
         summary.removed += rotation::prune(o.out, keep) as u64;
     }
     let offset = super::wall_offset_ns();
-    // The log time never decreases (readers sort by it; issue 16's rule for recordings).
+    // The log time never decreases (readers sort by it, and a recording's stamps must never go back).
     let mut last_log_ns = 0u64;
     let start = Instant::now();
     let mut written = 0u64;

@@ -16,7 +16,7 @@
 //! | `/can/raw` | json | `railrig.CanFrame` | CAN frame: interface, ID, exact bytes (`rig record`, enough to replay bit-exactly) |
 //! | `/can/decoded/<Message>` | json | `railrig.<Message>` | CAN frame of a DBC message: physical values (`rig record --decoded`) |
 //!
-//! Files written before stop 42 hold JSON on `/rig/state` and `/plant/body`; the reader goes by
+//! Older files hold JSON on `/rig/state` and `/plant/body` (before they became CDR); the reader goes by
 //! each channel's message encoding and reads both.
 //!
 //! Log and publish times are wall-clock ns (CLOCK_REALTIME, as Foxglove and candump expect);
@@ -289,7 +289,7 @@ fn mcap_err(path: &Path, e: impl Into<McapProblem>) -> FileError {
 
 /// What a file is for, which decides how its chunks are compressed and whether closing it waits
 /// for the disk. Our chunks are mostly binary floats, which compress little whatever the codec.
-/// Measured on the default `rig sim` (stop 44, docs/study.md): of a run's 23.5 MB of chunk data
+/// Measured on the default `rig sim` (docs/study.md): of a run's 23.5 MB of chunk data
 /// zstd level 1 keeps 11.6 MB (2.01×), LZ4 13.8 MB (1.70×); a file of `/rig/state` alone
 /// (records, chunks and index, as `rig log` writes it) takes 164 B a state in zstd chunks
 /// against 188 B in LZ4.
@@ -302,7 +302,7 @@ pub enum FileUse {
     /// core). [`McapOut::finish`] syncs the file to the disk: a log must survive the power going.
     Recording,
     /// Simulated runs (`rig sim`), which make a minute of messages in a third of a second.
-    /// Uncompressed chunks (stop 46): LZ4 at its default level (stops 44–45) was still 16 % of
+    /// Uncompressed chunks: LZ4 at its default level, tried before, was still 16 % of
     /// the default `rig sim`'s instructions (`valgrind --tool=callgrind`, 16.95 G → 14.23 G
     /// without it; LZ4's frame checksum alone 1.5 k instructions a tick) to keep 1.70× of the
     /// bytes back: the five files are 127 MB where they were 80 MB. [`McapOut::finish`] leaves
@@ -549,7 +549,7 @@ pub struct McapContent {
 /// file (our zstd chunks of JSON compress 5–15×; a chunk of repeated bytes reaches a few hundred),
 /// at least 16 MiB, at most 1 GiB. A length field above it is corruption, refused before anything
 /// is allocated: the mcap crate sizes its buffers from the file's length fields, and one flipped
-/// bit there once asked for 3.7e18 bytes (issue 16).
+/// bit there once asked for 3.7e18 bytes (the `mcap` fuzz target's finding, docs/fuzzing.md).
 pub fn record_length_limit(file_len: u64) -> usize {
     const FLOOR: u64 = 16 << 20;
     const CEILING: u64 = 1 << 30;
@@ -580,7 +580,7 @@ pub fn read(path: &Path) -> Result<McapContent, FileError> {
 /// checked like any other) but its messages are not parsed: they are counted in
 /// [`McapContent::other_messages`]. `rig report` needs `/plant/body` alone; parsing the
 /// `/rig/state` JSON it does not use was more than half of its read (callgrind, docs/study.md;
-/// the channel is CDR since stop 42, cheaper to parse, and still not parsed).
+/// the channel is CDR now, cheaper to parse, and still not parsed).
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct Topics {
     /// `/rig/state`.
@@ -842,7 +842,7 @@ fn read_pass(
     Ok((out, ending))
 }
 
-/// One message by its channel's encoding: `cdr` (what we write) or `json` (files before stop 42).
+/// One message by its channel's encoding: `cdr` (what we write) or `json` (older files).
 fn decode_message<T: serde::de::DeserializeOwned>(encoding: &str, data: &[u8]) -> Result<T, String> {
     match encoding {
         "cdr" => super::cdr::decode(data),

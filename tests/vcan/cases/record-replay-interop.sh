@@ -63,7 +63,7 @@ wait "$rec"
 grep -v "recording" "$RESULTS/rec3.txt" | sed 's/^/FIGURE cangen -> rig record: /'
 [ "$(json_field "$RESULTS/rec3.json" frames)" -eq 10000 ] && [ "$(json_field "$RESULTS/rec3.json" lost)" -eq 0 ]
 
-# Recorded stamps never go backwards (issue 16: the per-frame clock conversion did, 1-3 times per
+# Recorded stamps never go backwards (a per-frame clock conversion once did, 1-3 times per
 # 5000 frames): the emulator's source log and the cangen recording.
 "$RIG_BIN" convert "$RESULTS/cangen.mcap" "$RESULTS/cangen.log"
 "$PY" - "$src" "$RESULTS/cangen.log" <<'PY'
