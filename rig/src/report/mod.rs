@@ -347,9 +347,11 @@ pub fn table(r: &Report) -> String {
         );
         let _ = writeln!(s, "|---|---|---|---|---|---|---|---|");
         for c in r.changes.chunks(3) {
+            let mark =
+                r.runs.iter().find(|run| run.controller == c[0].controller).map(failsafe_mark).unwrap_or_default();
             let _ = writeln!(
                 s,
-                "| {} | {:+.2} % | {:+.2} % | {:+.2} % | {:+.2} % | {:+.2} % | {:+.2} % | {:+.2} % |",
+                "| {}{mark} | {:+.2} % | {:+.2} % | {:+.2} % | {:+.2} % | {:+.2} % | {:+.2} % | {:+.2} % |",
                 c[0].controller,
                 c[0].max_pct,
                 c[0].rms_pct,
