@@ -29,9 +29,21 @@ pub mod fault {
     pub const SHUTDOWN: u16 = 1 << 7;
     /// Active actuator: the command stayed at its limit while the state did not come back.
     pub const DIVERGENCE: u16 = 1 << 8;
+    /// The cycle's command could not be encoded, so none went out (the next one is fail-safe).
+    pub const COMMAND: u16 = 1 << 9;
     /// Names, bit by bit.
-    pub const NAMES: [&str; 9] =
-        ["sensor_timeout", "e2e", "implausible", "estimator", "overrun", "gain", "bus", "shutdown", "divergence"];
+    pub const NAMES: [&str; 10] = [
+        "sensor_timeout",
+        "e2e",
+        "implausible",
+        "estimator",
+        "overrun",
+        "gain",
+        "bus",
+        "shutdown",
+        "divergence",
+        "command",
+    ];
 
     /// Comma-separated names of the set bits ("none" if none), for logs.
     pub fn describe(bits: u16, out: &mut String) {

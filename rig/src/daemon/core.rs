@@ -192,6 +192,19 @@ struct Commanded {
     forces_n: [f64; 2],
 }
 
+/// What the cycle's state is built from once its command is out.
+#[derive(Debug, Clone, Copy)]
+struct Unpublished {
+    cycle: u64,
+    now_ns: u64,
+    t_sensor_ns: u64,
+    faults: u16,
+    mode: RigMode,
+    estimate: Estimate,
+    cmd: Commanded,
+    compute_ns: u64,
+}
+
 /// Counters over the run.
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq, serde::Serialize)]
 pub struct Counters {
@@ -223,6 +236,8 @@ pub struct Counters {
     pub transitions: u64,
     /// Bus send or receive failures (interface down or gone).
     pub bus_errors: u64,
+    /// Commands that could not be encoded (none went out that cycle; fault `command`).
+    pub command_errors: u64,
 }
 
 /// The controller core.
@@ -252,6 +267,8 @@ pub struct Controller {
     held_rear: Option<SensorRear>,
     since_valid: [u32; 2],
     pending_faults: u16,
+    /// The cycle run whose state is not built yet.
+    unpublished: Option<Unpublished>,
     window_faults: u16,
     last_overrun: bool,
     /// The last cycle was a timeout or shutdown cycle: no sensor frame, no latency.
@@ -332,6 +349,7 @@ impl Controller {
             held_rear: None,
             since_valid: [0; 2],
             pending_faults: 0,
+            unpublished: None,
             window_faults: 0,
             last_overrun: false,
             last_forced: false,
@@ -546,12 +564,22 @@ impl Controller {
         let cmd = self.realise(mode, demand, force_demand_n, estimate.as_ref());
         let command = self.encode_command(mode, &cmd);
         self.window_faults |= faults;
-        self.fill_state(now_ns, h.t_sensor_ns, faults, mode, estimate.unwrap_or_default(), &cmd);
         self.last_forced = forced != 0;
+        let compute_ns = dbc::monotonic_ns().saturating_sub(t0);
+        self.compute.record(compute_ns);
+        // The state is built after the send ([`Self::after_send`]): nothing for the logger on
+        // the sensor-to-command path.
+        self.unpublished = Some(Unpublished {
+            cycle: self.counters.cycles,
+            now_ns,
+            t_sensor_ns: h.t_sensor_ns,
+            faults,
+            mode,
+            estimate: estimate.unwrap_or_default(),
+            cmd,
+            compute_ns,
+        });
         self.counters.cycles += 1;
-        let compute = dbc::monotonic_ns().saturating_sub(t0);
-        self.after.state.compute_ns = compute;
-        self.compute.record(compute);
         CycleOutput { command, transition }
     }
 
@@ -715,7 +743,11 @@ impl Controller {
         c
     }
 
-    /// Encode: the command frame of the configured actuator.
+    /// Encode: the command frame of the configured actuator. A command that cannot be encoded
+    /// (a value the DBC cannot carry: no path should make one, so this is the net under them)
+    /// sends nothing this cycle, is counted, and raises fault `command` for the next cycle,
+    /// which the supervisor takes to fail-safe at once — never a daemon that silently stops
+    /// commanding.
     fn encode_command(&mut self, mode: RigMode, c: &Commanded) -> Option<dbc::CanFrame> {
         let encoded = if self.s.actuator == ActuatorChoice::Active {
             self.tx_cmd.encode(&ActuatorCommand {
@@ -730,15 +762,29 @@ impl Controller {
                 current_rear_a: c.currents_a[1],
             })
         };
+        if encoded.is_err() {
+            self.counters.command_errors += 1;
+            self.pending_faults |= fault::COMMAND;
+        }
         encoded.ok()
     }
 
-    /// The cycle's state as it will be published (latency filled in after the send).
-    fn fill_state(&mut self, now_ns: u64, t_sensor_ns: u64, faults: u16, mode: RigMode, e: Estimate, c: &Commanded) {
+    /// Builds the state of the cycle just run, once (the first of `after_send`/`skipped`).
+    fn publishable(&mut self) {
+        if let Some(u) = self.unpublished.take() {
+            self.fill_state(&u);
+            self.after.state.compute_ns = u.compute_ns;
+        }
+    }
+
+    /// The cycle's state as it will be published, built once its command is out (the latency is
+    /// filled in by [`Self::after_send`]).
+    fn fill_state(&mut self, u: &Unpublished) {
+        let Unpublished { cycle, now_ns, t_sensor_ns, faults, mode, estimate: e, cmd: ref c, .. } = *u;
         let (hf, hr) = (self.held_front.unwrap_or_default(), self.held_rear.unwrap_or_default());
         self.after.n_status = 0;
         self.after.state = RigState {
-            cycle: self.counters.cycles,
+            cycle,
             t_sensor_ns: if t_sensor_ns == 0 { now_ns } else { t_sensor_ns },
             t_command_ns: 0,
             body_accel_front_mps2: hf.body_accel_front_mps2,
@@ -774,6 +820,7 @@ impl Controller {
     /// opens the next cycle with a frame that arrived early, and encodes the status frames
     /// due. Returns them with the state to publish.
     pub fn after_send(&mut self, t_ns: u64) -> &AfterSend {
+        self.publishable();
         self.after.state.t_command_ns = t_ns;
         if self.last_forced {
             // No sensor frame started this cycle: there is no latency to measure.
@@ -802,6 +849,7 @@ impl Controller {
     /// The cycle was computed but not sent (the loop was behind): counted, no latency, no
     /// status frames (the faults stay in the window for the next status).
     pub fn skipped(&mut self) -> &AfterSend {
+        self.publishable();
         self.counters.skipped += 1;
         self.last_overrun = true;
         self.after.state.skipped_cycles = self.counters.skipped;
@@ -838,6 +886,7 @@ impl Controller {
             fault_bus: w & fault::BUS != 0,
             fault_shutdown: w & fault::SHUTDOWN != 0,
             fault_divergence: w & fault::DIVERGENCE != 0,
+            fault_command: w & fault::COMMAND != 0,
             // Saturating, as the DBC says (the generated field type is the signal's width).
             overrun_count: u16::try_from(self.counters.overruns).unwrap_or(u16::MAX),
             failsafe_entries: u16::try_from(self.sup.failsafe_entries()).unwrap_or(u16::MAX),
@@ -858,4 +907,58 @@ impl Controller {
 
 fn controller_kind_u8(k: ControllerKind) -> u8 {
     k as u8
+}
+
+#[cfg(test)]
+mod tests {
+    #![allow(clippy::unwrap_used)]
+    use super::*;
+    use dbc::TypedMessage;
+
+    fn core() -> Controller {
+        let edits: Vec<(&str, toml::Value)> = vec![
+            ("bus.spec", "mem:core-test".into()),
+            ("publish.enabled", false.into()),
+            ("control.clock", "lockstep".into()),
+        ];
+        let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("config/default.toml");
+        crate::daemon::controller(&crate::daemon::config::DaemonConfig::load_with(&path, &edits).unwrap()).unwrap()
+    }
+
+    /// A command the DBC cannot carry was dropped without a word: no fault, no counter, no
+    /// fail-safe. Now it is counted, flagged, and the next cycle commands fail-safe.
+    #[test]
+    fn a_command_that_cannot_be_encoded_is_a_fault_and_the_next_cycle_is_fail_safe() {
+        let mut c = core();
+        let passive = c.s.passive_current_a;
+        let bad = Commanded { currents_a: [f64::NAN, 1.0], ..Commanded::default() };
+        assert!(c.encode_command(RigMode::Active, &bad).is_none());
+        assert_eq!(c.counters().command_errors, 1);
+        let out = c.run_cycle(0);
+        let t = out.transition.unwrap();
+        assert_eq!(t.to, RigMode::FailSafe);
+        assert_ne!(t.cause & fault::COMMAND, 0, "cause {:#x}", t.cause);
+        let cmd = DamperCommand::decode(&out.command.unwrap()).unwrap();
+        assert_eq!(cmd.rig_mode, RigMode::FailSafe);
+        assert!((cmd.current_front_a - passive).abs() < 1e-3 && (cmd.current_rear_a - passive).abs() < 1e-3);
+        let after = *c.after_send(10);
+        assert_ne!(after.state.faults & fault::COMMAND, 0);
+        let status = after.status_frames().iter().find(|f| f.id() == RigStatus::ID).unwrap();
+        assert!(RigStatus::decode(status).unwrap().fault_command, "RigStatus carries the flag");
+    }
+
+    /// The state of a cycle is built after its command is sent, not on the sensor-to-command
+    /// path: by the order of calls, not by timing.
+    #[test]
+    fn a_cycles_state_is_built_after_its_command_is_sent() {
+        let mut c = core();
+        assert!(c.run_cycle(0).command.is_some());
+        assert_eq!(c.after_send(5).state.cycle, 0);
+        assert!(c.run_cycle(1_000_000).command.is_some());
+        assert_eq!(c.after.state.cycle, 0, "cycle 1's state was built before its command went out");
+        let st = c.after_send(1_000_500).state;
+        assert_eq!((st.cycle, st.t_command_ns), (1, 1_000_500));
+        assert!(c.run_cycle(2_000_000).command.is_some());
+        assert_eq!(c.skipped().state.cycle, 2, "a skipped cycle's state is built too");
+    }
 }

@@ -48,7 +48,8 @@ pub struct Transition {
     pub cause: u16,
 }
 
-const IMMEDIATE: u16 = fault::SENSOR_TIMEOUT | fault::ESTIMATOR | fault::GAIN | fault::SHUTDOWN | fault::DIVERGENCE;
+const IMMEDIATE: u16 =
+    fault::SENSOR_TIMEOUT | fault::ESTIMATOR | fault::GAIN | fault::SHUTDOWN | fault::DIVERGENCE | fault::COMMAND;
 
 /// A 100-cycle window of flags in one u128 (allocation-free).
 #[derive(Debug, Clone, Copy, Default)]
