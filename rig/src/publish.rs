@@ -156,6 +156,16 @@ pub trait StateSink {
     fn counts(&self) -> PublishCounts;
 }
 
+/// A sink chosen at run time (iceoryx2 or none) is a sink.
+impl<S: StateSink + ?Sized> StateSink for Box<S> {
+    fn publish(&mut self, state: &RigState) {
+        (**self).publish(state);
+    }
+    fn counts(&self) -> PublishCounts {
+        (**self).counts()
+    }
+}
+
 /// No publication (publishing disabled).
 #[derive(Debug, Default)]
 pub struct NoSink;

@@ -5,10 +5,10 @@
 /// The config is validated with every file it names before the bus is opened; on SIGINT or
 /// SIGTERM the daemon commands fail-safe and exits. Logs go to stderr (RUST_LOG filters).
 ///
-/// Example: rig run --config rig/config/vcan.toml
+/// Example: rig run --config rig/config/default.toml
 #[derive(Debug, clap::Args)]
 pub struct RunArgs {
-    /// Config file (TOML; see rig/config/example.toml).
+    /// Config file (TOML; rig/config/default.toml is the reference, docs/daemon.md explains it).
     #[arg(long)]
     pub config: std::path::PathBuf,
     /// Override the config's bus spec.

@@ -297,10 +297,6 @@ fn rx(spec: &'static dbc::MessageSpec, timeout_ns: u64) -> Result<E2eRx, CoreErr
     E2eRx::new(spec, timeout_ns).ok_or(CoreError::E2e(spec.name))
 }
 
-fn tx<M: TypedMessage>() -> Result<E2eTx, CoreError> {
-    Ok(E2eTx::for_message::<M>())
-}
-
 impl Controller {
     /// A controller in `Startup`, commanding nothing until the first cycle.
     pub fn new(
@@ -318,8 +314,8 @@ impl Controller {
         let law_is_passive = matches!(law, Law::Passive { .. });
         let placeholder = DamperCommand::default().encode().map_err(|_| CoreError::E2e("DamperCommand"))?;
         let (tx_cmd, command_id) = match s.actuator {
-            ActuatorChoice::SemiActive => (tx::<DamperCommand>()?, DamperCommand::ID),
-            ActuatorChoice::Active => (tx::<ActuatorCommand>()?, ActuatorCommand::ID),
+            ActuatorChoice::SemiActive => (E2eTx::for_message::<DamperCommand>(), DamperCommand::ID),
+            ActuatorChoice::Active => (E2eTx::for_message::<ActuatorCommand>(), ActuatorCommand::ID),
         };
         let fr = ForceRealiser::new(s.active.limits, s.active.passive_damping_ns_per_m);
         Ok(Self {
@@ -340,8 +336,8 @@ impl Controller {
             rx_status: rx(EmulatorStatus::spec(), u64::MAX / 2)?,
             sim: SimTime::default(),
             tx_cmd,
-            tx_status: tx::<RigStatus>()?,
-            tx_timing: tx::<RigTiming>()?,
+            tx_status: E2eTx::for_message::<RigStatus>(),
+            tx_timing: E2eTx::for_message::<RigTiming>(),
             front: Slot::Empty,
             rear: Slot::Empty,
             carry: None,

@@ -272,20 +272,9 @@ pub async fn serve(cfg: &DaemonConfig) -> anyhow::Result<Summary> {
     );
     let mut sd = Systemd::new();
     sd.ready();
-    run::run(&mut core, &mut bus, &mut SinkRef(sink.as_mut()), &mut sd, termination()?).await;
+    run::run(&mut core, &mut bus, &mut sink, &mut sd, termination()?).await;
     sd.stopping();
     // No linger for subscribers: a state already delivered stays receivable after this
     // process (the publisher) is gone (rig/tests/log_mcap.rs checks it).
     Ok(summary(&core, sink.as_ref()))
-}
-
-/// A `&mut dyn StateSink` as a sink.
-struct SinkRef<'a>(&'a mut dyn StateSink);
-impl StateSink for SinkRef<'_> {
-    fn publish(&mut self, state: &crate::state::RigState) {
-        self.0.publish(state);
-    }
-    fn counts(&self) -> crate::publish::PublishCounts {
-        self.0.counts()
-    }
 }

@@ -192,13 +192,6 @@ impl<B: Bus, S: StateSink, H: Hooks> Loop<'_, B, S, H> {
     }
 }
 
-/// Why the loop ended.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum Exit {
-    /// The shutdown future resolved (signal): fail-safe was commanded.
-    Shutdown,
-}
-
 /// Runs the loop until `shutdown` resolves, then commands fail-safe once more and returns.
 pub async fn run<B: Bus, S: StateSink, H: Hooks>(
     core: &mut Controller,
@@ -206,7 +199,7 @@ pub async fn run<B: Bus, S: StateSink, H: Hooks>(
     sink: &mut S,
     hooks: &mut H,
     shutdown: impl Future<Output = ()>,
-) -> Exit {
+) {
     tokio::pin!(shutdown);
     let lockstep = core.clock() == crate::daemon::config::LoopClock::Lockstep;
     let timeout = Duration::from_nanos(core.silence_ns().max(1));
@@ -264,5 +257,4 @@ pub async fn run<B: Bus, S: StateSink, H: Hooks>(
         }
     }
     lp.emit(CycleKind::Shutdown, true).await;
-    Exit::Shutdown
 }
