@@ -322,7 +322,11 @@ impl Server {
         loop {
             tokio::select! {
                 accepted = listener.accept() => {
-                    let Ok((stream, peer)) = accepted else { continue };
+                    let Ok((stream, peer)) = accepted else {
+                        // Out of descriptors, say: wait a little instead of spinning on it.
+                        tokio::time::sleep(Duration::from_millis(50)).await;
+                        continue;
+                    };
                     let _ = stream.set_nodelay(true);
                     if self.shared.connected.load(Ordering::Relaxed) >= self.opts.max_clients {
                         self.shared.refused.fetch_add(1, Ordering::Relaxed);
@@ -341,7 +345,6 @@ impl Server {
                     self.shared.connected.fetch_add(1, Ordering::Relaxed);
                     let slot = Slot(self.shared.clone());
                     let queue = Arc::new(Queue::new(self.opts.queue_states));
-                    clients.retain(|q| Arc::strong_count(q) > 1);
                     clients.push(queue.clone());
                     let (hello, stop) = (self.hello.clone(), stop_rx.clone());
                     tasks.spawn(async move {
@@ -356,6 +359,8 @@ impl Server {
                         continue;
                     }
                     let payload = Bytes::copy_from_slice(&buf);
+                    // A client whose task has ended holds no queue for anyone to read.
+                    clients.retain(|q| Arc::strong_count(q) > 1);
                     let mut any = false;
                     for q in &clients {
                         any |= q.offer(log_time_ns, &payload, &self.shared);
