@@ -327,13 +327,18 @@ mod tests {
         assert!(!m.contains("secret"), "{m}");
     }
 
-    #[test]
-    fn an_atomic_write_replaces_a_symlink_and_never_writes_through_it() {
-        let d = dir("symlink");
+    /// `DIR/victim.txt` holding "keep", and a symlink `DIR/NAME` to it.
+    fn victim_behind(d: &Path, name: &str) -> (PathBuf, PathBuf) {
         let victim = d.join("victim.txt");
         std::fs::write(&victim, "keep").unwrap();
-        let out = d.join("passive.mcap");
-        std::os::unix::fs::symlink(&victim, &out).unwrap();
+        let link = d.join(name);
+        std::os::unix::fs::symlink(&victim, &link).unwrap();
+        (victim, link)
+    }
+
+    #[test]
+    fn an_atomic_write_replaces_a_symlink_and_never_writes_through_it() {
+        let (victim, out) = victim_behind(&dir("symlink"), "passive.mcap");
         write_atomic(&out, "new").unwrap();
         assert_eq!(std::fs::read_to_string(&victim).unwrap(), "keep");
         assert_eq!(std::fs::read_to_string(&out).unwrap(), "new");
@@ -343,10 +348,7 @@ mod tests {
     #[test]
     fn a_live_recording_refuses_a_symlink_and_a_fifo() {
         let d = dir("inplace");
-        let victim = d.join("victim.txt");
-        std::fs::write(&victim, "keep").unwrap();
-        let out = d.join("drive.mcap");
-        std::os::unix::fs::symlink(&victim, &out).unwrap();
+        let (victim, out) = victim_behind(&d, "drive.mcap");
         let e = create_in_place(&out).unwrap_err().to_string();
         assert!(e.contains("symlink"), "{e}");
         assert_eq!(std::fs::read_to_string(&victim).unwrap(), "keep");
