@@ -642,7 +642,7 @@ struct Scanned {
 /// from the bytes left in its chunk unchecked (`sans_io/linear_reader.rs:745`): a panic with
 /// overflow checks, a read that runs on past the chunk without them — and it streams a chunk
 /// cut short by the end of the file, so the walk does too. Found by the `mcap` fuzz target
-/// (issue 16; regression seed `fuzz/corpus/mcap/regression-uncompressed-chunk-overrun`).
+/// (regression seed `fuzz/corpus/mcap/regression-uncompressed-chunk-overrun`).
 ///
 /// Two reads of the file, on purpose: the crate's reader hands over only whole chunks
 /// (`emit_chunks`), and a chunk cut short by the end of the file — the one a killed writer
