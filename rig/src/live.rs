@@ -291,18 +291,12 @@ impl Queue {
     }
 }
 
-/// Frees a connection slot when its task ends, however it ends.
-struct Slot(Arc<Shared>);
-impl Drop for Slot {
+/// Gives back one of a count (a connection slot, a refusal in flight) when its task ends,
+/// however it ends.
+struct Held(Arc<Shared>, fn(&Shared) -> &AtomicUsize);
+impl Drop for Held {
     fn drop(&mut self) {
-        self.0.connected.fetch_sub(1, Ordering::Relaxed);
-    }
-}
-
-struct Refusing(Arc<Shared>);
-impl Drop for Refusing {
-    fn drop(&mut self) {
-        self.0.refusing.fetch_sub(1, Ordering::Relaxed);
+        (self.1)(&self.0).fetch_sub(1, Ordering::Relaxed);
     }
 }
 
@@ -331,7 +325,7 @@ impl Server {
                     if self.shared.connected.load(Ordering::Relaxed) >= self.opts.max_clients {
                         self.shared.refused.fetch_add(1, Ordering::Relaxed);
                         if self.shared.refusing.fetch_add(1, Ordering::Relaxed) < MAX_REFUSING {
-                            let guard = Refusing(self.shared.clone());
+                            let guard = Held(self.shared.clone(), |s| &s.refusing);
                             let max = self.opts.max_clients;
                             tasks.spawn(async move {
                                 let _ = tokio::time::timeout(HANDSHAKE_TIMEOUT, refuse(stream, max)).await;
@@ -343,7 +337,7 @@ impl Server {
                         continue;
                     }
                     self.shared.connected.fetch_add(1, Ordering::Relaxed);
-                    let slot = Slot(self.shared.clone());
+                    let slot = Held(self.shared.clone(), |s| &s.connected);
                     let queue = Arc::new(Queue::new(self.opts.queue_states));
                     clients.push(queue.clone());
                     let (hello, stop) = (self.hello.clone(), stop_rx.clone());

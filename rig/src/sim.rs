@@ -21,17 +21,15 @@ use crate::state::RigState;
 /// The cycles in which the daemon was not running its law, from its published states: a run's
 /// figures with the controller in fail-safe are the passive car's, and must not read as the
 /// law's. The shutdown cycle (the loop ending) is not counted.
-#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
 pub struct DaemonModes {
     /// Cycles in fail-safe (RigMode 3).
     pub failsafe_cycles: u64,
-    /// Cycles of a non-passive law back in passive mode after it had been active (a fault
-    /// short of fail-safe took the law off).
+    /// Cycles in Active with a fault short of fail-safe (a sensor value refused and the last
+    /// valid one held, a stream missing): the law ran on held inputs.
     pub degraded_cycles: u64,
-    /// Fault bits seen in those cycles ([`crate::state::fault`]): what took the law off.
+    /// Fault bits seen in those cycles ([`crate::state::fault`]).
     pub causes: u16,
-    #[serde(skip)]
-    active_seen: bool,
 }
 
 impl DaemonModes {
@@ -45,9 +43,7 @@ impl DaemonModes {
         if s.mode == RigMode::FailSafe.raw() as u8 {
             self.failsafe_cycles += 1;
             self.causes |= cause;
-        } else if s.mode == RigMode::Active.raw() as u8 {
-            self.active_seen = true;
-        } else if s.mode == RigMode::Passive.raw() as u8 && self.active_seen {
+        } else if s.mode == RigMode::Active.raw() as u8 && cause != 0 {
             self.degraded_cycles += 1;
             self.causes |= cause;
         }
@@ -67,12 +63,6 @@ impl DaemonModes {
         let mut s = String::new();
         crate::state::fault::describe(self.causes, &mut s);
         s
-    }
-
-    /// The mark of a run whose controller went fail-safe (`FAIL-SAFE 59983 cycles: gain`), if
-    /// it did.
-    pub fn mark(&self) -> Option<String> {
-        (self.failsafe_cycles > 0).then(|| format!("FAIL-SAFE {} cycles: {}", self.failsafe_cycles, self.causes_text()))
     }
 }
 
@@ -326,8 +316,6 @@ pub struct SimRun {
     pub failsafe_entries: u32,
     /// The running-stability verdict of the run.
     pub stability: plant_emulator::hunting::StabilityReport,
-    /// The daemon's fail-safe and degraded cycles.
-    pub modes: DaemonModes,
     /// Its figures and its samples after the settle time, evaluated from memory on the run's
     /// thread: the same as `rig report` computes from the MCAP file.
     pub evaluated: (crate::report::Run, Vec<PlantSample>),
@@ -701,7 +689,6 @@ pub fn run(o: &SimOptions, progress: impl Fn(usize, u64) + Sync) -> anyhow::Resu
             emulator: outcome.emulator,
             failsafe_entries: outcome.failsafe_entries.saturating_sub(1),
             stability: outcome.stability,
-            modes,
             evaluated,
         })
     };
@@ -722,6 +709,25 @@ struct Simulated {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// Fail-safe cycles and Active cycles with a fault are counted with their causes; passive
+    /// and clean Active cycles are not, nor is the shutdown cycle.
+    #[test]
+    fn daemon_modes_count_fail_safe_and_degraded_cycles_by_cause() {
+        use crate::state::fault;
+        use dbc::RigMode;
+        let st = |mode: RigMode, faults: u16| RigState { mode: mode.raw() as u8, faults, ..RigState::default() };
+        let m = DaemonModes::of(&[
+            st(RigMode::Passive, 0),
+            st(RigMode::Active, 0),
+            st(RigMode::Active, fault::IMPLAUSIBLE),
+            st(RigMode::FailSafe, fault::GAIN),
+            st(RigMode::FailSafe, fault::GAIN),
+            st(RigMode::FailSafe, fault::SHUTDOWN),
+        ]);
+        assert_eq!((m.failsafe_cycles, m.degraded_cycles), (2, 1));
+        assert_eq!(m.causes_text(), "implausible,gain");
+    }
 
     /// Both stages of every job, in the jobs' order, whatever the threads.
     #[test]

@@ -353,6 +353,17 @@ fn config_in(dir: &Path, edits: &[(&str, &str)]) -> PathBuf {
     path
 }
 
+/// [`config_in`] with its gain files taken from `gains` instead of gains/default.
+fn config_on_gains(dir: &Path, gains: &Path) -> PathBuf {
+    let cfg = config_in(dir, &[]);
+    let text = std::fs::read_to_string(&cfg).unwrap().replace(
+        &format!("{}/../../gains/default/", root().join("rig/config").display()),
+        &format!("{}/", gains.display()),
+    );
+    std::fs::write(&cfg, text).unwrap();
+    cfg
+}
+
 /// A run whose controller went fail-safe read as a result: the row equal to passive (+0.00 %),
 /// `failsafe_ticks 0` in report.json (the plant's flag, not the daemon's mode), exit 0. Here the
 /// law's forces trip the daemon's runtime force guard (`limits.max_force_n` at its floor, as a
@@ -517,12 +528,7 @@ fn a_failed_run_is_marked_and_the_others_complete() {
     for f in ["nonfragile_yaw.toml", "nonfragile_lateral.toml"] {
         std::fs::copy(root().join("gains/default").join(f), gains.join(f)).unwrap();
     }
-    let cfg = config_in(&d, &[]);
-    let text = std::fs::read_to_string(&cfg).unwrap().replace(
-        &format!("{}/../../gains/default/", root().join("rig/config").display()),
-        &format!("{}/", gains.display()),
-    );
-    std::fs::write(&cfg, text).unwrap();
+    let cfg = config_on_gains(&d, &gains);
     study_spec(&d, &cfg, "\"passive\", \"hinf\"");
     let (code, out, err) = rig_out(&d, &["study", "spec.toml", "--out", "out"]);
     eprintln!("{out}\n{err}");
@@ -571,12 +577,7 @@ fn a_forged_gain_file_that_keeps_its_norms_is_marked_fail_safe() {
         scale(&mut v["model"]["D"], 1e-3);
         std::fs::write(&path, toml::to_string(&v).unwrap()).unwrap();
     }
-    let cfg = config_in(&d, &[]);
-    let text = std::fs::read_to_string(&cfg).unwrap().replace(
-        &format!("{}/../../gains/default/", root().join("rig/config").display()),
-        &format!("{}/", gains.display()),
-    );
-    std::fs::write(&cfg, text).unwrap();
+    let cfg = config_on_gains(&d, &gains);
     let (code, out, err) = rig_out(
         &d,
         &["sim", "--config", cfg.to_str().unwrap(), "--controllers", "passive,nonfragile_hinf", "--duration", "13"],

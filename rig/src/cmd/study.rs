@@ -200,7 +200,10 @@ pub fn sim(a: SimArgs) -> anyhow::Result<()> {
     }
     let failsafe: Vec<String> = runs
         .iter()
-        .filter_map(|r| r.modes.mark().map(|m| format!("{} ({m})", crate::sim::controller_name(r.controller))))
+        .filter(|r| r.evaluated.0.daemon_failsafe_cycles > 0)
+        .map(|r| {
+            format!("{}{}", crate::sim::controller_name(r.controller), crate::report::failsafe_mark(&r.evaluated.0))
+        })
         .collect();
     if !failsafe.is_empty() {
         return Err(ControllerFailSafe(failsafe.join(", ")).into());

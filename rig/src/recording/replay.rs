@@ -243,8 +243,9 @@ pub fn run(frames: &[Recorded], o: &ReplayOptions) -> anyhow::Result<ReplaySumma
     if !(o.speed.is_finite() && (lo..=hi).contains(&o.speed)) {
         return Err(crate::cli::BadInput(format!("--speed {}: must be in [{lo}, {hi}]", o.speed)).into());
     }
-    let longest = longest_gap_ns(frames);
-    if o.long_gap == LongGap::Refuse && !o.ignore_timestamps && longest as f64 / o.speed > o.max_gap.as_nanos() as f64 {
+    let refusing = o.long_gap == LongGap::Refuse && !o.ignore_timestamps;
+    let longest = if refusing { longest_gap_ns(frames) } else { 0 };
+    if refusing && longest as f64 / o.speed > o.max_gap.as_nanos() as f64 {
         return Err(crate::cli::BadInput(format!(
             "the recording has a gap of {:.3} s between two frames, {:.3} s at --speed {}: longer than --max-gap {:.3} s (--long-gap cap cuts it)",
             longest as f64 / 1e9,
