@@ -32,3 +32,5 @@ pub mod wheel_rail;
 
 pub use plant::{BodyModel, Integrator, LateralDampers, Plant, PlantConfig};
 pub use vehicle::{Vehicle, VehicleError};
+/// The FMU importer, re-exported for the emulator's users.
+pub use fmu;

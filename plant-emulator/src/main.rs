@@ -105,6 +105,25 @@ enum Command {
         #[arg(long, default_value_t = 0.008)]
         start_m: f64,
     },
+    /// Step an FMI co-simulation FMU alone, with no inputs, and print every numeric output at
+    /// every communication point as CSV: to inspect a user's FMU before it plays the vehicle, and
+    /// to compare this importer with another on the same FMU.
+    FmuTrace {
+        /// The FMU file.
+        fmu: PathBuf,
+        /// Communication step, s.
+        #[arg(long)]
+        step: f64,
+        /// Start time, s (default: the FMU's default experiment, else 0).
+        #[arg(long)]
+        start: Option<f64>,
+        /// Stop time, s (default: the FMU's default experiment, else start + 1).
+        #[arg(long)]
+        stop: Option<f64>,
+        /// Output CSV (stdout if absent).
+        #[arg(long)]
+        out: Option<PathBuf>,
+    },
     /// Damper test bench: force over velocity at several currents, as a CSV table.
     Characterise {
         /// Vehicle file.
@@ -115,6 +134,11 @@ enum Command {
         out: Option<PathBuf>,
     },
 }
+
+/// Input the command refuses (a file or an argument): exit code 2, like a usage error.
+#[derive(Debug, thiserror::Error)]
+#[error("{0}")]
+struct BadInput(String);
 
 /// A report whose verdict is unstable running: printed, then exit code [`hunting::EXIT_UNSTABLE`].
 #[derive(Debug, thiserror::Error)]
@@ -127,6 +151,10 @@ fn main() -> ExitCode {
         Err(e) if e.is::<Unstable>() => {
             eprintln!("plant-emulator: {e}");
             ExitCode::from(hunting::EXIT_UNSTABLE)
+        }
+        Err(e) if e.is::<BadInput>() => {
+            eprintln!("plant-emulator: error: {e:#}");
+            ExitCode::from(2)
         }
         Err(e) => {
             eprintln!("plant-emulator: error: {e:#}");
@@ -340,6 +368,28 @@ fn run(cli: Cli) -> anyhow::Result<()> {
                 }
             }
             println!("({} steps simulated in {:.1} s)", rd.points.len(), t0.elapsed().as_secs_f64());
+            Ok(())
+        }
+        Command::FmuTrace { fmu, step, start, stop, out } => {
+            let fmu = plant_emulator::fmu::Fmu::open(&fmu).map_err(|e| BadInput(e.to_string()))?;
+            let exp = fmu.description().default_experiment;
+            let start = start.or(exp.start_s).unwrap_or(0.0);
+            let stop = stop.or(exp.stop_s).unwrap_or(start + 1.0);
+            let trace = plant_emulator::fmu::trace::trace(&fmu, start, stop, step).map_err(|e| match e {
+                plant_emulator::fmu::FmuError::Usage(m) => anyhow::Error::new(BadInput(m)),
+                other => anyhow::Error::new(other),
+            })?;
+            if !trace.skipped.is_empty() {
+                eprintln!("plant-emulator: outputs that are not numbers, not traced: {}", trace.skipped.join(", "));
+            }
+            if let Some(t) = trace.terminated_at_s {
+                eprintln!("plant-emulator: the FMU ended the simulation at t = {t} s");
+            }
+            let csv = trace.to_csv();
+            match out {
+                Some(p) => fileio::write_atomic(&p, csv).map_err(|e| anyhow::anyhow!("{}: {e}", p.display()))?,
+                None => print!("{csv}"),
+            }
             Ok(())
         }
         Command::Characterise { vehicle, out } => {
