@@ -425,7 +425,7 @@ fn variables(node: roxmltree::Node, version: FmiVersion) -> Result<Vec<Variable>
                 }
             })
             .collect::<Result<Vec<_>, _>>()?;
-        out.push(Variable {
+        let var = Variable {
             start: type_node.attribute("start").map(str::to_owned),
             name,
             value_reference,
@@ -433,7 +433,15 @@ fn variables(node: roxmltree::Node, version: FmiVersion) -> Result<Vec<Variable>
             causality,
             variability,
             dimensions,
-        });
+        };
+        // FMI 3.0 aliases: other names of the same value (FMI 2.0 writes them as variables
+        // sharing a value reference, read above like any other).
+        for alias in el.children().filter(|c| c.is_element() && c.tag_name().name() == "Alias") {
+            let alias_name =
+                alias.attribute("name").ok_or_else(|| invalid(format!("an alias of {} has no name", clip(&var.name))))?;
+            out.push(Variable { name: alias_name.to_owned(), ..var.clone() });
+        }
+        out.push(var);
     }
     Ok(out)
 }
@@ -527,6 +535,16 @@ mod tests {
         let a = md.variable("a").unwrap();
         assert_eq!((a.var_type, a.causality, a.variability), (VarType::Float64, Causality::Output, Variability::Continuous));
         assert!(md.co_simulation.unwrap().can_handle_variable_step);
+    }
+
+    #[test]
+    fn aliases_are_variables_of_the_same_value() {
+        let text = r#"<fmiModelDescription fmiVersion="3.0" instantiationToken="t"><ModelVariables>
+<Float64 name="h" valueReference="1" causality="output"><Alias name="h_ft" displayUnit="ft"/></Float64>
+</ModelVariables></fmiModelDescription>"#;
+        let md = ModelDescription::parse(text).unwrap();
+        let (h, ft) = (md.variable("h").unwrap(), md.variable("h_ft").unwrap());
+        assert_eq!((ft.value_reference, ft.causality, ft.var_type), (h.value_reference, h.causality, h.var_type));
     }
 
     #[test]
