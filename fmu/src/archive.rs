@@ -64,9 +64,9 @@ impl Drop for Extracted {
     }
 }
 
-/// Checks every entry of the archive at `path`, then extracts it into a new private temporary
-/// directory.
-pub fn extract(path: &Path, limits: Limits) -> Result<Extracted, ArchiveError> {
+/// Checks every entry of the archive at `path`, then extracts it into a new private directory
+/// under `parent` (the system's temporary directory for [`crate::Fmu::open`]).
+pub fn extract(path: &Path, limits: Limits, parent: &Path) -> Result<Extracted, ArchiveError> {
     let file = fs::File::open(path).map_err(|source| ArchiveError::Read { path: path.into(), source })?;
     let mut zip =
         zip::ZipArchive::new(file).map_err(|e| ArchiveError::NotZip { path: path.into(), reason: e.to_string() })?;
@@ -90,13 +90,16 @@ pub fn extract(path: &Path, limits: Limits) -> Result<Extracted, ArchiveError> {
         }
         names.push((relative, entry.is_dir()));
     }
-    let dir = private_temp_dir().map_err(|e| ArchiveError::Extract { path: path.into(), what: e })?;
+    let dir = private_temp_dir(parent).map_err(|e| ArchiveError::Extract { path: path.into(), what: e })?;
     let extracted = Extracted { dir };
     let mut budget = limits.max_total_bytes;
     let mut buf = vec![0u8; 64 << 10];
     for (i, (relative, is_dir)) in names.iter().enumerate() {
         let target = extracted.dir.join(relative);
-        let io = |e: std::io::Error| ArchiveError::Extract { path: path.into(), what: format!("{}: {e}", relative.display()) };
+        let io = |e: std::io::Error| ArchiveError::Extract {
+            path: path.into(),
+            what: format!("{}: {e}", relative.display()),
+        };
         if *is_dir {
             fs::DirBuilder::new().recursive(true).mode(0o700).create(&target).map_err(io)?;
             continue;
@@ -146,8 +149,8 @@ fn safe_relative(name: &str) -> Option<PathBuf> {
     (!out.as_os_str().is_empty()).then_some(out)
 }
 
-fn private_temp_dir() -> Result<PathBuf, String> {
-    let template = std::env::temp_dir().join("railrig-fmu-XXXXXX");
+fn private_temp_dir(parent: &Path) -> Result<PathBuf, String> {
+    let template = parent.join("railrig-fmu-XXXXXX");
     let mut bytes = template.into_os_string().into_encoded_bytes();
     bytes.push(0);
     // SAFETY: `bytes` is a NUL-terminated template that mkdtemp rewrites in place.

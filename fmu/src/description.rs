@@ -268,10 +268,14 @@ impl ModelDescription {
             return Err(DescriptionError::TooLarge(text.len() as u64));
         }
         let opt = roxmltree::ParsingOptions { allow_dtd: false, nodes_limit: MAX_NODES, ..Default::default() };
-        let doc = roxmltree::Document::parse_with_options(text, opt).map_err(|e| DescriptionError::Xml(e.to_string()))?;
+        let doc =
+            roxmltree::Document::parse_with_options(text, opt).map_err(|e| DescriptionError::Xml(e.to_string()))?;
         let root = doc.root_element();
         if root.tag_name().name() != "fmiModelDescription" {
-            return Err(invalid(format!("the root element is <{}>, not <fmiModelDescription>", root.tag_name().name())));
+            return Err(invalid(format!(
+                "the root element is <{}>, not <fmiModelDescription>",
+                root.tag_name().name()
+            )));
         }
         let version_text = root.attribute("fmiVersion").ok_or_else(|| invalid("no fmiVersion attribute".into()))?;
         let version = if version_text == "2.0" {
@@ -340,20 +344,19 @@ impl ModelDescription {
             let size = match *d {
                 Dimension::Fixed(s) => s,
                 Dimension::Reference(vr) => {
-                    let p = self
-                        .variables
-                        .iter()
-                        .find(|v| v.value_reference == vr)
-                        .ok_or_else(|| invalid(format!("{}: dimension refers to unknown valueReference {vr}", var.name)))?;
+                    let p = self.variables.iter().find(|v| v.value_reference == vr).ok_or_else(|| {
+                        invalid(format!("{}: dimension refers to unknown valueReference {vr}", var.name))
+                    })?;
                     p.start
                         .as_deref()
                         .and_then(|s| s.trim().parse::<u64>().ok())
                         .ok_or_else(|| invalid(format!("{}: dimension {} has no integer start", var.name, p.name)))?
                 }
             };
-            n = n.checked_mul(size).filter(|&n| n <= 1 << 24).ok_or_else(|| {
-                invalid(format!("{}: array of more than {} values", var.name, 1 << 24))
-            })?;
+            n = n
+                .checked_mul(size)
+                .filter(|&n| n <= 1 << 24)
+                .ok_or_else(|| invalid(format!("{}: array of more than {} values", var.name, 1 << 24)))?;
         }
         Ok(n as usize)
     }
@@ -361,8 +364,12 @@ impl ModelDescription {
     /// The names closest to `name` among the variables that pass `filter`, best first (for
     /// "did you mean" in error messages).
     pub fn nearest_names(&self, name: &str, filter: impl Fn(&Variable) -> bool, n: usize) -> Vec<String> {
-        let mut scored: Vec<(usize, &str)> =
-            self.variables.iter().filter(|v| filter(v)).map(|v| (edit_distance(name, &v.name), v.name.as_str())).collect();
+        let mut scored: Vec<(usize, &str)> = self
+            .variables
+            .iter()
+            .filter(|v| filter(v))
+            .map(|v| (edit_distance(name, &v.name), v.name.as_str()))
+            .collect();
         scored.sort();
         scored.into_iter().take(n).map(|(_, s)| s.to_owned()).collect()
     }
@@ -391,30 +398,34 @@ fn variables(node: roxmltree::Node, version: FmiVersion) -> Result<Vec<Variable>
             }
         };
         let name = el.attribute("name").ok_or_else(|| invalid("a variable has no name".into()))?.to_owned();
-        let vr_text =
-            el.attribute("valueReference").ok_or_else(|| invalid(format!("variable {} has no valueReference", clip(&name))))?;
+        let vr_text = el
+            .attribute("valueReference")
+            .ok_or_else(|| invalid(format!("variable {} has no valueReference", clip(&name))))?;
         let value_reference = vr_text
             .trim()
             .parse::<u32>()
             .map_err(|_| invalid(format!("variable {}: valueReference \"{}\"", clip(&name), clip(vr_text))))?;
         let causality = match el.attribute("causality") {
             None => Causality::Local,
-            Some(c) => Causality::parse(c).ok_or_else(|| invalid(format!("variable {}: causality \"{}\"", clip(&name), clip(c))))?,
+            Some(c) => Causality::parse(c)
+                .ok_or_else(|| invalid(format!("variable {}: causality \"{}\"", clip(&name), clip(c))))?,
         };
         let variability = match el.attribute("variability") {
             None if matches!(var_type, VarType::Float32 | VarType::Float64) => Variability::Continuous,
             None if version == FmiVersion::V2 => Variability::Continuous,
             None => Variability::Discrete,
-            Some(v) => {
-                Variability::parse(v).ok_or_else(|| invalid(format!("variable {}: variability \"{}\"", clip(&name), clip(v))))?
-            }
+            Some(v) => Variability::parse(v)
+                .ok_or_else(|| invalid(format!("variable {}: variability \"{}\"", clip(&name), clip(v))))?,
         };
         let dimensions = el
             .children()
             .filter(|c| c.is_element() && c.tag_name().name() == "Dimension")
             .map(|d| {
                 if let Some(s) = d.attribute("start") {
-                    s.trim().parse().map(Dimension::Fixed).map_err(|_| invalid(format!("variable {}: Dimension start", clip(&name))))
+                    s.trim()
+                        .parse()
+                        .map(Dimension::Fixed)
+                        .map_err(|_| invalid(format!("variable {}: Dimension start", clip(&name))))
                 } else if let Some(r) = d.attribute("valueReference") {
                     r.trim()
                         .parse()
@@ -437,8 +448,9 @@ fn variables(node: roxmltree::Node, version: FmiVersion) -> Result<Vec<Variable>
         // FMI 3.0 aliases: other names of the same value (FMI 2.0 writes them as variables
         // sharing a value reference, read above like any other).
         for alias in el.children().filter(|c| c.is_element() && c.tag_name().name() == "Alias") {
-            let alias_name =
-                alias.attribute("name").ok_or_else(|| invalid(format!("an alias of {} has no name", clip(&var.name))))?;
+            let alias_name = alias
+                .attribute("name")
+                .ok_or_else(|| invalid(format!("an alias of {} has no name", clip(&var.name))))?;
             out.push(Variable { name: alias_name.to_owned(), ..var.clone() });
         }
         out.push(var);
@@ -533,7 +545,10 @@ mod tests {
 </fmiModelDescription>"#;
         let md = ModelDescription::parse(text).unwrap();
         let a = md.variable("a").unwrap();
-        assert_eq!((a.var_type, a.causality, a.variability), (VarType::Float64, Causality::Output, Variability::Continuous));
+        assert_eq!(
+            (a.var_type, a.causality, a.variability),
+            (VarType::Float64, Causality::Output, Variability::Continuous)
+        );
         assert!(md.co_simulation.unwrap().can_handle_variable_step);
     }
 
@@ -562,9 +577,9 @@ mod tests {
 <ScalarVariable name="speed" valueReference="3" causality="parameter" variability="fixed"><Real start="83"/></ScalarVariable>
 </ModelVariables></fmiModelDescription>"#;
         let md = ModelDescription::parse(text).unwrap();
-        assert_eq!(md.nearest_names("body_acel_front", |v| v.causality == Causality::Output, 2), [
-            "body_accel_front",
-            "body_accel_rear"
-        ]);
+        assert_eq!(
+            md.nearest_names("body_acel_front", |v| v.causality == Causality::Output, 2),
+            ["body_accel_front", "body_accel_rear"]
+        );
     }
 }

@@ -30,7 +30,9 @@ impl LogSink {
             self.last.remove(0);
         }
         // SAFETY: the FMU passes NUL-terminated strings (or null) valid for the call.
-        let text = |p: *const c_char| if p.is_null() { String::new() } else { unsafe { CStr::from_ptr(p) }.to_string_lossy().into_owned() };
+        let text = |p: *const c_char| {
+            if p.is_null() { String::new() } else { unsafe { CStr::from_ptr(p) }.to_string_lossy().into_owned() }
+        };
         let mut line = format!("{} [{}]: {}", status_name(status), text(category), text(message));
         line.truncate(400);
         self.last.push(line);
@@ -162,7 +164,15 @@ impl Instance {
                 // SAFETY: the arguments follow fmi2Instantiate's contract; the strings and the
                 // callback struct outlive the call (the struct lives as long as the instance).
                 let component = unsafe {
-                    instantiate(cname.as_ptr(), v2::CO_SIMULATION, token.as_ptr(), resources.as_ptr(), &*callbacks, 0, 1)
+                    instantiate(
+                        cname.as_ptr(),
+                        v2::CO_SIMULATION,
+                        token.as_ptr(),
+                        resources.as_ptr(),
+                        &*callbacks,
+                        0,
+                        1,
+                    )
                 };
                 if component.is_null() {
                     return Err(FmuError::Instantiate { path: loaded.path.clone(), log: last_messages(&log) });
@@ -283,8 +293,9 @@ impl Instance {
             Api::V3 { instance, do_step, .. } => {
                 let (mut event, mut terminate, mut early, mut last) = (false, false, false, 0.0);
                 // SAFETY: instance is live and initialised; the out-pointers are valid.
-                let status =
-                    unsafe { do_step(instance, time_s, step_s, true, &mut event, &mut terminate, &mut early, &mut last) };
+                let status = unsafe {
+                    do_step(instance, time_s, step_s, true, &mut event, &mut terminate, &mut early, &mut last)
+                };
                 self.check("fmi3DoStep", time_s, status)?;
                 if terminate {
                     self.phase = Phase::Ended;
@@ -300,7 +311,9 @@ impl Instance {
         self.usable("get")?;
         let status = match self.api {
             // SAFETY: buffers are of equal, checked length; the instance is live.
-            Api::V2 { component, get_real, .. } => unsafe { get_real(component, vrs.as_ptr(), vrs.len(), out.as_mut_ptr()) },
+            Api::V2 { component, get_real, .. } => unsafe {
+                get_real(component, vrs.as_ptr(), vrs.len(), out.as_mut_ptr())
+            },
             // SAFETY: as above (scalars: nValues = nvr).
             Api::V3 { instance, get_f64, .. } => unsafe {
                 get_f64(instance, vrs.as_ptr(), vrs.len(), out.as_mut_ptr(), out.len())
@@ -315,7 +328,9 @@ impl Instance {
         self.usable("set")?;
         let status = match self.api {
             // SAFETY: buffers are of equal, checked length; the instance is live.
-            Api::V2 { component, set_real, .. } => unsafe { set_real(component, vrs.as_ptr(), vrs.len(), values.as_ptr()) },
+            Api::V2 { component, set_real, .. } => unsafe {
+                set_real(component, vrs.as_ptr(), vrs.len(), values.as_ptr())
+            },
             // SAFETY: as above.
             Api::V3 { instance, set_f64, .. } => unsafe {
                 set_f64(instance, vrs.as_ptr(), vrs.len(), values.as_ptr(), values.len())
@@ -328,10 +343,11 @@ impl Instance {
     /// 0 or 1. For inspection and cross-checks, not the stepping loop.
     pub fn read_numeric(&mut self, var: &Variable) -> Result<Vec<f64>, FmuError> {
         self.usable("get")?;
-        let n = self.loaded.description.value_count(var).map_err(|e| FmuError::Description {
-            path: self.loaded.path.clone(),
-            source: e,
-        })?;
+        let n = self
+            .loaded
+            .description
+            .value_count(var)
+            .map_err(|e| FmuError::Description { path: self.loaded.path.clone(), source: e })?;
         let vr = [var.value_reference];
         macro_rules! v3get {
             ($t:ty, $sym:literal, $inst:expr) => {{
@@ -400,7 +416,11 @@ impl Instance {
     fn unsupported(&self, var: &Variable, t: VarType) -> FmuError {
         FmuError::Unsupported {
             path: self.loaded.path.clone(),
-            what: format!("variable {} is of type {}, which is not a number", var.name, t.name(self.loaded.description.version)),
+            what: format!(
+                "variable {} is of type {}, which is not a number",
+                var.name,
+                t.name(self.loaded.description.version)
+            ),
         }
     }
 

@@ -92,7 +92,10 @@ pub struct Fmu {
 
 impl std::fmt::Debug for Fmu {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        f.debug_struct("Fmu").field("path", &self.loaded.path).field("model", &self.loaded.description.model_name).finish()
+        f.debug_struct("Fmu")
+            .field("path", &self.loaded.path)
+            .field("model", &self.loaded.description.model_name)
+            .finish()
     }
 }
 
@@ -105,7 +108,7 @@ impl Fmu {
     /// Opens the FMU at `path`: extracts it within `limits`, reads its model description,
     /// requires co-simulation and an x86_64 Linux binary, and loads the binary.
     pub fn open_with(path: &Path, limits: Limits) -> Result<Self, FmuError> {
-        let extracted = archive::extract(path, limits)?;
+        let extracted = archive::extract(path, limits, &std::env::temp_dir())?;
         let description = read_description(path, extracted.dir())?;
         let cs = match &description.co_simulation {
             Some(cs) => cs,

@@ -30,7 +30,7 @@ pub mod track;
 pub mod vehicle;
 pub mod wheel_rail;
 
-pub use plant::{BodyModel, Integrator, LateralDampers, Plant, PlantConfig};
-pub use vehicle::{Vehicle, VehicleError};
 /// The FMU importer, re-exported for the emulator's users.
 pub use fmu;
+pub use plant::{BodyModel, Integrator, LateralDampers, Plant, PlantConfig};
+pub use vehicle::{Vehicle, VehicleError};
