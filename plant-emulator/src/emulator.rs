@@ -23,6 +23,7 @@ use dbc::{
     EmulatorState, EmulatorStatus, SensorFront, SensorRear, TypedMessage,
 };
 
+use crate::boundary::{NativePlant, PlantFault, PlantModel};
 use crate::plant::{Plant, PlantConfig};
 use crate::sensors::SensorModel;
 
@@ -103,6 +104,17 @@ pub struct Summary {
     pub interrupted: bool,
 }
 
+/// How a run on a bus ended.
+#[derive(Debug, thiserror::Error)]
+pub enum RunError {
+    /// The bus failed.
+    #[error(transparent)]
+    Bus(#[from] BusError),
+    /// The plant failed; the emulator said `Fault` on the bus and stopped.
+    #[error(transparent)]
+    Plant(#[from] PlantFault),
+}
+
 impl std::fmt::Display for Summary {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         write!(
@@ -153,11 +165,14 @@ impl Drivers {
     }
 }
 
-/// One emulator: plant, sensors, E2E senders, drivers.
-pub struct Emulator {
+/// One emulator: a plant ([`NativePlant`] unless another is given), E2E senders, drivers.
+pub struct Emulator<P: PlantModel = NativePlant> {
     cfg: EmulatorConfig,
-    plant: Plant,
-    sensors: SensorModel,
+    plant: P,
+    /// The sensor signals' DBC ranges: values are saturated there before encoding.
+    sensor_range: [(f64, f64); 8],
+    /// The plant's failure, once it failed: no tick is made after it.
+    fault: Option<PlantFault>,
     tx_front: E2eTx,
     tx_rear: E2eTx,
     tx_feedback: E2eTx,
@@ -174,17 +189,29 @@ fn tx<M: TypedMessage>() -> E2eTx {
     E2eTx::for_message::<M>()
 }
 
-impl Emulator {
-    /// A new emulator.
+impl Emulator<NativePlant> {
+    /// A new emulator of the native plant.
     pub fn new(cfg: EmulatorConfig) -> Self {
+        let plant = NativePlant::new(cfg.plant.clone());
+        Self::with_plant(cfg, plant)
+    }
+
+    /// The plant (for tests and the in-process simulation).
+    pub fn plant(&self) -> &Plant {
+        self.plant.plant()
+    }
+
+    /// The sensor model (fault injection).
+    pub fn sensors_mut(&mut self) -> &mut SensorModel {
+        self.plant.sensors_mut()
+    }
+}
+
+impl<P: PlantModel> Emulator<P> {
+    /// A new emulator of `plant`; `cfg.plant` gives the vehicle's drivers, rate and duration.
+    pub fn with_plant(cfg: EmulatorConfig, plant: P) -> Self {
         let v = &cfg.plant.vehicle;
         let rate = cfg.plant.rate_hz;
-        let sensors = SensorModel::new(
-            &v.sensors,
-            v.geometry.secondary_spring_half_span_m,
-            rate,
-            cfg.plant.sensor_seed.unwrap_or(cfg.plant.seed),
-        );
         let force_commanded = cfg.plant.lateral.is_force_commanded();
         let (spec, timeout_s, failsafe_command) = if force_commanded {
             (ActuatorCommand::spec(), v.actuator.command_timeout_s, 0.0)
@@ -207,8 +234,9 @@ impl Emulator {
         };
         let recorded = if cfg.record { cfg.ticks as usize } else { 0 };
         Self {
-            plant: Plant::new(cfg.plant.clone()),
-            sensors,
+            plant,
+            sensor_range: crate::sensors::dbc_ranges(),
+            fault: None,
             tx_front: tx::<SensorFront>(),
             tx_rear: tx::<SensorRear>(),
             tx_feedback: if cfg.plant.lateral.is_force_commanded() {
@@ -230,14 +258,14 @@ impl Emulator {
         &self.cfg
     }
 
-    /// The plant (for tests and the in-process simulation).
-    pub fn plant(&self) -> &Plant {
+    /// The plant model.
+    pub fn model(&self) -> &P {
         &self.plant
     }
 
-    /// The sensor model (fault injection).
-    pub fn sensors_mut(&mut self) -> &mut SensorModel {
-        &mut self.sensors
+    /// The plant's failure, if it failed.
+    pub fn fault(&self) -> Option<&PlantFault> {
+        self.fault.as_ref()
     }
 
     /// The recorded ticks (empty unless [`EmulatorConfig::record`]).
@@ -262,7 +290,8 @@ impl Emulator {
     pub fn tick_frames(&mut self, out: &mut Vec<dbc::CanFrame>) -> Result<(), dbc::EncodeError> {
         out.clear();
         let tick = self.plant.tick();
-        let (front, rear, faulty) = self.sensors.frames(&self.plant);
+        let (values, faulty) = self.plant.sample_sensors();
+        let (front, rear) = crate::sensors::frames_of(&values, &self.sensor_range);
         let mut f = self.tx_front.encode(&front)?;
         let mut r = self.tx_rear.encode(&rear)?;
         if faulty.iter().any(|&b| b) {
@@ -314,7 +343,7 @@ impl Emulator {
                     Clock::Lockstep => ClockMode::Lockstep,
                     Clock::Realtime => ClockMode::Realtime,
                 },
-                emulator_state: EmulatorState::Running,
+                emulator_state: if self.fault.is_some() { EmulatorState::Fault } else { EmulatorState::Running },
                 tick: (tick & 0xFFFF_FFFF) as u32,
                 overrun_count: self.summary.overruns.min(65535) as u16,
             };
@@ -352,20 +381,23 @@ impl Emulator {
         true
     }
 
-    /// Advances the plant one tick with the drivers' commands.
-    pub fn advance(&mut self) {
+    /// Advances the plant one tick with the drivers' commands. A plant that fails keeps its
+    /// failure ([`Self::fault`]) and is not stepped again.
+    pub fn advance(&mut self) -> Result<(), PlantFault> {
+        if let Some(f) = &self.fault {
+            return Err(f.clone());
+        }
         let tick = self.plant.tick();
         let commands = self.drivers.applied(tick);
         if self.drivers.failsafe {
             self.summary.failsafe_ticks += 1;
         }
         let force = self.cfg.plant.lateral.is_force_commanded();
-        if force {
-            self.plant.set_forces(commands);
-        } else {
-            self.plant.set_currents(commands);
+        self.plant.apply_commands(commands);
+        if let Err(f) = self.plant.step() {
+            self.fault = Some(f.clone());
+            return Err(f);
         }
-        self.plant.step();
         self.summary.ticks += 1;
         if self.cfg.record {
             self.records.push(TickRecord {
@@ -375,12 +407,17 @@ impl Emulator {
                 actuator_forces_n: self.plant.actuator_forces_n(),
                 failsafe: self.drivers.failsafe,
             });
-            self.stability.record(&self.plant);
+            if let Some(sample) = self.plant.stability_sample() {
+                self.stability.record_sample(&sample, self.cfg.plant.vehicle.wheel_rail.flange_clearance_m);
+            }
         }
+        Ok(())
     }
 
     /// Runs on a bus until the configured ticks are done or `shutdown` resolves.
-    pub async fn run<B: Bus>(&mut self, bus: &mut B, shutdown: impl Future<Output = ()>) -> Result<Summary, BusError> {
+    /// A plant failure ends the run: the status frame says `Fault` and the sensors go silent,
+    /// so the controller meets a dead plant (sensor timeout, fail-safe).
+    pub async fn run<B: Bus>(&mut self, bus: &mut B, shutdown: impl Future<Output = ()>) -> Result<Summary, RunError> {
         tokio::pin!(shutdown);
         let period = Duration::from_secs_f64(1.0 / self.cfg.plant.rate_hz);
         let start = tokio::time::Instant::now();
@@ -392,7 +429,7 @@ impl Emulator {
         while self.summary.ticks < self.cfg.ticks {
             if let Err(e) = self.tick_frames(&mut frames) {
                 // Sensor values are saturated to the DBC range, so this is a defect: stop loudly.
-                return Err(BusError::Io { iface: bus.spec().into(), source: std::io::Error::other(e.to_string()) });
+                return Err(BusError::Io { iface: bus.spec().into(), source: std::io::Error::other(e.to_string()) }.into());
             }
             for f in &frames {
                 // Like a real sensor node: a refused frame (interface down) is counted, the
@@ -441,7 +478,10 @@ impl Emulator {
                     }
                 }
             }
-            self.advance();
+            if let Err(fault) = self.advance() {
+                self.send_fault_status(bus).await;
+                return Err(fault.into());
+            }
             if self.cfg.clock == Clock::Realtime {
                 next_deadline += period;
                 let now = tokio::time::Instant::now();
@@ -464,6 +504,27 @@ impl Emulator {
             }
         }
         Ok(self.summary)
+    }
+}
+
+impl<P: PlantModel> Emulator<P> {
+    /// One `EmulatorStatus` frame saying `Fault`.
+    async fn send_fault_status<B: Bus>(&mut self, bus: &mut B) {
+        let st = EmulatorStatus {
+            clock_mode: match self.cfg.clock {
+                Clock::Lockstep => ClockMode::Lockstep,
+                Clock::Realtime => ClockMode::Realtime,
+            },
+            emulator_state: EmulatorState::Fault,
+            tick: (self.plant.tick() & 0xFFFF_FFFF) as u32,
+            overrun_count: self.summary.overruns.min(65535) as u16,
+        };
+        if let Ok(frame) = self.tx_status.encode(&st) {
+            match bus.send(&frame).await {
+                Ok(()) => self.summary.frames_sent += 1,
+                Err(_) => self.summary.tx_errors += 1,
+            }
+        }
     }
 }
 

@@ -141,16 +141,26 @@ impl StabilityRecorder {
 
     /// Records the plant's present state (call after each step).
     pub fn record(&mut self, plant: &Plant) {
-        for (i, b) in self.bogie_accel_mps2.iter_mut().enumerate() {
-            b.push(plant.qdd()[dof::y_t(i)]);
+        let qdd = plant.qdd();
+        let sample = crate::boundary::StabilitySample {
+            bogie_accel_mps2: [qdd[dof::y_t(0)], qdd[dof::y_t(1)]],
+            wheelsets: plant.wheelset_contact(),
+        };
+        self.record_sample(&sample, plant.config().vehicle.wheel_rail.flange_clearance_m);
+    }
+
+    /// Records one tick's bogie and wheelset motion; `flange_clearance_m` is the vehicle's.
+    pub fn record_sample(&mut self, sample: &crate::boundary::StabilitySample, flange_clearance_m: f64) {
+        for (b, &a) in self.bogie_accel_mps2.iter_mut().zip(&sample.bogie_accel_mps2) {
+            b.push(a);
         }
-        let wheelsets = plant.wheelset_contact();
+        let wheelsets = &sample.wheelsets;
         for (j, w) in wheelsets.iter().enumerate() {
             self.track_shift_n[j].push(w.track_shift_n);
         }
         let off = wheelsets.iter().fold(0.0_f64, |m, w| m.max(w.offset_m.abs()));
         self.max_offset_m = if off.is_finite() { self.max_offset_m.max(off) } else { f64::INFINITY };
-        let contact = off > plant.config().vehicle.wheel_rail.flange_clearance_m;
+        let contact = off > flange_clearance_m;
         self.flange_ticks += usize::from(contact);
         self.flange.push(contact);
         self.ticks += 1;

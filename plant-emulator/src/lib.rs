@@ -15,6 +15,7 @@
 #![deny(missing_docs)]
 
 mod biquad;
+pub mod boundary;
 pub mod comfort;
 pub mod damper;
 pub mod design_body;

@@ -63,15 +63,8 @@ impl SensorModel {
     /// Sensors for a plant sampled at `rate_hz`, seeded.
     pub fn new(p: &SensorParams, b2: f64, rate_hz: f64, seed: u64) -> Self {
         let fc = p.anti_alias_hz.min(0.45 * rate_hz);
-        let mut range = [(f64::NEG_INFINITY, f64::INFINITY); 8];
-        for (k, name) in CHANNELS.iter().enumerate() {
-            let spec = if k < 4 { SensorFront::spec() } else { SensorRear::spec() };
-            if let Some(sig) = spec.signal(name) {
-                range[k] = (sig.min, sig.max);
-            }
-        }
         Self {
-            range,
+            range: dbc_ranges(),
             p: p.clone(),
             filters: [Biquad::low_pass(fc, rate_hz); 8],
             noise: Noise(seed.wrapping_add(p.seed_offset) | 1),
@@ -132,22 +125,38 @@ impl SensorModel {
     /// The two sensor frames' payloads (saturated at the DBC range; faulty channels SNA).
     pub fn frames(&mut self, plant: &Plant) -> (SensorFront, SensorRear, [bool; 8]) {
         let v = self.sample_si(plant);
-        let r = &self.range;
-        let sat = |k: usize| v[k].clamp(r[k].0, r[k].1);
-        (
-            SensorFront {
-                body_accel_front_mps2: sat(0),
-                bogie_accel_front_mps2: sat(1),
-                lat_stroke_front_m: sat(2),
-                roll_stroke_front_m: sat(3),
-            },
-            SensorRear {
-                body_accel_rear_mps2: sat(4),
-                bogie_accel_rear_mps2: sat(5),
-                lat_stroke_rear_m: sat(6),
-                body_roll_rate_radps: sat(7),
-            },
-            self.faulty,
-        )
+        let (f, r) = frames_of(&v, &self.range);
+        (f, r, self.faulty)
     }
+}
+
+/// The DBC range of each sensor channel, in channel order.
+pub fn dbc_ranges() -> [(f64, f64); 8] {
+    let mut range = [(f64::NEG_INFINITY, f64::INFINITY); 8];
+    for (k, name) in CHANNELS.iter().enumerate() {
+        let spec = if k < 4 { SensorFront::spec() } else { SensorRear::spec() };
+        if let Some(sig) = spec.signal(name) {
+            range[k] = (sig.min, sig.max);
+        }
+    }
+    range
+}
+
+/// The sensor frames of channel values in SI (channel order), saturated at `range`.
+pub fn frames_of(v: &[f64; 8], range: &[(f64, f64); 8]) -> (SensorFront, SensorRear) {
+    let sat = |k: usize| v[k].clamp(range[k].0, range[k].1);
+    (
+        SensorFront {
+            body_accel_front_mps2: sat(0),
+            bogie_accel_front_mps2: sat(1),
+            lat_stroke_front_m: sat(2),
+            roll_stroke_front_m: sat(3),
+        },
+        SensorRear {
+            body_accel_rear_mps2: sat(4),
+            bogie_accel_rear_mps2: sat(5),
+            lat_stroke_rear_m: sat(6),
+            body_roll_rate_radps: sat(7),
+        },
+    )
 }

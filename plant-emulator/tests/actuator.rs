@@ -98,13 +98,13 @@ async fn the_driver_takes_force_commands_and_goes_to_zero_force_when_they_stop()
     assert!(!emu.offer(&TimedFrame { frame: d, t_ns: dbc::monotonic_ns() }));
     for _ in 0..300 {
         assert!(emu.offer(&frame(&mut tx, [2000.0, -2000.0])));
-        emu.advance();
+        emu.advance().unwrap();
     }
     let f = emu.plant().actuator_forces_n();
     assert!((f[0] - 2000.0).abs() < 1.0 && (f[1] + 2000.0).abs() < 1.0, "{f:?}");
     // Silence: the last command holds for the timeout, then zero force.
     for k in 0..300u64 {
-        emu.advance();
+        emu.advance().unwrap();
         if k < timeout_ticks {
             assert_eq!(emu.summary().failsafe_ticks, 0, "tick {k}");
         }

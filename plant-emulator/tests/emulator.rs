@@ -177,7 +177,7 @@ fn sensor_seed_changes_the_noise_alone() {
         for _ in 0..300 {
             emu.tick_frames(&mut out).unwrap();
             frames.extend(out.iter().filter(|f| f.id() == SensorFront::ID).map(|f| f.data().to_vec()));
-            emu.advance();
+            emu.advance().unwrap();
         }
         let (xy, xl) = emu.plant().design_states();
         (frames, xy, xl)

@@ -31,7 +31,7 @@ fn frames(n: usize) -> Vec<Vec<CanFrame>> {
     for _ in 0..n {
         emu.tick_frames(&mut f).unwrap();
         out.push(f.clone());
-        emu.advance();
+        emu.advance().unwrap();
     }
     out
 }

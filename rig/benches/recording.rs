@@ -24,7 +24,7 @@ fn traffic(ms: u64) -> Vec<Recorded> {
         for (k, f) in frames.iter().enumerate() {
             out.push(Recorded { t_ns: tick * 1_000_000 + k as u64 * 130_000, iface: "vcan0".into(), frame: *f });
         }
-        emu.advance();
+        emu.advance().unwrap();
     }
     out
 }

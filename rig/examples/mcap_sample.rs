@@ -73,7 +73,7 @@ fn main() {
         m.state(t, &s).unwrap();
         let cmd = dbc::DamperCommand { rig_mode: dbc::RigMode::Active, current_front_a: 0.6, current_rear_a: 0.7 };
         m.frame(&Recorded { t_ns: t + 2000, iface: "vcan0".into(), frame: cmd.encode().unwrap() }, true).unwrap();
-        emu.advance();
+        emu.advance().unwrap();
     }
     m.finish().unwrap();
     let full = mcapfile::read(&path).unwrap();

@@ -29,7 +29,7 @@ fn emulator_traffic(seconds: f64) -> Vec<TimedFrame> {
         for (k, f) in frames.iter().enumerate() {
             out.push(TimedFrame { t_ns: 1_000_000_000 + tick * 1_000_000 + k as u64 * 130_000, frame: *f });
         }
-        emu.advance();
+        emu.advance().unwrap();
     }
     out
 }

@@ -52,7 +52,7 @@ fn traffic(ticks: u64) -> Vec<Recorded> {
                 frame: CanFrame::new(CanId::standard(0x7FF).unwrap(), &[]).unwrap(),
             });
         }
-        emu.advance();
+        emu.advance().unwrap();
     }
     out
 }

@@ -71,7 +71,7 @@ fn drive(core: &mut Controller, ticks: u64, mut mutate: impl FnMut(u64, &mut Vec
             report(core, out, &mut emu, tick, t, &mut seen);
             silent = 0;
         }
-        emu.advance();
+        emu.advance().unwrap();
     }
     seen
 }
@@ -440,7 +440,7 @@ fn the_silence_timer_follows_the_sensor_timeout_after_a_silence() {
     for _ in 0..800 {
         emu.tick_frames(&mut frames).unwrap();
         ticks.push(frames.clone());
-        emu.advance();
+        emu.advance().unwrap();
     }
     let silent = |tick: usize| (200..450).contains(&tick) || tick >= 470;
     let mut bus_d = MemBus::new(4096, MemClock::Monotonic);
@@ -666,7 +666,7 @@ fn the_command_comes_first_and_the_status_after_the_send() {
             }
             assert!(emu.offer(&TimedFrame { t_ns: t, frame: cmd }));
         }
-        emu.advance();
+        emu.advance().unwrap();
     }
     assert_eq!(with_status, [0, 100, 200]);
 }
