@@ -429,7 +429,9 @@ impl<P: PlantModel> Emulator<P> {
         while self.summary.ticks < self.cfg.ticks {
             if let Err(e) = self.tick_frames(&mut frames) {
                 // Sensor values are saturated to the DBC range, so this is a defect: stop loudly.
-                return Err(BusError::Io { iface: bus.spec().into(), source: std::io::Error::other(e.to_string()) }.into());
+                return Err(
+                    BusError::Io { iface: bus.spec().into(), source: std::io::Error::other(e.to_string()) }.into()
+                );
             }
             for f in &frames {
                 // Like a real sensor node: a refused frame (interface down) is counted, the

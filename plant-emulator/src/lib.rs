@@ -22,6 +22,7 @@ pub mod design_body;
 pub mod emulator;
 pub mod exponential;
 pub mod fft;
+pub mod fmu_export;
 pub mod hunting;
 mod memo;
 pub mod model;

@@ -124,6 +124,21 @@ enum Command {
         #[arg(long)]
         out: Option<PathBuf>,
     },
+    /// Write the vehicle as an FMI 3.0 co-simulation FMU (the same model, track generator, MR
+    /// dampers and sensors, in the FMU's binary), and beside it the map that plays it on the bus
+    /// (`OUT` with `.map.toml` for `.fmu`).
+    ExportFmu {
+        /// The FMU file to write.
+        #[arg(long)]
+        out: PathBuf,
+        /// Vehicle file carried in the FMU.
+        #[arg(long, default_value = "plant-emulator/vehicles/default.toml")]
+        vehicle: PathBuf,
+        /// The actuator the FMU's inputs command: semi-active (currents), active or ideal
+        /// (forces). Default: the vehicle file's.
+        #[arg(long, value_parser = parse_actuator)]
+        actuator: Option<ActuatorKind>,
+    },
     /// Damper test bench: force over velocity at several currents, as a CSV table.
     Characterise {
         /// Vehicle file.
@@ -390,6 +405,27 @@ fn run(cli: Cli) -> anyhow::Result<()> {
                 Some(p) => fileio::write_atomic(&p, csv).map_err(|e| anyhow::anyhow!("{}: {e}", p.display()))?,
                 None => print!("{csv}"),
             }
+            Ok(())
+        }
+        Command::ExportFmu { out, vehicle, actuator } => {
+            use plant_emulator::fmu_export as fx;
+            let text = fileio::read_text(&vehicle, fileio::TEXT_MAX_BYTES)
+                .map_err(|e| BadInput(format!("{}: {e}", vehicle.display())))?;
+            let v =
+                Vehicle::from_toml_str(&text, &vehicle.display().to_string()).map_err(|e| BadInput(e.to_string()))?;
+            let spec = fx::ExportSpec {
+                actuator: actuator.unwrap_or(v.actuator.kind),
+                speed_m_per_s: v.operation.speed_m_per_s,
+                duration_s: 60.0,
+                vehicle_toml: text,
+            };
+            let library = fx::find_library()?;
+            fx::write_fmu(&spec, &library, &out)?;
+            let map = out.with_extension("map.toml");
+            let name = out.file_name().map_or_else(|| out.display().to_string(), |n| n.to_string_lossy().into_owned());
+            fileio::write_atomic(&map, fx::map_file(&spec, &name))
+                .map_err(|e| anyhow::anyhow!("{}: {e}", map.display()))?;
+            println!("wrote {} ({} actuators) and {}", out.display(), spec.actuator.name(), map.display());
             Ok(())
         }
         Command::Characterise { vehicle, out } => {
