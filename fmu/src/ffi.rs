@@ -58,6 +58,8 @@ pub mod v2 {
     pub type GetReal = unsafe extern "C" fn(Component, *const ValueReference, usize, *mut f64) -> Status;
     pub type SetReal = unsafe extern "C" fn(Component, *const ValueReference, usize, *const f64) -> Status;
     pub type GetInteger = unsafe extern "C" fn(Component, *const ValueReference, usize, *mut c_int) -> Status;
+    pub type SetInteger = unsafe extern "C" fn(Component, *const ValueReference, usize, *const c_int) -> Status;
+    pub type SetString = unsafe extern "C" fn(Component, *const ValueReference, usize, *const *const c_char) -> Status;
     pub type DoStep = unsafe extern "C" fn(Component, f64, f64, Boolean) -> Status;
     /// `fmi2StatusKind` values.
     pub const LAST_SUCCESSFUL_TIME: c_int = 2;

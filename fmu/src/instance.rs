@@ -127,6 +127,19 @@ pub struct Instance {
 // concurrent; `&mut self` on every call guarantees that.
 unsafe impl Send for Instance {}
 
+/// A value to set, converted to the variable's type by [`Instance::set_value`].
+#[derive(Debug, Clone, PartialEq)]
+pub enum Value {
+    /// A number.
+    Float(f64),
+    /// An integer (wide enough for every FMI integer type).
+    Int(i128),
+    /// A boolean.
+    Bool(bool),
+    /// A string.
+    Str(String),
+}
+
 /// The outcome of one `doStep` that did not fail.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Stepped {
@@ -337,6 +350,114 @@ impl Instance {
             },
         };
         self.check("setFloat64", f64::NAN, status)
+    }
+
+    /// Sets a scalar parameter (or input) of any type from a [`Value`], converted to the
+    /// variable's type; a value that does not fit the type is refused.
+    pub fn set_value(&mut self, var: &Variable, value: &Value) -> Result<(), FmuError> {
+        self.usable("set")?;
+        if !var.dimensions.is_empty() {
+            return Err(FmuError::Usage(format!("{} is an array: only scalars are set", var.name)));
+        }
+        let vr = [var.value_reference];
+        let version = self.loaded.description.version;
+        let mismatch = |what: &str| FmuError::Usage(format!("{} is {}: {what}", var.name, var.var_type.name(version)));
+        macro_rules! v3set {
+            ($t:ty, $sym:literal, $x:expr) => {{
+                let f: v3::Set<$t> = self.loaded.symbol($sym)?;
+                let x: $t = $x;
+                let inst = match self.api {
+                    Api::V3 { instance, .. } => instance,
+                    Api::V2 { .. } => return Err(FmuError::Usage("FMI 3.0 setter on an FMI 2.0 FMU".into())),
+                };
+                // SAFETY: one scalar value; the instance is live.
+                let s = unsafe { f(inst, vr.as_ptr(), 1, &x, 1) };
+                self.check($sym, f64::NAN, s)
+            }};
+        }
+        let int = |lo: i128, hi: i128| -> Result<i128, FmuError> {
+            match value {
+                Value::Int(i) if (lo..=hi).contains(i) => Ok(*i),
+                Value::Int(i) => Err(mismatch(&format!("{i} is out of its range [{lo}, {hi}]"))),
+                Value::Float(_) | Value::Bool(_) | Value::Str(_) => Err(mismatch("an integer is needed")),
+            }
+        };
+        match (version, var.var_type) {
+            (_, VarType::Float64) => {
+                let x = match value {
+                    Value::Float(x) => *x,
+                    Value::Int(i) => *i as f64,
+                    Value::Bool(_) | Value::Str(_) => return Err(mismatch("a number is needed")),
+                };
+                self.set_f64(&vr, &[x])
+            }
+            (FmiVersion::V2, VarType::Int32 | VarType::Enumeration) => {
+                let x = int(i128::from(i32::MIN), i128::from(i32::MAX))? as c_int;
+                self.set_v2_int(var.value_reference, "fmi2SetInteger", x)
+            }
+            (FmiVersion::V2, VarType::Boolean) => match value {
+                Value::Bool(b) => self.set_v2_int(var.value_reference, "fmi2SetBoolean", c_int::from(*b)),
+                _ => Err(mismatch("true or false is needed")),
+            },
+            (FmiVersion::V2, VarType::String) | (FmiVersion::V3, VarType::String) => match value {
+                Value::Str(text) => self.set_string(var.value_reference, text),
+                _ => Err(mismatch("a string is needed")),
+            },
+            (FmiVersion::V3, VarType::Float32) => match value {
+                Value::Float(x) => v3set!(f32, "fmi3SetFloat32", *x as f32),
+                Value::Int(i) => v3set!(f32, "fmi3SetFloat32", *i as f32),
+                _ => Err(mismatch("a number is needed")),
+            },
+            (FmiVersion::V3, VarType::Int8) => v3set!(i8, "fmi3SetInt8", int(-128, 127)? as i8),
+            (FmiVersion::V3, VarType::UInt8) => v3set!(u8, "fmi3SetUInt8", int(0, 255)? as u8),
+            (FmiVersion::V3, VarType::Int16) => {
+                v3set!(i16, "fmi3SetInt16", int(i16::MIN.into(), i16::MAX.into())? as i16)
+            }
+            (FmiVersion::V3, VarType::UInt16) => v3set!(u16, "fmi3SetUInt16", int(0, u16::MAX.into())? as u16),
+            (FmiVersion::V3, VarType::Int32) => {
+                v3set!(i32, "fmi3SetInt32", int(i32::MIN.into(), i32::MAX.into())? as i32)
+            }
+            (FmiVersion::V3, VarType::UInt32) => v3set!(u32, "fmi3SetUInt32", int(0, u32::MAX.into())? as u32),
+            (FmiVersion::V3, VarType::Int64 | VarType::Enumeration) => {
+                v3set!(i64, "fmi3SetInt64", int(i64::MIN.into(), i64::MAX.into())? as i64)
+            }
+            (FmiVersion::V3, VarType::UInt64) => v3set!(u64, "fmi3SetUInt64", int(0, u64::MAX.into())? as u64),
+            (FmiVersion::V3, VarType::Boolean) => match value {
+                Value::Bool(b) => v3set!(bool, "fmi3SetBoolean", *b),
+                _ => Err(mismatch("true or false is needed")),
+            },
+            (_, t) => Err(self.unsupported(var, t)),
+        }
+    }
+
+    fn set_v2_int(&mut self, vr: u32, sym: &'static str, x: c_int) -> Result<(), FmuError> {
+        let Api::V2 { component, .. } = self.api else {
+            return Err(FmuError::Usage(format!("{sym} on an FMI 3.0 FMU")));
+        };
+        let f: v2::SetInteger = self.loaded.symbol(sym)?;
+        let vrs = [vr];
+        // SAFETY: one scalar value; the component is live.
+        let s = unsafe { f(component, vrs.as_ptr(), 1, &x) };
+        self.check(sym, f64::NAN, s)
+    }
+
+    fn set_string(&mut self, vr: u32, text: &str) -> Result<(), FmuError> {
+        let c = cstring(text)?;
+        let p = c.as_ptr();
+        let vrs = [vr];
+        let (sym, s) = match self.api {
+            Api::V2 { component, .. } => {
+                let f: v2::SetString = self.loaded.symbol("fmi2SetString")?;
+                // SAFETY: one string, alive for the call (the FMU copies it); the component is live.
+                ("fmi2SetString", unsafe { f(component, vrs.as_ptr(), 1, &p) })
+            }
+            Api::V3 { instance, .. } => {
+                let f: v3::Set<*const c_char> = self.loaded.symbol("fmi3SetString")?;
+                // SAFETY: as above.
+                ("fmi3SetString", unsafe { f(instance, vrs.as_ptr(), 1, &p, 1) })
+            }
+        };
+        self.check(sym, f64::NAN, s)
     }
 
     /// Reads any numeric variable (arrays included) as `f64`s, whatever its type; booleans as

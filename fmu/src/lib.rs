@@ -22,7 +22,7 @@ use std::sync::Arc;
 
 pub use archive::Limits;
 pub use description::{Causality, DescriptionError, FmiVersion, ModelDescription, VarType, Variability, Variable};
-pub use instance::{Instance, Stepped};
+pub use instance::{Instance, Stepped, Value};
 
 /// Why an FMU cannot be opened, instantiated or stepped.
 #[derive(Debug, thiserror::Error)]

@@ -366,7 +366,7 @@ track_seed = "run.seed"
 noise_seed = "run.noise_seed"
 duration_s = "run.duration_s"
 
-# DBC sensor signal = FMU output, SI units; or {{ output = "NAME", scale = S, offset = O }}
+# DBC sensor signal = FMU output, SI units; or {{ variable = "NAME", scale = S, offset = O }}
 # for a model whose axes or units differ (signal = scale * output + offset).
 [sensors]
 body_accel_front_mps2 = "body_accel_front_mps2"

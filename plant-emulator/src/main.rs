@@ -75,6 +75,17 @@ enum Command {
         /// Also write the summary and the ride figures as JSON to this file (for scripts).
         #[arg(long, value_name = "FILE")]
         summary_json: Option<std::path::PathBuf>,
+        /// Play an FMI 2.0/3.0 co-simulation FMU as the vehicle instead of the native model
+        /// (needs --map; docs/fmi.md). The vehicle file still gives the drivers' behaviour.
+        #[arg(long, value_name = "FMU", requires = "map")]
+        fmu: Option<PathBuf>,
+        /// The map that ties the FMU to the bus.
+        #[arg(long, value_name = "MAP.toml", requires = "fmu")]
+        map: Option<PathBuf>,
+        /// With --fmu: check the FMU and the map against each other and the DBC, start the FMU,
+        /// and exit (0 if usable, 2 with the reason if not) without opening the bus.
+        #[arg(long, requires = "fmu")]
+        check: bool,
     },
     /// Passive run: car-body lateral acceleration r.m.s., Sperling index, and the linear model's
     /// hunting critical speed.
@@ -200,6 +211,71 @@ fn plant_config(c: &Common, lateral: LateralDampers) -> anyhow::Result<PlantConf
     Ok(PlantConfig::new(v, track, c.seed, c.duration, lateral))
 }
 
+/// Opens an FMU, checks its map, and starts it as the plant of `cfg`'s run.
+fn fmu_plant(
+    fmu: &std::path::Path,
+    map: &std::path::Path,
+    cfg: &PlantConfig,
+    track: &str,
+) -> anyhow::Result<plant_emulator::fmu_plant::FmuPlant> {
+    use plant_emulator::fmu_map::{FmuMap, RunValues};
+    let opened = plant_emulator::fmu::Fmu::open(fmu).map_err(|e| BadInput(e.to_string()))?;
+    let force = cfg.lateral.is_force_commanded();
+    let map = FmuMap::load(map, opened.description(), force, 1.0 / cfg.rate_hz).map_err(|e| BadInput(e.to_string()))?;
+    let run = RunValues {
+        speed_m_per_s: cfg.vehicle.operation.speed_m_per_s,
+        track: track.to_string(),
+        seed: cfg.seed,
+        noise_seed: cfg.sensor_seed.unwrap_or(cfg.seed),
+        duration_s: cfg.duration_s,
+    };
+    plant_emulator::fmu_plant::FmuPlant::new(&opened, map, &run, force)
+        .map_err(|e| anyhow::Error::new(BadInput(e.to_string())))
+}
+
+/// One run on a bus, whichever plant plays the vehicle.
+struct Play<'a> {
+    bus: &'a str,
+    summary_json: Option<&'a std::path::Path>,
+}
+
+impl Play<'_> {
+    fn run<P: plant_emulator::boundary::PlantModel>(&self, mut emu: Emulator<P>) -> anyhow::Result<()> {
+        let rt = tokio::runtime::Builder::new_current_thread().enable_all().build()?;
+        rt.block_on(async {
+            // Signals first, so that SIGTERM during set-up still ends with a summary.
+            let shutdown = shutdown_signal()?;
+            let mut bus = dbc::open(self.bus)?;
+            let result = emu.run(&mut bus, shutdown).await;
+            let summary = emu.summary();
+            println!("{summary}");
+            // The ride the controller gave (after 3 s of start-up), for comparisons.
+            let lat: Vec<f64> = emu.records().iter().skip(3000).map(|r| r.body.lateral_mps2).collect();
+            let drivers = emu.config().plant.vehicle.actuator.kind.name();
+            let ride = (!lat.is_empty()).then(|| Ride {
+                lateral_rms_mps2: plant_emulator::comfort::rms(&lat),
+                lateral_max_mps2: plant_emulator::comfort::max_abs(&lat),
+                ticks: lat.len() as u64,
+                drivers,
+                failsafe_ticks: emu.records().iter().filter(|r| r.failsafe).count() as u64,
+            });
+            if let Some(r) = &ride {
+                println!(
+                    "ride: car-body lateral acceleration r.m.s. {:.4} m/s^2, max {:.4} m/s^2 over {} ticks after 3 s; {} drivers in fail-safe {} ticks",
+                    r.lateral_rms_mps2, r.lateral_max_mps2, r.ticks, r.drivers, r.failsafe_ticks
+                );
+            }
+            if let Some(path) = self.summary_json {
+                let text = serde_json::to_string_pretty(&RunReport { summary, ride })?;
+                fileio::write_atomic(path, text + "\n")
+                    .map_err(|e| anyhow::anyhow!("--summary-json {}: {e}", path.display()))?;
+            }
+            result?;
+            anyhow::Ok(())
+        })
+    }
+}
+
 /// `run --summary-json`: the run's counts and the ride it gave.
 #[derive(serde::Serialize)]
 struct RunReport {
@@ -224,7 +300,7 @@ struct Ride {
 
 fn run(cli: Cli) -> anyhow::Result<()> {
     match cli.command {
-        Command::Run { common, bus, clock, lockstep_wait_ms, actuator, summary_json } => {
+        Command::Run { common, bus, clock, lockstep_wait_ms, actuator, summary_json, fmu, map, check } => {
             let mut cfg = plant_config(&common, LateralDampers::SemiActive)?;
             if let Some(kind) = actuator {
                 cfg.vehicle.actuator.kind = kind;
@@ -234,42 +310,26 @@ fn run(cli: Cli) -> anyhow::Result<()> {
                 ClockArg::Lockstep => Clock::Lockstep,
                 ClockArg::Realtime => Clock::Realtime,
             };
-            let rt = tokio::runtime::Builder::new_current_thread().enable_all().build()?;
-            rt.block_on(async {
-                // Signals first, so that SIGTERM during set-up still ends with a summary.
-                let shutdown = shutdown_signal()?;
-                // Validate everything before the first frame: the bus is opened last.
-                let mut ecfg = EmulatorConfig::new(cfg, clock);
-                anyhow::ensure!(lockstep_wait_ms > 0, "--lockstep-wait-ms must be > 0");
-                ecfg.lockstep_wait = std::time::Duration::from_millis(lockstep_wait_ms);
-                ecfg.record = true;
-                let mut emu = Emulator::new(ecfg);
-                let mut bus = dbc::open(&bus)?;
-                let summary = emu.run(&mut bus, shutdown).await?;
-                println!("{summary}");
-                // The ride the controller gave (after 3 s of start-up), for comparisons.
-                let lat: Vec<f64> = emu.records().iter().skip(3000).map(|r| r.body.lateral_mps2).collect();
-                let drivers = emu.config().plant.vehicle.actuator.kind.name();
-                let ride = (!lat.is_empty()).then(|| Ride {
-                    lateral_rms_mps2: plant_emulator::comfort::rms(&lat),
-                    lateral_max_mps2: plant_emulator::comfort::max_abs(&lat),
-                    ticks: lat.len() as u64,
-                    drivers,
-                    failsafe_ticks: emu.records().iter().filter(|r| r.failsafe).count() as u64,
-                });
-                if let Some(r) = &ride {
-                    println!(
-                        "ride: car-body lateral acceleration r.m.s. {:.4} m/s^2, max {:.4} m/s^2 over {} ticks after 3 s; {} drivers in fail-safe {} ticks",
-                        r.lateral_rms_mps2, r.lateral_max_mps2, r.ticks, r.drivers, r.failsafe_ticks
-                    );
+            anyhow::ensure!(lockstep_wait_ms > 0, "--lockstep-wait-ms must be > 0");
+            let mut ecfg = EmulatorConfig::new(cfg, clock);
+            ecfg.lockstep_wait = std::time::Duration::from_millis(lockstep_wait_ms);
+            ecfg.record = true;
+            let play = Play { bus: &bus, summary_json: summary_json.as_deref() };
+            match (fmu, map) {
+                (Some(fmu), Some(map)) => {
+                    let plant = fmu_plant(&fmu, &map, &ecfg.plant, &common.track)?;
+                    if check {
+                        println!(
+                            "{}: usable with {} as the vehicle (first outputs read after initialisation)",
+                            map.display(),
+                            fmu.display()
+                        );
+                        return Ok(());
+                    }
+                    play.run(Emulator::with_plant(ecfg, plant))
                 }
-                if let Some(path) = &summary_json {
-                    let text = serde_json::to_string_pretty(&RunReport { summary, ride })?;
-                    fileio::write_atomic(path, text + "\n")
-                        .map_err(|e| anyhow::anyhow!("--summary-json {}: {e}", path.display()))?;
-                }
-                anyhow::Ok(())
-            })
+                _ => play.run(Emulator::new(ecfg)),
+            }
         }
         Command::PassiveReport { common } => {
             // 2 s of start-up are dropped and Sperling's index needs 5 s windows after them.

@@ -74,6 +74,7 @@ fn main() {
         body: plant_emulator::BodyModel::Full,
         integrator: None,
         jobs: 1,
+        fmu: None,
     };
     let mut sink = PublishAndKeep {
         publisher: StatePublisher::new(service).unwrap(),

@@ -106,7 +106,71 @@ pub fn closed_loop_with<S: StateSink>(
 ) -> anyhow::Result<LoopOutcome> {
     let mut ecfg = EmulatorConfig::new(plant, Clock::Lockstep);
     ecfg.record = record;
-    let mut emu = Emulator::new(ecfg);
+    closed_loop_on(cfg, law, Emulator::new(ecfg), sink)
+}
+
+/// [`closed_loop`] with the vehicle played by a user's FMU ([`FmuSetup`]): the same loop,
+/// frames and records.
+pub fn closed_loop_fmu<S: StateSink>(
+    cfg: &DaemonConfig,
+    law: Law,
+    plant: PlantConfig,
+    fmu: &FmuSetup,
+    sink: &mut S,
+) -> anyhow::Result<LoopOutcome> {
+    let run = plant_emulator::fmu_map::RunValues {
+        speed_m_per_s: plant.vehicle.operation.speed_m_per_s,
+        track: fmu.track.clone(),
+        seed: plant.seed,
+        noise_seed: plant.sensor_seed.unwrap_or(plant.seed),
+        duration_s: plant.duration_s,
+    };
+    let force = plant.lateral.is_force_commanded();
+    let model = plant_emulator::fmu_plant::FmuPlant::new(&fmu.fmu, fmu.map.clone(), &run, force)?;
+    let mut ecfg = EmulatorConfig::new(plant, Clock::Lockstep);
+    ecfg.record = true;
+    closed_loop_on(cfg, law, Emulator::with_plant(ecfg, model), sink)
+}
+
+/// A user's FMU opened and its map checked, once for all the runs of a study.
+#[derive(Clone)]
+pub struct FmuSetup {
+    /// The FMU.
+    pub fmu: plant_emulator::fmu::Fmu,
+    /// Its checked map.
+    pub map: plant_emulator::fmu_map::FmuMap,
+    /// The track text the runs pass as `run.track`.
+    pub track: String,
+}
+
+/// Which FMU plays the vehicle, and its map (`rig sim --plant fmu:PATH --fmu-map MAP`).
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct FmuChoice {
+    /// The FMU file.
+    pub fmu: PathBuf,
+    /// The map file.
+    pub map: PathBuf,
+}
+
+impl FmuChoice {
+    /// Opens the FMU and checks the map for a vehicle whose drivers take forces or currents;
+    /// every mismatch is [`crate::cli::BadInput`] (exit 2).
+    pub fn open(&self, force_commanded: bool, track: &str) -> anyhow::Result<FmuSetup> {
+        let bad = |e: String| anyhow::Error::new(crate::cli::BadInput(e));
+        let fmu = plant_emulator::fmu::Fmu::open(&self.fmu).map_err(|e| bad(e.to_string()))?;
+        let map = plant_emulator::fmu_map::FmuMap::load(&self.map, fmu.description(), force_commanded, 1e-3)
+            .map_err(|e| bad(e.to_string()))?;
+        Ok(FmuSetup { fmu, map, track: track.to_string() })
+    }
+}
+
+/// The closed loop on an emulator of any plant.
+fn closed_loop_on<P: plant_emulator::boundary::PlantModel, S: StateSink>(
+    cfg: &DaemonConfig,
+    law: Law,
+    mut emu: Emulator<P>,
+    sink: &mut S,
+) -> anyhow::Result<LoopOutcome> {
     let settings = crate::daemon::core::CoreSettings::from_config(cfg);
     let mut core = crate::daemon::core::Controller::new(settings, law, cfg.table.clone(), cfg.limits)?;
     let mut bus_e = MemBus::new(4096, MemClock::Monotonic);
@@ -232,6 +296,8 @@ pub struct SimOptions {
     /// Runs at a time (0: one per core). The figures do not depend on it: each run is
     /// deterministic and alone on its thread.
     pub jobs: usize,
+    /// A user's FMU plays the vehicle instead of the native model.
+    pub fmu: Option<FmuChoice>,
 }
 
 /// Slowest and fastest run speed, km/h. Below walking pace the track's spectra (per metre)
@@ -609,6 +675,10 @@ pub fn run(o: &SimOptions, progress: impl Fn(usize, u64) + Sync) -> anyhow::Resu
         None => gain_dir_for(&o.config, o.actuator)?,
     };
     let nf_files = class_files(&gain_dir)?;
+    let fmu = match &o.fmu {
+        Some(choice) => Some(choice.open(o.actuator.is_force_commanded(), &o.track)?),
+        None => None,
+    };
     let jobs: Vec<(usize, ControllerChoice)> = o.controllers.iter().copied().enumerate().collect();
     // A run is two jobs: the closed loop, then its file and figures. Every loop is taken before
     // any file, so the cores stay busy to the end (five runs on two cores: 3 + 2 whole runs
@@ -621,7 +691,10 @@ pub fn run(o: &SimOptions, progress: impl Fn(usize, u64) + Sync) -> anyhow::Resu
         let law = perturb(cfg.law.clone(), o.perturbation, Some((&nf_files.0, &nf_files.1)));
         let mut p = |cycle: u64| progress(k, cycle);
         let mut sink = Collect { states: Vec::with_capacity((o.duration_s * 1000.0) as usize + 2), progress: &mut p };
-        let outcome = closed_loop(&cfg, law.clone(), plant, &mut sink)?;
+        let outcome = match &fmu {
+            Some(f) => closed_loop_fmu(&cfg, law.clone(), plant, f, &mut sink)?,
+            None => closed_loop(&cfg, law.clone(), plant, &mut sink)?,
+        };
         let states = sink.states;
         Ok(Simulated { c, speed_kmh, integrator, law, gain_fingerprints: cfg.gain_fingerprints, outcome, states })
     };
@@ -643,11 +716,11 @@ pub fn run(o: &SimOptions, progress: impl Fn(usize, u64) + Sync) -> anyhow::Resu
             ("actuator".to_string(), o.actuator.name().to_string()),
             (
                 "plant".to_string(),
-                match o.body {
-                    plant_emulator::BodyModel::Full => "17-DOF",
-                    plant_emulator::BodyModel::DesignModels => "design models",
-                }
-                .to_string(),
+                match (&o.fmu, o.body) {
+                    (Some(f), _) => format!("fmu:{}", f.fmu.display()),
+                    (None, plant_emulator::BodyModel::Full) => "17-DOF".to_string(),
+                    (None, plant_emulator::BodyModel::DesignModels) => "design models".to_string(),
+                },
             ),
             ("law".to_string(), format!("{law:?}")),
             ("integrator".to_string(), integrator),

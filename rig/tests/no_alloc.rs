@@ -106,6 +106,7 @@ fn heap_calls(
         body: plant_emulator::BodyModel::Full,
         integrator,
         jobs: 1,
+        fmu: None,
     };
     let gain_dir = rig::sim::gain_dir_for(&config, actuator).unwrap();
     let cfg = rig::sim::run_config(&config, controller, actuator, &gain_dir).unwrap();

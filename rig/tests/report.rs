@@ -174,6 +174,7 @@ fn sim_options(
         body: plant_emulator::BodyModel::Full,
         integrator: None,
         jobs: 0,
+        fmu: None,
     }
 }
 

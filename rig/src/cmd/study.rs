@@ -50,11 +50,14 @@ pub struct SimArgs {
     /// force actuators).
     #[arg(long)]
     pub gains: Option<std::path::PathBuf>,
-    /// Car body: full (the 17-DOF vehicle) or design-models (the paper's yaw and
-    /// lateral/roll models driven by the bogie motion of the 17-DOF vehicle on the same
-    /// track; needs a force actuator).
-    #[arg(long, default_value = "full", value_parser = parse_plant)]
-    pub plant: plant_emulator::BodyModel,
+    /// Plant: full (the 17-DOF vehicle), design-models (the paper's yaw and lateral/roll
+    /// models driven by the bogie motion of the 17-DOF vehicle on the same track; needs a force
+    /// actuator), or fmu:PATH (an FMI 2.0/3.0 co-simulation FMU, with --fmu-map; docs/fmi.md).
+    #[arg(long, default_value = "full", value_parser = parse_plant_arg)]
+    pub plant: PlantArg,
+    /// With --plant fmu:PATH: the map that ties the FMU to the bus.
+    #[arg(long, value_name = "MAP.toml")]
+    pub fmu_map: Option<std::path::PathBuf>,
     /// Also run the paper's Table 1 conditions: passive against conventional H-inf yaw +
     /// nonfragile lateral in four settings (ideal force on the design models, ideal and
     /// active on the 17-DOF vehicle, MR damper), the paper's values beside ours.
@@ -90,10 +93,21 @@ pub fn sim(a: SimArgs) -> anyhow::Result<()> {
         actuator,
         gains,
         plant,
+        fmu_map,
         paper_conditions,
         jobs,
         integrator,
     } = a;
+    let (body, fmu) = match (plant, fmu_map) {
+        (PlantArg::Native(b), None) => (b, None),
+        (PlantArg::Fmu(fmu), Some(map)) => (plant_emulator::BodyModel::Full, Some(crate::sim::FmuChoice { fmu, map })),
+        (PlantArg::Fmu(_), None) => {
+            return Err(crate::cli::BadInput("--plant fmu:PATH needs --fmu-map MAP.toml (docs/fmi.md)".into()).into());
+        }
+        (PlantArg::Native(_), Some(_)) => {
+            return Err(crate::cli::BadInput("--fmu-map is for --plant fmu:PATH".into()).into());
+        }
+    };
     let perturbation = perturb.as_deref().map(crate::cli::parse_perturbation).transpose()?;
     let o = crate::sim::SimOptions {
         config: config.clone(),
@@ -108,9 +122,10 @@ pub fn sim(a: SimArgs) -> anyhow::Result<()> {
         perturbation,
         actuator,
         gains: gains.clone(),
-        body: plant,
+        body,
         jobs,
         integrator,
+        fmu,
     };
     o.validate().map_err(|e| crate::cli::BadInput::from_error(&e))?;
     let ticks = (o.duration_s * 1000.0) as u64;
@@ -252,6 +267,23 @@ pub fn report(a: ReportArgs) -> anyhow::Result<()> {
 #[derive(Debug, thiserror::Error)]
 #[error("unstable running in the runs of {0} (report written; see the running-stability lines above)")]
 pub struct UnstableRunning(pub String);
+
+/// `rig sim --plant`: the native model's body, or an FMU.
+#[derive(Debug, Clone, PartialEq)]
+pub enum PlantArg {
+    /// The native vehicle model.
+    Native(plant_emulator::BodyModel),
+    /// An FMU file.
+    Fmu(std::path::PathBuf),
+}
+
+fn parse_plant_arg(s: &str) -> Result<PlantArg, String> {
+    match s.strip_prefix("fmu:") {
+        Some("") => Err("fmu:PATH needs the FMU's path".into()),
+        Some(path) => Ok(PlantArg::Fmu(path.into())),
+        None => parse_plant(s).map(PlantArg::Native).map_err(|e| format!("{e}, or fmu:PATH")),
+    }
+}
 
 fn parse_plant(s: &str) -> Result<plant_emulator::BodyModel, String> {
     match s {

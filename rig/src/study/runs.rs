@@ -222,6 +222,7 @@ fn one(study: &Study, key: &RunKey, gain_dir: &Path, class: &Files) -> anyhow::R
         body: plant_emulator::BodyModel::Full,
         integrator: study.integrator,
         jobs: 1,
+        fmu: None,
     };
     let cfg = run_config(&o.config, c, o.actuator, gain_dir)?;
     let mut plant = o.plant()?;
