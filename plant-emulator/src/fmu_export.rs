@@ -217,6 +217,28 @@ pub fn inputs(kind: ActuatorKind) -> &'static [ExportVar; 2] {
     if kind.is_force_commanded() { &INPUTS_FORCE } else { &INPUTS_CURRENT }
 }
 
+/// The FMU's outputs at the plant's present state, by value reference (indices 20–59; the
+/// rest untouched): the sensors sampled — once per tick, which advances their noise and filters
+/// — and the truth. The FMU's binary and the native reference trace both read them here.
+pub fn sample_outputs(plant: &mut crate::boundary::NativePlant, out: &mut [f64; 60]) {
+    use crate::boundary::PlantModel;
+    let (sensors, _) = plant.sample_sensors();
+    out[20..28].copy_from_slice(&sensors);
+    let b = plant.body_accelerations();
+    out[30..35].copy_from_slice(&[b.lateral_mps2, b.front_mps2, b.rear_mps2, b.yaw_radps2, b.roll_radps2]);
+    let i = plant.damper_currents_a();
+    let f = plant.actuator_forces_n();
+    let s = plant.actuator_saturated();
+    out[40..46].copy_from_slice(&[i[0], i[1], f[0], f[1], f64::from(u8::from(s[0])), f64::from(u8::from(s[1]))]);
+    if let Some(st) = plant.stability_sample() {
+        out[50..52].copy_from_slice(&st.bogie_accel_mps2);
+        for (j, w) in st.wheelsets.iter().enumerate() {
+            out[52 + j] = w.offset_m;
+            out[56 + j] = w.track_shift_n;
+        }
+    }
+}
+
 /// Why an export failed.
 #[derive(Debug, thiserror::Error)]
 pub enum ExportError {

@@ -85,30 +85,9 @@ impl Instance {
         Ok(())
     }
 
-    /// The outputs of the plant's present state: the sensors sampled (once per tick), the truth.
+    /// The outputs of the plant's present state ([`spec::sample_outputs`]).
     fn sample(&mut self, plant: &mut NativePlant) {
-        let (sensors, _) = plant.sample_sensors();
-        self.outputs[20..28].copy_from_slice(&sensors);
-        let b = plant.body_accelerations();
-        self.outputs[30..35].copy_from_slice(&[b.lateral_mps2, b.front_mps2, b.rear_mps2, b.yaw_radps2, b.roll_radps2]);
-        let i = plant.damper_currents_a();
-        let f = plant.actuator_forces_n();
-        let s = plant.actuator_saturated();
-        self.outputs[40..46].copy_from_slice(&[
-            i[0],
-            i[1],
-            f[0],
-            f[1],
-            f64::from(u8::from(s[0])),
-            f64::from(u8::from(s[1])),
-        ]);
-        if let Some(st) = plant.stability_sample() {
-            self.outputs[50..52].copy_from_slice(&st.bogie_accel_mps2);
-            for (j, w) in st.wheelsets.iter().enumerate() {
-                self.outputs[52 + j] = w.offset_m;
-                self.outputs[56 + j] = w.track_shift_n;
-            }
-        }
+        spec::sample_outputs(plant, &mut self.outputs);
     }
 
     fn do_step(&mut self, step_s: f64) -> Status {
