@@ -482,6 +482,22 @@ impl<P: PlantModel> Emulator<P> {
             }
             if let Err(fault) = self.advance() {
                 self.send_fault_status(bus).await;
+                if self.cfg.clock == Clock::Lockstep {
+                    // The controller's answer to the Fault status (its fail-safe command), so
+                    // that it is on the bus and in the controller's record before the run ends.
+                    command_wait.set(tokio::time::Instant::now() + self.cfg.lockstep_wait);
+                    loop {
+                        tokio::select! {
+                            biased;
+                            () = &mut shutdown => break,
+                            r = bus.recv() => match r {
+                                Ok(tf) => if self.offer(&tf) { break },
+                                Err(_) => break,
+                            },
+                            () = command_wait.reached() => break,
+                        }
+                    }
+                }
                 return Err(fault.into());
             }
             if self.cfg.clock == Clock::Realtime {

@@ -82,6 +82,9 @@ pub struct LoopOutcome {
     pub latency_p99_ns: u64,
     /// The emulator's account.
     pub emulator: Summary,
+    /// The plant failed and the run ended there (an FMU plant: a step's error, a non-finite
+    /// output): the records stop at that tick.
+    pub plant_fault: Option<plant_emulator::boundary::PlantFault>,
 }
 
 /// Emulator and daemon on one thread over a private in-process bus, lockstep; every tick of the
@@ -186,7 +189,12 @@ fn closed_loop_on<P: plant_emulator::boundary::PlantModel, S: StateSink>(
         let mut hooks = NoHooks;
         let d = crate::daemon::run::run(&mut core, &mut bus_d, sink, &mut hooks, done.notified());
         tokio::join!(e, d).0
-    })?;
+    });
+    let (emulator, plant_fault) = match emulator {
+        Ok(summary) => (summary, None),
+        Err(plant_emulator::emulator::RunError::Plant(f)) => (emu.summary(), Some(f)),
+        Err(e) => return Err(e.into()),
+    };
     Ok(LoopOutcome {
         records: emu.records().to_vec(),
         stability: emu.stability(3.0),
@@ -195,6 +203,7 @@ fn closed_loop_on<P: plant_emulator::boundary::PlantModel, S: StateSink>(
         latency_p50_ns: core.latency().quantile_ns(0.5),
         latency_p99_ns: core.latency().quantile_ns(0.99),
         emulator,
+        plant_fault,
     })
 }
 
@@ -695,6 +704,9 @@ pub fn run(o: &SimOptions, progress: impl Fn(usize, u64) + Sync) -> anyhow::Resu
             Some(f) => closed_loop_fmu(&cfg, law.clone(), plant, f, &mut sink)?,
             None => closed_loop(&cfg, law.clone(), plant, &mut sink)?,
         };
+        if let Some(fault) = &outcome.plant_fault {
+            anyhow::bail!("{}: {fault}", controller_name(c));
+        }
         let states = sink.states;
         Ok(Simulated { c, speed_kmh, integrator, law, gain_fingerprints: cfg.gain_fingerprints, outcome, states })
     };
@@ -765,7 +777,24 @@ pub fn run(o: &SimOptions, progress: impl Fn(usize, u64) + Sync) -> anyhow::Resu
             evaluated,
         })
     };
-    on_cores_staged(&jobs, o.jobs, simulate, write).into_iter().collect()
+    // Every run is made before any failure is reported: one plant that fails does not stop the
+    // others, and the message names each failed run.
+    let results = on_cores_staged(&jobs, o.jobs, simulate, write);
+    let total = results.len();
+    let (ok, failed): (Vec<_>, Vec<_>) = results.into_iter().partition(Result::is_ok);
+    if !failed.is_empty() {
+        let mut errors: Vec<anyhow::Error> = failed.into_iter().filter_map(Result::err).collect();
+        // Input refused (a file, an option) is the same for every run: the first says it.
+        if let Some(k) = errors.iter().position(|e| e.is::<crate::cli::BadInput>()) {
+            return Err(errors.swap_remove(k));
+        }
+        if errors.len() == total {
+            return Err(errors.swap_remove(0));
+        }
+        let reasons: Vec<String> = errors.iter().map(|e| format!("{e:#}")).collect();
+        anyhow::bail!("{} of {total} runs failed (the others completed): {}", reasons.len(), reasons.join("; "));
+    }
+    Ok(ok.into_iter().filter_map(Result::ok).collect())
 }
 
 /// A closed loop done, its file not yet written.

@@ -506,7 +506,8 @@ impl Controller {
     /// Lockstep ([`LoopClock::Lockstep`]): an `EmulatorStatus` frame, the emulator's tick at
     /// 10 Hz (sent after that tick's sensor frames). True if the sensor timeout has passed in
     /// simulated time: the emulator went on for `sensor_timeout_cycles` ticks or more while
-    /// no sensor cycle ran — frames lost between plant and daemon, however fast the machine.
+    /// no sensor cycle ran — frames lost between plant and daemon, however fast the machine —
+    /// or the emulator says its plant failed (`Fault`).
     /// A frame that fails its E2E check or decoding is not time (counted with the other frames).
     pub fn lockstep_status(&mut self, tf: &TimedFrame) -> bool {
         if self.s.clock != LoopClock::Lockstep || tf.frame.id() != EmulatorStatus::ID {
@@ -515,6 +516,11 @@ impl Controller {
         let Ok(st) = EmulatorStatus::decode(&tf.frame) else { return false };
         if !self.rx_status.check(tf).is_usable() {
             return false;
+        }
+        // The plant failed and the emulator stopped: no sensor frame will come, and simulated
+        // time has stopped with it, so the timeout is now.
+        if st.emulator_state == dbc::EmulatorState::Fault {
+            return true;
         }
         let tick = u64::from(st.tick);
         let ran = self.sim.sensor_cycles > self.sim.sensor_cycles_at_status;

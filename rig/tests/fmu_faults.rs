@@ -1,0 +1,178 @@
+//! An FMU plant that fails: a step that returns Error (with the FMU's own logged reason), an
+//! output that turns NaN, a model that ends the simulation. Each ends its run with a clear
+//! message; the emulator says `Fault` on the bus and the controller goes fail-safe, as for a
+//! dead plant; in `rig sim` the other runs are still made and the failure names its run.
+//!
+//! The FMU is `tests/fmu/faulty.c`, built here with the system C compiler.
+
+#![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)] // test code: a panic is a failed check
+
+use std::io::Write;
+use std::path::{Path, PathBuf};
+use std::process::Command;
+
+use rig::daemon::config::ControllerChoice;
+use rig::publish::{PublishCounts, StateSink};
+use rig::state::RigState;
+
+const MD: &str = r#"<?xml version="1.0" encoding="UTF-8"?>
+<fmiModelDescription fmiVersion="2.0" modelName="faulty" guid="{railrig-faulty-fmu}">
+  <CoSimulation modelIdentifier="faulty" canHandleVariableCommunicationStepSize="true"/>
+  <ModelVariables>
+    <ScalarVariable name="fault" valueReference="1" causality="parameter" variability="fixed"><Integer start="0"/></ScalarVariable>
+    <ScalarVariable name="fault_time_s" valueReference="2" causality="parameter" variability="fixed"><Real start="0.05"/></ScalarVariable>
+    <ScalarVariable name="cmd_front" valueReference="10" causality="input"><Real start="0"/></ScalarVariable>
+    <ScalarVariable name="cmd_rear" valueReference="11" causality="input"><Real start="0"/></ScalarVariable>
+    SENSORS
+  </ModelVariables>
+  <ModelStructure><Outputs>OUTPUTS</Outputs></ModelStructure>
+</fmiModelDescription>
+"#;
+
+/// The FMU, built once per test binary in a folder of its own.
+fn faulty_fmu() -> PathBuf {
+    static BUILT: std::sync::OnceLock<PathBuf> = std::sync::OnceLock::new();
+    BUILT
+        .get_or_init(|| {
+            let dir = std::env::temp_dir().join(format!("railrig-faulty-fmu-{}", std::process::id()));
+            std::fs::create_dir_all(&dir).unwrap();
+            let so = dir.join("faulty.so");
+            let src = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/fmu/faulty.c");
+            let out = Command::new("cc").args(["-shared", "-fPIC", "-O1", "-o"]).arg(&so).arg(&src).arg("-lm").output().unwrap();
+            assert!(out.status.success(), "cc: {}", String::from_utf8_lossy(&out.stderr));
+            let mut vars = String::new();
+            let mut index = Vec::new();
+            for k in 0..8 {
+                vars.push_str(&format!(
+                    "<ScalarVariable name=\"s{k}\" valueReference=\"{}\" causality=\"output\"><Real/></ScalarVariable>\n",
+                    20 + k
+                ));
+                index.push(5 + k);
+            }
+            for k in 0..5 {
+                vars.push_str(&format!(
+                    "<ScalarVariable name=\"t{k}\" valueReference=\"{}\" causality=\"output\"><Real/></ScalarVariable>\n",
+                    30 + k
+                ));
+                index.push(13 + k);
+            }
+            let outputs: String = index.iter().map(|i| format!("<Unknown index=\"{i}\"/>")).collect();
+            let md = MD.replace("SENSORS", &vars).replace("OUTPUTS", &outputs);
+            let fmu = dir.join("faulty.fmu");
+            let mut z = zip::ZipWriter::new(std::fs::File::create(&fmu).unwrap());
+            let o = zip::write::SimpleFileOptions::default();
+            z.start_file("modelDescription.xml", o).unwrap();
+            z.write_all(md.as_bytes()).unwrap();
+            z.start_file("binaries/linux64/faulty.so", o).unwrap();
+            z.write_all(&std::fs::read(&so).unwrap()).unwrap();
+            z.finish().unwrap();
+            fmu
+        })
+        .clone()
+}
+
+fn map(fault: i32) -> PathBuf {
+    let mut text = format!("communication_step_s = 0.001\n[parameters]\nfault = {fault}\nfault_time_s = 0.05\n[sensors]\n");
+    for (k, name) in plant_emulator::sensors::CHANNELS.iter().enumerate() {
+        text.push_str(&format!("{name} = \"s{k}\"\n"));
+    }
+    text.push_str("[commands]\ncurrent_front_a = \"cmd_front\"\ncurrent_rear_a = \"cmd_rear\"\n[truth]\n");
+    for (k, name) in plant_emulator::fmu_map::TRUTH_KEYS.iter().enumerate() {
+        text.push_str(&format!("{name} = \"t{k}\"\n"));
+    }
+    let path = faulty_fmu().with_file_name(format!("faulty-{fault}.map.toml"));
+    std::fs::write(&path, text).unwrap();
+    path
+}
+
+struct States(Vec<RigState>);
+impl StateSink for States {
+    fn publish(&mut self, s: &RigState) {
+        self.0.push(*s);
+    }
+    fn counts(&self) -> PublishCounts {
+        PublishCounts::default()
+    }
+}
+
+fn root() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).parent().unwrap().to_path_buf()
+}
+
+/// One closed loop of the passive law on the faulty FMU: its outcome and the daemon's states.
+fn run(fault: i32) -> (rig::sim::LoopOutcome, Vec<RigState>) {
+    let config = root().join("rig/config/default.toml");
+    let kind = plant_emulator::vehicle::ActuatorKind::MrDamper;
+    let gains = rig::sim::gain_dir_for(&config, kind).unwrap();
+    let cfg = rig::sim::run_config(&config, ControllerChoice::Passive, kind, &gains).unwrap();
+    let choice = rig::sim::FmuChoice { fmu: faulty_fmu(), map: map(fault) };
+    let setup = choice.open(false, "low").unwrap();
+    let vehicle = plant_emulator::Vehicle::default_vehicle();
+    let lateral = plant_emulator::LateralDampers::of_vehicle(&vehicle);
+    let plant = plant_emulator::PlantConfig::new(vehicle, plant_emulator::track::TrackKind::Straight, 1, 2.0, lateral);
+    let mut sink = States(Vec::new());
+    let out = rig::sim::closed_loop_fmu(&cfg, cfg.law.clone(), plant, &setup, &mut sink).unwrap();
+    (out, sink.0)
+}
+
+#[test]
+fn a_healthy_fmu_runs_to_the_end() {
+    let (out, states) = run(0);
+    assert!(out.plant_fault.is_none());
+    assert_eq!(out.records.len(), 2000);
+    assert!(states.iter().all(|s| s.mode != dbc::RigMode::FailSafe.raw() as u8 || s.faults & rig::state::fault::SHUTDOWN != 0));
+}
+
+fn assert_failed_at_50_ms_and_failsafe(out: &rig::sim::LoopOutcome, states: &[RigState], reason: &str) {
+    let f = out.plant_fault.as_ref().expect("the run should have failed");
+    assert!((f.time_s - 0.05).abs() < 1.5e-3, "failed at {} s", f.time_s);
+    assert!(f.to_string().contains(reason), "{f}");
+    // Stopped there: about 50 ticks recorded, not 2000.
+    assert!((49..=51).contains(&out.records.len()), "{} ticks", out.records.len());
+    // The controller met a dead plant: its last cycle before the shutdown one is fail-safe
+    // for a sensor timeout.
+    let last = states.iter().rev().find(|s| s.faults & rig::state::fault::SHUTDOWN == 0).unwrap();
+    assert_eq!(last.mode, dbc::RigMode::FailSafe.raw() as u8, "{last:?}");
+    assert_ne!(last.faults & rig::state::fault::SENSOR_TIMEOUT, 0);
+}
+
+#[test]
+fn a_step_that_returns_error_ends_the_run_with_the_fmus_reason() {
+    let (out, states) = run(1);
+    assert_failed_at_50_ms_and_failsafe(&out, &states, "fmi2DoStep returned Error");
+    assert!(out.plant_fault.unwrap().reason.contains("the solver did not converge"), "the FMU's logged reason is lost");
+}
+
+#[test]
+fn a_nan_output_ends_the_run() {
+    let (out, states) = run(2);
+    assert_failed_at_50_ms_and_failsafe(&out, &states, "the FMU's output s0 is NaN");
+}
+
+#[test]
+fn a_model_that_ends_the_simulation_ends_the_run() {
+    let (out, states) = run(3);
+    assert_failed_at_50_ms_and_failsafe(&out, &states, "the FMU ended the simulation at t = 0.05");
+}
+
+#[test]
+fn rig_sim_names_the_failed_runs_and_exits_non_zero() {
+    let out_dir = std::env::temp_dir().join(format!("railrig-faulty-sim-{}", std::process::id()));
+    let r = Command::new(env!("CARGO_BIN_EXE_rig"))
+        .current_dir(std::env::temp_dir())
+        .args(["sim", "--controllers", "passive,skyhook_continuous", "--duration", "13", "--config"])
+        .arg(root().join("rig/config/default.toml"))
+        .arg("--plant")
+        .arg(format!("fmu:{}", faulty_fmu().display()))
+        .arg("--fmu-map")
+        .arg(map(1))
+        .arg("--out")
+        .arg(&out_dir)
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&r.stderr);
+    assert_eq!(r.status.code(), Some(1), "{err}");
+    assert!(err.contains("passive: the plant failed at t = 0.05"), "{err}");
+    assert!(err.contains("the solver did not converge"), "{err}");
+    let _ = std::fs::remove_dir_all(out_dir);
+}
