@@ -12,7 +12,9 @@ use plant_emulator::{LateralDampers, PlantConfig, Vehicle};
 fn main() -> Result<(), String> {
     let a: Vec<String> = std::env::args().skip(1).collect();
     if a.len() != 9 {
-        return Err("usage: native_trace ACTUATOR FRONT REAR SPEED_M_PER_S TRACK SEED NOISE_SEED DURATION_S TICKS".into());
+        return Err(
+            "usage: native_trace ACTUATOR FRONT REAR SPEED_M_PER_S TRACK SEED NOISE_SEED DURATION_S TICKS".into()
+        );
     }
     let num = |s: &str| s.parse::<f64>().map_err(|e| format!("{s}: {e}"));
     let int = |s: &str| s.parse::<u64>().map_err(|e| format!("{s}: {e}"));

@@ -234,18 +234,18 @@ fn fmu_plant(
 }
 
 /// One run on a bus, whichever plant plays the vehicle.
-struct Play<'a> {
+struct Play<'a, F> {
+    rt: tokio::runtime::Runtime,
+    shutdown: F,
     bus: &'a str,
     summary_json: Option<&'a std::path::Path>,
 }
 
-impl Play<'_> {
-    fn run<P: plant_emulator::boundary::PlantModel>(&self, mut emu: Emulator<P>) -> anyhow::Result<()> {
-        let rt = tokio::runtime::Builder::new_current_thread().enable_all().build()?;
+impl<F: std::future::Future<Output = ()>> Play<'_, F> {
+    fn run<P: plant_emulator::boundary::PlantModel>(self, mut emu: Emulator<P>) -> anyhow::Result<()> {
+        let Self { rt, shutdown, bus, summary_json } = self;
         rt.block_on(async {
-            // Signals first, so that SIGTERM during set-up still ends with a summary.
-            let shutdown = shutdown_signal()?;
-            let mut bus = dbc::open(self.bus)?;
+            let mut bus = dbc::open(bus)?;
             let result = emu.run(&mut bus, shutdown).await;
             let summary = emu.summary();
             println!("{summary}");
@@ -265,7 +265,7 @@ impl Play<'_> {
                     r.lateral_rms_mps2, r.lateral_max_mps2, r.ticks, r.drivers, r.failsafe_ticks
                 );
             }
-            if let Some(path) = self.summary_json {
+            if let Some(path) = summary_json {
                 let text = serde_json::to_string_pretty(&RunReport { summary, ride })?;
                 fileio::write_atomic(path, text + "\n")
                     .map_err(|e| anyhow::anyhow!("--summary-json {}: {e}", path.display()))?;
@@ -314,7 +314,14 @@ fn run(cli: Cli) -> anyhow::Result<()> {
             let mut ecfg = EmulatorConfig::new(cfg, clock);
             ecfg.lockstep_wait = std::time::Duration::from_millis(lockstep_wait_ms);
             ecfg.record = true;
-            let play = Play { bus: &bus, summary_json: summary_json.as_deref() };
+            // Signals first (in the runtime that will run the loop), so that SIGTERM while the
+            // plant is set up — a long run's track takes seconds — still ends with a summary.
+            let rt = tokio::runtime::Builder::new_current_thread().enable_all().build()?;
+            let shutdown = {
+                let _in_runtime = rt.enter();
+                shutdown_signal()?
+            };
+            let play = Play { rt, shutdown, bus: &bus, summary_json: summary_json.as_deref() };
             match (fmu, map) {
                 (Some(fmu), Some(map)) => {
                     let plant = fmu_plant(&fmu, &map, &ecfg.plant, &common.track)?;

@@ -72,7 +72,8 @@ fn faulty_fmu() -> PathBuf {
 }
 
 fn map(fault: i32) -> PathBuf {
-    let mut text = format!("communication_step_s = 0.001\n[parameters]\nfault = {fault}\nfault_time_s = 0.05\n[sensors]\n");
+    let mut text =
+        format!("communication_step_s = 0.001\n[parameters]\nfault = {fault}\nfault_time_s = 0.05\n[sensors]\n");
     for (k, name) in plant_emulator::sensors::CHANNELS.iter().enumerate() {
         text.push_str(&format!("{name} = \"s{k}\"\n"));
     }
@@ -120,7 +121,11 @@ fn a_healthy_fmu_runs_to_the_end() {
     let (out, states) = run(0);
     assert!(out.plant_fault.is_none());
     assert_eq!(out.records.len(), 2000);
-    assert!(states.iter().all(|s| s.mode != dbc::RigMode::FailSafe.raw() as u8 || s.faults & rig::state::fault::SHUTDOWN != 0));
+    assert!(
+        states
+            .iter()
+            .all(|s| s.mode != dbc::RigMode::FailSafe.raw() as u8 || s.faults & rig::state::fault::SHUTDOWN != 0)
+    );
 }
 
 fn assert_failed_at_50_ms_and_failsafe(out: &rig::sim::LoopOutcome, states: &[RigState], reason: &str) {
