@@ -177,7 +177,19 @@ impl FmuMap {
     pub fn load(path: &Path, md: &ModelDescription, force_commanded: bool, tick_s: f64) -> Result<Self, MapError> {
         let whole = |why: String| MapError { path: path.into(), key: "-".into(), why };
         let text = fileio::read_text(path, MAP_MAX_BYTES).map_err(|e| whole(e.to_string()))?;
-        let raw: MapText = fileio::parse_toml(&text).map_err(whole)?;
+        Self::parse(&text, path, md, force_commanded, tick_s)
+    }
+
+    /// [`Self::load`] of a map's text; `path` names it in errors.
+    pub fn parse(
+        text: &str,
+        path: &Path,
+        md: &ModelDescription,
+        force_commanded: bool,
+        tick_s: f64,
+    ) -> Result<Self, MapError> {
+        let raw: MapText =
+            fileio::parse_toml(text).map_err(|why| MapError { path: path.into(), key: "-".into(), why })?;
         Checker { path, md }.check(raw, force_commanded, tick_s)
     }
 }
