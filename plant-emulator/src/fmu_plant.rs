@@ -21,9 +21,18 @@ pub enum StartError {
     Output(String),
 }
 
+/// Where the FMU runs.
+enum Engine {
+    /// In this process.
+    Local(fmu::Instance),
+    /// In a child process ([`crate::fmu_host`]): a crash or a hang in the FMU's code ends that
+    /// process, not this one.
+    Child(crate::fmu_host::Child),
+}
+
 /// The FMU plant.
 pub struct FmuPlant {
-    instance: fmu::Instance,
+    engine: Engine,
     map: FmuMap,
     /// Value references read after each step, and their values.
     read_vrs: Vec<u32>,
@@ -51,12 +60,35 @@ impl FmuPlant {
             instance.set_value(var, &value)?;
         }
         instance.initialize(0.0, Some(run.duration_s))?;
-        let md = fmu.description();
-        let mut read_vrs: Vec<u32> = map.sensors.iter().chain(&map.truth).map(|b| b.vr).collect();
-        read_vrs.extend(map.feedback.iter().flatten().map(|b| b.vr));
-        if let Some(s) = &map.stability {
-            read_vrs.extend(s.iter().map(|b| b.vr));
-        }
+        let mut p = Self::with_engine(Engine::Local(instance), fmu.description(), map, force_commanded);
+        p.read_outputs().map_err(|f| StartError::Output(f.reason))?;
+        Ok(p)
+    }
+
+    /// The FMU plant in a child process: `exe` (this program, which must hand its
+    /// [`crate::fmu_host::SUBCOMMAND`] to [`crate::fmu_host::serve`]) opens the FMU and steps
+    /// it; a step that takes longer than `step_limit` of wall time is a hang: the child is
+    /// killed and the run ends with that reason.
+    pub fn in_child(
+        exe: &std::path::Path,
+        fmu: &fmu::Fmu,
+        map: FmuMap,
+        run: &RunValues,
+        force_commanded: bool,
+        step_limit: std::time::Duration,
+    ) -> Result<Self, StartError> {
+        let n = read_count(&map);
+        let (child, first) =
+            crate::fmu_host::Child::spawn(exe, fmu.path(), &map.path, run, force_commanded, n, step_limit)
+                .map_err(StartError::Output)?;
+        let mut p = Self::with_engine(Engine::Child(child), fmu.description(), map, force_commanded);
+        p.read.copy_from_slice(&first);
+        p.map_read().map_err(|f| StartError::Output(f.reason))?;
+        Ok(p)
+    }
+
+    fn with_engine(engine: Engine, md: &fmu::ModelDescription, map: FmuMap, force_commanded: bool) -> Self {
+        let read_vrs = read_vrs(&map);
         let read_names = read_vrs
             .iter()
             .map(|vr| {
@@ -66,11 +98,11 @@ impl FmuPlant {
                     .map_or_else(|| vr.to_string(), |v| v.name.clone())
             })
             .collect();
-        let mut p = Self {
+        Self {
             read: vec![0.0; read_vrs.len()],
             read_vrs,
             read_names,
-            instance,
+            engine,
             map,
             steps: 0,
             ticks: 0,
@@ -78,14 +110,13 @@ impl FmuPlant {
             force_commanded,
             sensors: [0.0; 8],
             body: BodyAccel { lateral_mps2: 0.0, front_mps2: 0.0, rear_mps2: 0.0, yaw_radps2: 0.0, roll_radps2: 0.0 },
-        };
-        p.read_outputs().map_err(|f| StartError::Output(f.reason))?;
-        Ok(p)
+        }
     }
 
-    /// The messages the FMU logged last.
-    pub fn messages(&self) -> Vec<String> {
-        self.instance.messages()
+    /// The FMU's outputs as last read, raw (before the map's scales), in the order of the map's
+    /// sensors, truth, feedback and stability channels.
+    pub fn raw_outputs(&self) -> &[f64] {
+        &self.read
     }
 
     fn time_s(&self) -> f64 {
@@ -97,12 +128,14 @@ impl FmuPlant {
     }
 
     fn read_outputs(&mut self) -> Result<(), PlantFault> {
-        let vrs = std::mem::take(&mut self.read_vrs);
-        let mut read = std::mem::take(&mut self.read);
-        let r = self.instance.get_f64(&vrs, &mut read);
-        self.read_vrs = vrs;
-        self.read = read;
+        let Engine::Local(instance) = &mut self.engine else { return Ok(()) };
+        let r = instance.get_f64(&self.read_vrs, &mut self.read);
         r.map_err(|e| self.fault(e.to_string()))?;
+        self.map_read()
+    }
+
+    /// Checks the raw outputs and maps them.
+    fn map_read(&mut self) -> Result<(), PlantFault> {
         if let Some(k) = self.read.iter().position(|x| !x.is_finite()) {
             return Err(self.fault(format!("the FMU's output {} is {}", self.read_names[k], self.read[k])));
         }
@@ -123,6 +156,21 @@ impl FmuPlant {
     }
 }
 
+/// The value references a plant reads after each step, in [`FmuPlant::raw_outputs`]' order.
+fn read_vrs(map: &FmuMap) -> Vec<u32> {
+    let mut vrs: Vec<u32> = map.sensors.iter().chain(&map.truth).map(|b| b.vr).collect();
+    vrs.extend(map.feedback.iter().flatten().map(|b| b.vr));
+    if let Some(s) = &map.stability {
+        vrs.extend(s.iter().map(|b| b.vr));
+    }
+    vrs
+}
+
+/// How many values a step reads.
+pub fn read_count(map: &FmuMap) -> usize {
+    read_vrs(map).len()
+}
+
 impl PlantModel for FmuPlant {
     fn tick(&self) -> u64 {
         self.ticks
@@ -137,20 +185,37 @@ impl PlantModel for FmuPlant {
     }
 
     fn step(&mut self) -> Result<(), PlantFault> {
-        let inputs = [self.map.commands[0].apply(self.commands[0]), self.map.commands[1].apply(self.commands[1])];
-        let vrs = [self.map.commands[0].vr, self.map.commands[1].vr];
-        self.instance.set_f64(&vrs, &inputs).map_err(|e| self.fault(e.to_string()))?;
-        for _ in 0..self.map.steps_per_tick {
-            let t = self.time_s();
-            let next = (self.steps + 1) as f64 * self.map.step_s;
-            let stepped = self.instance.do_step(t, next - t).map_err(|e| self.fault(e.to_string()))?;
-            if let Some(at) = stepped.terminated_at_s {
-                return Err(self.fault(format!("the FMU ended the simulation at t = {at} s")));
+        let t0 = self.time_s();
+        match &mut self.engine {
+            Engine::Local(instance) => {
+                let inputs =
+                    [self.map.commands[0].apply(self.commands[0]), self.map.commands[1].apply(self.commands[1])];
+                let vrs = [self.map.commands[0].vr, self.map.commands[1].vr];
+                let fault = |reason: String| PlantFault { time_s: t0, reason };
+                instance.set_f64(&vrs, &inputs).map_err(|e| fault(e.to_string()))?;
+                for _ in 0..self.map.steps_per_tick {
+                    let t = self.steps as f64 * self.map.step_s;
+                    let next = (self.steps + 1) as f64 * self.map.step_s;
+                    let stepped =
+                        instance.do_step(t, next - t).map_err(|e| PlantFault { time_s: t, reason: e.to_string() })?;
+                    if let Some(at) = stepped.terminated_at_s {
+                        return Err(PlantFault {
+                            time_s: t,
+                            reason: format!("the FMU ended the simulation at t = {at} s"),
+                        });
+                    }
+                    self.steps += 1;
+                }
+                self.ticks += 1;
+                self.read_outputs()
             }
-            self.steps += 1;
+            Engine::Child(child) => {
+                child.step(self.commands, &mut self.read).map_err(|reason| PlantFault { time_s: t0, reason })?;
+                self.steps += u64::from(self.map.steps_per_tick);
+                self.ticks += 1;
+                self.map_read()
+            }
         }
-        self.ticks += 1;
-        self.read_outputs()
     }
 
     fn body_accelerations(&self) -> BodyAccel {

@@ -38,6 +38,14 @@ enum Command {
 }
 
 fn main() -> ExitCode {
+    // `rig sim --plant fmu:…` runs each FMU in a child process: this program, as its host.
+    #[cfg(feature = "study")]
+    {
+        let args: Vec<String> = std::env::args().skip(1).collect();
+        if args.first().map(String::as_str) == Some(plant_emulator::fmu_host::SUBCOMMAND) {
+            return ExitCode::from(plant_emulator::fmu_host::serve(&args[1..]) as u8);
+        }
+    }
     let cli = Cli::parse();
     // The study prints its table; the in-process daemons' mode changes would drown it.
     #[cfg(feature = "study")]

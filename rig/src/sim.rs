@@ -129,7 +129,12 @@ pub fn closed_loop_fmu<S: StateSink>(
         duration_s: plant.duration_s,
     };
     let force = plant.lateral.is_force_commanded();
-    let model = plant_emulator::fmu_plant::FmuPlant::new(&fmu.fmu, fmu.map.clone(), &run, force)?;
+    let model = match &fmu.host {
+        Some((exe, limit)) => {
+            plant_emulator::fmu_plant::FmuPlant::in_child(exe, &fmu.fmu, fmu.map.clone(), &run, force, *limit)?
+        }
+        None => plant_emulator::fmu_plant::FmuPlant::new(&fmu.fmu, fmu.map.clone(), &run, force)?,
+    };
     let mut ecfg = EmulatorConfig::new(plant, Clock::Lockstep);
     ecfg.record = true;
     closed_loop_on(cfg, law, Emulator::with_plant(ecfg, model), sink)
@@ -144,6 +149,9 @@ pub struct FmuSetup {
     pub map: plant_emulator::fmu_map::FmuMap,
     /// The track text the runs pass as `run.track`.
     pub track: String,
+    /// Each run's FMU in a child process of this executable, with this wall limit per tick;
+    /// `None`: in this process.
+    pub host: Option<(PathBuf, std::time::Duration)>,
 }
 
 /// Which FMU plays the vehicle, and its map (`rig sim --plant fmu:PATH --fmu-map MAP`).
@@ -153,6 +161,9 @@ pub struct FmuChoice {
     pub fmu: PathBuf,
     /// The map file.
     pub map: PathBuf,
+    /// Run each FMU in a child process (a crash or a hang there ends that run only), with this
+    /// wall limit per tick; `None`: in this process (faster, but the FMU's crash is ours).
+    pub isolate: Option<std::time::Duration>,
 }
 
 impl FmuChoice {
@@ -163,7 +174,11 @@ impl FmuChoice {
         let fmu = plant_emulator::fmu::Fmu::open(&self.fmu).map_err(|e| bad(e.to_string()))?;
         let map = plant_emulator::fmu_map::FmuMap::load(&self.map, fmu.description(), force_commanded, 1e-3)
             .map_err(|e| bad(e.to_string()))?;
-        Ok(FmuSetup { fmu, map, track: track.to_string() })
+        let host = match self.isolate {
+            Some(limit) => Some((std::env::current_exe().map_err(|e| anyhow::anyhow!("this executable: {e}"))?, limit)),
+            None => None,
+        };
+        Ok(FmuSetup { fmu, map, track: track.to_string(), host })
     }
 }
 

@@ -3,6 +3,10 @@
 //! message; the emulator says `Fault` on the bus and the controller goes fail-safe, as for a
 //! dead plant; in `rig sim` the other runs are still made and the failure names its run.
 //!
+//! A crash (SIGSEGV in the FMU's code) or a hang in `doStep` can only be survived with the FMU
+//! in a child process (`rig sim`'s default): the run ends with the signal or the wall limit
+//! named, and the other runs complete.
+//!
 //! The FMU is `tests/fmu/faulty.c`, built here with the system C compiler.
 
 #![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)] // test code: a panic is a failed check
@@ -100,14 +104,21 @@ fn root() -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).parent().unwrap().to_path_buf()
 }
 
-/// One closed loop of the passive law on the faulty FMU: its outcome and the daemon's states.
+/// One closed loop of the passive law on the faulty FMU, in this process: its outcome and the
+/// daemon's states.
 fn run(fault: i32) -> (rig::sim::LoopOutcome, Vec<RigState>) {
+    run_hosted(fault, None)
+}
+
+/// [`run`], with the FMU in a child process (the `rig` binary as its host) if `limit` is given.
+fn run_hosted(fault: i32, limit: Option<std::time::Duration>) -> (rig::sim::LoopOutcome, Vec<RigState>) {
     let config = root().join("rig/config/default.toml");
     let kind = plant_emulator::vehicle::ActuatorKind::MrDamper;
     let gains = rig::sim::gain_dir_for(&config, kind).unwrap();
     let cfg = rig::sim::run_config(&config, ControllerChoice::Passive, kind, &gains).unwrap();
-    let choice = rig::sim::FmuChoice { fmu: faulty_fmu(), map: map(fault) };
-    let setup = choice.open(false, "low").unwrap();
+    let choice = rig::sim::FmuChoice { fmu: faulty_fmu(), map: map(fault), isolate: None };
+    let mut setup = choice.open(false, "low").unwrap();
+    setup.host = limit.map(|l| (PathBuf::from(env!("CARGO_BIN_EXE_rig")), l));
     let vehicle = plant_emulator::Vehicle::default_vehicle();
     let lateral = plant_emulator::LateralDampers::of_vehicle(&vehicle);
     let plant = plant_emulator::PlantConfig::new(vehicle, plant_emulator::track::TrackKind::Straight, 1, 2.0, lateral);
@@ -158,6 +169,59 @@ fn a_nan_output_ends_the_run() {
 fn a_model_that_ends_the_simulation_ends_the_run() {
     let (out, states) = run(3);
     assert_failed_at_50_ms_and_failsafe(&out, &states, "the FMU ended the simulation at t = 0.05");
+}
+
+#[test]
+fn in_a_child_process_the_same_faults_end_the_run_the_same_way() {
+    let limit = Some(std::time::Duration::from_secs(10));
+    let (out, states) = run_hosted(1, limit);
+    assert_failed_at_50_ms_and_failsafe(&out, &states, "the solver did not converge");
+    let (out, states) = run_hosted(2, limit);
+    assert_failed_at_50_ms_and_failsafe(&out, &states, "the FMU's output s0 is NaN");
+    let (healthy, _) = run_hosted(0, limit);
+    let (local, _) = run(0);
+    assert_eq!(healthy.records, local.records, "the child process changed the plant's figures");
+}
+
+#[test]
+fn a_crash_in_the_fmu_ends_its_run_with_the_signal_named() {
+    let (out, states) = run_hosted(5, Some(std::time::Duration::from_secs(10)));
+    assert_failed_at_50_ms_and_failsafe(&out, &states, "the FMU crashed: its process died of signal 11 (SIGSEGV)");
+}
+
+#[test]
+fn a_hang_in_do_step_ends_its_run_at_the_wall_limit() {
+    let t0 = std::time::Instant::now();
+    let (out, states) = run_hosted(4, Some(std::time::Duration::from_millis(500)));
+    assert_failed_at_50_ms_and_failsafe(
+        &out,
+        &states,
+        "the FMU's doStep did not return within 0.500 s of wall time (a hang): its process was killed",
+    );
+    assert!(t0.elapsed() < std::time::Duration::from_secs(30), "{:?}", t0.elapsed());
+}
+
+#[test]
+fn rig_sim_makes_the_other_runs_when_one_fmu_crashes() {
+    let out_dir = std::env::temp_dir().join(format!("railrig-crash-sim-{}", std::process::id()));
+    let r = Command::new(env!("CARGO_BIN_EXE_rig"))
+        .current_dir(std::env::temp_dir())
+        .args(["sim", "--controllers", "passive,skyhook_continuous", "--duration", "13", "--config"])
+        .arg(root().join("rig/config/default.toml"))
+        .arg("--plant")
+        .arg(format!("fmu:{}", faulty_fmu().display()))
+        .arg("--fmu-map")
+        .arg(map(6))
+        .arg("--out")
+        .arg(&out_dir)
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&r.stderr);
+    assert_eq!(r.status.code(), Some(1), "{err}");
+    assert!(err.contains("1 of 2 runs failed (the others completed): skyhook_continuous: the plant failed"), "{err}");
+    assert!(err.contains("SIGSEGV"), "{err}");
+    assert!(out_dir.join("passive.mcap").is_file(), "the passive run's file is missing");
+    let _ = std::fs::remove_dir_all(out_dir);
 }
 
 #[test]

@@ -58,6 +58,14 @@ pub struct SimArgs {
     /// With --plant fmu:PATH: the map that ties the FMU to the bus.
     #[arg(long, value_name = "MAP.toml")]
     pub fmu_map: Option<std::path::PathBuf>,
+    /// With --plant fmu:PATH: run the FMU in this process instead of one child process per
+    /// run (faster; but a crash or a hang in the FMU's code then ends the whole command).
+    #[arg(long)]
+    pub fmu_in_process: bool,
+    /// With --plant fmu:PATH in child processes: a tick whose FMU step takes longer than this
+    /// (wall time, s) is a hang; that run ends there, the others go on.
+    #[arg(long, default_value_t = 10.0)]
+    pub fmu_step_limit_s: f64,
     /// Also run the paper's Table 1 conditions: passive against conventional H-inf yaw +
     /// nonfragile lateral in four settings (ideal force on the design models, ideal and
     /// active on the 17-DOF vehicle, MR damper), the paper's values beside ours.
@@ -94,13 +102,24 @@ pub fn sim(a: SimArgs) -> anyhow::Result<()> {
         gains,
         plant,
         fmu_map,
+        fmu_in_process,
+        fmu_step_limit_s,
         paper_conditions,
         jobs,
         integrator,
     } = a;
     let (body, fmu) = match (plant, fmu_map) {
         (PlantArg::Native(b), None) => (b, None),
-        (PlantArg::Fmu(fmu), Some(map)) => (plant_emulator::BodyModel::Full, Some(crate::sim::FmuChoice { fmu, map })),
+        (PlantArg::Fmu(fmu), Some(map)) => {
+            if !(fmu_step_limit_s.is_finite() && (1e-3..=3600.0).contains(&fmu_step_limit_s)) {
+                return Err(crate::cli::BadInput(format!(
+                    "--fmu-step-limit-s {fmu_step_limit_s}: must be in [0.001, 3600] s"
+                ))
+                .into());
+            }
+            let isolate = (!fmu_in_process).then(|| std::time::Duration::from_secs_f64(fmu_step_limit_s));
+            (plant_emulator::BodyModel::Full, Some(crate::sim::FmuChoice { fmu, map, isolate }))
+        }
         (PlantArg::Fmu(_), None) => {
             return Err(crate::cli::BadInput("--plant fmu:PATH needs --fmu-map MAP.toml (docs/fmi.md)".into()).into());
         }

@@ -2,8 +2,12 @@
  * Its outputs have the names of railrig's map (eight sensor channels, five truth channels) and
  * move a little; at `fault_time_s` it does what `fault` says:
  *   0 nothing, 1 doStep returns fmi2Error after logging why, 2 every output becomes NaN,
- *   3 doStep returns fmi2Discard with fmi2Terminated (the model ends the simulation). */
+ *   3 doStep returns fmi2Discard with fmi2Terminated (the model ends the simulation),
+ *   4 doStep never returns (a hang), 5 doStep writes through a null pointer (SIGSEGV),
+ *   6 the same crash, but only once the front command leaves 0.6 A +- 0.05 (the passive law
+ *     and the drivers' fail-safe command 0.6 A: any other law crashes it). */
 #include <math.h>
+#include <unistd.h>
 #include <stdlib.h>
 #include <string.h>
 
@@ -97,6 +101,10 @@ fmi2Status fmi2DoStep(fmi2Component c, double t, double h, int no_set) {
         m->cb.logger(m->cb.env, "faulty", 3, "logStatusError", "the solver did not converge at t = %g s", t);
         return 3;
     }
+    if (m->fault == 4 && t >= m->fault_time)
+        for (;;) pause();
+    if ((m->fault == 5 && t >= m->fault_time) || (m->fault == 6 && t >= m->fault_time && fabs(m->inputs[0] - 0.6) > 0.05))
+        *(volatile int *)0 = 1;
     if (m->fault == 3 && t >= m->fault_time) {
         m->terminated = 1;
         return 2;
