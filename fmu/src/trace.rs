@@ -1,7 +1,7 @@
 //! Stepping an FMU alone, its outputs recorded at every communication point: to inspect an FMU
 //! and to cross-check this importer against another one (FMPy) on the same FMU.
 
-use crate::{Causality, Fmu, FmuError};
+use crate::{Causality, Fmu, FmuError, VarType};
 
 /// Every numeric output at every communication point.
 #[derive(Debug, Clone, PartialEq)]
@@ -65,10 +65,23 @@ pub fn trace(fmu: &Fmu, start_s: f64, stop_s: f64, step_s: f64) -> Result<Trace,
     let mut inst = fmu.instantiate("trace")?;
     inst.initialize(start_s, Some(stop_s))?;
     let mut rows = Vec::with_capacity(steps as usize + 1);
+    // Scalar Float64 outputs are read in one call; the others one by one.
+    let batch: Vec<u32> = numeric
+        .iter()
+        .filter(|v| v.var_type == VarType::Float64 && v.dimensions.is_empty())
+        .map(|v| v.value_reference)
+        .collect();
+    let mut batch_values = vec![0.0; batch.len()];
     let mut sample = |inst: &mut crate::Instance, t: f64| -> Result<(), FmuError> {
+        inst.get_f64(&batch, &mut batch_values)?;
+        let mut next = batch_values.iter();
         let mut values = Vec::with_capacity(columns.len());
         for v in &numeric {
-            values.extend(inst.read_numeric(v)?);
+            if v.var_type == VarType::Float64 && v.dimensions.is_empty() {
+                values.extend(next.next().copied());
+            } else {
+                values.extend(inst.read_numeric(v)?);
+            }
         }
         rows.push((t, values));
         Ok(())
