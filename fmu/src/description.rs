@@ -503,8 +503,8 @@ fn clip(s: &str) -> String {
     out
 }
 
-/// Levenshtein distance, for the nearest names in messages.
-fn edit_distance(a: &str, b: &str) -> usize {
+/// Levenshtein distance (of the first 200 characters), for the nearest names in messages.
+pub fn edit_distance(a: &str, b: &str) -> usize {
     let b: Vec<char> = b.chars().take(200).collect();
     let mut prev: Vec<usize> = (0..=b.len()).collect();
     let mut cur = vec![0; b.len() + 1];

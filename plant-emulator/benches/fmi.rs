@@ -165,20 +165,24 @@ fn vehicle_tick(fmu_path: &Path, map_path: &Path) {
     let v = Vehicle::default_vehicle();
     let lateral = LateralDampers::of_vehicle(&v);
     let cfg = PlantConfig::new(v.clone(), TrackKind::parse("low").unwrap(), 1, 12.0, lateral);
-    let native = median(
-        (0..REPEATS)
-            .map(|_| {
-                let mut p = NativePlant::new(cfg.clone());
-                let t0 = Instant::now();
-                for _ in 0..TICKS {
-                    let _ = p.sample_sensors();
-                    p.apply_commands([0.8, 0.8]);
-                    p.step().unwrap();
-                }
-                t0.elapsed().as_secs_f64() / TICKS as f64
-            })
-            .collect(),
-    );
+    // Seconds per tick of a plant's sample, commands and step, median over fresh plants.
+    let per_tick = |make: &dyn Fn() -> Box<dyn PlantModel>| {
+        median(
+            (0..REPEATS)
+                .map(|_| {
+                    let mut p = make();
+                    let t0 = Instant::now();
+                    for _ in 0..TICKS {
+                        let _ = p.sample_sensors();
+                        p.apply_commands([0.8, 0.8]);
+                        p.step().unwrap();
+                    }
+                    t0.elapsed().as_secs_f64() / TICKS as f64
+                })
+                .collect(),
+        )
+    };
+    let native = per_tick(&|| Box::new(NativePlant::new(cfg.clone())));
     let fmu = fmu::Fmu::open(fmu_path).unwrap();
     let map = FmuMap::load(map_path, fmu.description(), false, 1e-3).unwrap();
     let run = RunValues {
@@ -188,20 +192,7 @@ fn vehicle_tick(fmu_path: &Path, map_path: &Path) {
         noise_seed: 1,
         duration_s: 12.0,
     };
-    let imported = median(
-        (0..REPEATS)
-            .map(|_| {
-                let mut p = FmuPlant::new(&fmu, map.clone(), &run, false).unwrap();
-                let t0 = Instant::now();
-                for _ in 0..TICKS {
-                    let _ = p.sample_sensors();
-                    p.apply_commands([0.8, 0.8]);
-                    p.step().unwrap();
-                }
-                t0.elapsed().as_secs_f64() / TICKS as f64
-            })
-            .collect(),
-    );
+    let imported = per_tick(&|| Box::new(FmuPlant::new(&fmu, map.clone(), &run, false).unwrap()));
     println!(
         "vehicle tick: native {:.2} us, FMU in process {:.2} us: FMI layer {:.2} us per tick, ratio {:.3} (median of {REPEATS} x {TICKS} ticks)",
         native * 1e6,

@@ -414,21 +414,7 @@ impl Checker<'_> {
 }
 
 fn nearest_of<'a>(key: &str, known: &[&'a str]) -> Vec<&'a str> {
-    let mut v: Vec<(usize, &str)> = known.iter().map(|k| (strsim(key, k), *k)).collect();
+    let mut v: Vec<(usize, &str)> = known.iter().map(|k| (fmu::description::edit_distance(key, k), *k)).collect();
     v.sort();
     v.into_iter().map(|(_, k)| k).collect()
-}
-
-/// Levenshtein distance (for ordering key suggestions).
-fn strsim(a: &str, b: &str) -> usize {
-    let b: Vec<char> = b.chars().collect();
-    let mut prev: Vec<usize> = (0..=b.len()).collect();
-    for (i, ca) in a.chars().take(200).enumerate() {
-        let mut cur = vec![i + 1; b.len() + 1];
-        for (j, &cb) in b.iter().enumerate() {
-            cur[j + 1] = (prev[j] + usize::from(ca != cb)).min(prev[j + 1] + 1).min(cur[j] + 1);
-        }
-        prev = cur;
-    }
-    prev[b.len()]
 }

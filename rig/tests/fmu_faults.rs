@@ -201,9 +201,11 @@ fn a_hang_in_do_step_ends_its_run_at_the_wall_limit() {
     assert!(t0.elapsed() < std::time::Duration::from_secs(30), "{:?}", t0.elapsed());
 }
 
-#[test]
-fn rig_sim_makes_the_other_runs_when_one_fmu_crashes() {
-    let out_dir = std::env::temp_dir().join(format!("railrig-crash-sim-{}", std::process::id()));
+/// `rig sim` of the passive and continuous skyhook laws on the faulty FMU with `map`, from
+/// another working directory: its exit code, its standard error, and whether the passive run's
+/// file was written.
+fn rig_sim_on(map: PathBuf, name: &str) -> (Option<i32>, String, bool) {
+    let out_dir = std::env::temp_dir().join(format!("railrig-{name}-{}", std::process::id()));
     let r = Command::new(env!("CARGO_BIN_EXE_rig"))
         .current_dir(std::env::temp_dir())
         .args(["sim", "--controllers", "passive,skyhook_continuous", "--duration", "13", "--config"])
@@ -211,37 +213,29 @@ fn rig_sim_makes_the_other_runs_when_one_fmu_crashes() {
         .arg("--plant")
         .arg(format!("fmu:{}", faulty_fmu().display()))
         .arg("--fmu-map")
-        .arg(map(6))
+        .arg(map)
         .arg("--out")
         .arg(&out_dir)
         .output()
         .unwrap();
-    let err = String::from_utf8_lossy(&r.stderr);
-    assert_eq!(r.status.code(), Some(1), "{err}");
+    let passive_written = out_dir.join("passive.mcap").is_file();
+    let _ = std::fs::remove_dir_all(out_dir);
+    (r.status.code(), String::from_utf8_lossy(&r.stderr).into_owned(), passive_written)
+}
+
+#[test]
+fn rig_sim_makes_the_other_runs_when_one_fmu_crashes() {
+    let (code, err, passive_written) = rig_sim_on(map(6), "crash-sim");
+    assert_eq!(code, Some(1), "{err}");
     assert!(err.contains("1 of 2 runs failed (the others completed): skyhook_continuous: the plant failed"), "{err}");
     assert!(err.contains("SIGSEGV"), "{err}");
-    assert!(out_dir.join("passive.mcap").is_file(), "the passive run's file is missing");
-    let _ = std::fs::remove_dir_all(out_dir);
+    assert!(passive_written, "the passive run's file is missing");
 }
 
 #[test]
 fn rig_sim_names_the_failed_runs_and_exits_non_zero() {
-    let out_dir = std::env::temp_dir().join(format!("railrig-faulty-sim-{}", std::process::id()));
-    let r = Command::new(env!("CARGO_BIN_EXE_rig"))
-        .current_dir(std::env::temp_dir())
-        .args(["sim", "--controllers", "passive,skyhook_continuous", "--duration", "13", "--config"])
-        .arg(root().join("rig/config/default.toml"))
-        .arg("--plant")
-        .arg(format!("fmu:{}", faulty_fmu().display()))
-        .arg("--fmu-map")
-        .arg(map(1))
-        .arg("--out")
-        .arg(&out_dir)
-        .output()
-        .unwrap();
-    let err = String::from_utf8_lossy(&r.stderr);
-    assert_eq!(r.status.code(), Some(1), "{err}");
+    let (code, err, _) = rig_sim_on(map(1), "faulty-sim");
+    assert_eq!(code, Some(1), "{err}");
     assert!(err.contains("passive: the plant failed at t = 0.05"), "{err}");
     assert!(err.contains("the solver did not converge"), "{err}");
-    let _ = std::fs::remove_dir_all(out_dir);
 }

@@ -25,8 +25,10 @@ for k in sys.argv[2].split("."):
 print(v)
 PY
 }
-run_loop() { # run_loop NAME CONTROLLER IFACE SECONDS ACTUATOR: emulator, rig run and rig log on IFACE,
-  # lockstep, in a background subshell that cleans up after itself; ACTUATOR semi-active or active
+run_loop() { # run_loop NAME CONTROLLER IFACE SECONDS ACTUATOR [EMULATOR ARGS...]: emulator, rig run and
+  # rig log on IFACE, lockstep, in a background subshell that cleans up after itself; ACTUATOR
+  # semi-active or active; EMULATOR ARGS go to plant-emulator run (--fmu F --map M); the sensor
+  # timeout is LOOP_TIMEOUT_CYCLES (default 200)
   trap 'kill $(jobs -p) 2>/dev/null || true' EXIT
   # Simulated time: a VM the machine pauses is not a dead sensor.
   local extra=("bus.spec=socketcan:$3" "publish.service=railrig/$1" control.clock=lockstep)
@@ -34,7 +36,7 @@ run_loop() { # run_loop NAME CONTROLLER IFACE SECONDS ACTUATOR: emulator, rig ru
     extra+=(actuator.kind=active control.gains_yaw=../../gains/active/nonfragile_yaw.toml
             control.gains_lateral=../../gains/active/nonfragile_lateral.toml)
   fi
-  loop_config "$2" 200 "${extra[@]}"
+  loop_config "$2" "${LOOP_TIMEOUT_CYCLES:-200}" "${extra[@]}"
   RUST_LOG=warn "$RIG_BIN" log --out "$RESULTS/$1.mcap" --config "$LOOP_CONFIG" "${SET[@]}" 2> "$RESULTS/$1-log.txt" &
   local logger=$!
   logger_ready "$RESULTS/$1-log.txt"
@@ -42,7 +44,7 @@ run_loop() { # run_loop NAME CONTROLLER IFACE SECONDS ACTUATOR: emulator, rig ru
   local daemon=$!
   daemon_ready "$RESULTS/$1-daemon.txt"
   "$PLANT_BIN" run --bus "socketcan:$3" --clock lockstep --duration "$4" --seed 5 --actuator "$5" \
-    --vehicle "$ROOT/plant-emulator/vehicles/default.toml" --summary-json "$RESULTS/$1-emulator.json" > "$RESULTS/$1-emulator.txt"
+    --vehicle "$ROOT/plant-emulator/vehicles/default.toml" --summary-json "$RESULTS/$1-emulator.json" "${@:6}" > "$RESULTS/$1-emulator.txt"
   kill -TERM "$daemon"; wait "$daemon"
   kill -INT "$logger"; wait "$logger"
   sed "s/^/FIGURE $1: /" "$RESULTS/$1-emulator.txt"

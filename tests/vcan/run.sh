@@ -86,6 +86,8 @@ for l in sys.stdin:
     if m.get("reason")=="compiler-artifact" and m.get("executable") and t.get("name")=="transport_socketcan" and "test" in t.get("kind",[]):
         print(m["executable"])' | tail -n 1)
 [ -x "$TRANSPORT_TEST_BIN" ] || { log "transport test binary not found"; exit 1; }
+# The vehicle FMU's binary (a cdylib, which test builds do not make), beside plant-emulator.
+cargo build --quiet -p vehicle-fmu
 
 RESULTS=$(mktemp -d /tmp/railrig-vcan.XXXXXX)
 # VCAN_KEEP=1 keeps the results folder (logs, MCAPs, configs) for a look afterwards.
