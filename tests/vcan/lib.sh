@@ -27,8 +27,7 @@ PY
 }
 run_loop() { # run_loop NAME CONTROLLER IFACE SECONDS ACTUATOR [EMULATOR ARGS...]: emulator, rig run and
   # rig log on IFACE, lockstep, in a background subshell that cleans up after itself; ACTUATOR
-  # semi-active or active; EMULATOR ARGS go to plant-emulator run (--fmu F --map M); the sensor
-  # timeout is LOOP_TIMEOUT_CYCLES (default 200)
+  # semi-active or active; EMULATOR ARGS go to plant-emulator run (--fmu F --map M)
   trap 'kill $(jobs -p) 2>/dev/null || true' EXIT
   # Simulated time: a VM the machine pauses is not a dead sensor.
   local extra=("bus.spec=socketcan:$3" "publish.service=railrig/$1" control.clock=lockstep)
@@ -36,7 +35,7 @@ run_loop() { # run_loop NAME CONTROLLER IFACE SECONDS ACTUATOR [EMULATOR ARGS...
     extra+=(actuator.kind=active control.gains_yaw=../../gains/active/nonfragile_yaw.toml
             control.gains_lateral=../../gains/active/nonfragile_lateral.toml)
   fi
-  loop_config "$2" "${LOOP_TIMEOUT_CYCLES:-200}" "${extra[@]}"
+  loop_config "$2" 200 "${extra[@]}"
   RUST_LOG=warn "$RIG_BIN" log --out "$RESULTS/$1.mcap" --config "$LOOP_CONFIG" "${SET[@]}" 2> "$RESULTS/$1-log.txt" &
   local logger=$!
   logger_ready "$RESULTS/$1-log.txt"
