@@ -134,6 +134,9 @@ pub struct Pending {
     tmp: PathBuf,
     path: PathBuf,
     armed: bool,
+    /// The target is a character device or a FIFO (`--out /dev/null`, `/dev/stdout`, a pipe),
+    /// written in place: renaming onto it would replace the device node with a file.
+    direct: bool,
 }
 
 static SERIAL: AtomicU64 = AtomicU64::new(0);
@@ -141,9 +144,28 @@ static SERIAL: AtomicU64 = AtomicU64::new(0);
 impl Pending {
     /// Creates the temporary file for `path` (mode 0644, created new: never an existing file
     /// or a symlink's target) and returns it with its guard.
+    ///
+    /// A character device or a FIFO at `path` (`/dev/null`, `/dev/stdout`, a named pipe) is
+    /// opened and written in place, as a user who names one means; a block device or a socket
+    /// is refused.
     pub fn create(path: &Path) -> io::Result<(File, Pending)> {
-        if std::fs::symlink_metadata(path).is_ok_and(|m| m.is_dir()) {
-            return Err(io::Error::new(io::ErrorKind::IsADirectory, "a directory is in the way"));
+        use std::os::unix::fs::FileTypeExt;
+        if let Ok(m) = std::fs::symlink_metadata(path) {
+            let t = m.file_type();
+            if t.is_dir() {
+                return Err(io::Error::new(io::ErrorKind::IsADirectory, "a directory is in the way"));
+            }
+            if t.is_block_device() || t.is_socket() {
+                return Err(io::Error::new(
+                    io::ErrorKind::InvalidInput,
+                    "a block device or a socket is in the way, not an output file",
+                ));
+            }
+            if t.is_char_device() || t.is_fifo() {
+                let f = std::fs::OpenOptions::new().write(true).open(path)?;
+                let pending = Pending { tmp: PathBuf::new(), path: path.to_path_buf(), armed: false, direct: true };
+                return Ok((f, pending));
+            }
         }
         let name = path
             .file_name()
@@ -162,7 +184,7 @@ impl Pending {
             .mode(0o644)
             .custom_flags(libc::O_NOFOLLOW)
             .open(&tmp)?;
-        Ok((f, Pending { tmp, path: path.to_path_buf(), armed: true }))
+        Ok((f, Pending { tmp, path: path.to_path_buf(), armed: true, direct: false }))
     }
 
     /// The final path.
@@ -173,6 +195,10 @@ impl Pending {
     /// Renames the temporary file onto the target (replacing a file or a symlink there, never
     /// writing through it). `file`, if given, is synced to the disk first.
     pub fn commit(mut self, file: Option<&File>) -> io::Result<()> {
+        if self.direct {
+            // Written in place: nothing to rename, and a device or a pipe has no disk to sync.
+            return Ok(());
+        }
         if let Some(f) = file {
             f.sync_all()?;
         }
@@ -278,6 +304,28 @@ mod tests {
         let _ = std::fs::remove_dir_all(&d);
         std::fs::create_dir_all(&d).unwrap();
         d
+    }
+
+    #[test]
+    fn a_fifo_or_dev_null_is_written_in_place_not_replaced() {
+        use std::os::unix::fs::FileTypeExt;
+        let d = dir("fifo");
+        let fifo = d.join("out.pipe");
+        let c = std::ffi::CString::new(fifo.as_os_str().as_encoded_bytes()).unwrap();
+        // SAFETY: a NUL-terminated path.
+        assert_eq!(unsafe { libc::mkfifo(c.as_ptr(), 0o600) }, 0);
+        let reader = {
+            let fifo = fifo.clone();
+            std::thread::spawn(move || std::fs::read(&fifo).unwrap())
+        };
+        write_atomic(&fifo, b"report\n").unwrap();
+        assert_eq!(reader.join().unwrap(), b"report\n");
+        assert!(std::fs::symlink_metadata(&fifo).unwrap().file_type().is_fifo(), "the FIFO was replaced");
+        // `--out /dev/null`: discarded, and /dev/null stays the device.
+        write_atomic(Path::new("/dev/null"), b"discarded").unwrap();
+        assert!(std::fs::symlink_metadata("/dev/null").unwrap().file_type().is_char_device());
+        assert_eq!(std::fs::read("/dev/null").unwrap(), b"");
+        std::fs::remove_dir_all(&d).unwrap();
     }
 
     #[test]
