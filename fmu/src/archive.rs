@@ -79,7 +79,8 @@ pub fn extract(path: &Path, limits: Limits, parent: &Path) -> Result<Extracted, 
     for i in 0..zip.len() {
         let entry = zip.by_index_raw(i).map_err(|e| extract_error(path, e))?;
         let raw_name = String::from_utf8_lossy(entry.name_raw()).into_owned();
-        let unsafe_entry = |why| ArchiveError::UnsafeEntry { path: path.into(), entry: clip(&raw_name), why };
+        let unsafe_entry =
+            |why| ArchiveError::UnsafeEntry { path: path.into(), entry: crate::clip(&raw_name, 120), why };
         if entry.is_symlink() {
             return Err(unsafe_entry("is a symbolic link"));
         }
@@ -165,14 +166,6 @@ fn private_temp_dir(parent: &Path) -> Result<PathBuf, String> {
 
 fn extract_error(path: &Path, e: zip::result::ZipError) -> ArchiveError {
     ArchiveError::Extract { path: path.into(), what: e.to_string() }
-}
-
-fn clip(s: &str) -> String {
-    let mut out: String = s.chars().take(120).map(|c| if c.is_control() { '?' } else { c }).collect();
-    if s.chars().count() > 120 {
-        out.push('…');
-    }
-    out
 }
 
 #[cfg(test)]

@@ -496,11 +496,7 @@ fn invalid(msg: String) -> DescriptionError {
 
 /// At most 80 characters of text from the file, for messages.
 fn clip(s: &str) -> String {
-    let mut out: String = s.chars().take(80).filter(|c| !c.is_control()).collect();
-    if s.chars().count() > 80 {
-        out.push('…');
-    }
-    out
+    crate::clip(s, 80)
 }
 
 /// Levenshtein distance (of the first 200 characters), for the nearest names in messages.

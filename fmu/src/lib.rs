@@ -49,6 +49,16 @@ pub enum FmuError {
     Usage(String),
 }
 
+/// At most `max` characters of text from an FMU (a name, an attribute), control characters
+/// shown as `?`, for one-line messages.
+pub(crate) fn clip(s: &str, max: usize) -> String {
+    let mut out: String = s.chars().take(max).map(|c| if c.is_control() { '?' } else { c }).collect();
+    if s.chars().count() > max {
+        out.push('…');
+    }
+    out
+}
+
 /// The platform folder under `binaries/` and the library suffix this importer loads.
 fn platform_folder(v: FmiVersion) -> &'static str {
     match v {

@@ -20,6 +20,15 @@ use plant_emulator::track::TrackKind;
 use plant_emulator::vehicle::ActuatorKind;
 use plant_emulator::{LateralDampers, PlantConfig, Vehicle};
 
+/// Which value references below 60 are outputs (looked up per value read, every tick).
+static IS_OUTPUT: std::sync::LazyLock<[bool; 60]> = std::sync::LazyLock::new(|| {
+    let mut is = [false; 60];
+    for v in spec::outputs() {
+        is[v.vr as usize] = true;
+    }
+    is
+});
+
 type Status = c_int;
 const OK: Status = 0;
 const ERROR: Status = 3;
@@ -329,7 +338,7 @@ pub unsafe extern "C" fn fmi3GetFloat64(
                 1 => i.speed_m_per_s,
                 5 => i.duration_s,
                 10 | 11 => i.inputs[(*vr - 10) as usize],
-                vr @ 20..=59 if spec::outputs().any(|v| v.vr == vr) => i.outputs[vr as usize],
+                vr @ 20..=59 if IS_OUTPUT[vr as usize] => i.outputs[vr as usize],
                 other => return i.error(&format!("fmi3GetFloat64: no Float64 variable {other}")),
             };
         }
