@@ -110,9 +110,12 @@ pub fn run(o: &LogOptions<'_>) -> anyhow::Result<LogSummary> {
     while written < cap && !stop.is_set() && o.duration.is_none_or(|d| start.elapsed() < d) {
         let got = take(&mut sub, &mut file.out, offset, &mut written, cap, &mut last_log_ns)?;
         file.out.flush_every(dbc::monotonic_ns(), 1_000_000_000)?;
-        if o.rotate_bytes.is_some_and(|b| file.out.bytes() >= b)
-            || o.rotate_every.is_some_and(|d| file.opened.elapsed() >= d)
-        {
+        // A new file only when this one holds a state and more are to come: a file ended by
+        // the clock just after the last state (the count reached), or while the daemon is
+        // silent, would be an empty file, and `--keep` would count it against real ones.
+        let due = o.rotate_bytes.is_some_and(|b| file.out.bytes() >= b)
+            || o.rotate_every.is_some_and(|d| file.opened.elapsed() >= d);
+        if due && written > file.written_before && written < cap {
             let next = open(o, &meta, file.index + 1, written)?;
             finish(std::mem::replace(&mut file, next), &sub, written)?;
             summary.files += 1;
