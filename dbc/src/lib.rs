@@ -40,6 +40,7 @@ pub mod deadline;
 pub mod e2e;
 pub mod frame;
 pub mod messages;
+pub mod sensors;
 pub mod shutdown;
 pub mod transport;
 

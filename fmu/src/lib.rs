@@ -13,6 +13,7 @@
 
 pub mod archive;
 pub mod description;
+pub mod export;
 mod ffi;
 mod instance;
 pub mod trace;

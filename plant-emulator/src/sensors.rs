@@ -8,7 +8,10 @@
 //! accelerometers likewise with the bogie roll; strokes the lateral damper stroke (body minus
 //! bogie); roll stroke 2·b2·(θc − θt) at the front bogie.
 
-use dbc::{SensorFront, SensorRear, TypedMessage};
+/// The channels in SI and their frames: shared with the controller FMU, which puts its
+/// inputs on the bus as this emulator puts its sensors.
+pub use dbc::sensors::{CHANNELS, dbc_ranges, frames_of};
+use dbc::{SensorFront, SensorRear};
 
 use crate::biquad::Biquad;
 use crate::model::dof;
@@ -46,18 +49,6 @@ pub struct SensorModel {
     /// DBC range of each channel, looked up once (saturation limits of the sensors).
     range: [(f64, f64); 8],
 }
-
-/// Channel order of [`SensorModel::sample_si`].
-pub const CHANNELS: [&str; 8] = [
-    "body_accel_front_mps2",
-    "bogie_accel_front_mps2",
-    "lat_stroke_front_m",
-    "roll_stroke_front_m",
-    "body_accel_rear_mps2",
-    "bogie_accel_rear_mps2",
-    "lat_stroke_rear_m",
-    "body_roll_rate_radps",
-];
 
 impl SensorModel {
     /// Sensors for a plant sampled at `rate_hz`, seeded.
@@ -128,35 +119,4 @@ impl SensorModel {
         let (f, r) = frames_of(&v, &self.range);
         (f, r, self.faulty)
     }
-}
-
-/// The DBC range of each sensor channel, in channel order.
-pub fn dbc_ranges() -> [(f64, f64); 8] {
-    let mut range = [(f64::NEG_INFINITY, f64::INFINITY); 8];
-    for (k, name) in CHANNELS.iter().enumerate() {
-        let spec = if k < 4 { SensorFront::spec() } else { SensorRear::spec() };
-        if let Some(sig) = spec.signal(name) {
-            range[k] = (sig.min, sig.max);
-        }
-    }
-    range
-}
-
-/// The sensor frames of channel values in SI (channel order), saturated at `range`.
-pub fn frames_of(v: &[f64; 8], range: &[(f64, f64); 8]) -> (SensorFront, SensorRear) {
-    let sat = |k: usize| v[k].clamp(range[k].0, range[k].1);
-    (
-        SensorFront {
-            body_accel_front_mps2: sat(0),
-            bogie_accel_front_mps2: sat(1),
-            lat_stroke_front_m: sat(2),
-            roll_stroke_front_m: sat(3),
-        },
-        SensorRear {
-            body_accel_rear_mps2: sat(4),
-            bogie_accel_rear_mps2: sat(5),
-            lat_stroke_rear_m: sat(6),
-            body_roll_rate_radps: sat(7),
-        },
-    )
 }

@@ -8,6 +8,7 @@
 pub mod active;
 pub mod cli;
 pub mod cmd;
+pub mod controller_fmu;
 pub mod daemon;
 pub mod decode;
 pub mod estimate;

@@ -34,6 +34,8 @@ enum Command {
     Report(cmd::study::ReportArgs),
     #[cfg(feature = "study")]
     Study(cmd::study::StudyArgs),
+    #[cfg(feature = "study")]
+    ExportFmu(cmd::fmi::ExportFmuArgs),
     Watch(cmd::daemon::WatchArgs),
 }
 
@@ -97,6 +99,8 @@ fn dispatch(c: Command) -> anyhow::Result<()> {
         Command::Report(a) => cmd::study::report(a),
         #[cfg(feature = "study")]
         Command::Study(a) => cmd::study::study(a),
+        #[cfg(feature = "study")]
+        Command::ExportFmu(a) => cmd::fmi::export_fmu(a),
         Command::Watch(a) => cmd::daemon::watch(a),
     }
 }

@@ -22,9 +22,9 @@ def binary(path):
     global _BUILT
     if not _BUILT:
         subprocess.run(["cargo", "test", "--quiet", "--workspace", "--no-run"], cwd=ROOT, check=True)
-        # The vehicle FMU's binary is a cdylib, which test builds do not make; it goes beside
-        # the binaries, where `plant-emulator export-fmu` looks for it.
-        subprocess.run(["cargo", "build", "--quiet", "-p", "vehicle-fmu"], cwd=ROOT, check=True)
+        # The FMUs' binaries are cdylibs, which test builds do not make; they go beside the
+        # binaries, where `plant-emulator export-fmu` and `rig export-fmu` look for them.
+        subprocess.run(["cargo", "build", "--quiet", "-p", "vehicle-fmu", "-p", "controller-fmu"], cwd=ROOT, check=True)
         _BUILT = True
     target = pathlib.Path(os.environ.get("CARGO_TARGET_DIR", ROOT / "target"))
     return str(target / "debug" / path)

@@ -4,6 +4,8 @@
 pub mod busload;
 pub mod daemon;
 pub mod failure;
+#[cfg(feature = "study")]
+pub mod fmi;
 pub mod log;
 #[cfg(feature = "monitor")]
 pub mod monitor;
