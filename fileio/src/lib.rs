@@ -12,6 +12,8 @@
 //!   the same file however they are spelt.
 //! - [`toml_error`] says where a TOML file is wrong without quoting it: a config option pointed
 //!   at `/etc/shadow` must not print its first line.
+//! - [`one_line`] says an error and its causes on one line, each once: a message that already
+//!   quotes its cause is not followed by the cause again.
 //! - [`FolderLock`] keeps a second process out of an output folder another one is writing (two
 //!   cluster tasks given one shard, a study started twice).
 
@@ -95,6 +97,24 @@ pub fn read_bytes(path: &Path, max_bytes: u64) -> io::Result<Vec<u8>> {
         return Err(too_large(out.len() as u64));
     }
     Ok(out)
+}
+
+/// `e` and its causes on one line (`a: b: c`), a cause whose text is already in the line
+/// left out: the one-line error every railrig command prints.
+pub fn one_line(e: &(dyn std::error::Error + 'static)) -> String {
+    let mut line = String::new();
+    let mut cause = Some(e);
+    while let Some(c) = cause {
+        let text = c.to_string();
+        if !text.is_empty() && !line.contains(&text) {
+            if !line.is_empty() {
+                line.push_str(": ");
+            }
+            line.push_str(&text);
+        }
+        cause = c.source();
+    }
+    line
 }
 
 /// Where a TOML document is wrong, as `line L, column C: message`, without the source line the
@@ -298,6 +318,42 @@ pub fn write_atomic(path: &Path, contents: impl AsRef<[u8]>) -> io::Result<()> {
 mod tests {
     #![allow(clippy::unwrap_used)]
     use super::*;
+
+    /// An error whose message quotes its cause, as `thiserror`'s `"{path}: {source}"` does.
+    #[derive(Debug)]
+    struct Quoting {
+        path: String,
+        source: io::Error,
+    }
+    impl std::fmt::Display for Quoting {
+        fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+            write!(f, "{}: {}", self.path, self.source)
+        }
+    }
+    impl std::error::Error for Quoting {
+        fn source(&self) -> Option<&(dyn std::error::Error + 'static)> {
+            Some(&self.source)
+        }
+    }
+
+    #[derive(Debug)]
+    struct Outer(Quoting);
+    impl std::fmt::Display for Outer {
+        fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+            f.write_str("loading the run")
+        }
+    }
+    impl std::error::Error for Outer {
+        fn source(&self) -> Option<&(dyn std::error::Error + 'static)> {
+            Some(&self.0)
+        }
+    }
+
+    #[test]
+    fn one_line_says_each_cause_once() {
+        let e = Outer(Quoting { path: "v.toml".into(), source: io::Error::other("gone") });
+        assert_eq!(one_line(&e), "loading the run: v.toml: gone");
+    }
 
     fn dir(name: &str) -> PathBuf {
         let d = std::env::temp_dir().join(format!("fileio-{name}-{}", std::process::id()));

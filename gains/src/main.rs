@@ -206,7 +206,7 @@ fn main() -> ExitCode {
             ExitCode::SUCCESS
         }
         Err(e) => {
-            eprintln!("gains: error: {e:#}");
+            eprintln!("gains: error: {}", fileio::one_line(e.as_ref()));
             ExitCode::FAILURE
         }
     }

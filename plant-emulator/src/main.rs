@@ -86,6 +86,15 @@ enum Command {
         /// and exit (0 if usable, 2 with the reason if not) without opening the bus.
         #[arg(long, requires = "fmu")]
         check: bool,
+        /// With --fmu: load the FMU in this process instead of a child process (faster; but a
+        /// crash in the FMU's code ends the emulator, and a hang stalls it).
+        #[arg(long, requires = "fmu")]
+        fmu_in_process: bool,
+        /// With --fmu in its child process: a doStep still running after this much wall time is
+        /// a hang, and the plant fails with that reason. Default: 10 s in lockstep; in real time
+        /// the deadline, ten ticks (10 ms at 1 kHz), long after the daemon's sensor timeout.
+        #[arg(long, value_name = "S", requires = "fmu", conflicts_with = "fmu_in_process", allow_hyphen_values = true)]
+        fmu_step_limit_s: Option<f64>,
     },
     /// Passive run: car-body lateral acceleration r.m.s., Sperling index, and the linear model's
     /// hunting critical speed.
@@ -183,11 +192,11 @@ fn main() -> ExitCode {
             ExitCode::from(hunting::EXIT_UNSTABLE)
         }
         Err(e) if e.is::<BadInput>() => {
-            eprintln!("plant-emulator: error: {e:#}");
+            eprintln!("plant-emulator: error: {}", fileio::one_line(e.as_ref()));
             ExitCode::from(2)
         }
         Err(e) => {
-            eprintln!("plant-emulator: error: {e:#}");
+            eprintln!("plant-emulator: error: {}", fileio::one_line(e.as_ref()));
             ExitCode::FAILURE
         }
     }
@@ -215,12 +224,14 @@ fn plant_config(c: &Common, lateral: LateralDampers) -> anyhow::Result<PlantConf
     Ok(PlantConfig::new(v, track, c.seed, c.duration, lateral))
 }
 
-/// Opens an FMU, checks its map, and starts it as the plant of `cfg`'s run.
+/// Opens an FMU, checks its map, and starts it as the plant of `cfg`'s run: in a child process
+/// of this executable with `host`'s wall limit per step, or in this process (`None`).
 fn fmu_plant(
     fmu: &std::path::Path,
     map: &std::path::Path,
     cfg: &PlantConfig,
     track: &str,
+    host: Option<std::time::Duration>,
 ) -> anyhow::Result<plant_emulator::fmu_plant::FmuPlant> {
     use plant_emulator::fmu_map::{FmuMap, RunValues};
     let opened = plant_emulator::fmu::Fmu::open(fmu).map_err(|e| BadInput(e.to_string()))?;
@@ -233,8 +244,14 @@ fn fmu_plant(
         noise_seed: cfg.sensor_seed.unwrap_or(cfg.seed),
         duration_s: cfg.duration_s,
     };
-    plant_emulator::fmu_plant::FmuPlant::new(&opened, map, &run, force)
-        .map_err(|e| anyhow::Error::new(BadInput(e.to_string())))
+    let started = match host {
+        Some(limit) => {
+            let exe = std::env::current_exe().map_err(|e| anyhow::anyhow!("this executable: {e}"))?;
+            plant_emulator::fmu_plant::FmuPlant::in_child(&exe, &opened, map, &run, force, limit)
+        }
+        None => plant_emulator::fmu_plant::FmuPlant::new(&opened, map, &run, force),
+    };
+    started.map_err(|e| anyhow::Error::new(BadInput(e.to_string())))
 }
 
 /// One run on a bus, whichever plant plays the vehicle.
@@ -304,7 +321,19 @@ struct Ride {
 
 fn run(cli: Cli) -> anyhow::Result<()> {
     match cli.command {
-        Command::Run { common, bus, clock, lockstep_wait_ms, actuator, summary_json, fmu, map, check } => {
+        Command::Run {
+            common,
+            bus,
+            clock,
+            lockstep_wait_ms,
+            actuator,
+            summary_json,
+            fmu,
+            map,
+            check,
+            fmu_in_process,
+            fmu_step_limit_s,
+        } => {
             let mut cfg = plant_config(&common, LateralDampers::SemiActive)?;
             if let Some(kind) = actuator {
                 cfg.vehicle.actuator.kind = kind;
@@ -328,7 +357,20 @@ fn run(cli: Cli) -> anyhow::Result<()> {
             let play = Play { rt, shutdown, bus: &bus, summary_json: summary_json.as_deref() };
             match (fmu, map) {
                 (Some(fmu), Some(map)) => {
-                    let plant = fmu_plant(&fmu, &map, &ecfg.plant, &common.track)?;
+                    let host = if fmu_in_process {
+                        None
+                    } else {
+                        let default_s = match clock {
+                            Clock::Lockstep => 10.0,
+                            Clock::Realtime => 10.0 / ecfg.plant.rate_hz,
+                        };
+                        let s = fmu_step_limit_s.unwrap_or(default_s);
+                        if !(s.is_finite() && s > 0.0 && s <= 86_400.0) {
+                            return Err(BadInput(format!("--fmu-step-limit-s {s}: must be in (0, 86400] s")).into());
+                        }
+                        Some(std::time::Duration::from_secs_f64(s))
+                    };
+                    let plant = fmu_plant(&fmu, &map, &ecfg.plant, &common.track, host)?;
                     if check {
                         println!(
                             "{}: usable with {} as the vehicle (first outputs read after initialisation)",

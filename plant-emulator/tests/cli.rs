@@ -31,6 +31,15 @@ fn bad_values_are_refused() {
     }
 }
 
+/// A file that cannot be read is named once with its reason once (the reason is not repeated
+/// after the message that already quotes it).
+#[test]
+fn a_missing_vehicle_file_is_said_once() {
+    let (code, _, err) = emu(&["passive-report", "--vehicle", "no/such/vehicle.toml"]);
+    assert_eq!(code, 1, "{err}");
+    assert_eq!(err.trim(), "plant-emulator: error: no/such/vehicle.toml: No such file or directory (os error 2)");
+}
+
 /// 350 km/h is above the default vehicle's nonlinear critical speed (332 km/h, docs/plant.md):
 /// the report says so with its figures and exits 3; 250 km/h is stable, exit 0.
 #[test]

@@ -806,7 +806,7 @@ pub fn run(o: &SimOptions, progress: impl Fn(usize, u64) + Sync) -> anyhow::Resu
         if errors.len() == total {
             return Err(errors.swap_remove(0));
         }
-        let reasons: Vec<String> = errors.iter().map(|e| format!("{e:#}")).collect();
+        let reasons: Vec<String> = errors.iter().map(crate::cmd::failure::one_line).collect();
         anyhow::bail!("{} of {total} runs failed (the others completed): {}", reasons.len(), reasons.join("; "));
     }
     Ok(ok.into_iter().filter_map(Result::ok).collect())

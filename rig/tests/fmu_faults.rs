@@ -11,7 +11,6 @@
 
 #![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)] // test code: a panic is a failed check
 
-use std::io::Write;
 use std::path::{Path, PathBuf};
 use std::process::Command;
 
@@ -19,76 +18,9 @@ use rig::daemon::config::ControllerChoice;
 use rig::publish::{PublishCounts, StateSink};
 use rig::state::RigState;
 
-const MD: &str = r#"<?xml version="1.0" encoding="UTF-8"?>
-<fmiModelDescription fmiVersion="2.0" modelName="faulty" guid="{railrig-faulty-fmu}">
-  <CoSimulation modelIdentifier="faulty" canHandleVariableCommunicationStepSize="true"/>
-  <ModelVariables>
-    <ScalarVariable name="fault" valueReference="1" causality="parameter" variability="fixed"><Integer start="0"/></ScalarVariable>
-    <ScalarVariable name="fault_time_s" valueReference="2" causality="parameter" variability="fixed"><Real start="0.05"/></ScalarVariable>
-    <ScalarVariable name="cmd_front" valueReference="10" causality="input"><Real start="0"/></ScalarVariable>
-    <ScalarVariable name="cmd_rear" valueReference="11" causality="input"><Real start="0"/></ScalarVariable>
-    SENSORS
-  </ModelVariables>
-  <ModelStructure><Outputs>OUTPUTS</Outputs></ModelStructure>
-</fmiModelDescription>
-"#;
-
-/// The FMU, built once per test binary in a folder of its own.
-fn faulty_fmu() -> PathBuf {
-    static BUILT: std::sync::OnceLock<PathBuf> = std::sync::OnceLock::new();
-    BUILT
-        .get_or_init(|| {
-            let dir = std::env::temp_dir().join(format!("railrig-faulty-fmu-{}", std::process::id()));
-            std::fs::create_dir_all(&dir).unwrap();
-            let so = dir.join("faulty.so");
-            let src = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/fmu/faulty.c");
-            let out = Command::new("cc").args(["-shared", "-fPIC", "-O1", "-o"]).arg(&so).arg(&src).arg("-lm").output().unwrap();
-            assert!(out.status.success(), "cc: {}", String::from_utf8_lossy(&out.stderr));
-            let mut vars = String::new();
-            let mut index = Vec::new();
-            for k in 0..8 {
-                vars.push_str(&format!(
-                    "<ScalarVariable name=\"s{k}\" valueReference=\"{}\" causality=\"output\"><Real/></ScalarVariable>\n",
-                    20 + k
-                ));
-                index.push(5 + k);
-            }
-            for k in 0..5 {
-                vars.push_str(&format!(
-                    "<ScalarVariable name=\"t{k}\" valueReference=\"{}\" causality=\"output\"><Real/></ScalarVariable>\n",
-                    30 + k
-                ));
-                index.push(13 + k);
-            }
-            let outputs: String = index.iter().map(|i| format!("<Unknown index=\"{i}\"/>")).collect();
-            let md = MD.replace("SENSORS", &vars).replace("OUTPUTS", &outputs);
-            let fmu = dir.join("faulty.fmu");
-            let mut z = zip::ZipWriter::new(std::fs::File::create(&fmu).unwrap());
-            let o = zip::write::SimpleFileOptions::default();
-            z.start_file("modelDescription.xml", o).unwrap();
-            z.write_all(md.as_bytes()).unwrap();
-            z.start_file("binaries/linux64/faulty.so", o).unwrap();
-            z.write_all(&std::fs::read(&so).unwrap()).unwrap();
-            z.finish().unwrap();
-            fmu
-        })
-        .clone()
-}
-
-fn map(fault: i32) -> PathBuf {
-    let mut text =
-        format!("communication_step_s = 0.001\n[parameters]\nfault = {fault}\nfault_time_s = 0.05\n[sensors]\n");
-    for (k, name) in plant_emulator::sensors::CHANNELS.iter().enumerate() {
-        text.push_str(&format!("{name} = \"s{k}\"\n"));
-    }
-    text.push_str("[commands]\ncurrent_front_a = \"cmd_front\"\ncurrent_rear_a = \"cmd_rear\"\n[truth]\n");
-    for (k, name) in plant_emulator::fmu_map::TRUTH_KEYS.iter().enumerate() {
-        text.push_str(&format!("{name} = \"t{k}\"\n"));
-    }
-    let path = faulty_fmu().with_file_name(format!("faulty-{fault}.map.toml"));
-    std::fs::write(&path, text).unwrap();
-    path
-}
+#[path = "fmu/support.rs"]
+mod support;
+use support::{faulty_fmu, map};
 
 struct States(Vec<RigState>);
 impl StateSink for States {
@@ -238,4 +170,52 @@ fn rig_sim_names_the_failed_runs_and_exits_non_zero() {
     assert_eq!(code, Some(1), "{err}");
     assert!(err.contains("passive: the plant failed at t = 0.05"), "{err}");
     assert!(err.contains("the solver did not converge"), "{err}");
+}
+
+/// `rig study` on the faulty FMU that crashes under any law but the passive one: the passive
+/// runs are made and written, the others fail with the signal named, and the study exits 1
+/// naming them; the runs already made are not run again when the study is started again.
+#[test]
+fn rig_study_makes_the_other_runs_when_fmus_crash() {
+    let dir = std::env::temp_dir().join(format!("railrig-crash-study-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let spec = dir.join("study.toml");
+    std::fs::write(
+        &spec,
+        format!(
+            "config = {:?}\nduration_s = 13\ncontrollers = [\"passive\", \"skyhook_continuous\"]\ntracks = [\"low\"]\nseeds = [1, 2]\nfmu = {:?}\nfmu_map = {:?}\n",
+            root().join("rig/config/default.toml"),
+            faulty_fmu(),
+            map(6)
+        ),
+    )
+    .unwrap();
+    let study = |out: &Path| {
+        let r = Command::new(env!("CARGO_BIN_EXE_rig")).arg("study").arg(&spec).arg("--out").arg(out).output().unwrap();
+        (
+            r.status.code(),
+            String::from_utf8_lossy(&r.stdout).into_owned(),
+            String::from_utf8_lossy(&r.stderr).into_owned(),
+        )
+    };
+    let out = dir.join("out");
+    let (code, stdout, err) = study(&out);
+    assert_eq!(code, Some(1), "{stdout}{err}");
+    assert!(err.contains("2 of 4 runs failed"), "{err}");
+    assert!(err.contains("skyhook_continuous") && err.contains("SIGSEGV"), "{err}");
+    let files: Vec<String> = std::fs::read_dir(out.join("runs"))
+        .unwrap()
+        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+        .collect();
+    assert_eq!(files.iter().filter(|f| f.contains("-passive-") && f.ends_with(".json")).count(), 2, "{files:?}");
+    // Again: the two passive runs are found done; only the failed ones run (and fail) again.
+    let (code, stdout, err) = study(&out);
+    assert_eq!(code, Some(1), "{stdout}{err}");
+    assert!(stdout.contains("2 done before (skipped), 2 run now"), "{stdout}");
+    // A spec with the FMU but no map is refused before any run, exit 2.
+    std::fs::write(&spec, std::fs::read_to_string(&spec).unwrap().replace("fmu_map", "# fmu_map")).unwrap();
+    let (code, _, err) = study(&dir.join("out2"));
+    assert_eq!(code, Some(2), "{err}");
+    assert!(err.contains("fmu and fmu_map: give both"), "{err}");
+    let _ = std::fs::remove_dir_all(dir);
 }

@@ -127,3 +127,25 @@ def test_a_map_with_an_unknown_variable_is_refused(exported, tmp_path):
                         "--check", "--vehicle", str(ROOT / "plant-emulator/vehicles/default.toml")],
                        capture_output=True, text=True)
     assert r.returncode == 2 and "lat_stroke_rear" in r.stderr, r
+
+
+def test_rig_study_on_the_vehicle_fmu_equals_the_native_plant(exported, tmp_path):
+    actuator, fmu = exported
+    if actuator != "semi-active":
+        pytest.skip("one actuator is enough for the study; the FMPy comparison covers the other")
+    base = (f'config = "{ROOT}/rig/config/default.toml"\nvehicle = "{ROOT}/plant-emulator/vehicles/default.toml"\n'
+            'duration_s = 13\ncontrollers = ["passive", "nonfragile_hinf"]\ntracks = ["low"]\nseeds = [1, 2]\n')
+    figures = {}
+    for name, extra in [("native", ""), ("fmu", f'fmu = "{fmu}"\nfmu_map = "{fmu.with_suffix(".map.toml")}"\n')]:
+        spec = tmp_path / f"{name}.toml"
+        spec.write_text(base + extra)
+        r = subprocess.run([binary("rig"), "study", str(spec), "--out", str(tmp_path / name)], cwd=tmp_path,
+                           capture_output=True, text=True)
+        assert r.returncode == 0, r.stderr
+        runs = sorted((tmp_path / name / "runs").glob("*.json"))
+        assert len(runs) == 4, runs
+        figures[name] = {p.name: {k: v for k, v in json.loads(p.read_text()).items()
+                                  if k in ("lateral_rms_mps2", "max_lateral_mps2", "sperling", "failsafe_entries",
+                                           "faults", "hunting")} for p in runs}
+    assert figures["native"] == figures["fmu"]
+    assert all(f["lateral_rms_mps2"] > 0.05 for f in figures["fmu"].values()), figures["fmu"]

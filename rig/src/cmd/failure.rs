@@ -57,18 +57,7 @@ impl Failure {
 /// shows (an error that names its source in its own message, as most of ours do so that `{e}`
 /// alone is complete) is not repeated.
 pub fn one_line(e: &anyhow::Error) -> String {
-    let mut line = String::new();
-    for cause in e.chain() {
-        let text = cause.to_string();
-        if text.is_empty() || line.contains(&text) {
-            continue;
-        }
-        if !line.is_empty() {
-            line.push_str(": ");
-        }
-        line.push_str(&text);
-    }
-    line
+    fileio::one_line(e.as_ref())
 }
 
 #[cfg(test)]

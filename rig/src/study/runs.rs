@@ -222,7 +222,7 @@ fn one(study: &Study, key: &RunKey, gain_dir: &Path, class: &Files) -> anyhow::R
         body: plant_emulator::BodyModel::Full,
         integrator: study.integrator,
         jobs: 1,
-        fmu: None,
+        fmu: study.fmu.clone(),
     };
     let cfg = run_config(&o.config, c, o.actuator, gain_dir)?;
     let mut plant = o.plant()?;
@@ -233,7 +233,17 @@ fn one(study: &Study, key: &RunKey, gain_dir: &Path, class: &Files) -> anyhow::R
     let p = (key.draw > 0).then_some(Perturbation::Class(key.draw));
     let law = perturb(cfg.law.clone(), p, Some((&class.0, &class.1)));
     let mut sink = crate::fragility::Faults::default();
-    let outcome = closed_loop(&cfg, law, plant, &mut sink)?;
+    let outcome = match &study.fmu {
+        Some(choice) => {
+            let setup = choice.open(o.actuator.is_force_commanded(), &key.track)?;
+            let outcome = crate::sim::closed_loop_fmu(&cfg, law, plant, &setup, &mut sink)?;
+            if let Some(fault) = &outcome.plant_fault {
+                anyhow::bail!("{}: {fault}", key.id());
+            }
+            outcome
+        }
+        None => closed_loop(&cfg, law, plant, &mut sink)?,
+    };
     let skip = (crate::report::SETTLE_S * crate::report::FS) as usize;
     let lat: Vec<f64> = outcome.records.iter().skip(skip).map(|r| r.body.lateral_mps2).collect();
     let sperling = comfort::sperling(&lat, crate::report::FS, comfort::sperling_weight_lateral)

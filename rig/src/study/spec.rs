@@ -74,6 +74,15 @@ pub struct StudySpec {
     /// out of the fingerprint when empty, so a spec without it is the same study as before.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub integrator: Option<String>,
+    /// An FMI 2.0/3.0 co-simulation FMU that plays the vehicle, as `rig sim --plant fmu:`
+    /// (relative to the spec file; with `fmu_map`). Each run's FMU is in a child process of its
+    /// own, so an FMU that crashes or hangs fails that run only. Left out of the fingerprint's
+    /// spec text when absent (the FMU's and the map's bytes are in it when present).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub fmu: Option<PathBuf>,
+    /// The map that ties `fmu` to the bus (docs/fmi.md), relative to the spec file.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub fmu_map: Option<PathBuf>,
 }
 
 fn default_config() -> PathBuf {
@@ -142,7 +151,15 @@ pub struct Study {
     pub fingerprint: String,
     /// The plant's integrator (`None`: the default).
     pub integrator: Option<plant_emulator::Integrator>,
+    /// The FMU that plays the vehicle and its map, resolved (`None`: the native model).
+    pub fmu: Option<crate::sim::FmuChoice>,
 }
+
+/// Wall time a study's FMU may take for one step before its run fails as a hang.
+pub const FMU_STEP_LIMIT: std::time::Duration = std::time::Duration::from_secs(10);
+
+/// The largest FMU a study reads whole for its fingerprint.
+const FMU_MAX_BYTES: u64 = 2 << 30;
 
 /// `I/N`: the I-th (0-based) of N disjoint slices of the runs (run k is in slice k mod N).
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -218,6 +235,10 @@ impl Study {
         let mut s = self.spec.clone();
         s.config = std::path::absolute(&self.config)?;
         s.vehicle = self.vehicle.as_ref().map(std::path::absolute).transpose()?;
+        if let Some(f) = &self.fmu {
+            s.fmu = Some(std::path::absolute(&f.fmu)?);
+            s.fmu_map = Some(std::path::absolute(&f.map)?);
+        }
         Ok(s)
     }
 
@@ -295,12 +316,31 @@ impl Study {
             .map_err(|e| anyhow::anyhow!("integrator: {e}"))?;
         let config = dir.join(&s.config);
         let vehicle = s.vehicle.as_ref().map(|v| dir.join(v));
+        let fmu = match (&s.fmu, &s.fmu_map) {
+            (None, None) => None,
+            (Some(f), Some(m)) => {
+                anyhow::ensure!(
+                    s.vehicles.is_empty(),
+                    "vehicles: the variants scale the native car body; an FMU plant has its own (list none with fmu)"
+                );
+                anyhow::ensure!(integrator.is_none(), "integrator: the native model's; an FMU plant integrates itself");
+                Some(crate::sim::FmuChoice { fmu: dir.join(f), map: dir.join(m), isolate: Some(FMU_STEP_LIMIT) })
+            }
+            _ => anyhow::bail!("fmu and fmu_map: give both (the FMU and the map that ties it to the bus) or neither"),
+        };
         let runs = list_runs(s, &controllers)?;
         let fingerprint = match fingerprint_given {
             Some(f) => f,
-            None => fingerprint(s, &config, vehicle.as_deref(), actuator)?,
+            None => {
+                // Checked once here, before any run: a map that does not fit the FMU is the
+                // spec's error (exit 2), not every run's failure.
+                if let Some(f) = &fmu {
+                    f.open(actuator.is_force_commanded(), &s.tracks[0])?;
+                }
+                fingerprint(s, &config, vehicle.as_deref(), actuator, fmu.as_ref())?
+            }
         };
-        Ok(Self { spec, config, vehicle, actuator, controllers, runs, fingerprint, integrator })
+        Ok(Self { spec, config, vehicle, actuator, controllers, runs, fingerprint, integrator, fmu })
     }
 }
 
@@ -371,6 +411,7 @@ fn fingerprint(
     config: &Path,
     vehicle: Option<&Path>,
     actuator: plant_emulator::vehicle::ActuatorKind,
+    fmu: Option<&crate::sim::FmuChoice>,
 ) -> anyhow::Result<String> {
     let read =
         |p: &Path| fileio::read_bytes(p, fileio::TEXT_MAX_BYTES).map_err(|e| anyhow::anyhow!("{}: {e}", p.display()));
@@ -378,10 +419,18 @@ fn fingerprint(
     let mut canonical = s.clone();
     canonical.config = PathBuf::new();
     canonical.vehicle = None;
+    if canonical.fmu.is_some() {
+        canonical.fmu = Some(PathBuf::new());
+        canonical.fmu_map = Some(PathBuf::new());
+    }
     let spec = serde_json::to_vec(&canonical)?;
     let mut parts: Vec<Vec<u8>> = vec![spec, read(config)?];
     if let Some(v) = vehicle {
         parts.push(read(v)?);
+    }
+    if let Some(f) = fmu {
+        parts.push(fileio::read_bytes(&f.fmu, FMU_MAX_BYTES).map_err(|e| anyhow::anyhow!("{}: {e}", f.fmu.display()))?);
+        parts.push(read(&f.map)?);
     }
     let gain_dir = crate::sim::gain_dir_for(config, actuator)?;
     let mut gain_files: Vec<PathBuf> = std::fs::read_dir(&gain_dir)
