@@ -18,13 +18,13 @@ fuzz_target!(|data: &[u8]| {
     let _ = dbc::transport::parse_spec(text);
     let _ = rig::recording::parse_filter(text);
     let _ = rig::recording::replay::parse_map(text);
-    let _ = rig::sim::parse_controller(text);
+    let _ = rig::study::sim::parse_controller(text);
     let _ = rig::cli::parse_set(text);
-    let _ = rig::cli::parse_perturbation(text);
+    let _ = rig::study::sim::parse_perturbation(text);
     if let Ok(track) = plant_emulator::track::TrackKind::parse(text) {
         let _ = format!("{track:?}");
     }
-    if let Ok(plan) = rig::inject::parse_plan(text) {
+    if let Ok(plan) = rig::tools::inject::parse_plan(text) {
         assert!(plan.len() <= 1_000_000, "plan of {} steps", plan.len());
     }
 });

@@ -2,7 +2,7 @@
 //! currents inside its own range at any finite speed and force.
 #![no_main]
 use libfuzzer_sys::fuzz_target;
-use rig::semiactive::DamperTable;
+use rig::daemon::semiactive::DamperTable;
 
 fuzz_target!(|data: &[u8]| {
     if data.len() < 16 {

@@ -6,8 +6,8 @@ use libfuzzer_sys::fuzz_target;
 use ratatui::Terminal;
 use ratatui::backend::TestBackend;
 use ratatui::crossterm::event::{KeyCode, KeyEvent, KeyModifiers};
-use rig::monitor::table::BusTable;
-use rig::monitor::view::{self, Ui};
+use rig::views::monitor::table::BusTable;
+use rig::views::monitor::view::{self, Ui};
 
 fuzz_target!(|data: &[u8]| {
     let Some((&[w, h, nkeys], rest)) = data.split_first_chunk::<3>() else { return };

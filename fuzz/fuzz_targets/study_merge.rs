@@ -4,7 +4,7 @@
 //! written, and a run taken aggregates without a panic.
 #![no_main]
 use libfuzzer_sys::fuzz_target;
-use rig::study::runs::{Found, judge};
+use rig::study::sweep::runs::{Found, judge};
 
 fuzz_target!(|data: &[u8]| {
     let (saved, run) = match data.iter().position(|&b| b == 0) {
@@ -12,15 +12,15 @@ fuzz_target!(|data: &[u8]| {
         None => (data, &[][..]),
     };
     let (Ok(saved), Ok(run)) = (std::str::from_utf8(saved), std::str::from_utf8(run)) else { return };
-    let Ok(study) = rig::study::study_of_saved(saved) else { return };
-    assert!(!study.runs.is_empty() && study.runs.len() <= rig::study::spec::MAX_RUNS);
+    let Ok(study) = rig::study::sweep::study_of_saved(saved) else { return };
+    assert!(!study.runs.is_empty() && study.runs.len() <= rig::study::sweep::spec::MAX_RUNS);
     let key = &study.runs[0];
     match judge(run, &study, key) {
         Found::Done(s) => {
             assert_eq!(&s.key, key);
             assert_eq!(s.clone().seal().content, s.content, "a run taken matches its hash");
             if study.runs.len() == 1 {
-                let _ = rig::study::aggregate::aggregate(&study, &[*s]);
+                let _ = rig::study::sweep::aggregate::aggregate(&study, &[*s]);
             }
         }
         Found::Unusable(why) => assert!(!why.is_empty()),

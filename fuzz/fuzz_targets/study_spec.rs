@@ -6,7 +6,7 @@
 use std::path::Path;
 
 use libfuzzer_sys::fuzz_target;
-use rig::study::spec::{MAX_RUNS, Study, StudySpec};
+use rig::study::sweep::spec::{MAX_RUNS, Study, StudySpec};
 
 fuzz_target!(|data: &[u8]| {
     let Ok(text) = std::str::from_utf8(data) else { return };

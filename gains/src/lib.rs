@@ -34,7 +34,9 @@ pub mod h2;
 pub mod lmi;
 pub mod model;
 pub mod params;
+pub mod response;
 pub mod riccati;
+pub mod subsystem;
 #[cfg(feature = "synthesis")]
 pub mod synth;
 pub mod weighting;

@@ -100,7 +100,7 @@ struct Geometry {
 /// section (`typical_state_yaw`, `typical_state_lateral`), if it states them.
 pub fn typical_state_from_vehicle_file(
     path: &std::path::Path,
-    subsystem: crate::model::Subsystem,
+    subsystem: crate::subsystem::Subsystem,
 ) -> Result<Option<Vec<f64>>, DesignError> {
     #[derive(Deserialize)]
     struct WithDesign {
@@ -116,8 +116,8 @@ pub fn typical_state_from_vehicle_file(
     let f: WithDesign =
         fileio::parse_toml(&text).map_err(|e| DesignError::Vehicle(format!("{}: {e}", path.display())))?;
     Ok(f.design.and_then(|d| match subsystem {
-        crate::model::Subsystem::Yaw => d.typical_state_yaw,
-        crate::model::Subsystem::Lateral => d.typical_state_lateral,
+        crate::subsystem::Subsystem::Yaw => d.typical_state_yaw,
+        crate::subsystem::Subsystem::Lateral => d.typical_state_lateral,
     }))
 }
 

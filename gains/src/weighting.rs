@@ -23,8 +23,6 @@
 
 use nalgebra::DMatrix;
 
-use crate::analysis;
-
 /// A SISO filter ẋ = A x + B u, y = C x + D u (continuous time).
 #[allow(non_snake_case)]
 #[derive(Debug, Clone, PartialEq)]
@@ -95,7 +93,7 @@ impl Filter {
     /// |G(j2πf)|.
     pub fn gain_at_hz(&self, f_hz: f64) -> f64 {
         let d = DMatrix::from_element(1, 1, self.D);
-        analysis::sigma_max(&self.A, &self.B, &self.C, &d, std::f64::consts::TAU * f_hz)
+        crate::response::sigma_max(&self.A, &self.B, &self.C, &d, std::f64::consts::TAU * f_hz)
     }
 
     /// Exact zero-order-hold discretisation at step `dt_s`: x⁺ = Ad x + Bd u.

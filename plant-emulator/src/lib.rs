@@ -23,7 +23,6 @@ pub mod emulator;
 pub mod exponential;
 pub mod fft;
 pub mod fmu_export;
-pub mod fmu_host;
 pub mod fmu_map;
 pub mod fmu_plant;
 pub mod hunting;

@@ -182,8 +182,8 @@ struct Unstable;
 
 fn main() -> ExitCode {
     let args: Vec<String> = std::env::args().skip(1).collect();
-    if args.first().map(String::as_str) == Some(plant_emulator::fmu_host::SUBCOMMAND) {
-        return ExitCode::from(plant_emulator::fmu_host::serve(&args[1..]) as u8);
+    if args.first().map(String::as_str) == Some(plant_emulator::fmu_plant::host::SUBCOMMAND) {
+        return ExitCode::from(plant_emulator::fmu_plant::host::serve(&args[1..]) as u8);
     }
     match run(Cli::parse()) {
         Ok(()) => ExitCode::SUCCESS,

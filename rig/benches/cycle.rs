@@ -132,7 +132,7 @@ fn main() {
                     );
                     let t0 = Instant::now();
                     let sink = &mut common::NoSinkKeep;
-                    let out = rig::sim::closed_loop_with(&cfg, cfg.law.clone(), plant, sink, false).unwrap();
+                    let out = rig::study::sim::closed_loop_with(&cfg, cfg.law.clone(), plant, sink, false).unwrap();
                     assert!(out.counters.cycles as f64 >= seconds * 1000.0);
                     t0.elapsed().as_secs_f64()
                 })

@@ -7,8 +7,8 @@ use std::time::Instant;
 use plant_emulator::emulator::{Clock, Emulator, EmulatorConfig};
 use plant_emulator::track::TrackKind;
 use plant_emulator::{LateralDampers, PlantConfig, Vehicle};
+use rig::daemon::state::RigState;
 use rig::recording::mcapfile::{McapOut, Recorded};
-use rig::state::RigState;
 
 fn traffic(ms: u64) -> Vec<Recorded> {
     let v = Vehicle::default_vehicle();

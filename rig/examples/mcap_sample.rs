@@ -13,8 +13,8 @@ use dbc::TypedMessage;
 use plant_emulator::emulator::{Clock, Emulator, EmulatorConfig};
 use plant_emulator::track::TrackKind;
 use plant_emulator::{LateralDampers, PlantConfig, Vehicle};
+use rig::daemon::state::RigState;
 use rig::recording::mcapfile::{self, McapOut, RawFrame, Recorded};
-use rig::state::RigState;
 
 fn dump(path: &std::path::Path, c: &mcapfile::McapContent) {
     let mut f = std::io::BufWriter::new(std::fs::File::create(path).unwrap());
@@ -67,7 +67,7 @@ fn main() {
             mode: 2,
             controller_kind: 4,
             faults: (tick % 7) as u16,
-            version: rig::state::STATE_VERSION,
+            version: rig::daemon::state::STATE_VERSION,
             ..RigState::default()
         };
         m.state(t, &s).unwrap();

@@ -15,8 +15,8 @@ use std::io::Write;
 use std::path::Path;
 
 use rig::daemon::config::ControllerChoice;
-use rig::publish::{StatePublisher, StateSink};
-use rig::state::RigState;
+use rig::daemon::publish::{StatePublisher, StateSink};
+use rig::daemon::state::RigState;
 
 struct PublishAndKeep {
     publisher: StatePublisher,
@@ -38,7 +38,7 @@ impl StateSink for PublishAndKeep {
         serde_json::to_writer(&mut self.out, s).unwrap();
         self.out.write_all(b"\n").unwrap();
     }
-    fn counts(&self) -> rig::publish::PublishCounts {
+    fn counts(&self) -> rig::daemon::publish::PublishCounts {
         self.publisher.counts()
     }
 }
@@ -51,14 +51,14 @@ fn main() {
     );
     let (service, seconds, out) = (&args[1], args[2].parse::<f64>().unwrap(), Path::new(&args[3]));
     let root = Path::new(env!("CARGO_MANIFEST_DIR")).parent().unwrap();
-    let cfg = rig::sim::run_config(
+    let cfg = rig::study::sim::run_config(
         &root.join("rig/config/default.toml"),
         ControllerChoice::NonfragileHinf,
         plant_emulator::vehicle::ActuatorKind::MrDamper,
         &root.join("gains/default"),
     )
     .unwrap();
-    let o = rig::sim::SimOptions {
+    let o = rig::study::sim::SimOptions {
         config: root.join("rig/config/default.toml"),
         controllers: vec![ControllerChoice::NonfragileHinf],
         vehicle: None,
@@ -81,7 +81,7 @@ fn main() {
         out: std::io::BufWriter::new(std::fs::File::create(out).unwrap()),
         paced: (args.len() == 5).then(|| (std::time::Instant::now(), 0)),
     };
-    let outcome = rig::sim::closed_loop(&cfg, cfg.law.clone(), o.plant().unwrap(), &mut sink).unwrap();
+    let outcome = rig::study::sim::closed_loop(&cfg, cfg.law.clone(), o.plant().unwrap(), &mut sink).unwrap();
     sink.out.flush().unwrap();
     let mut h = std::collections::hash_map::DefaultHasher::new();
     for r in &outcome.records {

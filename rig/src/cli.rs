@@ -4,7 +4,7 @@
 use std::time::Duration;
 
 /// An input refused before any work was done: a command-line value, a study spec, a file a
-/// command reads. The process exits 2 with its one line (`cmd::failure`), as for a bad config.
+/// command reads. The process exits 2 with its one line ([`one_line`], `cmd::failure`), as for a bad config.
 #[derive(Debug, thiserror::Error)]
 #[error("{0}")]
 pub struct BadInput(pub String);
@@ -12,8 +12,15 @@ pub struct BadInput(pub String);
 impl BadInput {
     /// The error `e` (any error, with its causes on one line) as bad input.
     pub fn from_error(e: &anyhow::Error) -> anyhow::Error {
-        anyhow::Error::new(BadInput(crate::cmd::failure::one_line(e)))
+        anyhow::Error::new(BadInput(one_line(e)))
     }
+}
+
+/// The error and its causes on one line, each said once: a cause whose text its parent already
+/// shows (an error that names its source in its own message, as most of ours do so that `{e}`
+/// alone is complete) is not repeated. The line every command prints for an error.
+pub fn one_line(e: &anyhow::Error) -> String {
+    fileio::one_line(e.as_ref())
 }
 
 /// The longest duration any option takes: a year, far beyond any run, far below what
@@ -50,20 +57,4 @@ pub fn write_json(path: &std::path::Path, value: &impl serde::Serialize) -> anyh
     use anyhow::Context as _;
     let text = serde_json::to_string_pretty(value).context("summary as JSON")?;
     fileio::write_atomic(path, text + "\n").with_context(|| format!("--summary-json {}", path.display()))
-}
-
-/// `rig sim --perturb`: a gain scale factor or `class:N` draws (ranges checked by
-/// [`crate::sim::SimOptions::validate`]).
-#[cfg(feature = "study")]
-pub fn parse_perturbation(p: &str) -> anyhow::Result<crate::sim::Perturbation> {
-    match p.strip_prefix("class:") {
-        Some(n) => n
-            .parse()
-            .map(crate::sim::Perturbation::ClassDraws)
-            .map_err(|_| anyhow::anyhow!("--perturb {p}: class:N with N the number of draws")),
-        None => p
-            .parse()
-            .map(crate::sim::Perturbation::Scale)
-            .map_err(|_| anyhow::anyhow!("--perturb {p}: a number or class:N")),
-    }
 }

@@ -255,7 +255,7 @@ mod export {
         let described = Described {
             actuator: cfg.actuator,
             rate_hz: cfg.rate_hz,
-            controller: crate::sim::controller_name(cfg.controller).to_string(),
+            controller: crate::daemon::config::controller_name(cfg.controller).to_string(),
             initial_command,
         };
         Ok(Packed { files, described })

@@ -1,38 +1,22 @@
-//! The railrig controller daemon and its tools.
+//! The railrig controller daemon and its tools, one folder per role:
 //!
-//! The daemon (`rig run`: [`daemon`]), its parts (estimation, laws, semi-active and active
-//! realisation),
-//! the `RigState` stream ([`state`], [`publish`]) and the bus tools (`rig busload`, `rig tour`).
+//! - [`daemon`]: `rig run` — configuration, the control cycle and its phases (estimation, laws,
+//!   semi-active and active realisation, supervision), the event loop, the `RigState` stream;
+//! - [`recording`]: `rig log`, `record`, `replay`, `convert`, `decode`;
+//! - [`views`]: `rig watch` (and its Foxglove server), `rig monitor`;
+//! - [`study`]: `rig sim`, `rig report`, `rig study` (workstation builds only);
+//! - [`tools`]: `rig inject`, `rig tour` (bench tools);
+//! - [`controller_fmu`]: the control cycle as an FMI 3.0 FMU (`rig export-fmu`);
+//! - [`cmd`] and [`cli`]: one function per subcommand, and the values the command line takes.
 #![deny(missing_docs)]
 
-pub mod active;
 pub mod cli;
 pub mod cmd;
 pub mod controller_fmu;
 pub mod daemon;
-pub mod decode;
-pub mod estimate;
-#[cfg(feature = "study")]
-pub mod fragility;
-#[cfg(feature = "tools")]
-pub mod inject;
-pub mod laws;
-#[cfg(feature = "live")]
-pub mod live;
-#[cfg(feature = "monitor")]
-pub mod monitor;
-#[cfg(feature = "study")]
-pub mod paper;
-pub mod publish;
 pub mod recording;
-#[cfg(feature = "study")]
-pub mod report;
-pub mod semiactive;
-#[cfg(feature = "study")]
-pub mod sim;
-pub mod state;
 #[cfg(feature = "study")]
 pub mod study;
 #[cfg(feature = "tools")]
-pub mod tour;
-pub mod watch;
+pub mod tools;
+pub mod views;

@@ -44,8 +44,8 @@ fn main() -> ExitCode {
     #[cfg(feature = "study")]
     {
         let args: Vec<String> = std::env::args().skip(1).collect();
-        if args.first().map(String::as_str) == Some(plant_emulator::fmu_host::SUBCOMMAND) {
-            return ExitCode::from(plant_emulator::fmu_host::serve(&args[1..]) as u8);
+        if args.first().map(String::as_str) == Some(plant_emulator::fmu_plant::host::SUBCOMMAND) {
+            return ExitCode::from(plant_emulator::fmu_plant::host::serve(&args[1..]) as u8);
         }
     }
     let cli = Cli::parse();
@@ -69,10 +69,10 @@ fn main() -> ExitCode {
         cmd::failure::Failure::BrokenPipe => {}
         // Its figures are printed; the line says which runs hunted.
         cmd::failure::Failure::UnstableRunning | cmd::failure::Failure::ControllerFailSafe => {
-            eprintln!("rig: {}", cmd::failure::one_line(&e))
+            eprintln!("rig: {}", rig::cli::one_line(&e))
         }
         cmd::failure::Failure::BadInput | cmd::failure::Failure::Other => {
-            eprintln!("rig: error: {}", cmd::failure::one_line(&e))
+            eprintln!("rig: error: {}", rig::cli::one_line(&e))
         }
     }
     ExitCode::from(failure.exit_code())

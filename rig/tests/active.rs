@@ -10,8 +10,8 @@ use plant_emulator::track::TrackKind;
 use plant_emulator::vehicle::ActuatorKind;
 use plant_emulator::{LateralDampers, PlantConfig, Vehicle};
 use rig::daemon::config::{ConfigError, DaemonConfig};
-use rig::laws::Law;
-use rig::state::fault;
+use rig::daemon::laws::Law;
+use rig::daemon::state::fault;
 
 fn active_config(controller: &str, extra: &[(&str, toml::Value)]) -> Result<DaemonConfig, ConfigError> {
     let kind = if controller == "hinf" { "hinf" } else { "nonfragile" };
@@ -23,7 +23,7 @@ fn active_config(controller: &str, extra: &[(&str, toml::Value)]) -> Result<Daem
         ("control.gains_yaw", format!("../../gains/active/{kind}_yaw.toml").into()),
         ("control.gains_lateral", format!("../../gains/active/{kind}_lateral.toml").into()),
     ];
-    edits.extend(rig::sim::lockstep_edits());
+    edits.extend(rig::study::sim::lockstep_edits());
     edits.extend(extra.iter().cloned());
     DaemonConfig::load_with(&common::root().join("rig/config/default.toml"), &edits)
 }
@@ -62,7 +62,7 @@ fn forces_stay_in_range_and_rate_and_are_zero_outside_active() {
     )
     .unwrap();
     let mut keep = common::Keep::default();
-    let out = rig::sim::closed_loop(&cfg, cfg.law.clone(), active_plant(4.0), &mut keep).unwrap();
+    let out = rig::study::sim::closed_loop(&cfg, cfg.law.clone(), active_plant(4.0), &mut keep).unwrap();
     let active = RigMode::Active as u8;
     let states = &keep.0;
     assert!(states.iter().filter(|s| s.mode == active).count() > 2000);
@@ -105,7 +105,7 @@ fn an_unstable_gain_is_caught_by_the_divergence_rule_within_its_cycles() {
         lq: false,
     };
     let mut keep = common::Keep::default();
-    rig::sim::closed_loop(&cfg, unstable, active_plant(8.0), &mut keep).unwrap();
+    rig::study::sim::closed_loop(&cfg, unstable, active_plant(8.0), &mut keep).unwrap();
     let s = &keep.0;
     let max_n = cfg.active.limits.max_n;
     let first_saturated = s.iter().position(|x| x.force_cmd_n.iter().any(|f| f.abs() == max_n)).expect("saturates");

@@ -13,9 +13,9 @@ use plant_emulator::damper::{Damper, characterise, table_csv};
 use plant_emulator::sensors::SensorModel;
 use plant_emulator::track::TrackKind;
 use plant_emulator::{LateralDampers, Plant, PlantConfig, Vehicle};
-use rig::estimate::{Estimator, EstimatorSettings, SensorSample};
-use rig::laws::{Demand, Law};
-use rig::semiactive::{CurrentLimits, DamperTable, Realiser};
+use rig::daemon::estimate::{Estimator, EstimatorSettings, SensorSample};
+use rig::daemon::laws::{Demand, Law};
+use rig::daemon::semiactive::{CurrentLimits, DamperTable, Realiser};
 
 fn run(law: Option<&Law>, table: &DamperTable, seconds: f64) -> f64 {
     let v = Vehicle::default_vehicle();

@@ -5,7 +5,7 @@
 
 use plant_emulator::Vehicle;
 use plant_emulator::damper::{Damper, characterise, table_csv};
-use rig::semiactive::DamperTable;
+use rig::daemon::semiactive::DamperTable;
 
 #[test]
 fn bench_table_of_the_emulated_damper_inverts() {

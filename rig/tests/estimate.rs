@@ -6,7 +6,7 @@ use dbc::TypedMessage;
 use plant_emulator::sensors::SensorModel;
 use plant_emulator::track::TrackKind;
 use plant_emulator::{LateralDampers, Plant, PlantConfig, Vehicle};
-use rig::estimate::{Estimator, EstimatorSettings, SensorSample};
+use rig::daemon::estimate::{Estimator, EstimatorSettings, SensorSample};
 
 #[test]
 fn estimates_track_the_true_design_states() {

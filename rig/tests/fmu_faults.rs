@@ -15,8 +15,8 @@ use std::path::{Path, PathBuf};
 use std::process::Command;
 
 use rig::daemon::config::ControllerChoice;
-use rig::publish::{PublishCounts, StateSink};
-use rig::state::RigState;
+use rig::daemon::publish::{PublishCounts, StateSink};
+use rig::daemon::state::RigState;
 
 #[path = "fmu/support.rs"]
 mod support;
@@ -38,24 +38,24 @@ fn root() -> PathBuf {
 
 /// One closed loop of the passive law on the faulty FMU, in this process: its outcome and the
 /// daemon's states.
-fn run(fault: i32) -> (rig::sim::LoopOutcome, Vec<RigState>) {
+fn run(fault: i32) -> (rig::study::sim::LoopOutcome, Vec<RigState>) {
     run_hosted(fault, None)
 }
 
 /// [`run`], with the FMU in a child process (the `rig` binary as its host) if `limit` is given.
-fn run_hosted(fault: i32, limit: Option<std::time::Duration>) -> (rig::sim::LoopOutcome, Vec<RigState>) {
+fn run_hosted(fault: i32, limit: Option<std::time::Duration>) -> (rig::study::sim::LoopOutcome, Vec<RigState>) {
     let config = root().join("rig/config/default.toml");
     let kind = plant_emulator::vehicle::ActuatorKind::MrDamper;
-    let gains = rig::sim::gain_dir_for(&config, kind).unwrap();
-    let cfg = rig::sim::run_config(&config, ControllerChoice::Passive, kind, &gains).unwrap();
-    let choice = rig::sim::FmuChoice { fmu: faulty_fmu(), map: map(fault), isolate: None };
+    let gains = rig::study::sim::gain_dir_for(&config, kind).unwrap();
+    let cfg = rig::study::sim::run_config(&config, ControllerChoice::Passive, kind, &gains).unwrap();
+    let choice = rig::study::sim::FmuChoice { fmu: faulty_fmu(), map: map(fault), isolate: None };
     let mut setup = choice.open(false, "low").unwrap();
     setup.host = limit.map(|l| (PathBuf::from(env!("CARGO_BIN_EXE_rig")), l));
     let vehicle = plant_emulator::Vehicle::default_vehicle();
     let lateral = plant_emulator::LateralDampers::of_vehicle(&vehicle);
     let plant = plant_emulator::PlantConfig::new(vehicle, plant_emulator::track::TrackKind::Straight, 1, 2.0, lateral);
     let mut sink = States(Vec::new());
-    let out = rig::sim::closed_loop_fmu(&cfg, cfg.law.clone(), plant, &setup, &mut sink).unwrap();
+    let out = rig::study::sim::closed_loop_fmu(&cfg, cfg.law.clone(), plant, &setup, &mut sink).unwrap();
     (out, sink.0)
 }
 
@@ -65,13 +65,13 @@ fn a_healthy_fmu_runs_to_the_end() {
     assert!(out.plant_fault.is_none());
     assert_eq!(out.records.len(), 2000);
     assert!(
-        states
-            .iter()
-            .all(|s| s.mode != dbc::RigMode::FailSafe.raw() as u8 || s.faults & rig::state::fault::SHUTDOWN != 0)
+        states.iter().all(
+            |s| s.mode != dbc::RigMode::FailSafe.raw() as u8 || s.faults & rig::daemon::state::fault::SHUTDOWN != 0
+        )
     );
 }
 
-fn assert_failed_at_50_ms_and_failsafe(out: &rig::sim::LoopOutcome, states: &[RigState], reason: &str) {
+fn assert_failed_at_50_ms_and_failsafe(out: &rig::study::sim::LoopOutcome, states: &[RigState], reason: &str) {
     let f = out.plant_fault.as_ref().expect("the run should have failed");
     assert!((f.time_s - 0.05).abs() < 1.5e-3, "failed at {} s", f.time_s);
     assert!(f.to_string().contains(reason), "{f}");
@@ -79,9 +79,9 @@ fn assert_failed_at_50_ms_and_failsafe(out: &rig::sim::LoopOutcome, states: &[Ri
     assert!((49..=51).contains(&out.records.len()), "{} ticks", out.records.len());
     // The controller met a dead plant: its last cycle before the shutdown one is fail-safe
     // for a sensor timeout.
-    let last = states.iter().rev().find(|s| s.faults & rig::state::fault::SHUTDOWN == 0).unwrap();
+    let last = states.iter().rev().find(|s| s.faults & rig::daemon::state::fault::SHUTDOWN == 0).unwrap();
     assert_eq!(last.mode, dbc::RigMode::FailSafe.raw() as u8, "{last:?}");
-    assert_ne!(last.faults & rig::state::fault::SENSOR_TIMEOUT, 0);
+    assert_ne!(last.faults & rig::daemon::state::fault::SENSOR_TIMEOUT, 0);
 }
 
 #[test]

@@ -4,8 +4,8 @@
 use std::path::Path;
 
 use gains::GainFile;
-use rig::estimate::Estimate;
-use rig::laws::{Demand, Law, LawError};
+use rig::daemon::estimate::Estimate;
+use rig::daemon::laws::{Demand, Law, LawError};
 
 fn load(name: &str) -> gains::gainfile::LoadedGains {
     let root = Path::new(env!("CARGO_MANIFEST_DIR")).parent().unwrap();

@@ -9,7 +9,7 @@ mod common;
 use plant_emulator::track::TrackKind;
 use plant_emulator::{LateralDampers, PlantConfig, Vehicle};
 use rig::daemon::config::dbc_current_range;
-use rig::laws::Law;
+use rig::daemon::laws::Law;
 
 const MIN_A: f64 = 0.1;
 const MAX_A: f64 = 1.0;
@@ -36,7 +36,7 @@ fn commands(cfg: &rig::daemon::config::DaemonConfig, law: Law) -> Vec<(u8, [f64;
         LateralDampers::SemiActive,
     );
     let mut keep = common::Keep::default();
-    rig::sim::closed_loop(cfg, law, plant, &mut keep).unwrap();
+    rig::study::sim::closed_loop(cfg, law, plant, &mut keep).unwrap();
     keep.0.iter().map(|s| (s.mode, s.current_cmd_a)).collect()
 }
 
@@ -114,7 +114,7 @@ fn the_binary_holds_no_source_tree_path() {
 /// mode goes through it too: `core.rs`, `Demand::Current`.)
 #[test]
 fn realiser_command_applies_range_and_rate() {
-    use rig::semiactive::{CurrentLimits, Realiser};
+    use rig::daemon::semiactive::{CurrentLimits, Realiser};
     let mut r = Realiser::new(CurrentLimits { min_a: MIN_A, max_a: MAX_A, max_step_a: STEP_A }, 0.6);
     let mut last = 0.6;
     for target in [1.9, 1.9, 5.0, f64::NAN, f64::INFINITY, 0.0, -3.0, 0.6] {

@@ -6,9 +6,9 @@ use std::io::{BufRead, BufReader, Read};
 use std::process::{Child, ChildStderr, Command, Stdio};
 use std::time::{Duration, Instant};
 
-use rig::publish::{StatePublisher, StateSink};
+use rig::daemon::publish::{StatePublisher, StateSink};
+use rig::daemon::state::RigState;
 use rig::recording::mcapfile;
-use rig::state::RigState;
 
 /// A `rig log` child, returned once it says it has subscribed (no state published after that
 /// can be missed), with the rest of its stderr to read.
@@ -83,7 +83,7 @@ fn sixty_seconds_at_one_kilohertz_lose_nothing() {
     assert_eq!(c.states.len(), 60_000);
     assert_eq!(counts["missed"], "0");
     assert!(c.states.iter().enumerate().all(|(k, (_, s))| s.cycle == k as u64));
-    assert_eq!(p.counts(), rig::publish::PublishCounts { published: 60_000, loan_failed: 0, send_failed: 0 });
+    assert_eq!(p.counts(), rig::daemon::publish::PublishCounts { published: 60_000, loan_failed: 0, send_failed: 0 });
 }
 
 #[test]
@@ -124,7 +124,7 @@ fn states_queued_when_the_logger_stops_reach_the_file() {
     publish(&mut p, 0, 500, 1000.0);
     signal("-STOP");
     publish(&mut p, 500, 3000, 20_000.0);
-    assert_eq!(p.counts(), rig::publish::PublishCounts { published: 3500, loan_failed: 0, send_failed: 0 });
+    assert_eq!(p.counts(), rig::daemon::publish::PublishCounts { published: 3500, loan_failed: 0, send_failed: 0 });
     drop(p); // the publisher's process is gone
     signal("-INT");
     signal("-CONT");

@@ -9,7 +9,7 @@ mod common;
 use std::process::{Command, Stdio};
 use std::time::Duration;
 
-use rig::publish::{StatePublisher, StateSink};
+use rig::daemon::publish::{StatePublisher, StateSink};
 
 fn watcher(service: &str, slow_us: u64) -> std::process::Child {
     Command::new(env!("CARGO_BIN_EXE_rig"))
@@ -31,7 +31,7 @@ fn commands_are_identical_with_no_slow_or_killed_subscriber() {
     let alone = common::closed_loop(&cfg, seconds, 21, &mut lonely);
     assert_eq!(
         lonely.counts(),
-        rig::publish::PublishCounts { published: alone.commands.len() as u64, loan_failed: 0, send_failed: 0 }
+        rig::daemon::publish::PublishCounts { published: alone.commands.len() as u64, loan_failed: 0, send_failed: 0 }
     );
 
     // A slow subscriber: 1 ms per sample, while lockstep runs many times faster than real time.
@@ -39,7 +39,7 @@ fn commands_are_identical_with_no_slow_or_killed_subscriber() {
     let slow = watcher(&service, 1000);
     std::thread::sleep(Duration::from_millis(700));
     let with_slow = common::closed_loop(&cfg, seconds, 21, &mut publisher);
-    let rig::publish::PublishCounts { published, loan_failed, send_failed } = publisher.counts();
+    let rig::daemon::publish::PublishCounts { published, loan_failed, send_failed } = publisher.counts();
     let failed = loan_failed + send_failed;
     let _ = Command::new("kill").args(["-INT", &slow.id().to_string()]).status();
     let out = slow.wait_with_output().unwrap();

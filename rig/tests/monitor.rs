@@ -10,8 +10,8 @@ use plant_emulator::track::TrackKind;
 use plant_emulator::{LateralDampers, PlantConfig, Vehicle};
 use ratatui::Terminal;
 use ratatui::backend::TestBackend;
-use rig::monitor::table::BusTable;
-use rig::monitor::view::{self, Ui};
+use rig::views::monitor::table::BusTable;
+use rig::views::monitor::view::{self, Ui};
 
 /// `seconds` of the emulator's frames, stamped as they would leave at 1 kHz.
 fn emulator_traffic(seconds: f64) -> Vec<TimedFrame> {

@@ -13,9 +13,9 @@ use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 
 use plant_emulator::vehicle::ActuatorKind;
 use rig::daemon::config::ControllerChoice;
-use rig::publish::{PublishCounts, StatePublisher, StateSink, StateSubscriber};
-use rig::sim::SimOptions;
-use rig::state::RigState;
+use rig::daemon::publish::{PublishCounts, StatePublisher, StateSink, StateSubscriber};
+use rig::daemon::state::RigState;
+use rig::study::sim::SimOptions;
 
 /// Counts every allocation and reallocation while `COUNTING` is set.
 struct Counting;
@@ -108,10 +108,10 @@ fn heap_calls(
         jobs: 1,
         fmu: None,
     };
-    let gain_dir = rig::sim::gain_dir_for(&config, actuator).unwrap();
-    let cfg = rig::sim::run_config(&config, controller, actuator, &gain_dir).unwrap();
+    let gain_dir = rig::study::sim::gain_dir_for(&config, actuator).unwrap();
+    let cfg = rig::study::sim::run_config(&config, controller, actuator, &gain_dir).unwrap();
     let mut sink = Window { from: 2000, to: 6000, seen: 0, allocate, inner };
-    let out = rig::sim::closed_loop_with(&cfg, cfg.law.clone(), o.plant().unwrap(), &mut sink, false).unwrap();
+    let out = rig::study::sim::closed_loop_with(&cfg, cfg.law.clone(), o.plant().unwrap(), &mut sink, false).unwrap();
     assert!(!COUNTING.load(Ordering::Relaxed), "the run ended inside the window");
     assert!(sink.seen > 6000, "{} cycles published", sink.seen);
     if let Some(p) = &sink.inner {
@@ -150,11 +150,11 @@ fn the_loop_allocates_nothing_per_cycle() {
         let integrator = i.map_or("default".to_string(), |i| i.to_string());
         println!(
             "{:<26} {:<11} {integrator:<8} {calls} heap calls in cycles 2000..6000 (of {cycles})",
-            rig::sim::controller_name(c),
+            rig::study::sim::controller_name(c),
             a.name()
         );
         if calls != 0 {
-            bad.push(format!("{} ({}, {integrator}): {calls}", rig::sim::controller_name(c), a.name()));
+            bad.push(format!("{} ({}, {integrator}): {calls}", rig::study::sim::controller_name(c), a.name()));
         }
     }
     // The daemon's real sink: the iceoryx2 publisher, with a subscriber attached. iceoryx2 0.10

@@ -10,10 +10,10 @@ use dbc::{CanFrame, CanId, TypedMessage};
 use plant_emulator::emulator::{Clock, Emulator, EmulatorConfig};
 use plant_emulator::track::TrackKind;
 use plant_emulator::{LateralDampers, PlantConfig, Vehicle};
+use rig::daemon::state::RigState;
 use rig::recording::mcapfile::{self, McapOut, Recorded};
 use rig::recording::record::{RecordOptions, RecordSummary, run as record};
 use rig::recording::replay::{ReplayOptions, run as replay};
-use rig::state::RigState;
 
 fn tmp(name: &str) -> PathBuf {
     let d = std::env::temp_dir().join(format!("railrig-rec-{}", std::process::id()));

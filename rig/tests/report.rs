@@ -5,7 +5,7 @@
 use std::f64::consts::PI;
 
 use rig::recording::mcapfile::PlantSample;
-use rig::report::metrics;
+use rig::study::ride::metrics;
 
 fn sine(a: f64, f: f64, n: usize) -> Vec<f64> {
     (0..n).map(|k| a * (2.0 * PI * f * k as f64 / 1000.0).sin()).collect()
@@ -101,7 +101,7 @@ fn distribution_and_changes_on_synthetic_data() {
     assert!(d.jarque_bera > 1000.0, "far from normal");
     assert_eq!(d.counts.iter().sum::<u64>(), 100_000);
 
-    let run = |name: &str, scale: f64| rig::report::Run {
+    let run = |name: &str, scale: f64| rig::study::ride::Run {
         controller: name.into(),
         file: String::new(),
         track: String::new(),
@@ -113,7 +113,7 @@ fn distribution_and_changes_on_synthetic_data() {
         daemon_failsafe_cycles: 0,
         daemon_degraded_cycles: 0,
         daemon_causes: "none".into(),
-        motions: rig::report::motions(
+        motions: rig::study::ride::motions(
             &(0..20_000)
                 .map(|k| {
                     let t = k as f64 / 1000.0;
@@ -128,7 +128,7 @@ fn distribution_and_changes_on_synthetic_data() {
         ),
     };
     let runs = vec![run("passive", 1.0), run("hinf", 0.5)];
-    let c = rig::report::changes(&runs);
+    let c = rig::study::report::changes(&runs);
     assert_eq!(c.len(), 3);
     assert!((c[0].max_pct + 50.0).abs() < 1e-6 && (c[0].rms_pct + 50.0).abs() < 1e-6, "{:?}", c[0]);
     assert!(c[1].rms_pct.abs() < 1e-9, "yaw unchanged");
@@ -157,8 +157,8 @@ fn sim_options(
     duration_s: f64,
     seed: u64,
     out: std::path::PathBuf,
-) -> rig::sim::SimOptions {
-    rig::sim::SimOptions {
+) -> rig::study::sim::SimOptions {
+    rig::study::sim::SimOptions {
         config: std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("config/default.toml"),
         controllers,
         vehicle: None,
@@ -188,18 +188,19 @@ fn report_json_layout_is_pinned() {
         4,
         dir.clone(),
     );
-    let runs = rig::sim::run(&o, |_, _| {}).unwrap();
+    let runs = rig::study::sim::run(&o, |_, _| {}).unwrap();
     let files: Vec<_> = runs.iter().map(|r| r.mcap.clone()).collect();
     let gain_dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../gains/default");
-    let loaded = rig::report::build(&files, &gain_dir, 0.2).unwrap();
+    let loaded = rig::study::report::build(&files, &gain_dir, 0.2).unwrap();
     // `rig sim` evaluates its runs from memory: the same report, bit for bit, as from the files.
-    let from_memory = rig::report::build_from(runs.iter().map(|r| r.evaluated.clone()).collect(), &gain_dir, 0.2);
+    let from_memory =
+        rig::study::report::build_from(runs.iter().map(|r| r.evaluated.clone()).collect(), &gain_dir, 0.2);
     let from_memory = from_memory.unwrap();
     assert!(from_memory.report == loaded.report, "the report from memory differs from the files'");
     assert!(from_memory.series == loaded.series);
     assert_eq!(loaded.report.runs.len(), 2);
     assert!(loaded.report.runs.iter().all(|r| r.samples == 12_000), "15 s less the 3 s settle");
-    rig::report::write(&loaded, &dir, "test").unwrap();
+    rig::study::report::write(&loaded, &dir, "test").unwrap();
     // report.html: every figure of report.md inlined, no external asset, no script.
     let md = std::fs::read_to_string(dir.join("report.md")).unwrap();
     let html = std::fs::read_to_string(dir.join("report.html")).unwrap();
@@ -213,7 +214,7 @@ fn report_json_layout_is_pinned() {
     assert!(html.contains("<table>") && html.contains("<td>nonfragile_hinf</td>"));
     let json: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(dir.join("report.json")).unwrap()).unwrap();
-    assert_eq!(json["schema"], rig::report::SCHEMA);
+    assert_eq!(json["schema"], rig::study::report::SCHEMA);
     let got = serde_json::to_string_pretty(&shape(&json)).unwrap() + "\n";
     let golden = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/golden/report_schema.json");
     if std::env::var_os("UPDATE_GOLDEN").is_some() {
@@ -230,7 +231,7 @@ fn report_json_layout_is_pinned() {
     // Every file's loop is stable at its own K; the nonfragile ones also at K(1.2). The regular
     // lateral design at ρ = 1e-5 is not (largest Re +0.093 at K(1.2), docs/gains.md): the
     // report's table has to say so, and says every other row's largest real part.
-    let stable = |p: &rig::report::PoleZero| p.poles.iter().all(|z| z[0] < 0.0);
+    let stable = |p: &rig::study::report::PoleZero| p.poles.iter().all(|z| z[0] < 0.0);
     for p in &loaded.report.poles_zeros {
         assert!(p.delta != 0.0 || stable(p), "{} unstable at its own K", p.gain_file);
         assert!(!p.gain_file.starts_with("nonfragile") || stable(p), "{} unstable at δ {}", p.gain_file, p.delta);
@@ -255,12 +256,18 @@ fn sim_runs_are_the_same_whatever_the_jobs() {
         rig::daemon::config::ControllerChoice::NonfragileHinf,
     ];
     let run = |jobs: usize| {
-        let o = rig::sim::SimOptions {
+        let o = rig::study::sim::SimOptions {
             jobs,
-            ..sim_options(controllers.clone(), "high", rig::sim::MIN_DURATION_S, 7, base.join(format!("jobs-{jobs}")))
+            ..sim_options(
+                controllers.clone(),
+                "high",
+                rig::study::sim::MIN_DURATION_S,
+                7,
+                base.join(format!("jobs-{jobs}")),
+            )
         };
         let calls = std::sync::atomic::AtomicU64::new(0);
-        let runs = rig::sim::run(&o, |_, _| {
+        let runs = rig::study::sim::run(&o, |_, _| {
             calls.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
         })
         .unwrap();
@@ -275,7 +282,7 @@ fn sim_runs_are_the_same_whatever_the_jobs() {
                     .states
                     .iter()
                     .map(|(t, s)| {
-                        let s = rig::state::RigState {
+                        let s = rig::daemon::state::RigState {
                             latency_ns: 0,
                             compute_ns: 0,
                             t_sensor_ns: 0,
@@ -312,7 +319,7 @@ fn sim_runs_are_the_same_whatever_the_jobs() {
 fn noise_seed_moves_the_closed_loop_alone() {
     let base = std::env::temp_dir().join(format!("railrig-noise-{}", std::process::id()));
     let run = |noise_seed: Option<u64>| {
-        let o = rig::sim::SimOptions {
+        let o = rig::study::sim::SimOptions {
             noise_seed,
             ..sim_options(
                 vec![
@@ -320,17 +327,17 @@ fn noise_seed_moves_the_closed_loop_alone() {
                     rig::daemon::config::ControllerChoice::NonfragileHinf,
                 ],
                 "low",
-                rig::sim::MIN_DURATION_S,
+                rig::study::sim::MIN_DURATION_S,
                 3,
                 base.join(format!("{noise_seed:?}")),
             )
         };
         assert_eq!(o.plant().unwrap().sensor_seed, noise_seed);
-        let runs = rig::sim::run(&o, |_, _| {}).unwrap();
+        let runs = rig::study::sim::run(&o, |_, _| {}).unwrap();
         let files: Vec<_> = runs.iter().map(|r| r.mcap.clone()).collect();
         let gain_dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../gains/default");
-        let loaded = rig::report::build(&files, &gain_dir, 0.2).unwrap();
-        rig::report::write(&loaded, &o.out, "test").unwrap();
+        let loaded = rig::study::report::build(&files, &gain_dir, 0.2).unwrap();
+        rig::study::report::write(&loaded, &o.out, "test").unwrap();
         let md = std::fs::read_to_string(o.out.join("report.md")).unwrap();
         let plant: Vec<Vec<_>> = files
             .iter()

@@ -13,8 +13,8 @@ use plant_emulator::track::TrackKind;
 use plant_emulator::{LateralDampers, PlantConfig, Vehicle};
 use rig::daemon::config::DaemonConfig;
 use rig::daemon::core::{Controller, CoreSettings, CycleOutput};
-use rig::laws::Law;
-use rig::state::fault;
+use rig::daemon::laws::Law;
+use rig::daemon::state::fault;
 
 const WARMUP: i64 = 200;
 const RECOVERY: u64 = 200;
@@ -311,7 +311,7 @@ fn relayed(
     seconds: f64,
     wait_ms: u64,
     what: impl Fn(u64, &TimedFrame) -> Relay,
-) -> (Vec<rig::state::RigState>, Controller) {
+) -> (Vec<rig::daemon::state::RigState>, Controller) {
     let mut core = rig::daemon::controller(c).unwrap();
     let v = Vehicle::default_vehicle();
     let plant = PlantConfig::new(v, TrackKind::parse("low").unwrap(), 5, seconds, LateralDampers::SemiActive);
@@ -423,13 +423,13 @@ fn lockstep_sensor_timeout_counts_the_emulators_ticks() {
 /// status period's timer would have fired.
 #[test]
 fn the_silence_timer_follows_the_sensor_timeout_after_a_silence() {
-    struct Stamped(Vec<(tokio::time::Instant, rig::state::RigState)>);
-    impl rig::publish::StateSink for Stamped {
-        fn publish(&mut self, s: &rig::state::RigState) {
+    struct Stamped(Vec<(tokio::time::Instant, rig::daemon::state::RigState)>);
+    impl rig::daemon::publish::StateSink for Stamped {
+        fn publish(&mut self, s: &rig::daemon::state::RigState) {
             self.0.push((tokio::time::Instant::now(), *s));
         }
-        fn counts(&self) -> rig::publish::PublishCounts {
-            rig::publish::PublishCounts { published: self.0.len() as u64, ..Default::default() }
+        fn counts(&self) -> rig::daemon::publish::PublishCounts {
+            rig::daemon::publish::PublishCounts { published: self.0.len() as u64, ..Default::default() }
         }
     }
     let c = cfg(&[("control.clock", "realtime".into()), ("supervision.sensor_timeout_cycles", 20.into())]);
@@ -502,7 +502,8 @@ fn lockstep_does_not_see_a_paused_machine_as_a_dead_sensor() {
             },
         )
     };
-    let cmds = |s: &[rig::state::RigState]| s.iter().map(|s| (s.cycle, s.mode, s.current_cmd_a)).collect::<Vec<_>>();
+    let cmds =
+        |s: &[rig::daemon::state::RigState]| s.iter().map(|s| (s.cycle, s.mode, s.current_cmd_a)).collect::<Vec<_>>();
     let (plain, _) = run("lockstep", 5000, Relay::Forward);
     for stop in [Relay::PauseMs(300), Relay::HoldMs(300)] {
         let (paused, core) = run("lockstep", 5000, stop);
@@ -543,7 +544,7 @@ fn lockstep_does_not_see_a_paused_machine_as_a_dead_sensor() {
 /// draws are not to count as a loop behind its deadline (overrun budget 100).
 #[test]
 fn runtime_behind_the_injection_gateway_sees_every_threat() {
-    use rig::inject::{Injector, Threat, parse_plan};
+    use rig::tools::inject::{Injector, Threat, parse_plan};
     let c = cfg(&[
         ("control.clock", "realtime".into()),
         ("supervision.overruns_per_100_to_failsafe", toml::Value::from(100)),
@@ -576,8 +577,9 @@ fn runtime_behind_the_injection_gateway_sees_every_threat() {
             done.notify_waiters();
             s
         };
-        let g =
-            rig::inject::run(&mut inj, &mut gw_up, &mut gw_down, done.notified(), |i, t| applied.push((i.threat, t)));
+        let g = rig::tools::inject::run(&mut inj, &mut gw_up, &mut gw_down, done.notified(), |i, t| {
+            applied.push((i.threat, t))
+        });
         let mut hooks = rig::daemon::run::NoHooks;
         let d = rig::daemon::run::run(&mut core, &mut bus_d, &mut keep, &mut hooks, done.notified());
         tokio::join!(e, g, d).0

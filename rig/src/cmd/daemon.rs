@@ -61,7 +61,7 @@ pub fn run(a: RunArgs) -> anyhow::Result<()> {
 #[derive(Debug, clap::Args)]
 pub struct WatchArgs {
     /// iceoryx2 service.
-    #[arg(long, default_value = crate::state::STATE_SERVICE)]
+    #[arg(long, default_value = crate::daemon::state::STATE_SERVICE)]
     pub service: String,
     /// Stop after this many seconds (default: until SIGINT).
     #[arg(long = "for")]
@@ -94,7 +94,16 @@ pub fn watch(a: WatchArgs) -> anyhow::Result<()> {
     let WatchArgs { service, duration_s, every, slow_us, foxglove, foxglove_max_clients, foxglove_queue, allow_remote } =
         a;
     let d = duration_s.map(|d| crate::cli::secs_in("--for", d, 0.0)).transpose()?;
-    let limits =
-        crate::watch::LiveLimits { max_clients: foxglove_max_clients, queue_states: foxglove_queue, allow_remote };
-    crate::watch::run(&service, d.map(|d| d.as_secs_f64()), every, slow_us, foxglove.as_deref().map(|a| (a, limits)))
+    let limits = crate::views::watch::LiveLimits {
+        max_clients: foxglove_max_clients,
+        queue_states: foxglove_queue,
+        allow_remote,
+    };
+    crate::views::watch::run(
+        &service,
+        d.map(|d| d.as_secs_f64()),
+        every,
+        slow_us,
+        foxglove.as_deref().map(|a| (a, limits)),
+    )
 }

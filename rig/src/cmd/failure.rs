@@ -53,16 +53,10 @@ impl Failure {
     }
 }
 
-/// The error and its causes on one line, each said once: a cause whose text its parent already
-/// shows (an error that names its source in its own message, as most of ours do so that `{e}`
-/// alone is complete) is not repeated.
-pub fn one_line(e: &anyhow::Error) -> String {
-    fileio::one_line(e.as_ref())
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::cli::one_line;
     use crate::daemon::config::{ConfigError, FileFault, FileProblem};
 
     fn missing_table() -> ConfigError {

@@ -22,7 +22,7 @@ pub struct ExportFmuArgs {
     pub config: PathBuf,
     /// The law instead of the config's `control.controller`, with the gain files `rig sim`
     /// takes for it (the config's gain folder).
-    #[arg(long, value_parser = crate::sim::parse_controller)]
+    #[arg(long, value_parser = crate::study::sim::parse_controller)]
     pub controller: Option<ControllerChoice>,
     /// The actuator instead of the config's `actuator.kind`: semi-active (MR dampers) or
     /// active (force actuators; the gain files of the active setting).
@@ -53,8 +53,8 @@ fn config_of(a: &ExportFmuArgs) -> anyhow::Result<DaemonConfig> {
         crate::daemon::config::ActuatorChoice::SemiActive => ActuatorKind::MrDamper,
         crate::daemon::config::ActuatorChoice::Active => ActuatorKind::Active,
     });
-    let gain_dir = crate::sim::gain_dir_for(&a.config, actuator).map_err(bad)?;
-    crate::sim::run_config(&a.config, controller, actuator, &gain_dir).map_err(bad)
+    let gain_dir = crate::study::sim::gain_dir_for(&a.config, actuator).map_err(bad)?;
+    crate::study::sim::run_config(&a.config, controller, actuator, &gain_dir).map_err(bad)
 }
 
 /// `rig export-fmu`.

@@ -25,7 +25,7 @@ pub fn monitor(a: MonitorArgs) -> anyhow::Result<()> {
         let bus = dbc::transport::open(&bus)?;
         // Restores the terminal on every way out: return, error, and (ratatui's hook) a panic.
         let mut terminal = ratatui::try_init()?;
-        let result = crate::monitor::run(bus, &mut terminal).await;
+        let result = crate::views::monitor::run(bus, &mut terminal).await;
         ratatui::try_restore()?;
         result
     })

@@ -8,7 +8,7 @@
 #[derive(Debug, clap::Args)]
 pub struct SimArgs {
     /// Controllers, comma-separated.
-    #[arg(long, default_value = "passive,skyhook_on_off,skyhook_continuous,hinf,nonfragile_hinf", value_delimiter = ',', value_parser = crate::sim::parse_controller)]
+    #[arg(long, default_value = "passive,skyhook_on_off,skyhook_continuous,hinf,nonfragile_hinf", value_delimiter = ',', value_parser = crate::study::sim::parse_controller)]
     pub controllers: Vec<crate::daemon::config::ControllerChoice>,
     /// Speed, km/h (default: the vehicle file's, 300).
     #[arg(long)]
@@ -118,7 +118,7 @@ pub fn sim(a: SimArgs) -> anyhow::Result<()> {
                 .into());
             }
             let isolate = (!fmu_in_process).then(|| std::time::Duration::from_secs_f64(fmu_step_limit_s));
-            (plant_emulator::BodyModel::Full, Some(crate::sim::FmuChoice { fmu, map, isolate }))
+            (plant_emulator::BodyModel::Full, Some(crate::study::sim::FmuChoice { fmu, map, isolate }))
         }
         (PlantArg::Fmu(_), None) => {
             return Err(crate::cli::BadInput("--plant fmu:PATH needs --fmu-map MAP.toml (docs/fmi.md)".into()).into());
@@ -127,8 +127,8 @@ pub fn sim(a: SimArgs) -> anyhow::Result<()> {
             return Err(crate::cli::BadInput("--fmu-map is for --plant fmu:PATH".into()).into());
         }
     };
-    let perturbation = perturb.as_deref().map(crate::cli::parse_perturbation).transpose()?;
-    let o = crate::sim::SimOptions {
+    let perturbation = perturb.as_deref().map(crate::study::sim::parse_perturbation).transpose()?;
+    let o = crate::study::sim::SimOptions {
         config: config.clone(),
         controllers,
         vehicle,
@@ -158,7 +158,7 @@ pub fn sim(a: SimArgs) -> anyhow::Result<()> {
     let done: Vec<std::sync::atomic::AtomicU64> = o.controllers.iter().map(|_| Default::default()).collect();
     bar.set_message(format!("{} runs", o.controllers.len()));
     let t0 = std::time::Instant::now();
-    let mut runs = crate::sim::run(&o, |run, cycle| {
+    let mut runs = crate::study::sim::run(&o, |run, cycle| {
         done[run].store(cycle.min(ticks), std::sync::atomic::Ordering::Relaxed);
         bar.set_position(done.iter().map(|d| d.load(std::sync::atomic::Ordering::Relaxed)).sum());
     })?;
@@ -168,31 +168,31 @@ pub fn sim(a: SimArgs) -> anyhow::Result<()> {
         anyhow::ensure!(
             r.emulator.commands_rejected == 0,
             "{}: {}",
-            crate::sim::controller_name(r.controller),
+            crate::study::sim::controller_name(r.controller),
             r.emulator
         );
     }
     let gain_dir = match gains {
         Some(g) => g,
-        None => crate::sim::gain_dir_for(&config, actuator)?,
+        None => crate::study::sim::gain_dir_for(&config, actuator)?,
     };
     let delta = match perturbation {
-        Some(crate::sim::Perturbation::Scale(d)) => d,
+        Some(crate::study::sim::Perturbation::Scale(d)) => d,
         _ => 0.2,
     };
     // The runs' figures were computed from memory on their threads: the same as `rig report`
     // gives from the MCAP files (test `report_json_layout_is_pinned`).
     // The samples are handed over, not copied: `runs` keeps only what is printed below.
     let evaluated = runs.iter_mut().map(|r| (r.evaluated.0.clone(), std::mem::take(&mut r.evaluated.1))).collect();
-    let mut loaded = crate::report::build_from(evaluated, &gain_dir, delta)?;
-    if let Some(crate::sim::Perturbation::ClassDraws(n)) = perturbation {
+    let mut loaded = crate::study::report::build_from(evaluated, &gain_dir, delta)?;
+    if let Some(crate::study::sim::Perturbation::ClassDraws(n)) = perturbation {
         let bar = indicatif::ProgressBar::new(0);
         bar.set_style(
             indicatif::ProgressStyle::with_template("fragility, {pos}/{len} runs [{bar:40}] eta {eta}")
                 .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar())
                 .progress_chars("=> "),
         );
-        let study = crate::fragility::run(&o, n, |done, total| {
+        let study = crate::study::fragility::run(&o, n, |done, total| {
             bar.set_length(total);
             bar.set_position(done);
         })?;
@@ -200,15 +200,15 @@ pub fn sim(a: SimArgs) -> anyhow::Result<()> {
         loaded.report.fragility = Some(study);
     }
     if paper_conditions {
-        loaded.report.paper_conditions = Some(crate::paper::run(&o)?);
+        loaded.report.paper_conditions = Some(crate::study::paper::run(&o)?);
     }
-    crate::report::write(&loaded, &out, &rerun_command())?;
-    println!("{}", crate::report::table(&loaded.report));
+    crate::study::report::write(&loaded, &out, &rerun_command())?;
+    println!("{}", crate::study::report::table(&loaded.report));
     if let Some(t) = &loaded.report.paper_conditions {
-        println!("\nPaper conditions (Table 1):\n\n{}", crate::paper::table(t));
+        println!("\nPaper conditions (Table 1):\n\n{}", crate::study::paper::table(t));
     }
     if let Some(f) = &loaded.report.fragility {
-        println!("\nFragility in the closed loop:\n\n{}", crate::fragility::table(f));
+        println!("\nFragility in the closed loop:\n\n{}", crate::study::fragility::table(f));
     }
     println!(
         "{} runs of {} s simulated in {:.2} s wall; report: {}, figures: {}",
@@ -220,7 +220,7 @@ pub fn sim(a: SimArgs) -> anyhow::Result<()> {
     );
     let mut unstable = Vec::new();
     for r in &runs {
-        let name = crate::sim::controller_name(r.controller);
+        let name = crate::study::sim::controller_name(r.controller);
         if r.stability.unstable() {
             println!("{name}:");
             for line in r.stability.to_string().lines() {
@@ -236,7 +236,11 @@ pub fn sim(a: SimArgs) -> anyhow::Result<()> {
         .iter()
         .filter(|r| r.evaluated.0.daemon_failsafe_cycles > 0)
         .map(|r| {
-            format!("{}{}", crate::sim::controller_name(r.controller), crate::report::failsafe_mark(&r.evaluated.0))
+            format!(
+                "{}{}",
+                crate::study::sim::controller_name(r.controller),
+                crate::study::report::failsafe_mark(&r.evaluated.0)
+            )
         })
         .collect();
     if !failsafe.is_empty() {
@@ -275,9 +279,9 @@ pub struct ReportArgs {
 /// `rig report`.
 pub fn report(a: ReportArgs) -> anyhow::Result<()> {
     let ReportArgs { files, out, delta, gains } = a;
-    let loaded = crate::report::build(&files, &gains, delta)?;
-    crate::report::write(&loaded, &out, &rerun_command())?;
-    println!("{}", crate::report::table(&loaded.report));
+    let loaded = crate::study::report::build(&files, &gains, delta)?;
+    crate::study::report::write(&loaded, &out, &rerun_command())?;
+    println!("{}", crate::study::report::table(&loaded.report));
     println!("report: {}", out.join("report.md").display());
     Ok(())
 }
@@ -347,7 +351,7 @@ pub struct StudyArgs {
     pub jobs: usize,
     /// Only the I-th (0-based) of N disjoint slices of the runs, e.g. 0/4.
     #[arg(long)]
-    pub shard: Option<crate::study::spec::Shard>,
+    pub shard: Option<crate::study::sweep::spec::Shard>,
 }
 
 /// `rig study merge`.
@@ -370,13 +374,13 @@ pub enum StudyCommand {
 pub fn study(a: StudyArgs) -> anyhow::Result<()> {
     let StudyArgs { command, spec, out, jobs, shard } = a;
     if let Some(StudyCommand::Merge { dirs, out }) = command {
-        let (agg, md) = crate::study::merge(&dirs, &out)?;
+        let (agg, md) = crate::study::sweep::merge(&dirs, &out)?;
         print!("{md}");
         println!("merged {} runs from {} folders into {}", agg.runs, dirs.len(), out.display());
         return Ok(());
     }
     let spec = spec.ok_or_else(|| anyhow::anyhow!("rig study: name the spec file"))?;
-    let shard = shard.unwrap_or(crate::study::spec::Shard::ALL);
+    let shard = shard.unwrap_or(crate::study::sweep::spec::Shard::ALL);
     let bar = indicatif::ProgressBar::new(0);
     bar.set_style(
         indicatif::ProgressStyle::with_template("runs [{bar:40}] {pos}/{len} {elapsed_precise} eta {eta}")
@@ -384,7 +388,7 @@ pub fn study(a: StudyArgs) -> anyhow::Result<()> {
             .progress_chars("=> "),
     );
     let t0 = std::time::Instant::now();
-    let o = crate::study::run(&spec, &out, shard, jobs, |done, total| {
+    let o = crate::study::sweep::run(&spec, &out, shard, jobs, |done, total| {
         bar.set_length(total as u64);
         bar.set_position(done as u64);
     })?;
@@ -401,7 +405,7 @@ pub fn study(a: StudyArgs) -> anyhow::Result<()> {
         "{} runs in the study; {} in this {}: {} done before (skipped), {} run now in {wall_s:.1} s wall{}",
         o.total,
         e.in_shard,
-        if shard == crate::study::spec::Shard::ALL {
+        if shard == crate::study::sweep::spec::Shard::ALL {
             "invocation".to_string()
         } else {
             format!("shard {}/{}", shard.index, shard.count)

@@ -17,8 +17,8 @@ pub fn tour(a: TourArgs) -> anyhow::Result<()> {
     let TourArgs { bus } = a;
     let out = super::block_on(async {
         match bus {
-            None => crate::tour::run().await,
-            Some(spec) => crate::tour::run_on(dbc::open(&spec)?, dbc::open(&spec)?).await,
+            None => crate::tools::tour::run().await,
+            Some(spec) => crate::tools::tour::run_on(dbc::open(&spec)?, dbc::open(&spec)?).await,
         }
     })?;
     print!("{out}");
@@ -61,8 +61,8 @@ pub fn inject(a: InjectArgs) -> anyhow::Result<()> {
     let InjectArgs { from, to, message, plan, delay_ms, wait_active, duration_s } = a;
     let target =
         dbc::message_by_name(&message).ok_or_else(|| anyhow::anyhow!("--message {message}: not in the DBC"))?;
-    let steps = crate::inject::parse_plan(&plan).map_err(|e| anyhow::anyhow!("--plan: {e}"))?;
-    let mut inj = crate::inject::Injector::new(target, steps, std::time::Duration::from_millis(delay_ms))?
+    let steps = crate::tools::inject::parse_plan(&plan).map_err(|e| anyhow::anyhow!("--plan: {e}"))?;
+    let mut inj = crate::tools::inject::Injector::new(target, steps, std::time::Duration::from_millis(delay_ms))?
         .waiting_for_active(wait_active);
     let limit = duration_s.map(|d| crate::cli::secs_in("--for", d, 0.0)).transpose()?;
     let s = super::block_on(async {
@@ -75,7 +75,7 @@ pub fn inject(a: InjectArgs) -> anyhow::Result<()> {
                 () = async { match limit { Some(d) => tokio::time::sleep(d).await, None => std::future::pending().await } } => {}
             }
         };
-        let s = crate::inject::run(&mut inj, &mut up, &mut down, stop, |i, t_ns| {
+        let s = crate::tools::inject::run(&mut inj, &mut up, &mut down, stop, |i, t_ns| {
             println!(
                 "inject {} {} frame {} t_ns {t_ns} original {} (receiver should see {})",
                 i.threat,

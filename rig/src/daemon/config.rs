@@ -6,8 +6,8 @@ use std::path::{Path, PathBuf};
 
 use serde::Deserialize;
 
-use crate::laws::Law;
-use crate::semiactive::{CurrentLimits, DamperTable};
+use crate::daemon::laws::Law;
+use crate::daemon::semiactive::{CurrentLimits, DamperTable};
 
 /// Why a configuration was refused. Every message names the file and the field.
 #[derive(Debug, thiserror::Error)]
@@ -73,7 +73,7 @@ pub enum FileProblem {
     Vehicle(#[from] gains::DesignError),
     /// The damper table is not a monotone grid.
     #[error(transparent)]
-    DamperTable(#[from] crate::semiactive::TableError),
+    DamperTable(#[from] crate::daemon::semiactive::TableError),
     /// The gain file does not load or its certificate does not hold.
     #[error(transparent)]
     Gains(#[from] gains::GainFileError),
@@ -87,7 +87,7 @@ pub enum FileProblem {
     },
     /// The two gain files do not make a law.
     #[error(transparent)]
-    Law(#[from] crate::laws::LawError),
+    Law(#[from] crate::daemon::laws::LawError),
 }
 
 /// The law chosen for active mode.
@@ -255,11 +255,11 @@ impl Default for ActuatorSection {
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct ActiveSettings {
     /// Range and rate of the force command.
-    pub limits: crate::active::ForceLimits,
+    pub limits: crate::daemon::active::ForceLimits,
     /// The passive damper beside the actuator (the vehicle file's C2y), N·s/m.
     pub passive_damping_ns_per_m: f64,
     /// When a saturated loop counts as running away.
-    pub divergence: crate::active::DivergenceSettings,
+    pub divergence: crate::daemon::active::DivergenceSettings,
 }
 
 /// The gain-fault bound's range (`limits.max_force_n`), N.
@@ -382,7 +382,7 @@ struct PublishSection {
 }
 impl Default for PublishSection {
     fn default() -> Self {
-        Self { enabled: true, service: crate::state::STATE_SERVICE.to_string() }
+        Self { enabled: true, service: crate::daemon::state::STATE_SERVICE.to_string() }
     }
 }
 
@@ -756,7 +756,7 @@ impl DaemonConfig {
                         ));
                     }
                 }
-                let law_err = |e: crate::laws::LawError| {
+                let law_err = |e: crate::daemon::laws::LawError| {
                     file_err(
                         "control.gains_lateral",
                         &resolve(c.gains_lateral.as_deref().unwrap_or(Path::new(""))),
@@ -764,7 +764,7 @@ impl DaemonConfig {
                     )
                 };
                 let (law, lq) = if c.controller == ControllerChoice::Lq {
-                    let (law, figures) = crate::laws::Law::lq_from_gains(&gy, &gl).map_err(law_err)?;
+                    let (law, figures) = crate::daemon::laws::Law::lq_from_gains(&gy, &gl).map_err(law_err)?;
                     (law, Some(figures))
                 } else {
                     (Law::from_gains(&gy, &gl).map_err(law_err)?, None)
@@ -827,9 +827,9 @@ impl DaemonConfig {
             passive_current_a: l.passive_current_a,
             actuator: a.kind,
             active: ActiveSettings {
-                limits: crate::active::ForceLimits { max_n: a.max_force_n, max_step_n: a.max_force_step_n },
+                limits: crate::daemon::active::ForceLimits { max_n: a.max_force_n, max_step_n: a.max_force_step_n },
                 passive_damping_ns_per_m,
-                divergence: crate::active::DivergenceSettings {
+                divergence: crate::daemon::active::DivergenceSettings {
                     window_cycles: a.divergence_window_cycles,
                     windows: a.divergence_windows,
                 },
@@ -871,6 +871,39 @@ pub fn dbc_current_resolution() -> f64 {
 pub fn dbc_current_range() -> (f64, f64) {
     use dbc::messages::DamperCommand as C;
     (C::CURRENT_FRONT_A_MIN.max(C::CURRENT_REAR_A_MIN), C::CURRENT_FRONT_A_MAX.min(C::CURRENT_REAR_A_MAX))
+}
+
+/// The name used in files and tables.
+pub fn controller_name(c: ControllerChoice) -> &'static str {
+    match c {
+        ControllerChoice::Passive => "passive",
+        ControllerChoice::SkyhookOnOff => "skyhook_on_off",
+        ControllerChoice::SkyhookContinuous => "skyhook_continuous",
+        ControllerChoice::Hinf => "hinf",
+        ControllerChoice::NonfragileHinf => "nonfragile_hinf",
+        ControllerChoice::PaperPairing => "paper_pairing",
+        ControllerChoice::Lq => "lq",
+        ControllerChoice::HybridSkyhookGroundhook => "hybrid_skyhook_groundhook",
+    }
+}
+
+/// Parses a controller name.
+pub fn parse_controller(s: &str) -> Result<ControllerChoice, String> {
+    Ok(match s {
+        "passive" => ControllerChoice::Passive,
+        "skyhook_on_off" | "skyhook-on-off" | "on-off" => ControllerChoice::SkyhookOnOff,
+        "skyhook_continuous" | "skyhook-continuous" | "skyhook" => ControllerChoice::SkyhookContinuous,
+        "hinf" | "h-inf" => ControllerChoice::Hinf,
+        "nonfragile_hinf" | "nonfragile" => ControllerChoice::NonfragileHinf,
+        "paper_pairing" | "paper-pairing" => ControllerChoice::PaperPairing,
+        "lq" | "h2" => ControllerChoice::Lq,
+        "hybrid_skyhook_groundhook" | "hybrid" => ControllerChoice::HybridSkyhookGroundhook,
+        _ => {
+            return Err(format!(
+                "unknown controller {s:?} (passive, skyhook_on_off, skyhook_continuous, hybrid_skyhook_groundhook, hinf, nonfragile_hinf, paper_pairing, lq)"
+            ));
+        }
+    })
 }
 
 #[cfg(test)]

@@ -14,11 +14,11 @@ use dbc::{
 use super::config::{ActiveSettings, ActuatorChoice, DaemonConfig, LoopClock, Supervision};
 use super::supervisor::{CycleHealth, Supervisor, Transition};
 use super::timing::{Histogram, Window};
-use crate::active::{Divergence, ForceRealiser};
-use crate::estimate::{Estimate, Estimator, EstimatorSettings, SensorSample};
-use crate::laws::{Demand, Law};
-use crate::semiactive::{DamperTable, Realiser};
-use crate::state::{RigState, STATE_VERSION, fault};
+use crate::daemon::active::{Divergence, ForceRealiser};
+use crate::daemon::estimate::{Estimate, Estimator, EstimatorSettings, SensorSample};
+use crate::daemon::laws::{Demand, Law};
+use crate::daemon::semiactive::{DamperTable, Realiser};
+use crate::daemon::state::{RigState, STATE_VERSION, fault};
 
 /// Settings of the core (the part of [`DaemonConfig`] the cycle needs).
 #[derive(Debug, Clone)]
@@ -303,7 +303,7 @@ impl Controller {
         s: CoreSettings,
         law: Law,
         table: DamperTable,
-        limits: crate::semiactive::CurrentLimits,
+        limits: crate::daemon::semiactive::CurrentLimits,
     ) -> Result<Self, CoreError> {
         let [b2, h2, l] = s.geometry_m;
         let mut es = EstimatorSettings::new(b2, h2, l);
@@ -681,7 +681,7 @@ impl Controller {
     }
 
     /// Supervise (active actuators): last cycle's command at its limit and the state not
-    /// coming back is a loop running away ([`crate::active::Divergence`]).
+    /// coming back is a loop running away ([`crate::daemon::active::Divergence`]).
     fn watch_divergence(&mut self, estimate: Option<&Estimate>, faults: &mut u16) {
         let sup = self.s.supervision;
         match estimate {

@@ -8,9 +8,15 @@
 //! - [`run`]: the event loop over a [`dbc::Bus`] and the state publisher;
 //! - [`timing`]: latency histograms.
 
+pub mod active;
 pub mod config;
 pub mod core;
+pub mod estimate;
+pub mod laws;
+pub mod publish;
 pub mod run;
+pub mod semiactive;
+pub mod state;
 pub mod supervisor;
 pub mod timing;
 
@@ -18,7 +24,7 @@ use std::fmt::Write as _;
 
 use self::config::DaemonConfig;
 use self::core::{Controller, CoreSettings};
-use crate::publish::{NoSink, StatePublisher, StateSink};
+use crate::daemon::publish::{NoSink, StatePublisher, StateSink};
 
 /// Builds the core for a validated config.
 pub fn controller(cfg: &DaemonConfig) -> Result<Controller, core::CoreError> {

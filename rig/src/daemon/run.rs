@@ -16,8 +16,8 @@ use dbc::{Bus, BusError, Deadline, SensorFront, SensorRear, TimedFrame, TypedMes
 use tokio::time::Instant;
 
 use super::core::Controller;
-use crate::publish::StateSink;
-use crate::state::fault;
+use crate::daemon::publish::StateSink;
+use crate::daemon::state::fault;
 
 /// Hooks the runtime calls (systemd watchdog, tests).
 pub trait Hooks {

@@ -11,7 +11,7 @@
 //! Triggers, and how many cycles each takes to reach fail-safe:
 //! - immediate (the cycle they are seen): sensor timeout (a stream silent for
 //!   `sensor_timeout_cycles` periods), estimator divergence, a non-finite or implausible demand
-//!   (gain problem), a running-away active loop ([`crate::active::Divergence`]), shutdown;
+//!   (gain problem), a running-away active loop ([`crate::daemon::active::Divergence`]), shutdown;
 //! - debounced: `invalid_cycles_to_failsafe` invalid cycles in a row (a frame failing E2E, an
 //!   implausible value, a missing frame, frames lost or refused by the bus; the last valid
 //!   value is held meanwhile), or
@@ -24,7 +24,7 @@
 use dbc::RigMode;
 
 use super::config::Supervision;
-use crate::state::fault;
+use crate::daemon::state::fault;
 
 /// What the cycle looked like to the supervisor.
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]

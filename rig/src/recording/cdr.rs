@@ -19,15 +19,15 @@ const CDR_LE: [u8; 2] = [0x00, 0x01];
 /// Big-endian plain CDR (`CDR_BE`): read, in case another tool wrote the file.
 const CDR_BE: [u8; 2] = [0x00, 0x00];
 
-/// Schema name of [`crate::state::RigState`] (ROS 2 `package/msg/Name`).
+/// Schema name of [`crate::daemon::state::RigState`] (ROS 2 `package/msg/Name`).
 pub const STATE_SCHEMA_NAME: &str = "railrig/msg/RigState";
 /// Schema name of [`super::mcapfile::PlantSample`].
 pub const PLANT_SCHEMA_NAME: &str = "railrig/msg/PlantSample";
 
-/// The ROS 2 message definition of [`crate::state::RigState`], fields in its order (a unit test
+/// The ROS 2 message definition of [`crate::daemon::state::RigState`], fields in its order (a unit test
 /// checks names, order and sizes against the struct; the interop tests decode with it).
 pub const STATE_MSG: &str = "\
-# One control cycle of the rig daemon, SI units (railrig rig/src/state.rs).
+# One control cycle of the rig daemon, SI units (railrig rig/src/daemon/state.rs).
 uint64 cycle
 uint64 t_sensor_ns
 uint64 t_command_ns
@@ -100,8 +100,8 @@ pub fn decode<T: DeserializeOwned>(data: &[u8]) -> Result<T, String> {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::daemon::state::RigState;
     use crate::recording::mcapfile::PlantSample;
-    use crate::state::RigState;
 
     /// (name, byte size of the field, alignment) of every field a definition lists, in order.
     fn fields(msg: &str) -> Vec<(String, usize, usize)> {

@@ -11,7 +11,7 @@ use std::time::{Duration, Instant};
 
 use super::mcapfile::McapOut;
 use super::rotation;
-use crate::publish::StateSubscriber;
+use crate::daemon::publish::StateSubscriber;
 
 /// What a logging run did.
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
@@ -75,12 +75,12 @@ pub fn run(o: &LogOptions<'_>) -> anyhow::Result<LogSummary> {
     let service = o
         .service
         .or_else(|| cfg.as_ref().and_then(|(_, c)| c.publish.as_deref()))
-        .unwrap_or(crate::state::STATE_SERVICE)
+        .unwrap_or(crate::daemon::state::STATE_SERVICE)
         .to_string();
     let mut sub = StateSubscriber::new(&service, "rig-log")?;
     let mut meta = BTreeMap::from([
         ("rig_version".to_string(), env!("CARGO_PKG_VERSION").to_string()),
-        ("state_version".to_string(), crate::state::STATE_VERSION.to_string()),
+        ("state_version".to_string(), crate::daemon::state::STATE_VERSION.to_string()),
         ("service".to_string(), service.clone()),
         ("started_unix_ns".to_string(), dbc::realtime_ns().to_string()),
     ]);
@@ -130,7 +130,7 @@ pub fn run(o: &LogOptions<'_>) -> anyhow::Result<LogSummary> {
     // Told to stop: what is already queued was published before the stop and belongs in the
     // file (the daemon's last states, taken even after its process is gone). At most one
     // buffer's worth, so a daemon still publishing cannot keep the logger from finishing.
-    let queued = written.saturating_add(crate::publish::SUBSCRIBER_BUFFER as u64);
+    let queued = written.saturating_add(crate::daemon::publish::SUBSCRIBER_BUFFER as u64);
     take(&mut sub, &mut file.out, offset, &mut written, cap.min(queued), &mut last_log_ns)?;
     finish(file, &sub, written)?;
     let (_, missed, restarts) = sub.counts();

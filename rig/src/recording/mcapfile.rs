@@ -32,7 +32,7 @@ use std::sync::atomic::{AtomicU64, Ordering};
 use dbc::{CanFrame, CanId, MessageSpec};
 use serde::{Deserialize, Serialize};
 
-use crate::state::RigState;
+use crate::daemon::state::RigState;
 
 /// Topic of the daemon's state.
 pub const STATE_TOPIC: &str = "/rig/state";
@@ -179,7 +179,7 @@ pub fn state_schema() -> String {
     serde_json::json!({
         "$schema": "https://json-schema.org/draft/2020-12/schema",
         "title": "railrig.RigState",
-        "description": "One control cycle of the rig daemon, SI units (rig/src/state.rs).",
+        "description": "One control cycle of the rig daemon, SI units (rig/src/daemon/state.rs).",
         "type": "object",
         "properties": props,
         "required": required,
@@ -417,7 +417,8 @@ impl McapOut {
                 let schema =
                     self.w.add_schema(super::cdr::STATE_SCHEMA_NAME, "ros2msg", super::cdr::STATE_MSG.as_bytes());
                 let schema = schema.map_err(|e| mcap_err(&self.path, e))?;
-                let meta = BTreeMap::from([("state_version".to_string(), crate::state::STATE_VERSION.to_string())]);
+                let meta =
+                    BTreeMap::from([("state_version".to_string(), crate::daemon::state::STATE_VERSION.to_string())]);
                 let c = self.w.add_channel(schema, STATE_TOPIC, "cdr", &meta).map_err(|e| mcap_err(&self.path, e))?;
                 self.state_channel = Some(c);
                 c

@@ -3,6 +3,7 @@
 
 mod cdr;
 pub mod convert;
+pub mod decode;
 pub mod log;
 pub mod mcapfile;
 pub mod record;

@@ -9,8 +9,8 @@ use plant_emulator::track::TrackKind;
 use plant_emulator::{LateralDampers, PlantConfig, Vehicle};
 use rig::daemon::config::DaemonConfig;
 use rig::daemon::core::Counters;
-use rig::publish::StateSink;
-use rig::state::RigState;
+use rig::daemon::publish::StateSink;
+use rig::daemon::state::RigState;
 
 pub fn root() -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).parent().unwrap().to_path_buf()
@@ -27,7 +27,7 @@ pub fn config(controller: &str, edits: &[(&str, toml::Value)]) -> DaemonConfig {
         ("control.gains_yaw", format!("../../gains/default/{kind}_yaw.toml").into()),
         ("control.gains_lateral", format!("../../gains/default/{kind}_lateral.toml").into()),
     ];
-    all.extend(rig::sim::lockstep_edits());
+    all.extend(rig::study::sim::lockstep_edits());
     all.extend(edits.iter().cloned());
     DaemonConfig::load_with(&root().join("rig/config/default.toml"), &all).unwrap()
 }
@@ -39,14 +39,14 @@ impl StateSink for Keep {
     fn publish(&mut self, s: &RigState) {
         self.0.push(*s);
     }
-    fn counts(&self) -> rig::publish::PublishCounts {
-        rig::publish::PublishCounts { published: self.0.len() as u64, ..Default::default() }
+    fn counts(&self) -> rig::daemon::publish::PublishCounts {
+        rig::daemon::publish::PublishCounts { published: self.0.len() as u64, ..Default::default() }
     }
 }
 
 /// A sink that keeps nothing: the library's own.
 #[allow(unused_imports)] // not every test file uses it
-pub use rig::publish::NoSink as NoSinkKeep;
+pub use rig::daemon::publish::NoSink as NoSinkKeep;
 
 /// What a closed-loop run gave.
 pub struct LoopRun {
@@ -68,13 +68,13 @@ impl LoopRun {
 }
 
 /// Emulator and daemon in one thread over the in-process bus, lockstep, `seconds` at 300 km/h
-/// on German low-interference track (`rig::sim::closed_loop`, which `rig sim` runs).
+/// on German low-interference track (`rig::study::sim::closed_loop`, which `rig sim` runs).
 pub fn closed_loop<S: StateSink>(cfg: &DaemonConfig, seconds: f64, seed: u64, sink: &mut S) -> LoopRun {
     let v = Vehicle::default_vehicle();
     let plant = PlantConfig::new(v, TrackKind::parse("low").unwrap(), seed, seconds, LateralDampers::SemiActive);
     let mut commands = Vec::new();
     let mut tap = CommandTap { inner: sink, commands: &mut commands };
-    let o = rig::sim::closed_loop(cfg, cfg.law.clone(), plant, &mut tap).unwrap();
+    let o = rig::study::sim::closed_loop(cfg, cfg.law.clone(), plant, &mut tap).unwrap();
     LoopRun {
         records: o.records,
         commands,
@@ -95,7 +95,7 @@ impl<S: StateSink> StateSink for CommandTap<'_, S> {
         self.commands.push((s.mode, s.current_cmd_a));
         self.inner.publish(s);
     }
-    fn counts(&self) -> rig::publish::PublishCounts {
+    fn counts(&self) -> rig::daemon::publish::PublishCounts {
         self.inner.counts()
     }
 }

@@ -1,11 +1,11 @@
 //! `rig watch`: a live view of the RigState stream (and, with a delay, the slow subscriber of
 //! the logger-independence tests); with `--foxglove`, the stream served to Foxglove as well
-//! ([`crate::live`]).
+//! ([`crate::views::live`]).
 
 use std::time::{Duration, Instant};
 
-use crate::publish::StateSubscriber;
-use crate::state::{RigState, fault};
+use crate::daemon::publish::StateSubscriber;
+use crate::daemon::state::{RigState, fault};
 
 fn mode_name(m: u8) -> &'static str {
     dbc::RigMode::from_raw(i64::from(m)).map_or("?", |m| m.name())
@@ -42,7 +42,7 @@ pub struct LiveLimits {
 /// Where the states go besides the terminal.
 struct Outputs {
     #[cfg(feature = "live")]
-    live: Option<crate::live::Live>,
+    live: Option<crate::views::live::Live>,
     #[cfg(feature = "live")]
     offset: i128,
 }
@@ -52,12 +52,12 @@ impl Outputs {
         #[cfg(feature = "live")]
         let live = match foxglove {
             Some((addr, limits)) => {
-                let opts = crate::live::LiveOptions {
+                let opts = crate::views::live::LiveOptions {
                     max_clients: limits.max_clients,
                     queue_states: limits.queue_states,
                     allow_remote: limits.allow_remote,
                 };
-                let l = crate::live::Live::start(addr, opts).map_err(|e| crate::cli::BadInput(e.to_string()))?;
+                let l = crate::views::live::Live::start(addr, opts).map_err(|e| crate::cli::BadInput(e.to_string()))?;
                 let host = addr.rsplit_once(':').map_or(addr, |(h, _)| h);
                 if l.remote {
                     eprintln!(

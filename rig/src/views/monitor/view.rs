@@ -242,7 +242,7 @@ fn signal_lines(r: &MessageRow, width: usize) -> Vec<Line<'static>> {
             continue;
         }
         let mut entry = format!("{} ", s.name);
-        crate::decode::push_value(&mut entry, s, *v);
+        crate::recording::decode::push_value(&mut entry, s, *v);
         if !line.is_empty() && line.chars().count() + 2 + entry.chars().count() > width {
             lines.push(Line::from(std::mem::take(&mut line)));
         }

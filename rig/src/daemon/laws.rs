@@ -2,7 +2,7 @@
 //!
 //! One enum holds every law, so adding a law touches this module only. All laws produce the
 //! lateral force each damper should put on the car body (+y), front and rear; the semi-active
-//! realisation ([`crate::semiactive`]) decides what of it a damper can make.
+//! realisation ([`crate::daemon::semiactive`]) decides what of it a damper can make.
 //!
 //! The H∞ laws come from gain files: u_Y = K_Y x_Y, u_L = K_L x_L, u1 = u_L + u_Y,
 //! u2 = u_L − u_Y. The design models keep a lateral damping C2y in the plant (the paper's actuator
@@ -13,7 +13,7 @@ use gains::ControllerKind as GainKind;
 use gains::gainfile::LoadedGains;
 use gains::model::Subsystem;
 
-use crate::estimate::{Estimate, MAX_COMFORT_STATES};
+use crate::daemon::estimate::{Estimate, MAX_COMFORT_STATES};
 
 /// The longest gain row of an H∞ law: 4 lateral states, w and the comfort states.
 pub const MAX_GAINS: usize = 5 + MAX_COMFORT_STATES;

@@ -12,8 +12,8 @@ use plant_emulator::comfort;
 use serde::{Deserialize, Serialize};
 
 use super::spec::{RunKey, Shard, Study};
-use crate::sim::{Perturbation, SimOptions, closed_loop, perturb, run_config};
-use crate::state::fault;
+use crate::daemon::state::fault;
+use crate::study::sim::{Perturbation, SimOptions, closed_loop, perturb, run_config};
 
 /// Schema of a run's JSON file.
 pub const RUN_SCHEMA: &str = "railrig.study.run/2";
@@ -171,10 +171,10 @@ pub fn execute(
             }
         }
     }
-    let gain_dir = crate::sim::gain_dir_for(&study.config, study.actuator)?;
-    let class = crate::sim::class_files(&gain_dir)?;
+    let gain_dir = crate::study::sim::gain_dir_for(&study.config, study.actuator)?;
+    let class = crate::study::sim::class_files(&gain_dir)?;
     let finished = AtomicUsize::new(0);
-    let results = crate::sim::on_cores(&todo, jobs, |key| {
+    let results = crate::study::jobs::on_cores(&todo, jobs, |key| {
         let r = one(study, key, &gain_dir, &class);
         progress(finished.fetch_add(1, Ordering::Relaxed) + 1, todo.len());
         r
@@ -192,7 +192,7 @@ pub fn execute(
             }
             // The run's own failure (its inputs, its plant): recorded, the others go on.
             Err(e) => {
-                let why = crate::cmd::failure::one_line(&e);
+                let why = crate::cli::one_line(&e);
                 fileio::write_atomic(&failed_path, format!("{why}\n"))
                     .map_err(|e| anyhow::anyhow!("{}: {e}", failed_path.display()))?;
                 failed.push((key.id(), why));
@@ -205,7 +205,7 @@ pub fn execute(
 type Files = (gains::gainfile::LoadedGains, gains::gainfile::LoadedGains);
 
 fn one(study: &Study, key: &RunKey, gain_dir: &Path, class: &Files) -> anyhow::Result<RunSummary> {
-    let c = crate::sim::parse_controller(&key.controller).map_err(anyhow::Error::msg)?;
+    let c = crate::study::sim::parse_controller(&key.controller).map_err(anyhow::Error::msg)?;
     let o = SimOptions {
         config: study.config.clone(),
         controllers: vec![c],
@@ -232,11 +232,11 @@ fn one(study: &Study, key: &RunKey, gain_dir: &Path, class: &Files) -> anyhow::R
     body.yaw_inertia_kgm2 *= key.body_mass_scale;
     let p = (key.draw > 0).then_some(Perturbation::Class(key.draw));
     let law = perturb(cfg.law.clone(), p, Some((&class.0, &class.1)));
-    let mut sink = crate::fragility::Faults::default();
+    let mut sink = crate::study::fragility::Faults::default();
     let outcome = match &study.fmu {
         Some(choice) => {
             let setup = choice.open(o.actuator.is_force_commanded(), &key.track)?;
-            let outcome = crate::sim::closed_loop_fmu(&cfg, law, plant, &setup, &mut sink)?;
+            let outcome = crate::study::sim::closed_loop_fmu(&cfg, law, plant, &setup, &mut sink)?;
             if let Some(fault) = &outcome.plant_fault {
                 anyhow::bail!("{}: {fault}", key.id());
             }
@@ -244,9 +244,9 @@ fn one(study: &Study, key: &RunKey, gain_dir: &Path, class: &Files) -> anyhow::R
         }
         None => closed_loop(&cfg, law, plant, &mut sink)?,
     };
-    let skip = (crate::report::SETTLE_S * crate::report::FS) as usize;
+    let skip = (crate::study::ride::SETTLE_S * crate::study::ride::FS) as usize;
     let lat: Vec<f64> = outcome.records.iter().skip(skip).map(|r| r.body.lateral_mps2).collect();
-    let sperling = comfort::sperling(&lat, crate::report::FS, comfort::sperling_weight_lateral)
+    let sperling = comfort::sperling(&lat, crate::study::ride::FS, comfort::sperling_weight_lateral)
         .ok_or_else(|| anyhow::anyhow!("{}: run too short for a Sperling index", key.id()))?;
     let (rms, max) = (comfort::rms(&lat), comfort::max_abs(&lat));
     anyhow::ensure!(

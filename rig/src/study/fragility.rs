@@ -4,7 +4,7 @@
 //! many draws the loop did not survive (fail-safe, or a divergence the supervision saw) and how
 //! much of the nominal improvement over passive the others kept.
 //!
-//! Draws run on every core, or `--jobs` at a time ([`crate::sim::on_cores`]): each run is deterministic, so the
+//! Draws run on every core, or `--jobs` at a time ([`crate::study::jobs::on_cores`]): each run is deterministic, so the
 //! result does not depend on the machine.
 
 use std::path::{Path, PathBuf};
@@ -13,11 +13,11 @@ use plant_emulator::comfort;
 use serde::Serialize;
 
 use crate::daemon::config::ControllerChoice;
-use crate::publish::StateSink;
-use crate::report::metrics::median;
-use crate::report::svg;
-use crate::sim::{Perturbation, SimOptions, closed_loop, controller_name, perturb, run_config};
-use crate::state::{RigState, fault};
+use crate::daemon::publish::StateSink;
+use crate::daemon::state::{RigState, fault};
+use crate::study::ride::metrics::median;
+use crate::study::ride::svg;
+use crate::study::sim::{Perturbation, SimOptions, closed_loop, controller_name, perturb, run_config};
 
 /// Schema of `fragility.json`.
 pub const SCHEMA: &str = "railrig.fragility/1";
@@ -102,7 +102,7 @@ pub struct Study {
 pub(crate) struct Faults {
     pub(crate) bits: u16,
     /// The cycles the law was off, for the run's record.
-    pub(crate) modes: crate::sim::DaemonModes,
+    pub(crate) modes: crate::study::sim::DaemonModes,
 }
 impl StateSink for Faults {
     fn publish(&mut self, s: &RigState) {
@@ -110,8 +110,8 @@ impl StateSink for Faults {
         self.bits |= s.faults & !fault::SHUTDOWN;
         self.modes.add(s);
     }
-    fn counts(&self) -> crate::publish::PublishCounts {
-        crate::publish::PublishCounts::default()
+    fn counts(&self) -> crate::daemon::publish::PublishCounts {
+        crate::daemon::publish::PublishCounts::default()
     }
 }
 
@@ -145,9 +145,9 @@ fn figures(
     };
     let mut sink = Faults::default();
     let out = closed_loop(&cfg, law, plant, &mut sink)?;
-    let skip = (crate::report::SETTLE_S * crate::report::FS) as usize;
+    let skip = (crate::study::ride::SETTLE_S * crate::study::ride::FS) as usize;
     let lat: Vec<f64> = out.records.iter().skip(skip).map(|r| r.body.lateral_mps2).collect();
-    let sperling = comfort::sperling(&lat, crate::report::FS, comfort::sperling_weight_lateral)
+    let sperling = comfort::sperling(&lat, crate::study::ride::FS, comfort::sperling_weight_lateral)
         .ok_or_else(|| anyhow::anyhow!("{}: run too short for a Sperling index", controller_name(c)))?;
     let max_lateral_mps2 = comfort::max_abs(&lat);
     anyhow::ensure!(
@@ -186,9 +186,10 @@ pub fn run(o: &SimOptions, draws: u64, progress: impl Fn(u64, u64) + Sync) -> an
     anyhow::ensure!((1..=100_000).contains(&draws), "--perturb class:N: N must be 1 … 100000, got {draws}");
     let gain_dir = match &o.gains {
         Some(d) => d.clone(),
-        None => crate::sim::gain_dir_for(&o.config, o.actuator)?,
+        None => crate::study::sim::gain_dir_for(&o.config, o.actuator)?,
     };
-    let laws: Vec<ControllerChoice> = o.controllers.iter().copied().filter(|c| crate::sim::is_hinf(*c)).collect();
+    let laws: Vec<ControllerChoice> =
+        o.controllers.iter().copied().filter(|c| crate::study::sim::is_hinf(*c)).collect();
     anyhow::ensure!(
         !laws.is_empty(),
         "--perturb class:N needs hinf, nonfragile_hinf or paper_pairing among --controllers"
@@ -201,9 +202,10 @@ pub fn run(o: &SimOptions, draws: u64, progress: impl Fn(u64, u64) + Sync) -> an
     }
     let total = jobs.len() as u64;
     let done = std::sync::atomic::AtomicU64::new(0);
-    let class = crate::sim::class_files(&gain_dir)?;
-    let files: Vec<Files> = laws.iter().map(|&c| crate::sim::law_files(&gain_dir, c)).collect::<anyhow::Result<_>>()?;
-    let results = crate::sim::on_cores(&jobs, o.jobs, |&(law, seed)| {
+    let class = crate::study::sim::class_files(&gain_dir)?;
+    let files: Vec<Files> =
+        laws.iter().map(|&c| crate::study::sim::law_files(&gain_dir, c)).collect::<anyhow::Result<_>>()?;
+    let results = crate::study::jobs::on_cores(&jobs, o.jobs, |&(law, seed)| {
         let c = law.map_or(ControllerChoice::Passive, |k| laws[k]);
         let r = figures(o, c, &gain_dir, seed.map(Perturbation::Class), &class, law.map(|k| &files[k]));
         progress(done.fetch_add(1, std::sync::atomic::Ordering::Relaxed) + 1, total);

@@ -10,7 +10,7 @@ use serde::Serialize;
 
 use super::runs::{Found, RunSummary, failed_file, find, run_file};
 use super::spec::Study;
-use crate::report::svg;
+use crate::study::ride::svg;
 
 /// Schema of `study.json`.
 pub const SCHEMA: &str = "railrig.study/1";
@@ -29,7 +29,7 @@ pub struct Spread {
 fn spread(v: Vec<f64>) -> Spread {
     let min = v.iter().copied().reduce(f64::min).unwrap_or(f64::NAN);
     let max = v.iter().copied().reduce(f64::max).unwrap_or(f64::NAN);
-    Spread { median: crate::report::metrics::median(v), min, max }
+    Spread { median: crate::study::ride::metrics::median(v), min, max }
 }
 
 /// One controller in one case.
@@ -156,7 +156,7 @@ pub fn aggregate(study: &Study, runs: &[RunSummary]) -> Aggregate {
             (k.track.clone(), k.speed_kmh, k.vehicle.clone(), vec![Vec::new(); study.controllers.len()])
         });
         let ci = study.spec.controllers.iter().position(|c| {
-            crate::sim::parse_controller(c).is_ok_and(|c| crate::sim::controller_name(c) == k.controller)
+            crate::study::sim::parse_controller(c).is_ok_and(|c| crate::study::sim::controller_name(c) == k.controller)
         });
         if let Some(ci) = ci {
             entry.3[ci].push(r);
@@ -169,7 +169,7 @@ pub fn aggregate(study: &Study, runs: &[RunSummary]) -> Aggregate {
                 .iter()
                 .zip(&study.controllers)
                 .map(|(rs, c)| Cell {
-                    controller: crate::sim::controller_name(*c).into(),
+                    controller: crate::study::sim::controller_name(*c).into(),
                     runs: rs.len(),
                     broken: rs.iter().filter(|r| r.broken()).count(),
                     hunting: rs.iter().filter(|r| r.hunting).count(),
@@ -184,10 +184,12 @@ pub fn aggregate(study: &Study, runs: &[RunSummary]) -> Aggregate {
                 .into_iter()
                 .map(|mut c| {
                     if let Some(p) = &passive {
-                        c.rms_change_pct =
-                            Some(crate::report::metrics::change(p.lateral_rms_mps2.median, c.lateral_rms_mps2.median));
+                        c.rms_change_pct = Some(crate::study::ride::metrics::change(
+                            p.lateral_rms_mps2.median,
+                            c.lateral_rms_mps2.median,
+                        ));
                         c.sperling_change_pct =
-                            Some(crate::report::metrics::change(p.sperling.median, c.sperling.median));
+                            Some(crate::study::ride::metrics::change(p.sperling.median, c.sperling.median));
                     }
                     c
                 })

@@ -39,8 +39,8 @@ use tokio_tungstenite::tungstenite::handshake::server::{ErrorResponse, Request, 
 use tokio_tungstenite::tungstenite::protocol::WebSocketConfig;
 use tokio_tungstenite::tungstenite::{Bytes, Message, http};
 
+use crate::daemon::state::{RigState, STATE_VERSION};
 use crate::recording::mcapfile::{STATE_TOPIC, state_schema};
-use crate::state::{RigState, STATE_VERSION};
 
 /// The subprotocols served, in order of preference.
 const SUBPROTOCOLS: [&str; 2] = ["foxglove.sdk.v1", "foxglove.websocket.v1"];

@@ -6,6 +6,8 @@
 //! that ends the simulation, or a non-finite output is a [`PlantFault`]: the emulator ends the
 //! run there and says so on the bus.
 
+pub mod host;
+
 use crate::boundary::{PlantFault, PlantModel, StabilitySample};
 use crate::fmu_map::{FmuMap, ParamSource, RunValues};
 use crate::plant::{BodyAccel, WheelsetContact};
@@ -25,9 +27,9 @@ pub enum StartError {
 enum Engine {
     /// In this process.
     Local(fmu::Instance),
-    /// In a child process ([`crate::fmu_host`]): a crash or a hang in the FMU's code ends that
+    /// In a child process ([`crate::fmu_plant::host`]): a crash or a hang in the FMU's code ends that
     /// process, not this one.
-    Child(crate::fmu_host::Child),
+    Child(crate::fmu_plant::host::Child),
 }
 
 /// The FMU plant.
@@ -66,7 +68,7 @@ impl FmuPlant {
     }
 
     /// The FMU plant in a child process: `exe` (this program, which must hand its
-    /// [`crate::fmu_host::SUBCOMMAND`] to [`crate::fmu_host::serve`]) opens the FMU and steps
+    /// [`crate::fmu_plant::host::SUBCOMMAND`] to [`crate::fmu_plant::host::serve`]) opens the FMU and steps
     /// it; a step that takes longer than `step_limit` of wall time is a hang: the child is
     /// killed and the run ends with that reason.
     pub fn in_child(
@@ -79,7 +81,7 @@ impl FmuPlant {
     ) -> Result<Self, StartError> {
         let n = read_count(&map);
         let (child, first) =
-            crate::fmu_host::Child::spawn(exe, fmu.path(), &map.path, run, force_commanded, n, step_limit)
+            crate::fmu_plant::host::Child::spawn(exe, fmu.path(), &map.path, run, force_commanded, n, step_limit)
                 .map_err(StartError::Output)?;
         let mut p = Self::with_engine(Engine::Child(child), fmu.description(), map, force_commanded);
         p.read.copy_from_slice(&first);

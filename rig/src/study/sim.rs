@@ -12,11 +12,11 @@ use plant_emulator::{LateralDampers, PlantConfig, Vehicle};
 
 use crate::daemon::config::{ControllerChoice, DaemonConfig};
 use crate::daemon::core::Counters;
+use crate::daemon::laws::Law;
+use crate::daemon::publish::StateSink;
 use crate::daemon::run::NoHooks;
-use crate::laws::Law;
-use crate::publish::StateSink;
+use crate::daemon::state::RigState;
 use crate::recording::mcapfile::{FileUse, McapOut, PlantSample};
-use crate::state::RigState;
 
 /// The cycles in which the daemon was not running its law, from its published states: a run's
 /// figures with the controller in fail-safe are the passive car's, and must not read as the
@@ -28,7 +28,7 @@ pub struct DaemonModes {
     /// Cycles in Active with a fault short of fail-safe (a sensor value refused and the last
     /// valid one held, a stream missing): the law ran on held inputs.
     pub degraded_cycles: u64,
-    /// Fault bits seen in those cycles ([`crate::state::fault`]).
+    /// Fault bits seen in those cycles ([`crate::daemon::state::fault`]).
     pub causes: u16,
 }
 
@@ -36,10 +36,10 @@ impl DaemonModes {
     /// Counts one cycle's state.
     pub fn add(&mut self, s: &RigState) {
         use dbc::RigMode;
-        if s.faults & crate::state::fault::SHUTDOWN != 0 {
+        if s.faults & crate::daemon::state::fault::SHUTDOWN != 0 {
             return;
         }
-        let cause = s.faults & !crate::state::fault::SHUTDOWN;
+        let cause = s.faults & !crate::daemon::state::fault::SHUTDOWN;
         if s.mode == RigMode::FailSafe.raw() as u8 {
             self.failsafe_cycles += 1;
             self.causes |= cause;
@@ -61,7 +61,7 @@ impl DaemonModes {
     /// The causes by name (`gain`, `sensor_timeout,e2e`; `none`).
     pub fn causes_text(&self) -> String {
         let mut s = String::new();
-        crate::state::fault::describe(self.causes, &mut s);
+        crate::daemon::state::fault::describe(self.causes, &mut s);
         s
     }
 }
@@ -284,6 +284,18 @@ pub enum Perturbation {
     ClassDraws(u64),
 }
 
+/// `rig sim --perturb`: a gain scale factor or `class:N` draws (ranges checked by
+/// [`SimOptions::validate`]).
+pub fn parse_perturbation(p: &str) -> anyhow::Result<Perturbation> {
+    match p.strip_prefix("class:") {
+        Some(n) => n
+            .parse()
+            .map(Perturbation::ClassDraws)
+            .map_err(|_| anyhow::anyhow!("--perturb {p}: class:N with N the number of draws")),
+        None => p.parse().map(Perturbation::Scale).map_err(|_| anyhow::anyhow!("--perturb {p}: a number or class:N")),
+    }
+}
+
 /// Options of `rig sim`.
 #[derive(Debug, Clone)]
 pub struct SimOptions {
@@ -408,41 +420,10 @@ pub struct SimRun {
     pub stability: plant_emulator::hunting::StabilityReport,
     /// Its figures and its samples after the settle time, evaluated from memory on the run's
     /// thread: the same as `rig report` computes from the MCAP file.
-    pub evaluated: (crate::report::Run, Vec<PlantSample>),
+    pub evaluated: (crate::study::ride::Run, Vec<PlantSample>),
 }
 
-/// The name used in files and tables.
-pub fn controller_name(c: ControllerChoice) -> &'static str {
-    match c {
-        ControllerChoice::Passive => "passive",
-        ControllerChoice::SkyhookOnOff => "skyhook_on_off",
-        ControllerChoice::SkyhookContinuous => "skyhook_continuous",
-        ControllerChoice::Hinf => "hinf",
-        ControllerChoice::NonfragileHinf => "nonfragile_hinf",
-        ControllerChoice::PaperPairing => "paper_pairing",
-        ControllerChoice::Lq => "lq",
-        ControllerChoice::HybridSkyhookGroundhook => "hybrid_skyhook_groundhook",
-    }
-}
-
-/// Parses a controller name.
-pub fn parse_controller(s: &str) -> Result<ControllerChoice, String> {
-    Ok(match s {
-        "passive" => ControllerChoice::Passive,
-        "skyhook_on_off" | "skyhook-on-off" | "on-off" => ControllerChoice::SkyhookOnOff,
-        "skyhook_continuous" | "skyhook-continuous" | "skyhook" => ControllerChoice::SkyhookContinuous,
-        "hinf" | "h-inf" => ControllerChoice::Hinf,
-        "nonfragile_hinf" | "nonfragile" => ControllerChoice::NonfragileHinf,
-        "paper_pairing" | "paper-pairing" => ControllerChoice::PaperPairing,
-        "lq" | "h2" => ControllerChoice::Lq,
-        "hybrid_skyhook_groundhook" | "hybrid" => ControllerChoice::HybridSkyhookGroundhook,
-        _ => {
-            return Err(format!(
-                "unknown controller {s:?} (passive, skyhook_on_off, skyhook_continuous, hybrid_skyhook_groundhook, hinf, nonfragile_hinf, paper_pairing, lq)"
-            ));
-        }
-    })
-}
+pub use crate::daemon::config::{controller_name, parse_controller};
 
 /// The gain-file folder a study uses: the folder of the config's `control.gains_yaw` (resolved
 /// next to the config, as the daemon resolves it), so an installed binary never points into the
@@ -512,95 +493,6 @@ pub fn class_files(gain_dir: &Path) -> anyhow::Result<(gains::gainfile::LoadedGa
     law_files(gain_dir, ControllerChoice::NonfragileHinf)
 }
 
-/// Runs `f` on every job on all cores (one job per thread at a time) and returns the results in
-/// the jobs' order: each run is deterministic, so the result does not depend on the machine.
-pub fn on_all_cores<J: Sync, R: Send>(jobs: &[J], f: impl Fn(&J) -> R + Sync) -> Vec<R> {
-    on_cores(jobs, 0, f)
-}
-
-/// [`on_all_cores`] on at most `threads` threads (0: one per core).
-pub fn on_cores<J: Sync, R: Send>(jobs: &[J], threads: usize, f: impl Fn(&J) -> R + Sync) -> Vec<R> {
-    on_cores_staged(jobs, threads, f, |r| r)
-}
-
-/// [`on_cores`] for jobs of two stages: `first` on every job, `second` on each first result,
-/// on at most `threads` threads (0: one per core). A free thread takes a first stage while any
-/// is left, else a finished one's second stage, so no thread idles while another has two
-/// stages of work queued. The results come back in the jobs' order.
-pub fn on_cores_staged<J: Sync, M: Send, R: Send>(
-    jobs: &[J],
-    threads: usize,
-    first: impl Fn(&J) -> M + Sync,
-    second: impl Fn(M) -> R + Sync,
-) -> Vec<R> {
-    use std::sync::{Condvar, Mutex, PoisonError};
-    struct Queue<M> {
-        next: usize,
-        running: usize,
-        ready: Vec<(usize, M)>,
-    }
-    enum Task<M> {
-        First(usize),
-        Second(usize, M),
-        Done,
-    }
-    /// Counts a first stage finished even when it panics, so the other threads never wait on
-    /// it (the panic is re-raised at the join).
-    struct Running<'a, M>(&'a Mutex<Queue<M>>, &'a Condvar);
-    impl<M> Drop for Running<'_, M> {
-        fn drop(&mut self) {
-            self.0.lock().unwrap_or_else(PoisonError::into_inner).running -= 1;
-            self.1.notify_all();
-        }
-    }
-    let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
-    let threads = if threads == 0 { cores } else { threads }.min(jobs.len()).max(1);
-    let queue = Mutex::new(Queue { next: 0, running: 0, ready: Vec::new() });
-    let cv = Condvar::new();
-    let mut all: Vec<(usize, R)> = std::thread::scope(|scope| {
-        let workers: Vec<_> = (0..threads)
-            .map(|_| {
-                scope.spawn(|| {
-                    let mut mine = Vec::new();
-                    loop {
-                        let task = {
-                            let mut q = queue.lock().unwrap_or_else(PoisonError::into_inner);
-                            loop {
-                                if q.next < jobs.len() {
-                                    q.next += 1;
-                                    q.running += 1;
-                                    break Task::First(q.next - 1);
-                                }
-                                if let Some((k, m)) = q.ready.pop() {
-                                    break Task::Second(k, m);
-                                }
-                                if q.running == 0 {
-                                    break Task::Done;
-                                }
-                                q = cv.wait(q).unwrap_or_else(PoisonError::into_inner);
-                            }
-                        };
-                        match task {
-                            Task::First(k) => {
-                                let running = Running(&queue, &cv);
-                                let m = first(&jobs[k]);
-                                queue.lock().unwrap_or_else(PoisonError::into_inner).ready.push((k, m));
-                                drop(running);
-                            }
-                            Task::Second(k, m) => mine.push((k, second(m))),
-                            Task::Done => break,
-                        }
-                    }
-                    mine
-                })
-            })
-            .collect();
-        workers.into_iter().flat_map(|w| w.join().unwrap_or_else(|e| std::panic::resume_unwind(e))).collect()
-    });
-    all.sort_by_key(|(k, _)| *k);
-    all.into_iter().map(|(_, r)| r).collect()
-}
-
 /// Whether a controller runs from gain files (the LQ baseline from the conventional files' models).
 pub fn is_hinf(c: ControllerChoice) -> bool {
     c.uses_gain_files()
@@ -632,7 +524,7 @@ pub fn perturb(
     class_files: Option<(&gains::gainfile::LoadedGains, &gains::gainfile::LoadedGains)>,
 ) -> Law {
     let Some((mut k_yaw, ny, mut k_lateral, nl)) = law.gain_rows() else { return law };
-    let (mut d_yaw, mut d_lateral) = ([0.0; crate::laws::MAX_GAINS], [0.0; crate::laws::MAX_GAINS]);
+    let (mut d_yaw, mut d_lateral) = ([0.0; crate::daemon::laws::MAX_GAINS], [0.0; crate::daemon::laws::MAX_GAINS]);
     let mut scale = 1.0;
     match p {
         None | Some(Perturbation::ClassDraws(_)) => {}
@@ -675,8 +567,8 @@ impl<F: FnMut(u64)> StateSink for Collect<'_, F> {
             (self.progress)(s.cycle);
         }
     }
-    fn counts(&self) -> crate::publish::PublishCounts {
-        crate::publish::PublishCounts { published: self.states.len() as u64, ..Default::default() }
+    fn counts(&self) -> crate::daemon::publish::PublishCounts {
+        crate::daemon::publish::PublishCounts { published: self.states.len() as u64, ..Default::default() }
     }
 }
 
@@ -782,7 +674,7 @@ pub fn run(o: &SimOptions, progress: impl Fn(usize, u64) + Sync) -> anyhow::Resu
             m.state(s.cycle * 1_000_000, s)?;
         }
         m.finish()?;
-        let evaluated = crate::report::run_of(&path, &meta, samples)?;
+        let evaluated = crate::study::ride::run_of(&path, &meta, samples)?;
         Ok(SimRun {
             controller: c,
             mcap: path,
@@ -794,7 +686,7 @@ pub fn run(o: &SimOptions, progress: impl Fn(usize, u64) + Sync) -> anyhow::Resu
     };
     // Every run is made before any failure is reported: one plant that fails does not stop the
     // others, and the message names each failed run.
-    let results = on_cores_staged(&jobs, o.jobs, simulate, write);
+    let results = crate::study::jobs::on_cores_staged(&jobs, o.jobs, simulate, write);
     let total = results.len();
     let (ok, failed): (Vec<_>, Vec<_>) = results.into_iter().partition(Result::is_ok);
     if !failed.is_empty() {
@@ -806,7 +698,7 @@ pub fn run(o: &SimOptions, progress: impl Fn(usize, u64) + Sync) -> anyhow::Resu
         if errors.len() == total {
             return Err(errors.swap_remove(0));
         }
-        let reasons: Vec<String> = errors.iter().map(crate::cmd::failure::one_line).collect();
+        let reasons: Vec<String> = errors.iter().map(crate::cli::one_line).collect();
         anyhow::bail!("{} of {total} runs failed (the others completed): {}", reasons.len(), reasons.join("; "));
     }
     Ok(ok.into_iter().filter_map(Result::ok).collect())
@@ -831,7 +723,7 @@ mod tests {
     /// and clean Active cycles are not, nor is the shutdown cycle.
     #[test]
     fn daemon_modes_count_fail_safe_and_degraded_cycles_by_cause() {
-        use crate::state::fault;
+        use crate::daemon::state::fault;
         use dbc::RigMode;
         let st = |mode: RigMode, faults: u16| RigState { mode: mode.raw() as u8, faults, ..RigState::default() };
         let m = DaemonModes::of(&[
@@ -844,27 +736,5 @@ mod tests {
         ]);
         assert_eq!((m.failsafe_cycles, m.degraded_cycles), (2, 1));
         assert_eq!(m.causes_text(), "implausible,gain");
-    }
-
-    /// Both stages of every job, in the jobs' order, whatever the threads.
-    #[test]
-    fn staged_jobs_come_back_in_order() {
-        let jobs: Vec<u64> = (0..9).collect();
-        for threads in [0, 1, 2, 5, 20] {
-            let out = on_cores_staged(&jobs, threads, |&j| j * 10, |m| m + 1);
-            assert_eq!(out, (0..9).map(|j| j * 10 + 1).collect::<Vec<_>>(), "{threads} threads");
-        }
-        assert!(on_cores_staged(&[] as &[u64], 2, |&j| j, |m| m).is_empty());
-    }
-
-    /// A first stage that panics ends the call with its panic; the other threads do not wait
-    /// for it forever.
-    #[test]
-    fn a_panicking_stage_does_not_hang_the_others() {
-        let jobs: Vec<u64> = (0..6).collect();
-        let r = std::panic::catch_unwind(|| {
-            on_cores_staged(&jobs, 3, |&j| if j == 2 { panic!("job 2") } else { j }, |m| m)
-        });
-        assert!(r.is_err());
     }
 }

@@ -6,8 +6,6 @@
 //! `report.md` and SVG plots.
 
 pub mod html;
-pub mod metrics;
-pub mod svg;
 
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
@@ -15,79 +13,10 @@ use std::path::{Path, PathBuf};
 use serde::Serialize;
 
 use crate::recording::mcapfile::{self, PlantSample};
-use metrics::Distribution;
+use crate::study::ride::{FS, Run, SETTLE_S, metrics, run_of, svg};
 
 /// Version of the JSON layout (pinned by a golden test).
 pub const SCHEMA: &str = "railrig.report/3";
-/// Seconds dropped at the start of every run (start-up transient and estimator warm-up).
-pub const SETTLE_S: f64 = 3.0;
-/// Sample rate of the plant records, Hz.
-pub const FS: f64 = 1000.0;
-
-/// Figures of one motion of one run.
-#[derive(Debug, Clone, Serialize, PartialEq)]
-pub struct Motion {
-    /// `lateral` (m/s² at the CG), `yaw` or `roll` (rad/s²).
-    pub motion: String,
-    /// Unit of the accelerations.
-    pub unit: String,
-    /// max |a|.
-    pub max_abs: f64,
-    /// r.m.s.
-    pub rms: f64,
-    /// Sperling index (lateral only; 5 s rectangular windows, 0.5–40 Hz, NOTES §5).
-    pub sperling: Option<f64>,
-    /// Sperling's verbal class.
-    pub sperling_class: Option<String>,
-    /// EN 12299 lateral comfort N_y = 6·a_y,P95(W_d) (lateral only).
-    pub en12299: Option<f64>,
-    /// EN 12299 class of N_y.
-    pub en12299_class: Option<String>,
-    /// Largest FFT amplitude and its frequency (Hz).
-    pub fft_max: [f64; 2],
-    /// PSD maximum (units²/Hz) and its frequency (Hz), Welch.
-    pub psd_max: [f64; 2],
-    /// R.m.s. in the octave bands of [`metrics::OCTAVE_EDGES_HZ`] (0.25–0.5 … 16–32 Hz).
-    pub octave_rms: Vec<f64>,
-    /// Relative energy of the 8 wavelet packet bands (db4, 3 levels; band k spans k·62.5 Hz to (k+1)·62.5 Hz).
-    pub wavelet_energy: Vec<f64>,
-    /// max |x − x̂| / max |x| of the packet reconstruction.
-    pub wavelet_reconstruction_error: f64,
-    /// Amplitude distribution.
-    pub distribution: Distribution,
-}
-
-/// One run.
-#[derive(Debug, Clone, Serialize, PartialEq)]
-pub struct Run {
-    /// Controller (from the file's metadata, else the file stem).
-    pub controller: String,
-    /// The MCAP file.
-    pub file: String,
-    /// Track, seed, speed and duration from the metadata (empty if absent).
-    pub track: String,
-    /// Track seed.
-    pub seed: String,
-    /// Sensor-noise seed (`rig sim --noise-seed`; the track seed by default; empty in files
-    /// written before schema 2).
-    pub noise_seed: String,
-    /// Speed, km/h.
-    pub speed_kmh: String,
-    /// Samples evaluated (after the settle time).
-    pub samples: usize,
-    /// Ticks the damper drivers spent in fail-safe (the plant's own flag: a driver that saw no
-    /// valid command for its timeout).
-    pub failsafe_ticks: usize,
-    /// Cycles the daemon spent in fail-safe, its law off (`rig sim`'s metadata; 0 in files
-    /// without it).
-    pub daemon_failsafe_cycles: u64,
-    /// Cycles a non-passive law was back in passive mode after a fault.
-    pub daemon_degraded_cycles: u64,
-    /// The faults behind those cycles, by name (`none`).
-    pub daemon_causes: String,
-    /// Motions.
-    pub motions: Vec<Motion>,
-}
 
 /// A row of the comparison against passive.
 #[derive(Debug, Clone, Serialize, PartialEq)]
@@ -132,48 +61,10 @@ pub struct Report {
     pub poles_zeros: Vec<PoleZero>,
     /// Fragility in the closed loop (`rig sim --perturb class:N`), if it was run.
     #[serde(skip_serializing_if = "Option::is_none")]
-    pub fragility: Option<crate::fragility::Study>,
+    pub fragility: Option<crate::study::fragility::Study>,
     /// The paper's Table 1 beside ours in four settings (`rig sim --paper-conditions`).
     #[serde(skip_serializing_if = "Option::is_none")]
-    pub paper_conditions: Option<crate::paper::PaperTable>,
-}
-
-fn motion(name: &str, unit: &str, x: &[f64]) -> Motion {
-    let lateral = name == "lateral";
-    let sperling = if lateral {
-        plant_emulator::comfort::sperling(x, FS, plant_emulator::comfort::sperling_weight_lateral)
-    } else {
-        None
-    };
-    let en = if lateral { metrics::en12299_lateral(x, FS) } else { None };
-    let fft = metrics::fft_max(x, FS);
-    let spectrum = metrics::psd_hz(x, FS);
-    let psd = metrics::psd_max(&spectrum);
-    let (energy, err) = metrics::wavelet_packets(x, 3);
-    Motion {
-        motion: name.into(),
-        unit: unit.into(),
-        max_abs: plant_emulator::comfort::max_abs(x),
-        rms: plant_emulator::comfort::rms(x),
-        sperling,
-        sperling_class: sperling.map(|w| plant_emulator::comfort::sperling_class(w).to_string()),
-        en12299: en.map(|e| e.0),
-        en12299_class: en.map(|e| e.1.to_string()),
-        fft_max: [fft.0, fft.1],
-        psd_max: [psd.0, psd.1],
-        octave_rms: metrics::octave_rms(&spectrum),
-        wavelet_energy: energy,
-        wavelet_reconstruction_error: err,
-        distribution: metrics::distribution(x),
-    }
-}
-
-/// The three motions of a plant record (after the settle time).
-pub fn motions(p: &[PlantSample]) -> Vec<Motion> {
-    let lat: Vec<f64> = p.iter().map(|s| s.lateral_mps2).collect();
-    let yaw: Vec<f64> = p.iter().map(|s| s.yaw_radps2).collect();
-    let roll: Vec<f64> = p.iter().map(|s| s.roll_radps2).collect();
-    vec![motion("lateral", "m/s^2", &lat), motion("yaw", "rad/s^2", &yaw), motion("roll", "rad/s^2", &roll)]
+    pub paper_conditions: Option<crate::study::paper::PaperTable>,
 }
 
 /// The loaded runs, kept for the plots.
@@ -236,46 +127,12 @@ fn read_run(f: &Path) -> anyhow::Result<(Run, Vec<PlantSample>)> {
     run_of(f, &meta, samples)
 }
 
-/// One run's figures and its samples after the settling time, from the run's `railrig.sim`
-/// metadata and every tick's sample (what its MCAP file holds): `rig sim` evaluates its runs
-/// from memory with it, without writing and reading back 60 000 samples a minute of run.
-pub fn run_of(
-    f: &Path,
-    meta: &std::collections::BTreeMap<String, String>,
-    mut samples: Vec<PlantSample>,
-) -> anyhow::Result<(Run, Vec<PlantSample>)> {
-    let get = |k: &str| meta.get(k).cloned().unwrap_or_default();
-    let skip = (SETTLE_S * FS) as usize;
-    anyhow::ensure!(samples.len() >= skip + (10.0 * FS) as usize, "{}: shorter than 13 s", f.display());
-    // The run's own samples, the settle time dropped in place (no second copy of the run).
-    samples.drain(..skip);
-    let name = meta
-        .get("controller")
-        .cloned()
-        .unwrap_or_else(|| f.file_stem().map(|s| s.to_string_lossy().to_string()).unwrap_or_default());
-    let run = Run {
-        controller: name,
-        file: f.display().to_string(),
-        track: get("track"),
-        seed: get("seed"),
-        noise_seed: get("noise_seed"),
-        speed_kmh: get("speed_kmh"),
-        samples: samples.len(),
-        failsafe_ticks: samples.iter().filter(|s| s.failsafe).count(),
-        daemon_failsafe_cycles: get("daemon_failsafe_cycles").parse().unwrap_or(0),
-        daemon_degraded_cycles: get("daemon_degraded_cycles").parse().unwrap_or(0),
-        daemon_causes: meta.get("daemon_causes").cloned().unwrap_or_else(|| "none".into()),
-        motions: motions(&samples),
-    };
-    Ok((run, samples))
-}
-
 /// Reads the runs and computes every figure.
 pub fn build(files: &[PathBuf], gain_dir: &Path, delta: f64) -> anyhow::Result<Loaded> {
     check_delta(delta)?;
     // The files are read on all cores (decompressing and parsing 60 000 samples a minute of run
     // was a fifth of a default `rig sim`, one file after another); the runs keep their order.
-    let read = crate::sim::on_all_cores(files, |f| read_run(f));
+    let read = crate::study::jobs::on_all_cores(files, |f| read_run(f));
     build_from(read.into_iter().collect::<anyhow::Result<Vec<_>>>()?, gain_dir, delta)
 }
 
@@ -568,13 +425,13 @@ pub fn write(l: &Loaded, dir: &Path, command: &str) -> anyhow::Result<String> {
     }
     if let Some(t) = &r.paper_conditions {
         let _ = writeln!(md, "\n## Paper conditions (Table 1)\n");
-        md.push_str(&crate::paper::table(t));
+        md.push_str(&crate::study::paper::table(t));
     }
     if let Some(f) = &r.fragility {
         let _ = writeln!(md, "\n## Fragility in the closed loop\n");
-        md.push_str(&crate::fragility::table(f));
+        md.push_str(&crate::study::fragility::table(f));
         let _ = writeln!(md, "\n![Sperling index per class draw](fragility_sperling.svg)");
-        crate::fragility::write(f, dir, command)?;
+        crate::study::fragility::write(f, dir, command)?;
     }
     put(dir.join("report.md"), &md)?;
     put(dir.join("report.html"), html::render(&md, dir, "railrig ride-comfort report")?)?;

@@ -44,7 +44,7 @@ pub async fn run_on(mut vehicle: dbc::AnyBus, mut rig: dbc::AnyBus) -> anyhow::R
         let mut line = String::new();
         let iface = rig.spec().split_once(':').map_or("mem", |(_, name)| name);
         dbc::candump::format_line(&mut line, dbc::realtime_ns(), iface, &got.frame)?;
-        writeln!(out, "  {line}\n    e2e {status:?}: {}", crate::decode::describe(&got.frame)?)?;
+        writeln!(out, "  {line}\n    e2e {status:?}: {}", crate::recording::decode::describe(&got.frame)?)?;
     }
 
     writeln!(out, "\nEN 50159 threats injected into the SensorFront stream:")?;

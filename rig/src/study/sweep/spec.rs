@@ -7,7 +7,7 @@ use std::path::{Path, PathBuf};
 use serde::{Deserialize, Serialize};
 
 use crate::daemon::config::ControllerChoice;
-use crate::sim::{MAX_DURATION_S, MIN_DURATION_S, controller_name, is_hinf, parse_controller};
+use crate::study::sim::{MAX_DURATION_S, MIN_DURATION_S, controller_name, is_hinf, parse_controller};
 
 /// Most runs one study may stand for: far beyond what a cluster runs in a day at 30 s each, far
 /// below what would make the run list itself a problem.
@@ -152,7 +152,7 @@ pub struct Study {
     /// The plant's integrator (`None`: the default).
     pub integrator: Option<plant_emulator::Integrator>,
     /// The FMU that plays the vehicle and its map, resolved (`None`: the native model).
-    pub fmu: Option<crate::sim::FmuChoice>,
+    pub fmu: Option<crate::study::sim::FmuChoice>,
 }
 
 /// Wall time a study's FMU may take for one step before its run fails as a hang.
@@ -216,7 +216,7 @@ impl Study {
         let bad = |e: String| anyhow::Error::new(crate::cli::BadInput(format!("{}: {e}", path.display())));
         let text = fileio::read_text(path, SPEC_MAX_BYTES).map_err(|e| bad(e.to_string()))?;
         let spec: StudySpec = fileio::parse_toml(&text).map_err(bad)?;
-        Self::new(spec, path.parent().unwrap_or(Path::new("."))).map_err(|e| bad(crate::cmd::failure::one_line(&e)))
+        Self::new(spec, path.parent().unwrap_or(Path::new("."))).map_err(|e| bad(crate::cli::one_line(&e)))
     }
 
     /// Checks a spec; relative paths resolve against `dir`.
@@ -288,7 +288,7 @@ impl Study {
         noises.sort_unstable();
         anyhow::ensure!(noises.windows(2).all(|w| w[0] != w[1]), "noise_seeds: each at most once");
         for v in &s.speeds_kmh {
-            crate::sim::check_speed_kmh(*v).map_err(|e| anyhow::anyhow!("speeds_kmh: {e}"))?;
+            crate::study::sim::check_speed_kmh(*v).map_err(|e| anyhow::anyhow!("speeds_kmh: {e}"))?;
         }
         for v in &s.vehicles {
             anyhow::ensure!(name_ok(&v.name), "vehicles: name {:?} must be 1-40 letters, digits, - or _", v.name);
@@ -303,9 +303,9 @@ impl Study {
         names.sort_unstable();
         anyhow::ensure!(names.windows(2).all(|w| w[0] != w[1]), "vehicles: names must differ");
         anyhow::ensure!(
-            s.draws <= crate::sim::MAX_CLASS_DRAWS,
+            s.draws <= crate::study::sim::MAX_CLASS_DRAWS,
             "draws must be at most {}",
-            crate::sim::MAX_CLASS_DRAWS
+            crate::study::sim::MAX_CLASS_DRAWS
         );
 
         let integrator = s
@@ -324,7 +324,7 @@ impl Study {
                     "vehicles: the variants scale the native car body; an FMU plant has its own (list none with fmu)"
                 );
                 anyhow::ensure!(integrator.is_none(), "integrator: the native model's; an FMU plant integrates itself");
-                Some(crate::sim::FmuChoice { fmu: dir.join(f), map: dir.join(m), isolate: Some(FMU_STEP_LIMIT) })
+                Some(crate::study::sim::FmuChoice { fmu: dir.join(f), map: dir.join(m), isolate: Some(FMU_STEP_LIMIT) })
             }
             _ => anyhow::bail!("fmu and fmu_map: give both (the FMU and the map that ties it to the bus) or neither"),
         };
@@ -411,7 +411,7 @@ fn fingerprint(
     config: &Path,
     vehicle: Option<&Path>,
     actuator: plant_emulator::vehicle::ActuatorKind,
-    fmu: Option<&crate::sim::FmuChoice>,
+    fmu: Option<&crate::study::sim::FmuChoice>,
 ) -> anyhow::Result<String> {
     let read =
         |p: &Path| fileio::read_bytes(p, fileio::TEXT_MAX_BYTES).map_err(|e| anyhow::anyhow!("{}: {e}", p.display()));
@@ -432,7 +432,7 @@ fn fingerprint(
         parts.push(fileio::read_bytes(&f.fmu, FMU_MAX_BYTES).map_err(|e| anyhow::anyhow!("{}: {e}", f.fmu.display()))?);
         parts.push(read(&f.map)?);
     }
-    let gain_dir = crate::sim::gain_dir_for(config, actuator)?;
+    let gain_dir = crate::study::sim::gain_dir_for(config, actuator)?;
     let mut gain_files: Vec<PathBuf> = std::fs::read_dir(&gain_dir)
         .map_err(|e| anyhow::anyhow!("{}: {e}", gain_dir.display()))?
         .filter_map(|e| e.ok().map(|e| e.path()))

@@ -14,7 +14,7 @@ use iceoryx2::port::subscriber::{Subscriber, SubscriberCreateError};
 use iceoryx2::prelude::*;
 use iceoryx2::service::builder::publish_subscribe::PublishSubscribeOpenOrCreateError;
 
-use crate::state::RigState;
+use crate::daemon::state::RigState;
 
 /// Samples a subscriber can queue: 4 s at 1 kHz, so a logger that stalls for less than that
 /// loses nothing.

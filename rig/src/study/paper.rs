@@ -10,8 +10,8 @@ use plant_emulator::{BodyModel, emulator::TickRecord};
 use serde::Serialize;
 
 use crate::daemon::config::ControllerChoice;
-use crate::publish::NoSink;
-use crate::sim::{SimOptions, closed_loop, controller_name, gain_dir_for, run_config};
+use crate::daemon::publish::NoSink;
+use crate::study::sim::{SimOptions, closed_loop, controller_name, gain_dir_for, run_config};
 
 /// The four figures of Table 1: max lateral (m/s²), Sperling, max yaw (rad/s²), max roll (rad/s²).
 pub const FIGURES: [&str; 4] = ["max lateral m/s²", "Sperling", "max yaw rad/s²", "max roll rad/s²"];
@@ -61,12 +61,12 @@ pub const SETTINGS: [(ActuatorKind, BodyModel, &str); 4] = [
 ];
 
 fn figures(records: &[TickRecord]) -> anyhow::Result<[f64; 4]> {
-    let skip = (crate::report::SETTLE_S * crate::report::FS) as usize;
+    let skip = (crate::study::ride::SETTLE_S * crate::study::ride::FS) as usize;
     let r = &records[skip.min(records.len())..];
     let lat: Vec<f64> = r.iter().map(|t| t.body.lateral_mps2).collect();
     let yaw: Vec<f64> = r.iter().map(|t| t.body.yaw_radps2).collect();
     let roll: Vec<f64> = r.iter().map(|t| t.body.roll_radps2).collect();
-    let w = comfort::sperling(&lat, crate::report::FS, comfort::sperling_weight_lateral)
+    let w = comfort::sperling(&lat, crate::study::ride::FS, comfort::sperling_weight_lateral)
         .ok_or_else(|| anyhow::anyhow!("run too short for a Sperling index"))?;
     let f = [comfort::max_abs(&lat), w, comfort::max_abs(&yaw), comfort::max_abs(&roll)];
     anyhow::ensure!(f.iter().all(|x| x.is_finite()), "a non-finite figure: {f:?}");
@@ -90,7 +90,7 @@ pub fn run(o: &SimOptions) -> anyhow::Result<PaperTable> {
     let jobs: Vec<(usize, ControllerChoice)> = (0..SETTINGS.len())
         .flat_map(|k| std::iter::once((k, ControllerChoice::Passive)).chain(LAWS.iter().map(move |&c| (k, c))))
         .collect();
-    let results = crate::sim::on_cores(&jobs, o.jobs, |&(k, c)| {
+    let results = crate::study::jobs::on_cores(&jobs, o.jobs, |&(k, c)| {
         let (a, b, _) = SETTINGS[k];
         one(o, a, b, c)
     });
@@ -100,7 +100,7 @@ pub fn run(o: &SimOptions) -> anyhow::Result<PaperTable> {
         let (passive, _) = it.next().ok_or_else(|| anyhow::anyhow!("missing run"))??;
         for law in LAWS {
             let (controlled, failsafe_entries) = it.next().ok_or_else(|| anyhow::anyhow!("missing run"))??;
-            let change_pct = [0, 1, 2, 3].map(|i| crate::report::metrics::change(passive[i], controlled[i]));
+            let change_pct = [0, 1, 2, 3].map(|i| crate::study::ride::metrics::change(passive[i], controlled[i]));
             rows.push(Row {
                 setting: name.into(),
                 law: controller_name(law).into(),
@@ -118,9 +118,10 @@ pub fn run(o: &SimOptions) -> anyhow::Result<PaperTable> {
             o.seed,
             o.speed_kmh.map_or("300 (vehicle file)".to_string(), |v| v.to_string()),
             o.duration_s,
-            crate::report::SETTLE_S
+            crate::study::ride::SETTLE_S
         ),
-        paper_change_pct: [0, 1, 2, 3].map(|i| crate::report::metrics::change(PAPER_PASSIVE[i], PAPER_CONTROLLED[i])),
+        paper_change_pct: [0, 1, 2, 3]
+            .map(|i| crate::study::ride::metrics::change(PAPER_PASSIVE[i], PAPER_CONTROLLED[i])),
         rows,
     })
 }
