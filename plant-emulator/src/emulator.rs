@@ -463,19 +463,7 @@ impl<P: PlantModel> Emulator<P> {
                     }
                 }
                 Clock::Realtime => {
-                    let mut got = false;
-                    loop {
-                        match bus.try_recv() {
-                            Ok(Some(tf)) => got |= self.offer(&tf),
-                            Ok(None) => break,
-                            Err(BusError::RxOverflow { dropped, .. }) => self.summary.rx_lost += dropped,
-                            Err(_) => {
-                                self.summary.rx_errors += 1;
-                                break;
-                            }
-                        }
-                    }
-                    if !got {
+                    if !self.take_queued(bus) {
                         self.summary.commands_missed += 1;
                     }
                 }
@@ -526,6 +514,23 @@ impl<P: PlantModel> Emulator<P> {
 }
 
 impl<P: PlantModel> Emulator<P> {
+    /// Real time: every frame already queued, offered without waiting; true if a command frame
+    /// was among them.
+    fn take_queued<B: Bus>(&mut self, bus: &mut B) -> bool {
+        let mut got = false;
+        loop {
+            match bus.try_recv() {
+                Ok(Some(tf)) => got |= self.offer(&tf),
+                Ok(None) => return got,
+                Err(BusError::RxOverflow { dropped, .. }) => self.summary.rx_lost += dropped,
+                Err(_) => {
+                    self.summary.rx_errors += 1;
+                    return got;
+                }
+            }
+        }
+    }
+
     /// One `EmulatorStatus` frame saying `Fault`.
     async fn send_fault_status<B: Bus>(&mut self, bus: &mut B) {
         let st = EmulatorStatus {

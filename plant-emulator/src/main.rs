@@ -53,49 +53,53 @@ struct Common {
     duration: f64,
 }
 
+/// `plant-emulator run`.
+#[derive(clap::Args)]
+struct RunArgs {
+    #[command(flatten)]
+    common: Common,
+    /// Bus: socketcan:IFACE or mem:NAME.
+    #[arg(long)]
+    bus: String,
+    /// Clock: lockstep (wait for each command) or realtime (absolute deadlines).
+    #[arg(long, value_enum, default_value = "lockstep")]
+    clock: ClockArg,
+    /// Lockstep: longest wait for a command before the tick goes on without one, ms.
+    #[arg(long, default_value_t = 1000)]
+    lockstep_wait_ms: u64,
+    /// Lateral actuator: semi-active (MR dampers, DamperCommand), active or ideal (force
+    /// actuators beside the passive dampers, ActuatorCommand). Default: the vehicle file's.
+    #[arg(long, value_parser = parse_actuator)]
+    actuator: Option<ActuatorKind>,
+    /// Also write the summary and the ride figures as JSON to this file (for scripts).
+    #[arg(long, value_name = "FILE")]
+    summary_json: Option<std::path::PathBuf>,
+    /// Play an FMI 2.0/3.0 co-simulation FMU as the vehicle instead of the native model
+    /// (needs --map; docs/fmi.md). The vehicle file still gives the drivers' behaviour.
+    #[arg(long, value_name = "FMU", requires = "map")]
+    fmu: Option<PathBuf>,
+    /// The map that ties the FMU to the bus.
+    #[arg(long, value_name = "MAP.toml", requires = "fmu")]
+    map: Option<PathBuf>,
+    /// With --fmu: check the FMU and the map against each other and the DBC, start the FMU,
+    /// and exit (0 if usable, 2 with the reason if not) without opening the bus.
+    #[arg(long, requires = "fmu")]
+    check: bool,
+    /// With --fmu: load the FMU in this process instead of a child process (faster; but a
+    /// crash in the FMU's code ends the emulator, and a hang stalls it).
+    #[arg(long, requires = "fmu")]
+    fmu_in_process: bool,
+    /// With --fmu in its child process: a doStep still running after this much wall time is
+    /// a hang, and the plant fails with that reason. Default: 10 s in lockstep; in real time
+    /// the deadline, ten ticks (10 ms at 1 kHz), long after the daemon's sensor timeout.
+    #[arg(long, value_name = "S", requires = "fmu", conflicts_with = "fmu_in_process", allow_hyphen_values = true)]
+    fmu_step_limit_s: Option<f64>,
+}
+
 #[derive(Subcommand)]
 enum Command {
     /// Play the vehicle on a bus: sensor frames out, damper commands in.
-    Run {
-        #[command(flatten)]
-        common: Common,
-        /// Bus: socketcan:IFACE or mem:NAME.
-        #[arg(long)]
-        bus: String,
-        /// Clock: lockstep (wait for each command) or realtime (absolute deadlines).
-        #[arg(long, value_enum, default_value = "lockstep")]
-        clock: ClockArg,
-        /// Lockstep: longest wait for a command before the tick goes on without one, ms.
-        #[arg(long, default_value_t = 1000)]
-        lockstep_wait_ms: u64,
-        /// Lateral actuator: semi-active (MR dampers, DamperCommand), active or ideal (force
-        /// actuators beside the passive dampers, ActuatorCommand). Default: the vehicle file's.
-        #[arg(long, value_parser = parse_actuator)]
-        actuator: Option<ActuatorKind>,
-        /// Also write the summary and the ride figures as JSON to this file (for scripts).
-        #[arg(long, value_name = "FILE")]
-        summary_json: Option<std::path::PathBuf>,
-        /// Play an FMI 2.0/3.0 co-simulation FMU as the vehicle instead of the native model
-        /// (needs --map; docs/fmi.md). The vehicle file still gives the drivers' behaviour.
-        #[arg(long, value_name = "FMU", requires = "map")]
-        fmu: Option<PathBuf>,
-        /// The map that ties the FMU to the bus.
-        #[arg(long, value_name = "MAP.toml", requires = "fmu")]
-        map: Option<PathBuf>,
-        /// With --fmu: check the FMU and the map against each other and the DBC, start the FMU,
-        /// and exit (0 if usable, 2 with the reason if not) without opening the bus.
-        #[arg(long, requires = "fmu")]
-        check: bool,
-        /// With --fmu: load the FMU in this process instead of a child process (faster; but a
-        /// crash in the FMU's code ends the emulator, and a hang stalls it).
-        #[arg(long, requires = "fmu")]
-        fmu_in_process: bool,
-        /// With --fmu in its child process: a doStep still running after this much wall time is
-        /// a hang, and the plant fails with that reason. Default: 10 s in lockstep; in real time
-        /// the deadline, ten ticks (10 ms at 1 kHz), long after the daemon's sensor timeout.
-        #[arg(long, value_name = "S", requires = "fmu", conflicts_with = "fmu_in_process", allow_hyphen_values = true)]
-        fmu_step_limit_s: Option<f64>,
-    },
+    Run(RunArgs),
     /// Passive run: car-body lateral acceleration r.m.s., Sperling index, and the linear model's
     /// hunting critical speed.
     PassiveReport {
@@ -321,182 +325,10 @@ struct Ride {
 
 fn run(cli: Cli) -> anyhow::Result<()> {
     match cli.command {
-        Command::Run {
-            common,
-            bus,
-            clock,
-            lockstep_wait_ms,
-            actuator,
-            summary_json,
-            fmu,
-            map,
-            check,
-            fmu_in_process,
-            fmu_step_limit_s,
-        } => {
-            let mut cfg = plant_config(&common, LateralDampers::SemiActive)?;
-            if let Some(kind) = actuator {
-                cfg.vehicle.actuator.kind = kind;
-            }
-            cfg.lateral = LateralDampers::of_vehicle(&cfg.vehicle);
-            let clock = match clock {
-                ClockArg::Lockstep => Clock::Lockstep,
-                ClockArg::Realtime => Clock::Realtime,
-            };
-            anyhow::ensure!(lockstep_wait_ms > 0, "--lockstep-wait-ms must be > 0");
-            let mut ecfg = EmulatorConfig::new(cfg, clock);
-            ecfg.lockstep_wait = std::time::Duration::from_millis(lockstep_wait_ms);
-            ecfg.record = true;
-            // Signals first (in the runtime that will run the loop), so that SIGTERM while the
-            // plant is set up — a long run's track takes seconds — still ends with a summary.
-            let rt = tokio::runtime::Builder::new_current_thread().enable_all().build()?;
-            let shutdown = {
-                let _in_runtime = rt.enter();
-                shutdown_signal()?
-            };
-            let play = Play { rt, shutdown, bus: &bus, summary_json: summary_json.as_deref() };
-            match (fmu, map) {
-                (Some(fmu), Some(map)) => {
-                    let host = if fmu_in_process {
-                        None
-                    } else {
-                        let default_s = match clock {
-                            Clock::Lockstep => 10.0,
-                            Clock::Realtime => 10.0 / ecfg.plant.rate_hz,
-                        };
-                        let s = fmu_step_limit_s.unwrap_or(default_s);
-                        if !(s.is_finite() && s > 0.0 && s <= 86_400.0) {
-                            return Err(BadInput(format!("--fmu-step-limit-s {s}: must be in (0, 86400] s")).into());
-                        }
-                        Some(std::time::Duration::from_secs_f64(s))
-                    };
-                    let plant = fmu_plant(&fmu, &map, &ecfg.plant, &common.track, host)?;
-                    if check {
-                        println!(
-                            "{}: usable with {} as the vehicle (first outputs read after initialisation)",
-                            map.display(),
-                            fmu.display()
-                        );
-                        return Ok(());
-                    }
-                    play.run(Emulator::with_plant(ecfg, plant))
-                }
-                _ => play.run(Emulator::new(ecfg)),
-            }
-        }
-        Command::PassiveReport { common } => {
-            // 2 s of start-up are dropped and Sperling's index needs 5 s windows after them.
-            anyhow::ensure!(
-                common.duration >= 7.0,
-                "--duration must be at least 7 s for a report, got {}",
-                common.duration
-            );
-            let cfg = plant_config(&common, LateralDampers::Passive)?;
-            let v = cfg.vehicle.clone();
-            let fs = cfg.rate_hz;
-            let t0 = std::time::Instant::now();
-            let mut plant = Plant::new(cfg);
-            let n = (common.duration * fs).round() as usize;
-            let (mut lat, mut front, mut rear) = (Vec::with_capacity(n), Vec::with_capacity(n), Vec::with_capacity(n));
-            let mut stab = hunting::StabilityRecorder::with_capacity(n);
-            for _ in 0..n {
-                plant.step();
-                let a = plant.body_accelerations();
-                lat.push(a.lateral_mps2);
-                front.push(a.front_mps2);
-                rear.push(a.rear_mps2);
-                stab.record(&plant);
-            }
-            let wall = t0.elapsed().as_secs_f64();
-            // Skip the first 2 s (the car starts at rest on the track).
-            let skip = (2.0 * fs) as usize;
-            let (lat, front, rear) = (&lat[skip..], &front[skip..], &rear[skip..]);
-            println!(
-                "passive run: {} at {:.0} km/h, {} s ({} s evaluated), seed {}, simulated in {wall:.2} s",
-                common.track,
-                v.operation.speed_m_per_s * 3.6,
-                common.duration,
-                common.duration - 2.0,
-                common.seed
-            );
-            for (name, x) in [("car body CG", lat), ("above front bogie", front), ("above rear bogie", rear)] {
-                anyhow::ensure!(
-                    x.iter().all(|a| a.is_finite()),
-                    "the plant produced a non-finite acceleration {name} (a vehicle outside what the model can run)"
-                );
-                let w = comfort::sperling(x, fs, comfort::sperling_weight_lateral).ok_or_else(|| {
-                    anyhow::anyhow!("Sperling index {name}: the run is too short (duration {} s)", common.duration)
-                })?;
-                println!(
-                    "  lateral acceleration {name:<18} r.m.s. {:.4} m/s^2  max {:.4} m/s^2  Sperling {w:.3} ({})",
-                    comfort::rms(x),
-                    comfort::max_abs(x),
-                    comfort::sperling_class(w)
-                );
-            }
-            match critical_speed(&v, 10.0, 400.0) {
-                Some(vc) => println!("  linear model hunting critical speed: {:.1} m/s = {:.0} km/h", vc, vc * 3.6),
-                None => println!("  linear model hunting critical speed: above 1440 km/h"),
-            }
-            let report = stab.report(&v, fs, skip);
-            for line in report.to_string().lines() {
-                println!("  {line}");
-            }
-            let unstable = report.unstable();
-            if unstable {
-                return Err(Unstable.into());
-            }
-            Ok(())
-        }
+        Command::Run(a) => emulate(a),
+        Command::PassiveReport { common } => passive_report(&common),
         Command::CriticalSpeed { vehicle, from_kmh, to_kmh, step_kmh, settle_s, start_m } => {
-            let v = Vehicle::from_file(&vehicle)?;
-            anyhow::ensure!(
-                from_kmh.is_finite() && to_kmh.is_finite() && to_kmh > 0.0 && from_kmh > to_kmh && from_kmh <= 1000.0,
-                "--from-kmh and --to-kmh: need 0 < to < from <= 1000 (got {from_kmh}, {to_kmh})"
-            );
-            anyhow::ensure!(step_kmh.is_finite() && step_kmh >= 1.0, "--step-kmh must be at least 1 (got {step_kmh})");
-            anyhow::ensure!(
-                settle_s.is_finite() && (1.0..=120.0).contains(&settle_s),
-                "--settle-s must be in [1, 120] (got {settle_s})"
-            );
-            anyhow::ensure!(
-                start_m.is_finite() && start_m > 0.0 && start_m <= 0.05,
-                "--start-m must be in (0, 0.05] m (got {start_m})"
-            );
-            match critical_speed(&v, 10.0, 400.0) {
-                Some(vc) => println!("linear model critical speed (eigenvalues): {:.0} km/h", vc * 3.6),
-                None => println!("linear model critical speed (eigenvalues): above 1440 km/h"),
-            }
-            let t0 = std::time::Instant::now();
-            let rd = hunting::run_down(&v, from_kmh / 3.6, to_kmh / 3.6, step_kmh / 3.6, settle_s, start_m, 4);
-            println!(
-                "run-down from {from_kmh} km/h, wheelsets displaced {:.1} mm, {settle_s} s per step:",
-                start_m * 1e3
-            );
-            println!("  speed km/h   wheelset amplitude mm   frequency Hz   bogie accel max m/s^2");
-            let mut pts = rd.points.clone();
-            pts.sort_by(|a, b| b.speed_m_per_s.total_cmp(&a.speed_m_per_s));
-            for p in &pts {
-                let f = p.frequency_hz.map_or("-".to_string(), |f| format!("{f:.2}"));
-                println!(
-                    "  {:>10.1}   {:>21.3}   {:>12}   {:>21.3}",
-                    p.speed_m_per_s * 3.6,
-                    p.amplitude_m * 1e3,
-                    f,
-                    p.bogie_accel_mps2
-                );
-            }
-            match (rd.critical_speed_m_per_s, rd.hunting_at_bottom) {
-                (Some(vc), _) => println!("nonlinear critical speed (run-down): {:.0} km/h", vc * 3.6),
-                (None, true) => {
-                    println!("nonlinear critical speed (run-down): below {to_kmh} km/h (still hunting there)")
-                }
-                (None, false) => {
-                    println!("nonlinear critical speed (run-down): above {from_kmh} km/h (no limit cycle formed)")
-                }
-            }
-            println!("({} steps simulated in {:.1} s)", rd.points.len(), t0.elapsed().as_secs_f64());
-            Ok(())
+            critical_speeds(&vehicle, from_kmh, to_kmh, step_kmh, settle_s, start_m)
         }
         Command::FmuTrace { fmu, step, start, stop, out } => {
             let fmu = plant_emulator::fmu::Fmu::open(&fmu).map_err(|e| BadInput(e.to_string()))?;
@@ -554,6 +386,192 @@ fn run(cli: Cli) -> anyhow::Result<()> {
             Ok(())
         }
     }
+}
+
+/// `plant-emulator run`: the vehicle (native, or an FMU with its map) on a bus until its ticks
+/// are done or a signal stops it.
+fn emulate(a: RunArgs) -> anyhow::Result<()> {
+    let RunArgs {
+        common,
+        bus,
+        clock,
+        lockstep_wait_ms,
+        actuator,
+        summary_json,
+        fmu,
+        map,
+        check,
+        fmu_in_process,
+        fmu_step_limit_s,
+    } = a;
+    let mut cfg = plant_config(&common, LateralDampers::SemiActive)?;
+    if let Some(kind) = actuator {
+        cfg.vehicle.actuator.kind = kind;
+    }
+    cfg.lateral = LateralDampers::of_vehicle(&cfg.vehicle);
+    let clock = match clock {
+        ClockArg::Lockstep => Clock::Lockstep,
+        ClockArg::Realtime => Clock::Realtime,
+    };
+    anyhow::ensure!(lockstep_wait_ms > 0, "--lockstep-wait-ms must be > 0");
+    let mut ecfg = EmulatorConfig::new(cfg, clock);
+    ecfg.lockstep_wait = std::time::Duration::from_millis(lockstep_wait_ms);
+    ecfg.record = true;
+    // Signals first (in the runtime that will run the loop), so that SIGTERM while the
+    // plant is set up — a long run's track takes seconds — still ends with a summary.
+    let rt = tokio::runtime::Builder::new_current_thread().enable_all().build()?;
+    let shutdown = {
+        let _in_runtime = rt.enter();
+        shutdown_signal()?
+    };
+    let play = Play { rt, shutdown, bus: &bus, summary_json: summary_json.as_deref() };
+    match (fmu, map) {
+        (Some(fmu), Some(map)) => {
+            let host = if fmu_in_process {
+                None
+            } else {
+                let default_s = match clock {
+                    Clock::Lockstep => 10.0,
+                    Clock::Realtime => 10.0 / ecfg.plant.rate_hz,
+                };
+                let s = fmu_step_limit_s.unwrap_or(default_s);
+                if !(s.is_finite() && s > 0.0 && s <= 86_400.0) {
+                    return Err(BadInput(format!("--fmu-step-limit-s {s}: must be in (0, 86400] s")).into());
+                }
+                Some(std::time::Duration::from_secs_f64(s))
+            };
+            let plant = fmu_plant(&fmu, &map, &ecfg.plant, &common.track, host)?;
+            if check {
+                println!(
+                    "{}: usable with {} as the vehicle (first outputs read after initialisation)",
+                    map.display(),
+                    fmu.display()
+                );
+                return Ok(());
+            }
+            play.run(Emulator::with_plant(ecfg, plant))
+        }
+        _ => play.run(Emulator::new(ecfg)),
+    }
+}
+
+/// `plant-emulator passive-report`: a passive run's ride figures and running stability.
+fn passive_report(common: &Common) -> anyhow::Result<()> {
+    // 2 s of start-up are dropped and Sperling's index needs 5 s windows after them.
+    anyhow::ensure!(common.duration >= 7.0, "--duration must be at least 7 s for a report, got {}", common.duration);
+    let cfg = plant_config(common, LateralDampers::Passive)?;
+    let v = cfg.vehicle.clone();
+    let fs = cfg.rate_hz;
+    let t0 = std::time::Instant::now();
+    let mut plant = Plant::new(cfg);
+    let n = (common.duration * fs).round() as usize;
+    let (mut lat, mut front, mut rear) = (Vec::with_capacity(n), Vec::with_capacity(n), Vec::with_capacity(n));
+    let mut stab = hunting::StabilityRecorder::with_capacity(n);
+    for _ in 0..n {
+        plant.step();
+        let a = plant.body_accelerations();
+        lat.push(a.lateral_mps2);
+        front.push(a.front_mps2);
+        rear.push(a.rear_mps2);
+        stab.record(&plant);
+    }
+    let wall = t0.elapsed().as_secs_f64();
+    // Skip the first 2 s (the car starts at rest on the track).
+    let skip = (2.0 * fs) as usize;
+    let (lat, front, rear) = (&lat[skip..], &front[skip..], &rear[skip..]);
+    println!(
+        "passive run: {} at {:.0} km/h, {} s ({} s evaluated), seed {}, simulated in {wall:.2} s",
+        common.track,
+        v.operation.speed_m_per_s * 3.6,
+        common.duration,
+        common.duration - 2.0,
+        common.seed
+    );
+    for (name, x) in [("car body CG", lat), ("above front bogie", front), ("above rear bogie", rear)] {
+        anyhow::ensure!(
+            x.iter().all(|a| a.is_finite()),
+            "the plant produced a non-finite acceleration {name} (a vehicle outside what the model can run)"
+        );
+        let w = comfort::sperling(x, fs, comfort::sperling_weight_lateral).ok_or_else(|| {
+            anyhow::anyhow!("Sperling index {name}: the run is too short (duration {} s)", common.duration)
+        })?;
+        println!(
+            "  lateral acceleration {name:<18} r.m.s. {:.4} m/s^2  max {:.4} m/s^2  Sperling {w:.3} ({})",
+            comfort::rms(x),
+            comfort::max_abs(x),
+            comfort::sperling_class(w)
+        );
+    }
+    match critical_speed(&v, 10.0, 400.0) {
+        Some(vc) => println!("  linear model hunting critical speed: {:.1} m/s = {:.0} km/h", vc, vc * 3.6),
+        None => println!("  linear model hunting critical speed: above 1440 km/h"),
+    }
+    let report = stab.report(&v, fs, skip);
+    for line in report.to_string().lines() {
+        println!("  {line}");
+    }
+    let unstable = report.unstable();
+    if unstable {
+        return Err(Unstable.into());
+    }
+    Ok(())
+}
+
+/// `plant-emulator critical-speed`: the linear model's critical speed and the nonlinear
+/// model's by run-down.
+fn critical_speeds(
+    vehicle: &std::path::Path,
+    from_kmh: f64,
+    to_kmh: f64,
+    step_kmh: f64,
+    settle_s: f64,
+    start_m: f64,
+) -> anyhow::Result<()> {
+    let v = Vehicle::from_file(vehicle)?;
+    anyhow::ensure!(
+        from_kmh.is_finite() && to_kmh.is_finite() && to_kmh > 0.0 && from_kmh > to_kmh && from_kmh <= 1000.0,
+        "--from-kmh and --to-kmh: need 0 < to < from <= 1000 (got {from_kmh}, {to_kmh})"
+    );
+    anyhow::ensure!(step_kmh.is_finite() && step_kmh >= 1.0, "--step-kmh must be at least 1 (got {step_kmh})");
+    anyhow::ensure!(
+        settle_s.is_finite() && (1.0..=120.0).contains(&settle_s),
+        "--settle-s must be in [1, 120] (got {settle_s})"
+    );
+    anyhow::ensure!(
+        start_m.is_finite() && start_m > 0.0 && start_m <= 0.05,
+        "--start-m must be in (0, 0.05] m (got {start_m})"
+    );
+    match critical_speed(&v, 10.0, 400.0) {
+        Some(vc) => println!("linear model critical speed (eigenvalues): {:.0} km/h", vc * 3.6),
+        None => println!("linear model critical speed (eigenvalues): above 1440 km/h"),
+    }
+    let t0 = std::time::Instant::now();
+    let rd = hunting::run_down(&v, from_kmh / 3.6, to_kmh / 3.6, step_kmh / 3.6, settle_s, start_m, 4);
+    println!("run-down from {from_kmh} km/h, wheelsets displaced {:.1} mm, {settle_s} s per step:", start_m * 1e3);
+    println!("  speed km/h   wheelset amplitude mm   frequency Hz   bogie accel max m/s^2");
+    let mut pts = rd.points.clone();
+    pts.sort_by(|a, b| b.speed_m_per_s.total_cmp(&a.speed_m_per_s));
+    for p in &pts {
+        let f = p.frequency_hz.map_or("-".to_string(), |f| format!("{f:.2}"));
+        println!(
+            "  {:>10.1}   {:>21.3}   {:>12}   {:>21.3}",
+            p.speed_m_per_s * 3.6,
+            p.amplitude_m * 1e3,
+            f,
+            p.bogie_accel_mps2
+        );
+    }
+    match (rd.critical_speed_m_per_s, rd.hunting_at_bottom) {
+        (Some(vc), _) => println!("nonlinear critical speed (run-down): {:.0} km/h", vc * 3.6),
+        (None, true) => {
+            println!("nonlinear critical speed (run-down): below {to_kmh} km/h (still hunting there)")
+        }
+        (None, false) => {
+            println!("nonlinear critical speed (run-down): above {from_kmh} km/h (no limit cycle formed)")
+        }
+    }
+    println!("({} steps simulated in {:.1} s)", rd.points.len(), t0.elapsed().as_secs_f64());
+    Ok(())
 }
 
 /// SIGINT or SIGTERM, registered now (not when first polled): the one stop of every railrig

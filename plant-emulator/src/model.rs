@@ -100,6 +100,104 @@ fn e(i: usize) -> DVector<f64> {
     v
 }
 
+/// The stiffness, damping and input matrices of [`LinearModel`] while they are assembled.
+struct Assembly {
+    k: DMatrix<f64>,
+    c: DMatrix<f64>,
+    g: DMatrix<f64>,
+    s: DMatrix<f64>,
+    yd: DMatrix<f64>,
+}
+
+/// `m += cv·cvᵀ·coef`: one spring or damper acting along the displacement `cv`.
+fn add(m: &mut DMatrix<f64>, cv: &DVector<f64>, coef: f64) {
+    *m += cv * cv.transpose() * coef;
+}
+
+impl Assembly {
+    /// The secondary suspension of both bogies: lateral springs and dampers, roll (air springs,
+    /// vertical dampers), yaw (longitudinal air-spring stiffness, yaw dampers).
+    fn secondary(&mut self, v: &Vehicle, geometry: &Geometry, passive_lateral: bool) {
+        use dof::*;
+        let (g, sec) = (&v.geometry, &v.secondary);
+        let h1 = g.body_cg_above_secondary_spring_m;
+        let h2 = g.body_cg_above_secondary_lat_damper_m;
+        let hts = g.bogie_cg_below_secondary_spring_m;
+        let htd = g.bogie_cg_below_secondary_lat_damper_m;
+        let (b2, b3, byd) =
+            (g.secondary_spring_half_span_m, g.secondary_vert_damper_half_span_m, g.yaw_damper_half_span_m);
+        for i in 0..2 {
+            let xi = geometry.x_bogie[i];
+            // Secondary lateral springs (both of the bogie: K2y) between the points h1 below the
+            // body CG and hts above the bogie CG.
+            let lat = e(Y_C) + e(PSI_C) * xi - e(THETA_C) * h1 - e(y_t(i)) - e(theta_t(i)) * hts;
+            add(&mut self.k, &lat, 2.0 * sec.lat_stiffness_per_spring_n_per_m);
+            // Secondary lateral damper: h2 below the body CG, htd above the bogie CG.
+            let dmp = e(Y_C) + e(PSI_C) * xi - e(THETA_C) * h2 - e(y_t(i)) - e(theta_t(i)) * htd;
+            if passive_lateral {
+                add(&mut self.c, &dmp, sec.lat_damping_per_bogie_ns_per_m);
+            }
+            self.s.set_column(i, &dmp);
+            // Roll: air springs at ±b2, vertical dampers at ±b3.
+            let roll = e(THETA_C) - e(theta_t(i));
+            add(&mut self.k, &roll, 2.0 * sec.vert_stiffness_per_spring_n_per_m * b2 * b2);
+            add(&mut self.c, &roll, 2.0 * sec.vert_damping_per_damper_ns_per_m * b3 * b3);
+            // Yaw: longitudinal air-spring stiffness at ±b2.
+            let yaw = e(PSI_C) - e(psi_t(i));
+            add(&mut self.k, &yaw, 2.0 * sec.long_stiffness_per_spring_n_per_m * b2 * b2);
+            // Yaw dampers (longitudinal, at ±byd): relative displacement byd·(ψc − ψt).
+            self.yd.set_column(i, &(&yaw * byd));
+        }
+    }
+
+    /// The primary suspension of the four wheelsets and their wheel–rail contact at `speed`.
+    fn primary_and_contact(&mut self, v: &Vehicle, geometry: &Geometry, speed: f64) {
+        use dof::*;
+        let (g, pri, vs, wr) = (&v.geometry, &v.primary, speed, &v.wheel_rail);
+        let bp = g.primary_spring_half_span_m;
+        let htw = g.bogie_cg_above_wheelset_centre_m;
+        let (b, r0, lam) = (g.half_gauge_m, wr.wheel_radius_m, wr.equivalent_conicity);
+        let (f11, f22, w) = (wr.creep_long_coefficient_n, wr.creep_lat_coefficient_n, wr.axle_load_n);
+        // Gravitational stiffness of a conical wheelset (classical linearisation): lateral
+        // restoring W·λ/b, yaw destabilising W·λ·b.
+        let k_gy = w * lam / b;
+        let k_gpsi = w * lam * b;
+        for j in 0..4 {
+            let i = j / 2;
+            let xa = geometry.x_axle_in_bogie[j];
+            // Primary lateral (two axle boxes): wheelset minus the bogie point at the axle, htw
+            // below the bogie CG.
+            let lat = e(y_w(j)) - e(y_t(i)) - e(psi_t(i)) * xa + e(theta_t(i)) * htw;
+            add(&mut self.k, &lat, 2.0 * pri.lat_stiffness_n_per_m);
+            add(&mut self.c, &lat, 2.0 * pri.lat_damping_ns_per_m);
+            // Primary longitudinal at ±bp: yaw coupling wheelset–bogie.
+            let yaw = e(psi_w(j)) - e(psi_t(i));
+            add(&mut self.k, &yaw, 2.0 * pri.long_stiffness_n_per_m * bp * bp);
+            // Primary vertical at ±bp: bogie roll against the wheelset roll the track imposes.
+            let kr = 2.0 * pri.vert_stiffness_n_per_m * bp * bp;
+            let cr = 2.0 * pri.vert_damping_ns_per_m * bp * bp;
+            self.k[(theta_t(i), theta_t(i))] += kr;
+            self.c[(theta_t(i), theta_t(i))] += cr;
+            let col = N_TRACK_PER_AXLE * j;
+            self.g[(theta_t(i), col + 3)] += kr;
+            self.g[(theta_t(i), col + 4)] += cr;
+            // Wheel–rail: lateral creep 2f22·((ẏw − ẏa)/V − ψw), gravitational W·λ/b·(yw − ya);
+            // longitudinal creep moment 2f11·b·(b(ψ̇w − ÿa/V)/V + λ(yw − ya)/r0), yaw W·λ·b·ψw.
+            let (yw, pw) = (y_w(j), psi_w(j));
+            self.c[(yw, yw)] += 2.0 * f22 / vs;
+            self.k[(yw, pw)] += -2.0 * f22;
+            self.k[(yw, yw)] += k_gy;
+            self.g[(yw, col)] += k_gy;
+            self.g[(yw, col + 1)] += 2.0 * f22 / vs;
+            self.c[(pw, pw)] += 2.0 * f11 * b * b / vs;
+            self.k[(pw, yw)] += 2.0 * f11 * b * lam / r0;
+            self.k[(pw, pw)] += -k_gpsi;
+            self.g[(pw, col)] += 2.0 * f11 * b * lam / r0;
+            self.g[(pw, col + 2)] += 2.0 * f11 * b * b / (vs * vs);
+        }
+    }
+}
+
 impl LinearModel {
     /// Assembles the model at the vehicle's speed. With `passive_lateral`, the two secondary
     /// lateral dampers are the passive C2y dampers (for eigen-analysis and passive runs);
@@ -110,7 +208,6 @@ impl LinearModel {
 
     /// As [`LinearModel::new`] at another speed (for the critical-speed search).
     pub fn at_speed(v: &Vehicle, speed: f64, passive_lateral: bool) -> Self {
-        use dof::*;
         let g = &v.geometry;
         let (l, a) = (g.half_bogie_distance_m, g.half_wheelbase_m);
         let geometry = Geometry {
@@ -128,104 +225,31 @@ impl LinearModel {
             }
             m
         });
-        let mut k = DMatrix::zeros(N_DOF, N_DOF);
-        let mut c = DMatrix::zeros(N_DOF, N_DOF);
-        let mut gm = DMatrix::zeros(N_DOF, N_TRACK);
-        let mut s = DMatrix::zeros(N_DOF, 2);
-        let mut yd = DMatrix::zeros(N_DOF, 2);
-        let add = |m: &mut DMatrix<f64>, cv: &DVector<f64>, coef: f64| {
-            *m += cv * cv.transpose() * coef;
+        let mut m = Assembly {
+            k: DMatrix::zeros(N_DOF, N_DOF),
+            c: DMatrix::zeros(N_DOF, N_DOF),
+            g: DMatrix::zeros(N_DOF, N_TRACK),
+            s: DMatrix::zeros(N_DOF, 2),
+            yd: DMatrix::zeros(N_DOF, 2),
         };
-        let (sec, pri) = (&v.secondary, &v.primary);
-        let h1 = g.body_cg_above_secondary_spring_m;
-        let h2 = g.body_cg_above_secondary_lat_damper_m;
-        let hts = g.bogie_cg_below_secondary_spring_m;
-        let htd = g.bogie_cg_below_secondary_lat_damper_m;
-        let htw = g.bogie_cg_above_wheelset_centre_m;
-        let (b2, b3, bp, byd) = (
-            g.secondary_spring_half_span_m,
-            g.secondary_vert_damper_half_span_m,
-            g.primary_spring_half_span_m,
-            g.yaw_damper_half_span_m,
-        );
-        for i in 0..2 {
-            let xi = geometry.x_bogie[i];
-            // Secondary lateral springs (both of the bogie: K2y) between the points h1 below the
-            // body CG and hts above the bogie CG.
-            let lat = e(Y_C) + e(PSI_C) * xi - e(THETA_C) * h1 - e(y_t(i)) - e(theta_t(i)) * hts;
-            add(&mut k, &lat, 2.0 * sec.lat_stiffness_per_spring_n_per_m);
-            // Secondary lateral damper: h2 below the body CG, htd above the bogie CG.
-            let dmp = e(Y_C) + e(PSI_C) * xi - e(THETA_C) * h2 - e(y_t(i)) - e(theta_t(i)) * htd;
-            if passive_lateral {
-                add(&mut c, &dmp, sec.lat_damping_per_bogie_ns_per_m);
-            }
-            s.set_column(i, &dmp);
-            // Roll: air springs at ±b2, vertical dampers at ±b3.
-            let roll = e(THETA_C) - e(theta_t(i));
-            add(&mut k, &roll, 2.0 * sec.vert_stiffness_per_spring_n_per_m * b2 * b2);
-            add(&mut c, &roll, 2.0 * sec.vert_damping_per_damper_ns_per_m * b3 * b3);
-            // Yaw: longitudinal air-spring stiffness at ±b2.
-            let yaw = e(PSI_C) - e(psi_t(i));
-            add(&mut k, &yaw, 2.0 * sec.long_stiffness_per_spring_n_per_m * b2 * b2);
-            // Yaw dampers (longitudinal, at ±byd): relative displacement byd·(ψc − ψt).
-            yd.set_column(i, &(&yaw * byd));
-        }
-        let (vs, wr) = (speed, &v.wheel_rail);
-        let (b, r0, lam) = (g.half_gauge_m, wr.wheel_radius_m, wr.equivalent_conicity);
-        let (f11, f22, w) = (wr.creep_long_coefficient_n, wr.creep_lat_coefficient_n, wr.axle_load_n);
-        // Gravitational stiffness of a conical wheelset (classical linearisation): lateral
-        // restoring W·λ/b, yaw destabilising W·λ·b.
-        let k_gy = w * lam / b;
-        let k_gpsi = w * lam * b;
-        for j in 0..4 {
-            let i = j / 2;
-            let xa = geometry.x_axle_in_bogie[j];
-            // Primary lateral (two axle boxes): wheelset minus the bogie point at the axle, htw
-            // below the bogie CG.
-            let lat = e(y_w(j)) - e(y_t(i)) - e(psi_t(i)) * xa + e(theta_t(i)) * htw;
-            add(&mut k, &lat, 2.0 * pri.lat_stiffness_n_per_m);
-            add(&mut c, &lat, 2.0 * pri.lat_damping_ns_per_m);
-            // Primary longitudinal at ±bp: yaw coupling wheelset–bogie.
-            let yaw = e(psi_w(j)) - e(psi_t(i));
-            add(&mut k, &yaw, 2.0 * pri.long_stiffness_n_per_m * bp * bp);
-            // Primary vertical at ±bp: bogie roll against the wheelset roll the track imposes.
-            let kr = 2.0 * pri.vert_stiffness_n_per_m * bp * bp;
-            let cr = 2.0 * pri.vert_damping_ns_per_m * bp * bp;
-            k[(theta_t(i), theta_t(i))] += kr;
-            c[(theta_t(i), theta_t(i))] += cr;
-            let col = N_TRACK_PER_AXLE * j;
-            gm[(theta_t(i), col + 3)] += kr;
-            gm[(theta_t(i), col + 4)] += cr;
-            // Wheel–rail: lateral creep 2f22·((ẏw − ẏa)/V − ψw), gravitational W·λ/b·(yw − ya);
-            // longitudinal creep moment 2f11·b·(b(ψ̇w − ÿa/V)/V + λ(yw − ya)/r0), yaw W·λ·b·ψw.
-            let (yw, pw) = (y_w(j), psi_w(j));
-            c[(yw, yw)] += 2.0 * f22 / vs;
-            k[(yw, pw)] += -2.0 * f22;
-            k[(yw, yw)] += k_gy;
-            gm[(yw, col)] += k_gy;
-            gm[(yw, col + 1)] += 2.0 * f22 / vs;
-            c[(pw, pw)] += 2.0 * f11 * b * b / vs;
-            k[(pw, yw)] += 2.0 * f11 * b * lam / r0;
-            k[(pw, pw)] += -k_gpsi;
-            gm[(pw, col)] += 2.0 * f11 * b * lam / r0;
-            gm[(pw, col + 2)] += 2.0 * f11 * b * b / (vs * vs);
-        }
+        m.secondary(v, &geometry, passive_lateral);
+        m.primary_and_contact(v, &geometry, speed);
         let yd_p = &v.yaw_damper;
         Self {
             mass,
-            k,
-            c,
-            g: gm,
-            s,
-            yaw_damper: yd,
+            k: m.k,
+            c: m.c,
+            g: m.g,
+            s: m.s,
+            yaw_damper: m.yd,
             yaw_damper_params: [
                 yd_p.series_stiffness_n_per_m,
                 yd_p.damping_ns_per_m,
                 yd_p.blowoff_force_n,
                 yd_p.damping_above_blowoff_ns_per_m,
-                byd,
+                g.yaw_damper_half_span_m,
             ],
-            speed_m_per_s: vs,
+            speed_m_per_s: speed,
             geometry,
         }
     }

@@ -108,25 +108,7 @@ pub fn sim(a: SimArgs) -> anyhow::Result<()> {
         jobs,
         integrator,
     } = a;
-    let (body, fmu) = match (plant, fmu_map) {
-        (PlantArg::Native(b), None) => (b, None),
-        (PlantArg::Fmu(fmu), Some(map)) => {
-            if !(fmu_step_limit_s.is_finite() && (1e-3..=3600.0).contains(&fmu_step_limit_s)) {
-                return Err(crate::cli::BadInput(format!(
-                    "--fmu-step-limit-s {fmu_step_limit_s}: must be in [0.001, 3600] s"
-                ))
-                .into());
-            }
-            let isolate = (!fmu_in_process).then(|| std::time::Duration::from_secs_f64(fmu_step_limit_s));
-            (plant_emulator::BodyModel::Full, Some(crate::study::sim::FmuChoice { fmu, map, isolate }))
-        }
-        (PlantArg::Fmu(_), None) => {
-            return Err(crate::cli::BadInput("--plant fmu:PATH needs --fmu-map MAP.toml (docs/fmi.md)".into()).into());
-        }
-        (PlantArg::Native(_), Some(_)) => {
-            return Err(crate::cli::BadInput("--fmu-map is for --plant fmu:PATH".into()).into());
-        }
-    };
+    let (body, fmu) = plant_choice(plant, fmu_map, fmu_in_process, fmu_step_limit_s)?;
     let perturbation = perturb.as_deref().map(crate::study::sim::parse_perturbation).transpose()?;
     let o = crate::study::sim::SimOptions {
         config: config.clone(),
@@ -147,23 +129,7 @@ pub fn sim(a: SimArgs) -> anyhow::Result<()> {
         fmu,
     };
     o.validate().map_err(|e| crate::cli::BadInput::from_error(&e))?;
-    let ticks = (o.duration_s * 1000.0) as u64;
-    let bar = indicatif::ProgressBar::new(ticks * o.controllers.len() as u64);
-    bar.set_style(
-        indicatif::ProgressStyle::with_template("{msg:<20} [{bar:40}] {percent:>3}% {elapsed_precise} eta {eta}")
-            .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar())
-            .progress_chars("=> "),
-    );
-    // Each run reports its own cycle from its thread; the bar shows their sum.
-    let done: Vec<std::sync::atomic::AtomicU64> = o.controllers.iter().map(|_| Default::default()).collect();
-    bar.set_message(format!("{} runs", o.controllers.len()));
-    let t0 = std::time::Instant::now();
-    let mut runs = crate::study::sim::run(&o, |run, cycle| {
-        done[run].store(cycle.min(ticks), std::sync::atomic::Ordering::Relaxed);
-        bar.set_position(done.iter().map(|d| d.load(std::sync::atomic::Ordering::Relaxed)).sum());
-    })?;
-    bar.finish_and_clear();
-    let sim_s = t0.elapsed().as_secs_f64();
+    let (mut runs, sim_s) = simulate_with_progress(&o)?;
     for r in &runs {
         anyhow::ensure!(
             r.emulator.commands_rejected == 0,
@@ -218,8 +184,63 @@ pub fn sim(a: SimArgs) -> anyhow::Result<()> {
         out.join("report.md").display(),
         out.join("report.json").display()
     );
+    verdicts(&runs)
+}
+
+/// `--plant` and `--fmu-map` together: the native model's body, or the FMU and its map (in a
+/// child process with the step limit, unless in process).
+fn plant_choice(
+    plant: PlantArg,
+    fmu_map: Option<std::path::PathBuf>,
+    fmu_in_process: bool,
+    fmu_step_limit_s: f64,
+) -> anyhow::Result<(plant_emulator::BodyModel, Option<crate::study::sim::FmuChoice>)> {
+    match (plant, fmu_map) {
+        (PlantArg::Native(b), None) => Ok((b, None)),
+        (PlantArg::Fmu(fmu), Some(map)) => {
+            if !(fmu_step_limit_s.is_finite() && (1e-3..=3600.0).contains(&fmu_step_limit_s)) {
+                return Err(crate::cli::BadInput(format!(
+                    "--fmu-step-limit-s {fmu_step_limit_s}: must be in [0.001, 3600] s"
+                ))
+                .into());
+            }
+            let isolate = (!fmu_in_process).then(|| std::time::Duration::from_secs_f64(fmu_step_limit_s));
+            Ok((plant_emulator::BodyModel::Full, Some(crate::study::sim::FmuChoice { fmu, map, isolate })))
+        }
+        (PlantArg::Fmu(_), None) => {
+            Err(crate::cli::BadInput("--plant fmu:PATH needs --fmu-map MAP.toml (docs/fmi.md)".into()).into())
+        }
+        (PlantArg::Native(_), Some(_)) => Err(crate::cli::BadInput("--fmu-map is for --plant fmu:PATH".into()).into()),
+    }
+}
+
+/// Every run of `o` with a progress bar on standard error; the runs and their wall time, s.
+fn simulate_with_progress(o: &crate::study::sim::SimOptions) -> anyhow::Result<(Vec<crate::study::sim::SimRun>, f64)> {
+    let ticks = (o.duration_s * 1000.0) as u64;
+    let bar = indicatif::ProgressBar::new(ticks * o.controllers.len() as u64);
+    bar.set_style(
+        indicatif::ProgressStyle::with_template("{msg:<20} [{bar:40}] {percent:>3}% {elapsed_precise} eta {eta}")
+            .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar())
+            .progress_chars("=> "),
+    );
+    // Each run reports its own cycle from its thread; the bar shows their sum.
+    let done: Vec<std::sync::atomic::AtomicU64> = o.controllers.iter().map(|_| Default::default()).collect();
+    bar.set_message(format!("{} runs", o.controllers.len()));
+    let t0 = std::time::Instant::now();
+    let runs = crate::study::sim::run(o, |run, cycle| {
+        done[run].store(cycle.min(ticks), std::sync::atomic::Ordering::Relaxed);
+        bar.set_position(done.iter().map(|d| d.load(std::sync::atomic::Ordering::Relaxed)).sum());
+    })?;
+    bar.finish_and_clear();
+    let sim_s = t0.elapsed().as_secs_f64();
+    Ok((runs, sim_s))
+}
+
+/// The runs' verdicts after the table: unstable running (exit 3), then a controller that went
+/// fail-safe (its rows are not the law's figures).
+fn verdicts(runs: &[crate::study::sim::SimRun]) -> anyhow::Result<()> {
     let mut unstable = Vec::new();
-    for r in &runs {
+    for r in runs {
         let name = crate::study::sim::controller_name(r.controller);
         if r.stability.unstable() {
             println!("{name}:");

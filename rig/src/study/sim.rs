@@ -618,40 +618,13 @@ pub fn run(o: &SimOptions, progress: impl Fn(usize, u64) + Sync) -> anyhow::Resu
         Ok(Simulated { c, speed_kmh, integrator, law, gain_fingerprints: cfg.gain_fingerprints, outcome, states })
     };
     let write = |simulated: anyhow::Result<Simulated>| -> anyhow::Result<SimRun> {
-        let Simulated { c, speed_kmh, integrator, law, gain_fingerprints, outcome, states } = simulated?;
+        let simulated = simulated?;
+        let meta = run_metadata(o, &simulated);
+        let Simulated { c, outcome, states, .. } = simulated;
         let path = o.out.join(format!("{}.mcap", controller_name(c)));
         // Uncompressed chunks, not synced: the same command makes the file again
         // (`FileUse::Simulation`).
         let mut m = McapOut::create_whole(&path, FileUse::Simulation)?;
-        let mut meta = std::collections::BTreeMap::from([
-            ("controller".to_string(), controller_name(c).to_string()),
-            ("track".to_string(), o.track.clone()),
-            ("seed".to_string(), o.seed.to_string()),
-            ("noise_seed".to_string(), o.noise_seed.unwrap_or(o.seed).to_string()),
-            ("speed_kmh".to_string(), format!("{speed_kmh:.1}")),
-            ("duration_s".to_string(), o.duration_s.to_string()),
-            ("time_base".to_string(), "simulated time, ns from the start of the run".to_string()),
-            ("perturbation".to_string(), format!("{:?}", o.perturbation)),
-            ("actuator".to_string(), o.actuator.name().to_string()),
-            (
-                "plant".to_string(),
-                match (&o.fmu, o.body) {
-                    (Some(f), _) => format!("fmu:{}", f.fmu.display()),
-                    (None, plant_emulator::BodyModel::Full) => "17-DOF".to_string(),
-                    (None, plant_emulator::BodyModel::DesignModels) => "design models".to_string(),
-                },
-            ),
-            ("law".to_string(), format!("{law:?}")),
-            ("integrator".to_string(), integrator),
-            ("emulator".to_string(), outcome.emulator.to_string()),
-        ]);
-        let modes = DaemonModes::of(&states);
-        meta.insert("daemon_failsafe_cycles".to_string(), modes.failsafe_cycles.to_string());
-        meta.insert("daemon_degraded_cycles".to_string(), modes.degraded_cycles.to_string());
-        meta.insert("daemon_causes".to_string(), modes.causes_text());
-        for (i, g) in gain_fingerprints.iter().enumerate() {
-            meta.insert(format!("gains_{i}"), g.clone());
-        }
         m.metadata("railrig.sim", meta.clone())?;
         let samples: Vec<PlantSample> = outcome
             .records
@@ -702,6 +675,42 @@ pub fn run(o: &SimOptions, progress: impl Fn(usize, u64) + Sync) -> anyhow::Resu
         anyhow::bail!("{} of {total} runs failed (the others completed): {}", reasons.len(), reasons.join("; "));
     }
     Ok(ok.into_iter().filter_map(Result::ok).collect())
+}
+
+/// The `railrig.sim` metadata of a run's MCAP file: what was run (controller, track, seeds,
+/// speed, plant, law, integrator, gain files) and how the daemon fared.
+fn run_metadata(o: &SimOptions, s: &Simulated) -> std::collections::BTreeMap<String, String> {
+    let Simulated { c, speed_kmh, integrator, law, gain_fingerprints, outcome, states } = s;
+    let mut meta = std::collections::BTreeMap::from([
+        ("controller".to_string(), controller_name(*c).to_string()),
+        ("track".to_string(), o.track.clone()),
+        ("seed".to_string(), o.seed.to_string()),
+        ("noise_seed".to_string(), o.noise_seed.unwrap_or(o.seed).to_string()),
+        ("speed_kmh".to_string(), format!("{speed_kmh:.1}")),
+        ("duration_s".to_string(), o.duration_s.to_string()),
+        ("time_base".to_string(), "simulated time, ns from the start of the run".to_string()),
+        ("perturbation".to_string(), format!("{:?}", o.perturbation)),
+        ("actuator".to_string(), o.actuator.name().to_string()),
+        (
+            "plant".to_string(),
+            match (&o.fmu, o.body) {
+                (Some(f), _) => format!("fmu:{}", f.fmu.display()),
+                (None, plant_emulator::BodyModel::Full) => "17-DOF".to_string(),
+                (None, plant_emulator::BodyModel::DesignModels) => "design models".to_string(),
+            },
+        ),
+        ("law".to_string(), format!("{law:?}")),
+        ("integrator".to_string(), integrator.clone()),
+        ("emulator".to_string(), outcome.emulator.to_string()),
+    ]);
+    let modes = DaemonModes::of(states);
+    meta.insert("daemon_failsafe_cycles".to_string(), modes.failsafe_cycles.to_string());
+    meta.insert("daemon_degraded_cycles".to_string(), modes.degraded_cycles.to_string());
+    meta.insert("daemon_causes".to_string(), modes.causes_text());
+    for (i, g) in gain_fingerprints.iter().enumerate() {
+        meta.insert(format!("gains_{i}"), g.clone());
+    }
+    meta
 }
 
 /// A closed loop done, its file not yet written.

@@ -265,6 +265,19 @@ pub fn write(l: &Loaded, dir: &Path, command: &str) -> anyhow::Result<String> {
     std::fs::create_dir_all(dir).map_err(|e| anyhow::anyhow!("{}: {e}", dir.display()))?;
     let r = &l.report;
     put(dir.join("report.json"), serde_json::to_string_pretty(r)? + "\n")?;
+    write_plots(l, dir)?;
+    let md = markdown(r, command);
+    if let Some(f) = &r.fragility {
+        crate::study::fragility::write(f, dir, command)?;
+    }
+    put(dir.join("report.md"), &md)?;
+    put(dir.join("report.html"), html::render(&md, dir, "railrig ride-comfort report")?)?;
+    Ok(md)
+}
+
+/// The report's SVG plots: time series, PSD, distribution, the nonfragile loops' poles.
+fn write_plots(l: &Loaded, dir: &Path) -> anyhow::Result<()> {
+    let r = &l.report;
     let names: Vec<&str> = r.runs.iter().map(|x| x.controller.as_str()).collect();
     // Time series: 10 s after the settle time, every 5th sample.
     let ts = |f: fn(&PlantSample) -> f64| -> Vec<svg::Series<'_>> {
@@ -361,7 +374,11 @@ pub fn write(l: &Loaded, dir: &Path, command: &str) -> anyhow::Result<String> {
             ),
         )?;
     }
+    Ok(())
+}
 
+/// `report.md`: the tables of every figure, the plots by name, the optional sections.
+fn markdown(r: &Report, command: &str) -> String {
     let mut md = String::new();
     let _ = writeln!(md, "# railrig ride-comfort report\n");
     let _ = writeln!(md, "Regenerate: `{command}`\n");
@@ -383,6 +400,23 @@ pub fn write(l: &Loaded, dir: &Path, command: &str) -> anyhow::Result<String> {
         "\n![lateral](lateral_time.svg)\n\n![yaw](yaw_time.svg)\n\n![roll](roll_time.svg)\n\n![psd](lateral_psd.svg)\n\n![hist](lateral_hist.svg)\n"
     );
     md.push_str(&octave_table(r));
+    md.push_str(&spectra_table(r));
+    md.push_str(&poles_table(r));
+    if let Some(t) = &r.paper_conditions {
+        let _ = writeln!(md, "\n## Paper conditions (Table 1)\n");
+        md.push_str(&crate::study::paper::table(t));
+    }
+    if let Some(f) = &r.fragility {
+        let _ = writeln!(md, "\n## Fragility in the closed loop\n");
+        md.push_str(&crate::study::fragility::table(f));
+        let _ = writeln!(md, "\n![Sperling index per class draw](fragility_sperling.svg)");
+    }
+    md
+}
+
+/// The lateral motion's spectra, wavelet packets and distribution, one row per run.
+fn spectra_table(r: &Report) -> String {
+    let mut md = String::new();
     let _ = writeln!(md, "## Spectra, wavelet packets, distribution (lateral)\n");
     let _ = writeln!(
         md,
@@ -409,6 +443,12 @@ pub fn write(l: &Loaded, dir: &Path, command: &str) -> anyhow::Result<String> {
             d.jarque_bera
         );
     }
+    md
+}
+
+/// Tables 4–6: the design-model loops' poles and zeros, with and without the gain scaled.
+fn poles_table(r: &Report) -> String {
+    let mut md = String::new();
     let _ = writeln!(md, "\n## Closed-loop poles and zeros of the design models (Tables 4–6)\n");
     let _ = writeln!(md, "![poles yaw](poles_yaw.svg)\n\n![poles lateral](poles_lateral.svg)\n");
     let _ = writeln!(md, "| gain file | δ | largest Re(p) | poles | zeros w → acceleration |");
@@ -423,17 +463,5 @@ pub fn write(l: &Loaded, dir: &Path, command: &str) -> anyhow::Result<String> {
         let _ =
             writeln!(md, "| {} | {} | {verdict} | {} | {} |", p.gain_file, p.delta, poles.join(", "), zeros.join(", "));
     }
-    if let Some(t) = &r.paper_conditions {
-        let _ = writeln!(md, "\n## Paper conditions (Table 1)\n");
-        md.push_str(&crate::study::paper::table(t));
-    }
-    if let Some(f) = &r.fragility {
-        let _ = writeln!(md, "\n## Fragility in the closed loop\n");
-        md.push_str(&crate::study::fragility::table(f));
-        let _ = writeln!(md, "\n![Sperling index per class draw](fragility_sperling.svg)");
-        crate::study::fragility::write(f, dir, command)?;
-    }
-    put(dir.join("report.md"), &md)?;
-    put(dir.join("report.html"), html::render(&md, dir, "railrig ride-comfort report")?)?;
-    Ok(md)
+    md
 }

@@ -37,8 +37,9 @@ fn nice_ticks(lo: f64, hi: f64) -> Vec<f64> {
     out
 }
 
-/// A plot: lines (or points with `scatter`), optional log y axis.
-pub fn plot(title: &str, xlabel: &str, ylabel: &str, series: &[Series<'_>], log_y: bool, scatter: bool) -> String {
+/// The plotted range (x0, x1, y0, y1) of every finite point (y as plotted: log10 with
+/// `log_y`), y padded by 5 %; a unit range where the data span none.
+fn bounds(series: &[Series<'_>], log_y: bool) -> (f64, f64, f64, f64) {
     let ty = |y: f64| if log_y { y.max(1e-30).log10() } else { y };
     let pts = series
         .iter()
@@ -61,7 +62,33 @@ pub fn plot(title: &str, xlabel: &str, ylabel: &str, series: &[Series<'_>], log_
         y1 = y0 + 1.0;
     }
     let pad = 0.05 * (y1 - y0);
-    let (y0, y1) = (y0 - pad, y1 + pad);
+    (x0, x1, y0 - pad, y1 + pad)
+}
+
+/// One scatter point of series `k` at (cx, cy): a circle for even series, a cross for odd ones.
+fn marker(s: &mut String, k: usize, cx: f64, cy: f64, c: &str) {
+    if k.is_multiple_of(2) {
+        let _ = write!(s, r#"<circle cx="{cx:.1}" cy="{cy:.1}" r="4" fill="none" stroke="{c}" stroke-width="1.5"/>"#);
+    } else {
+        let _ = write!(
+            s,
+            r#"<path d="M{:.1},{:.1}L{:.1},{:.1}M{:.1},{:.1}L{:.1},{:.1}" stroke="{c}" stroke-width="1.5"/>"#,
+            cx - 4.0,
+            cy - 4.0,
+            cx + 4.0,
+            cy + 4.0,
+            cx - 4.0,
+            cy + 4.0,
+            cx + 4.0,
+            cy - 4.0
+        );
+    }
+}
+
+/// A plot: lines (or points with `scatter`), optional log y axis.
+pub fn plot(title: &str, xlabel: &str, ylabel: &str, series: &[Series<'_>], log_y: bool, scatter: bool) -> String {
+    let ty = |y: f64| if log_y { y.max(1e-30).log10() } else { y };
+    let (x0, x1, y0, y1) = bounds(series, log_y);
     let px = |x: f64| L + (x - x0) / (x1 - x0) * (W - L - R);
     let py = |y: f64| H - B - (ty(y) - y0) / (y1 - y0) * (H - T - B);
     let mut s = String::new();
@@ -110,26 +137,7 @@ pub fn plot(title: &str, xlabel: &str, ylabel: &str, series: &[Series<'_>], log_
             se.points.iter().copied().filter(|(x, y)| x.is_finite() && y.is_finite() && (!log_y || *y > 0.0)).collect();
         if scatter {
             for (x, y) in &ok {
-                let (cx, cy) = (px(*x), py(*y));
-                if k % 2 == 0 {
-                    let _ = write!(
-                        s,
-                        r#"<circle cx="{cx:.1}" cy="{cy:.1}" r="4" fill="none" stroke="{c}" stroke-width="1.5"/>"#
-                    );
-                } else {
-                    let _ = write!(
-                        s,
-                        r#"<path d="M{:.1},{:.1}L{:.1},{:.1}M{:.1},{:.1}L{:.1},{:.1}" stroke="{c}" stroke-width="1.5"/>"#,
-                        cx - 4.0,
-                        cy - 4.0,
-                        cx + 4.0,
-                        cy + 4.0,
-                        cx - 4.0,
-                        cy + 4.0,
-                        cx + 4.0,
-                        cy - 4.0
-                    );
-                }
+                marker(&mut s, k, px(*x), py(*y), c);
             }
         } else {
             let _ = write!(s, r#"<polyline fill="none" stroke="{c}" stroke-width="1" points=""#);
