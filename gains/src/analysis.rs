@@ -176,7 +176,6 @@ pub fn hinf_norm(a: &DMatrix<f64>, b: &DMatrix<f64>, c: &DMatrix<f64>, d: &DMatr
     if !poles.iter().all(|p| p.re < 0.0) {
         return None;
     }
-    let n = a.nrows();
     let (mut lb, mut peak) = (norm2(d), f64::INFINITY);
     for w in start_frequencies(&poles) {
         let s = sigma_max(a, b, c, d, w);
@@ -191,24 +190,9 @@ pub fn hinf_norm(a: &DMatrix<f64>, b: &DMatrix<f64>, c: &DMatrix<f64>, d: &DMatr
     if lb == 0.0 {
         return Some(HinfNorm { value: 0.0, peak_radps: 0.0 });
     }
-    let (nu, ny) = (d.ncols(), d.nrows());
     for _ in 0..100 {
         let gamma = (1.0 + 2.0 * TOL) * lb;
-        let r = d.transpose() * d - DMatrix::identity(nu, nu) * (gamma * gamma);
-        let s = d * d.transpose() - DMatrix::identity(ny, ny) * (gamma * gamma);
-        let (Some(ri), Some(si)) = (r.try_inverse(), s.try_inverse()) else { break };
-        let a11 = a - b * &ri * d.transpose() * c;
-        let a12 = -(b * &ri * b.transpose()) * gamma;
-        let a21 = c.transpose() * &si * c * gamma;
-        let a22 = -a.transpose() + c.transpose() * d * &ri * b.transpose();
-        let mut h = DMatrix::zeros(2 * n, 2 * n);
-        h.view_mut((0, 0), (n, n)).copy_from(&a11);
-        h.view_mut((0, n), (n, n)).copy_from(&a12);
-        h.view_mut((n, 0), (n, n)).copy_from(&a21);
-        h.view_mut((n, n), (n, n)).copy_from(&a22);
-        if !all_finite(&[&h]) {
-            break;
-        }
+        let Some(h) = hamiltonian(a, b, c, d, gamma) else { break };
         let hb = balanced(&h);
         let floor = 1e-14 * hb.iter().map(|x| x.abs()).fold(0.0, f64::max);
         let eig = eigenvalues(&hb);
@@ -273,6 +257,32 @@ pub fn hinf_norm(a: &DMatrix<f64>, b: &DMatrix<f64>, c: &DMatrix<f64>, d: &DMatr
         }
     }
     Some(HinfNorm { value: lb * (1.0 + 2.0 * TOL), peak_radps: peak })
+}
+
+/// The Hamiltonian of G at level γ, whose imaginary-axis eigenvalues are the frequencies where
+/// σ_max(G(jω)) = γ; `None` where DᵀD − γ²I or DDᵀ − γ²I is singular or the result is not
+/// finite.
+fn hamiltonian(
+    a: &DMatrix<f64>,
+    b: &DMatrix<f64>,
+    c: &DMatrix<f64>,
+    d: &DMatrix<f64>,
+    gamma: f64,
+) -> Option<DMatrix<f64>> {
+    let (n, nu, ny) = (a.nrows(), d.ncols(), d.nrows());
+    let r = d.transpose() * d - DMatrix::identity(nu, nu) * (gamma * gamma);
+    let s = d * d.transpose() - DMatrix::identity(ny, ny) * (gamma * gamma);
+    let (Some(ri), Some(si)) = (r.try_inverse(), s.try_inverse()) else { return None };
+    let a11 = a - b * &ri * d.transpose() * c;
+    let a12 = -(b * &ri * b.transpose()) * gamma;
+    let a21 = c.transpose() * &si * c * gamma;
+    let a22 = -a.transpose() + c.transpose() * d * &ri * b.transpose();
+    let mut h = DMatrix::zeros(2 * n, 2 * n);
+    h.view_mut((0, 0), (n, n)).copy_from(&a11);
+    h.view_mut((0, n), (n, n)).copy_from(&a12);
+    h.view_mut((n, 0), (n, n)).copy_from(&a21);
+    h.view_mut((n, n), (n, n)).copy_from(&a22);
+    all_finite(&[&h]).then_some(h)
 }
 
 /// The largest σ_max near ω0: golden section in ln ω over ω0·[1/1.5, 1.5].

@@ -164,23 +164,46 @@ pub fn run_design(req: &DesignRequest) -> anyhow::Result<(GainFile, String)> {
         model = model.shaped(s)?;
     }
     let mut out = String::new();
-    let class = match req.kind {
+    let class = class_for(req, &model, &mut out)?;
+    let d = match design(&model, req.kind, class.as_ref(), req.settings) {
+        Ok(d) => d,
+        Err(
+            e @ (crate::DesignError::Infeasible { .. }
+            | crate::DesignError::SolverFailed { .. }
+            | crate::DesignError::NotCertified { .. }),
+        ) if class.is_some() => {
+            let size = class.as_ref().map_or(0.0, PerturbationClass::size_n);
+            anyhow::bail!(
+                "no certified nonfragile gain for a class of size |H| = {size:.1} N: the class is too large for this model and rho (try a smaller --h-radius or --h, or a larger --rho); solver: {e}"
+            )
+        }
+        Err(e) => return Err(e.into()),
+    };
+    let file = GainFile::from_design(&d, &params.fingerprint(), &req.vehicle.display().to_string(), req.setting);
+    write_design_report(req, &d, &file, &mut out)?;
+    Ok((file, out))
+}
+
+/// The nonfragile class a request sizes (`None` for a regular design), with what sized it
+/// written to `out` (the reference design and its stability radius).
+fn class_for(req: &DesignRequest, model: &DesignModel, out: &mut String) -> anyhow::Result<Option<PerturbationClass>> {
+    Ok(match req.kind {
         ControllerKind::HInf => None,
         ControllerKind::NonfragileHInf => {
             let (h, e) = match &req.class {
                 ClassSize::Newtons(h) => {
                     anyhow::ensure!(h.is_finite() && *h > 0.0, "--h must be finite and > 0 N, got {h}");
-                    (DMatrix::from_element(1, 1, *h), weighting_matrix(&model, req.weighting))
+                    (DMatrix::from_element(1, 1, *h), weighting_matrix(model, req.weighting))
                 }
                 ClassSize::RadiusFactor(f) => {
                     anyhow::ensure!(f.is_finite() && *f > 0.0, "--h-radius must be finite and > 0, got {f}");
-                    let e = weighting_matrix(&model, req.weighting);
+                    let e = weighting_matrix(model, req.weighting);
                     let reference = SynthesisSettings {
                         max_typical_force_n: req.settings.max_typical_force_n,
                         ..Default::default()
                     };
-                    let reg = design(&model, ControllerKind::HInf, None, reference)?;
-                    let r = analysis::stability_radius(&model, &reg.K, &e)
+                    let reg = design(model, ControllerKind::HInf, None, reference)?;
+                    let r = analysis::stability_radius(model, &reg.K, &e)
                         .ok_or_else(|| anyhow::anyhow!("no stability radius for a multi-input model"))?;
                     writeln!(
                         out,
@@ -189,7 +212,7 @@ pub fn run_design(req: &DesignRequest) -> anyhow::Result<(GainFile, String)> {
                     )?;
                     // The open loop's own radius in the same norm: a class beyond it holds errors
                     // that destabilise even K = 0, and only a stiffening gain can be nonfragile.
-                    if let Some(p) = analysis::stability_radius(&model, &DMatrix::zeros(1, model.n()), &e) {
+                    if let Some(p) = analysis::stability_radius(model, &DMatrix::zeros(1, model.n()), &e) {
                         writeln!(
                             out,
                             "the model without control (K = 0): stability radius {:.1} N in the same norm",
@@ -209,9 +232,9 @@ pub fn run_design(req: &DesignRequest) -> anyhow::Result<(GainFile, String)> {
                         body_velocity_scale: 1.0,
                         ..req.settings
                     };
-                    let reg = design(&model, ControllerKind::HInf, None, reference)?;
+                    let reg = design(model, ControllerKind::HInf, None, reference)?;
                     let (e, h) = relative_class(&reg.K, *fraction)?;
-                    let r = analysis::stability_radius(&model, &reg.K, &e)
+                    let r = analysis::stability_radius(model, &reg.K, &e)
                         .ok_or_else(|| anyhow::anyhow!("no stability radius for a multi-input model"))?;
                     writeln!(
                         out,
@@ -226,29 +249,24 @@ pub fn run_design(req: &DesignRequest) -> anyhow::Result<(GainFile, String)> {
                     (h, e)
                 }
                 ClassSize::Matrices { h, e } => {
-                    (h.clone(), e.clone().unwrap_or_else(|| weighting_matrix(&model, req.weighting)))
+                    (h.clone(), e.clone().unwrap_or_else(|| weighting_matrix(model, req.weighting)))
                 }
             };
             let c = PerturbationClass { H: h, E: e };
-            c.check(&model)?;
+            c.check(model)?;
             Some(c)
         }
-    };
-    let d = match design(&model, req.kind, class.as_ref(), req.settings) {
-        Ok(d) => d,
-        Err(
-            e @ (crate::DesignError::Infeasible { .. }
-            | crate::DesignError::SolverFailed { .. }
-            | crate::DesignError::NotCertified { .. }),
-        ) if class.is_some() => {
-            let size = class.as_ref().map_or(0.0, PerturbationClass::size_n);
-            anyhow::bail!(
-                "no certified nonfragile gain for a class of size |H| = {size:.1} N: the class is too large for this model and rho (try a smaller --h-radius or --h, or a larger --rho); solver: {e}"
-            )
-        }
-        Err(e) => return Err(e.into()),
-    };
-    let file = GainFile::from_design(&d, &params.fingerprint(), &req.vehicle.display().to_string(), req.setting);
+    })
+}
+
+/// A design's figures as `gains design` prints them: γ and K, the certificate, the verified
+/// norm, and what the LPV, mixed H2, descent, derating and nonfragile stages gave.
+fn write_design_report(
+    req: &DesignRequest,
+    d: &crate::synth::Design,
+    file: &GainFile,
+    out: &mut String,
+) -> anyhow::Result<()> {
     writeln!(
         out,
         "{} {}: gamma {:.6} (gamma_min {:.6}), K = {} N per state unit",
@@ -320,7 +338,71 @@ pub fn run_design(req: &DesignRequest) -> anyhow::Result<(GainFile, String)> {
             file.verification.stability_radius_n
         )?;
     }
-    Ok((file, out))
+    Ok(())
+}
+
+/// A scheduled file: every frozen loop K(θ) on a grid of 21 θ, by the Hamiltonian norm,
+/// against γ(θ) — the LMI's claim, checked without the LMI. The line `gains check` prints, or
+/// `None` for a file without a schedule.
+fn verify_lpv(g: &crate::gainfile::LoadedGains) -> anyhow::Result<Option<String>> {
+    let m = &g.model;
+    if let (Some((k2, rho_high)), Some(l)) = (&g.K_high, &g.file.lpv) {
+        let mut worst: f64 = 0.0;
+        for i in 0..=20 {
+            let th = i as f64 / 20.0;
+            let mut mt = m.clone();
+            mt.D[(1, 0)] = th * m.D[(1, 0)] + (1.0 - th) * rho_high;
+            let (a, b, c, d) = mt.closed_loop(&(&g.K * th + k2 * (1.0 - th)));
+            let bound = th * g.gamma + (1.0 - th) * l.gamma_high;
+            let n = analysis::hinf_norm(&a, &b, &c, &d)
+                .ok_or_else(|| anyhow::anyhow!("LPV: the frozen loop at theta {th} is unstable"))?;
+            anyhow::ensure!(
+                n.value <= bound * (1.0 + 1e-9),
+                "LPV: the frozen loop at theta {th} has verified norm {:.6} above gamma(theta) {bound:.6}",
+                n.value
+            );
+            worst = worst.max(n.value / bound);
+        }
+        return Ok(Some(format!(
+            "  LPV                   gamma(theta) from {:.6} (theta 1) to {:.6} (theta 0, rho {rho_high}); 21 frozen loops verified, worst norm / gamma(theta) {worst:.4}",
+            g.gamma, l.gamma_high
+        )));
+    }
+    Ok(None)
+}
+
+/// The class `gains check` samples: the file's own (`H`, `E`), another nonfragile file's
+/// (`--class-of`), with `--h` in place of `H` if given.
+fn check_class(
+    g: &crate::gainfile::LoadedGains,
+    class_of: Option<&Path>,
+    fp: Option<&str>,
+    h: Option<f64>,
+) -> anyhow::Result<(DMatrix<f64>, DMatrix<f64>)> {
+    let (mut hm, e) = match class_of {
+        None => file_class(g),
+        // Another file's class (a regular file in its nonfragile sibling's class): the same
+        // model's states, so its E applies.
+        Some(other) => {
+            let o = GainFile::load(other, fp)?;
+            let (Some(oh), Some(oe)) = (&o.H, &o.E) else {
+                anyhow::bail!("{}: --class-of needs a nonfragile file (one with H and E)", other.display())
+            };
+            anyhow::ensure!(
+                o.file.states == g.file.states,
+                "{}: --class-of file's states {:?} are not this file's {:?}",
+                other.display(),
+                o.file.states,
+                g.file.states
+            );
+            (oh.clone(), oe.clone())
+        }
+    };
+    if let Some(h) = h {
+        anyhow::ensure!(h.is_finite() && h > 0.0 && h <= 1e12, "--h must be in (0, 1e12] N, got {h}");
+        hm = DMatrix::from_element(1, 1, h);
+    }
+    Ok((hm, e))
 }
 
 /// `gains check`: re-verifies a file and prints its figures.
@@ -359,31 +441,7 @@ pub fn run_check(
         sweep.peak_radps,
         norm.value
     );
-    // A scheduled file: every frozen loop K(θ) on a grid of 21 θ, by the Hamiltonian norm,
-    // against γ(θ) — the LMI's claim, checked without the LMI.
-    let mut lpv_line = None;
-    if let (Some((k2, rho_high)), Some(l)) = (&g.K_high, &g.file.lpv) {
-        let mut worst: f64 = 0.0;
-        for i in 0..=20 {
-            let th = i as f64 / 20.0;
-            let mut mt = m.clone();
-            mt.D[(1, 0)] = th * m.D[(1, 0)] + (1.0 - th) * rho_high;
-            let (a, b, c, d) = mt.closed_loop(&(&g.K * th + k2 * (1.0 - th)));
-            let bound = th * g.gamma + (1.0 - th) * l.gamma_high;
-            let n = analysis::hinf_norm(&a, &b, &c, &d)
-                .ok_or_else(|| anyhow::anyhow!("LPV: the frozen loop at theta {th} is unstable"))?;
-            anyhow::ensure!(
-                n.value <= bound * (1.0 + 1e-9),
-                "LPV: the frozen loop at theta {th} has verified norm {:.6} above gamma(theta) {bound:.6}",
-                n.value
-            );
-            worst = worst.max(n.value / bound);
-        }
-        lpv_line = Some(format!(
-            "  LPV                   gamma(theta) from {:.6} (theta 1) to {:.6} (theta 0, rho {rho_high}); 21 frozen loops verified, worst norm / gamma(theta) {worst:.4}",
-            g.gamma, l.gamma_high
-        ));
-    }
+    let lpv_line = verify_lpv(&g)?;
     // The loader's own re-verification too: for a mixed H2/H∞ file it adds the H2 norm by the
     // Gramian against the certified bound, and by integration over frequency.
     let reverified = g.reverify(&path.display().to_string())?;
@@ -437,29 +495,7 @@ pub fn run_check(
             r.crossing_radps
         )?;
     }
-    let (mut hm, e) = match class_of {
-        None => file_class(&g),
-        // Another file's class (a regular file in its nonfragile sibling's class): the same
-        // model's states, so its E applies.
-        Some(other) => {
-            let o = GainFile::load(other, fp.as_deref())?;
-            let (Some(oh), Some(oe)) = (&o.H, &o.E) else {
-                anyhow::bail!("{}: --class-of needs a nonfragile file (one with H and E)", other.display())
-            };
-            anyhow::ensure!(
-                o.file.states == g.file.states,
-                "{}: --class-of file's states {:?} are not this file's {:?}",
-                other.display(),
-                o.file.states,
-                g.file.states
-            );
-            (oh.clone(), oe.clone())
-        }
-    };
-    if let Some(h) = h {
-        anyhow::ensure!(h.is_finite() && h > 0.0 && h <= 1e12, "--h must be in (0, 1e12] N, got {h}");
-        hm = DMatrix::from_element(1, 1, h);
-    }
+    let (hm, e) = check_class(&g, class_of, fp.as_deref(), h)?;
     let f = analysis::fragility(m, &g.K, &hm, &e, samples, seed);
     write!(out, "{}", fragility_lines(&f, analysis::norm2(&hm)))?;
     Ok(out)

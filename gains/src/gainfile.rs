@@ -579,12 +579,10 @@ impl GainFile {
         Self::parse(&text, &shown, expected_fingerprint)
     }
 
-    #[allow(non_snake_case)]
-    fn validate(self, path: &str, expected_fingerprint: Option<&str>) -> Result<LoadedGains, GainFileError> {
+    /// The comfort shaping the file records, checked (`None`: an unshaped design).
+    fn shaping_of(&self, path: &str) -> Result<Option<crate::model::Shaping>, GainFileError> {
         let unknown = |field, value: &str| GainFileError::Unknown { path: path.into(), field, value: value.into() };
-        let kind = ControllerKind::parse(&self.kind).ok_or_else(|| unknown("kind", &self.kind))?;
-        let subsystem = Subsystem::parse(&self.subsystem).ok_or_else(|| unknown("subsystem", &self.subsystem))?;
-        let shaping = match &self.shaping {
+        Ok(match &self.shaping {
             None => None,
             Some(s) => {
                 let weighting = crate::weighting::ComfortWeighting::parse(&s.weighting)
@@ -606,54 +604,14 @@ impl GainFile {
                     raw_accel_weight: s.raw_accel_weight,
                 })
             }
-        };
-        let names = {
-            let probe = DesignModel {
-                subsystem,
-                A: DMatrix::zeros(0, 0),
-                B: DMatrix::zeros(0, 0),
-                B1: DMatrix::zeros(0, 0),
-                C: DMatrix::zeros(0, 0),
-                D: DMatrix::zeros(0, 0),
-                D1: DMatrix::zeros(0, 0),
-                x_typ: Vec::new(),
-                shaping,
-            };
-            probe.state_names()
-        };
-        let n = names.len();
-        if self.states != names {
-            return Err(GainFileError::Shape {
-                path: path.into(),
-                field: "states",
-                expected: format!("{names:?}"),
-                got: format!("{:?}", self.states),
-            });
-        }
-        let K = matrix(path, "K", &self.k, 1, n)?;
-        let nz = shaping.map_or(2, |s| s.z_rows());
-        let model = DesignModel {
-            subsystem,
-            A: matrix(path, "model.A", &self.model.a, n, n)?,
-            B: matrix(path, "model.B", &self.model.b, n, 1)?,
-            B1: matrix(path, "model.B1", &self.model.b1, n, 1)?,
-            C: matrix(path, "model.C", &self.model.c, nz, n)?,
-            D: matrix(path, "model.D", &self.model.d, nz, 1)?,
-            D1: matrix(path, "model.D1", &self.model.d1, nz, 1)?,
-            x_typ: self.synthesis.state_scale.clone(),
-            shaping,
-        };
-        if let Some(sh) = &shaping {
-            check_filter_blocks(path, &model, sh)?;
-        }
-        if model.x_typ.len() != n || model.x_typ.iter().any(|x| !(x.is_finite() && *x > 0.0)) {
-            return Err(GainFileError::Shape {
-                path: path.into(),
-                field: "synthesis.state_scale",
-                expected: format!("{n} finite values > 0"),
-                got: format!("{:?}", model.x_typ),
-            });
-        }
+        })
+    }
+
+    /// The synthesis options the file records agree with each other and with the model: an H2
+    /// bound exactly for an H2 objective (on a model with D1 = 0), the descent and the derating
+    /// only after an H2 stage.
+    fn check_synthesis(&self, path: &str, model: &DesignModel) -> Result<(), GainFileError> {
+        let unknown = |field, value: &str| GainFileError::Unknown { path: path.into(), field, value: value.into() };
         match (self.synthesis.objective.as_deref(), self.h2_bound) {
             (None | Some("gain_bound"), None) => {}
             (Some("h2"), Some(b)) if b.is_finite() && b > 0.0 && model.D1.iter().all(|x| *x == 0.0) => {}
@@ -706,12 +664,19 @@ impl GainFile {
                 });
             }
         }
-        for (field, v) in [("gamma", self.gamma), ("gamma_min", self.gamma_min)] {
-            if !(v.is_finite() && v > 0.0) {
-                return Err(GainFileError::NonFinite { path: path.into(), field });
-            }
-        }
-        let (H, E) = match kind {
+        Ok(())
+    }
+
+    /// A nonfragile file's class matrices H (1 × k) and E (k × n), both required; none for a
+    /// regular file.
+    #[allow(non_snake_case, clippy::type_complexity)]
+    fn class_matrices(
+        &self,
+        path: &str,
+        kind: ControllerKind,
+        n: usize,
+    ) -> Result<(Option<DMatrix<f64>>, Option<DMatrix<f64>>), GainFileError> {
+        Ok(match kind {
             ControllerKind::HInf => (None, None),
             ControllerKind::NonfragileHInf => {
                 let missing = |field| GainFileError::Shape {
@@ -727,7 +692,69 @@ impl GainFile {
                 let E = matrix(path, "E", e, e.len().max(1), n)?;
                 (Some(H), Some(E))
             }
+        })
+    }
+
+    #[allow(non_snake_case)]
+    fn validate(self, path: &str, expected_fingerprint: Option<&str>) -> Result<LoadedGains, GainFileError> {
+        let unknown = |field, value: &str| GainFileError::Unknown { path: path.into(), field, value: value.into() };
+        let kind = ControllerKind::parse(&self.kind).ok_or_else(|| unknown("kind", &self.kind))?;
+        let subsystem = Subsystem::parse(&self.subsystem).ok_or_else(|| unknown("subsystem", &self.subsystem))?;
+        let shaping = self.shaping_of(path)?;
+        let names = {
+            let probe = DesignModel {
+                subsystem,
+                A: DMatrix::zeros(0, 0),
+                B: DMatrix::zeros(0, 0),
+                B1: DMatrix::zeros(0, 0),
+                C: DMatrix::zeros(0, 0),
+                D: DMatrix::zeros(0, 0),
+                D1: DMatrix::zeros(0, 0),
+                x_typ: Vec::new(),
+                shaping,
+            };
+            probe.state_names()
         };
+        let n = names.len();
+        if self.states != names {
+            return Err(GainFileError::Shape {
+                path: path.into(),
+                field: "states",
+                expected: format!("{names:?}"),
+                got: format!("{:?}", self.states),
+            });
+        }
+        let K = matrix(path, "K", &self.k, 1, n)?;
+        let nz = shaping.map_or(2, |s| s.z_rows());
+        let model = DesignModel {
+            subsystem,
+            A: matrix(path, "model.A", &self.model.a, n, n)?,
+            B: matrix(path, "model.B", &self.model.b, n, 1)?,
+            B1: matrix(path, "model.B1", &self.model.b1, n, 1)?,
+            C: matrix(path, "model.C", &self.model.c, nz, n)?,
+            D: matrix(path, "model.D", &self.model.d, nz, 1)?,
+            D1: matrix(path, "model.D1", &self.model.d1, nz, 1)?,
+            x_typ: self.synthesis.state_scale.clone(),
+            shaping,
+        };
+        if let Some(sh) = &shaping {
+            check_filter_blocks(path, &model, sh)?;
+        }
+        if model.x_typ.len() != n || model.x_typ.iter().any(|x| !(x.is_finite() && *x > 0.0)) {
+            return Err(GainFileError::Shape {
+                path: path.into(),
+                field: "synthesis.state_scale",
+                expected: format!("{n} finite values > 0"),
+                got: format!("{:?}", model.x_typ),
+            });
+        }
+        self.check_synthesis(path, &model)?;
+        for (field, v) in [("gamma", self.gamma), ("gamma_min", self.gamma_min)] {
+            if !(v.is_finite() && v > 0.0) {
+                return Err(GainFileError::NonFinite { path: path.into(), field });
+            }
+        }
+        let (H, E) = self.class_matrices(path, kind, n)?;
         let max_real = analysis::spectral_abscissa(&(&model.A + &model.B * &K));
         if max_real.is_nan() || max_real >= 0.0 {
             return Err(GainFileError::Unstable { path: path.into(), max_real });

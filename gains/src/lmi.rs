@@ -379,23 +379,10 @@ pub struct Assembled {
     pub cones: Vec<SupportedConeT<f64>>,
 }
 
-/// Assembles the LMI problem of [`solve`] (or, with `gain`, of [`solve_at_gain`]) without
-/// solving it: the data the solver is given, for setting beside CVXPY's canonicalisation of the
-/// same LMI (example `lmi_problem`, `tests/interop/test_cvxpy_gains.py`).
-pub fn assemble(p: &ScaledProblem, objective: Objective, margin: f64, gain: Option<&DMatrix<f64>>) -> Assembled {
-    let n = p.A.nrows();
-    let layout = Layout {
-        n,
-        m: p.B.ncols(),
-        with_eps: p.class.is_some(),
-        with_kappa: matches!(objective, Objective::MinGainBound(_) | Objective::MinGainBoundLpv(..)),
-        lpv: p.lpv.is_some(),
-        h2: if matches!(objective, Objective::MinH2(_)) { p.C.nrows() } else { 0 },
-    };
-    let nv = layout.len();
-    let zero = vec![0.0; nv];
-    // Each PSD block: S(v) = S0 + Σ v_i S_i ⪰ 0, written as s = b − A v with b = svec(S0) and
-    // column i of A = −svec(S_i).
+/// The PSD blocks of a problem: the LMIs (one per LPV vertex and the midpoint), X ≻ 0, the gain
+/// bounds, and the H2 blocks, each shifted by `margin` where it must hold strictly.
+fn psd_blocks(p: &ScaledProblem, objective: Objective, margin: f64, layout: &Layout) -> Vec<PsdBlock> {
+    let n = layout.n;
     let mut blocks: Vec<PsdBlock> = Vec::new();
     for which in 0..if p.lpv.is_some() { 3 } else { 1 } {
         let pc = p.clone();
@@ -421,7 +408,40 @@ pub fn assemble(p: &ScaledProblem, objective: Objective, margin: f64, gain: Opti
         let pc = p.clone();
         blocks.push(Box::new(move |v| h2_matrices(&pc, v, g)[1].clone()));
     }
+    blocks
+}
 
+/// The constraint matrix in compressed sparse columns from its columns' (row, value) entries.
+fn csc(nrows: usize, cols: &[Vec<(usize, f64)>]) -> CscMatrix<f64> {
+    let (mut colptr, mut rowval, mut nzval) = (vec![0], Vec::new(), Vec::new());
+    for col in cols {
+        for &(r, v) in col {
+            rowval.push(r);
+            nzval.push(v);
+        }
+        colptr.push(rowval.len());
+    }
+    CscMatrix::new(nrows, cols.len(), colptr, rowval, nzval)
+}
+
+/// Assembles the LMI problem of [`solve`] (or, with `gain`, of [`solve_at_gain`]) without
+/// solving it: the data the solver is given, for setting beside CVXPY's canonicalisation of the
+/// same LMI (example `lmi_problem`, `tests/interop/test_cvxpy_gains.py`).
+pub fn assemble(p: &ScaledProblem, objective: Objective, margin: f64, gain: Option<&DMatrix<f64>>) -> Assembled {
+    let n = p.A.nrows();
+    let layout = Layout {
+        n,
+        m: p.B.ncols(),
+        with_eps: p.class.is_some(),
+        with_kappa: matches!(objective, Objective::MinGainBound(_) | Objective::MinGainBoundLpv(..)),
+        lpv: p.lpv.is_some(),
+        h2: if matches!(objective, Objective::MinH2(_)) { p.C.nrows() } else { 0 },
+    };
+    let nv = layout.len();
+    let zero = vec![0.0; nv];
+    // Each PSD block: S(v) = S0 + Σ v_i S_i ⪰ 0, written as s = b − A v with b = svec(S0) and
+    // column i of A = −svec(S_i).
+    let blocks = psd_blocks(p, objective, margin, &layout);
     let mut rows_b: Vec<f64> = Vec::new();
     let mut cols: Vec<Vec<(usize, f64)>> = vec![Vec::new(); nv];
     let mut cones = Vec::new();
@@ -477,15 +497,7 @@ pub fn assemble(p: &ScaledProblem, objective: Objective, margin: f64, gain: Opti
         }
         cones.push(SupportedConeT::ZeroConeT(m * n));
     }
-    let (mut colptr, mut rowval, mut nzval) = (vec![0], Vec::new(), Vec::new());
-    for col in &cols {
-        for &(r, v) in col {
-            rowval.push(r);
-            nzval.push(v);
-        }
-        colptr.push(rowval.len());
-    }
-    let a = CscMatrix::new(row0, nv, colptr, rowval, nzval);
+    let a = csc(row0, &cols);
     let mut q = vec![0.0; nv];
     match objective {
         Objective::MinGamma => q[layout.gamma()] = 1.0,

@@ -239,6 +239,74 @@ fn pin_blas_core() {
     }
 }
 
+/// `--comfort` with the speed its track shaping is made at (`--design-speed-kmh`, else the
+/// vehicle file's) and `--raw-accel-weight`; `None` without `--comfort`.
+fn shaping_of(
+    comfort: Option<gains::weighting::ComfortWeighting>,
+    design_speed_kmh: Option<f64>,
+    raw_accel_weight: f64,
+    vehicle: &std::path::Path,
+) -> anyhow::Result<Option<gains::model::Shaping>> {
+    if let Some(kmh) = design_speed_kmh {
+        anyhow::ensure!(
+            kmh.is_finite() && (10.0..=600.0).contains(&kmh),
+            "--design-speed-kmh must be in [10, 600], got {kmh}"
+        );
+    }
+    anyhow::ensure!(
+        gains::model::Shaping::raw_accel_weight_ok(raw_accel_weight),
+        "--raw-accel-weight must be in [0, 100], got {raw_accel_weight}"
+    );
+    match comfort {
+        Some(weighting) => {
+            // The vehicle file's speed itself, not its km/h rounded: the solves are
+            // ill-conditioned enough that 4e-9 in the model moves gamma by 3 %.
+            let speed_mps = match design_speed_kmh {
+                Some(kmh) => kmh / 3.6,
+                None => commands::vehicle_speed_mps(vehicle)?,
+            };
+            Ok(Some(gains::model::Shaping {
+                weighting,
+                track: gains::weighting::TrackShaping::at_speed(speed_mps),
+                raw_accel_weight,
+            }))
+        }
+        None => Ok(None),
+    }
+}
+
+/// The nonfragile class's size from `--h-relative`, `--h`, `--h-radius` or `--class-file` (the
+/// first given, in that order; the default radius factor without any); a regular design takes
+/// none of them.
+fn class_size(
+    kind: ControllerKind,
+    h: Option<f64>,
+    h_radius: Option<f64>,
+    h_relative: Option<f64>,
+    reference_backoff: Option<f64>,
+    backoff: f64,
+    class_file: Option<PathBuf>,
+) -> anyhow::Result<ClassSize> {
+    if kind == ControllerKind::HInf {
+        anyhow::ensure!(
+            h.is_none() && h_radius.is_none() && h_relative.is_none() && class_file.is_none(),
+            "--h, --h-radius, --h-relative and --class-file size a nonfragile class; a regular (hinf) design has none"
+        );
+    }
+    Ok(match (h, h_radius, class_file) {
+        _ if let Some(fraction) = h_relative => {
+            ClassSize::Relative { fraction, reference_backoff: reference_backoff.unwrap_or(backoff) }
+        }
+        (Some(h), _, _) => ClassSize::Newtons(h),
+        (None, Some(f), _) => ClassSize::RadiusFactor(f),
+        (None, None, Some(path)) => {
+            let (h, e) = commands::read_class_file(&path)?;
+            ClassSize::Matrices { h, e }
+        }
+        (None, None, None) => ClassSize::RadiusFactor(commands::DEFAULT_RADIUS_FACTOR),
+    })
+}
+
 fn run(cli: Cli) -> anyhow::Result<String> {
     match cli.command {
         Command::Design {
@@ -265,51 +333,9 @@ fn run(cli: Cli) -> anyhow::Result<String> {
             raw_accel_weight,
             out,
         } => {
-            if let Some(kmh) = design_speed_kmh {
-                anyhow::ensure!(
-                    kmh.is_finite() && (10.0..=600.0).contains(&kmh),
-                    "--design-speed-kmh must be in [10, 600], got {kmh}"
-                );
-            }
-            anyhow::ensure!(
-                gains::model::Shaping::raw_accel_weight_ok(raw_accel_weight),
-                "--raw-accel-weight must be in [0, 100], got {raw_accel_weight}"
-            );
-            let shaping = match comfort {
-                Some(weighting) => {
-                    // The vehicle file's speed itself, not its km/h rounded: the solves are
-                    // ill-conditioned enough that 4e-9 in the model moves gamma by 3 %.
-                    let speed_mps = match design_speed_kmh {
-                        Some(kmh) => kmh / 3.6,
-                        None => commands::vehicle_speed_mps(&vehicle)?,
-                    };
-                    Some(gains::model::Shaping {
-                        weighting,
-                        track: gains::weighting::TrackShaping::at_speed(speed_mps),
-                        raw_accel_weight,
-                    })
-                }
-                None => None,
-            };
+            let shaping = shaping_of(comfort, design_speed_kmh, raw_accel_weight, &vehicle)?;
             anyhow::ensure!(rho.is_finite() && rho > 0.0, "--rho must be finite and > 0, got {rho}");
-            if kind == ControllerKind::HInf {
-                anyhow::ensure!(
-                    h.is_none() && h_radius.is_none() && h_relative.is_none() && class_file.is_none(),
-                    "--h, --h-radius, --h-relative and --class-file size a nonfragile class; a regular (hinf) design has none"
-                );
-            }
-            let class = match (h, h_radius, class_file) {
-                _ if let Some(fraction) = h_relative => {
-                    ClassSize::Relative { fraction, reference_backoff: reference_backoff.unwrap_or(backoff) }
-                }
-                (Some(h), _, _) => ClassSize::Newtons(h),
-                (None, Some(f), _) => ClassSize::RadiusFactor(f),
-                (None, None, Some(path)) => {
-                    let (h, e) = commands::read_class_file(&path)?;
-                    ClassSize::Matrices { h, e }
-                }
-                (None, None, None) => ClassSize::RadiusFactor(commands::DEFAULT_RADIUS_FACTOR),
-            };
+            let class = class_size(kind, h, h_radius, h_relative, reference_backoff, backoff, class_file)?;
             let settings = SynthesisSettings {
                 backoff,
                 max_typical_force_n: max_typical_force,

@@ -318,15 +318,14 @@ fn accept(status: SolverStatus, stage: &'static str) -> Result<(), DesignError> 
     }
 }
 
-/// Designs a controller. `class` is required for [`ControllerKind::NonfragileHInf`] and ignored
-/// otherwise.
-#[allow(non_snake_case)]
-pub fn design(
+/// The design's inputs checked before any solve: settings, a finite model, typical state
+/// amplitudes, the class a nonfragile design needs (returned), an LPV range above the model's ρ.
+fn checked_inputs<'a>(
     model: &DesignModel,
     kind: ControllerKind,
-    class: Option<&PerturbationClass>,
-    settings: SynthesisSettings,
-) -> Result<Design, DesignError> {
+    class: Option<&'a PerturbationClass>,
+    settings: &SynthesisSettings,
+) -> Result<Option<&'a PerturbationClass>, DesignError> {
     settings.validate()?;
     for (name, m) in
         [("A", &model.A), ("B", &model.B), ("B1", &model.B1), ("C", &model.C), ("D", &model.D), ("D1", &model.D1)]
@@ -354,6 +353,19 @@ pub fn design(
             model.D[(1, 0)]
         )));
     }
+    Ok(class)
+}
+
+/// Designs a controller. `class` is required for [`ControllerKind::NonfragileHInf`] and ignored
+/// otherwise.
+#[allow(non_snake_case)]
+pub fn design(
+    model: &DesignModel,
+    kind: ControllerKind,
+    class: Option<&PerturbationClass>,
+    settings: SynthesisSettings,
+) -> Result<Design, DesignError> {
+    let class = checked_inputs(model, kind, class, &settings)?;
     if settings.lpv_rho_high.is_some() {
         return design_lpv(model, kind, class, settings);
     }
@@ -595,6 +607,38 @@ fn certify(p: &ScaledProblem, v: &lmi::Vars) -> Result<Certificate, DesignError>
     Ok(Certificate { lmi_max_eig, x_min_eig, margin: (-lmi_max_eig).min(x_min_eig) })
 }
 
+/// K = Y X⁻¹ is computed in floating point: with X ill-conditioned (gains of 1e15) the computed
+/// gain is not the one the LMI certified. The Hamiltonian norm of the closed loop with the gain
+/// as written must be below γ too; returns that norm.
+#[allow(non_snake_case)]
+fn verified_norm(model: &DesignModel, K: &DMatrix<f64>, gamma: f64) -> Result<f64, DesignError> {
+    let (a, b, c, d) = model.closed_loop(K);
+    match crate::analysis::hinf_norm(&a, &b, &c, &d) {
+        Some(h) if h.value <= gamma * (1.0 + 1e-9) => Ok(h.value),
+        other => Err(DesignError::NormAboveGamma { norm: other.map_or(f64::INFINITY, |h| h.value), gamma }),
+    }
+}
+
+/// H2: the bound √tr Z the LMIs certify, against the norm of the loop with the gain as written,
+/// by its controllability Gramian (a Lyapunov equation, no LMI, no solver); (None, None) for a
+/// design without an H2 stage (Z empty).
+#[allow(non_snake_case)]
+fn verified_h2(
+    model: &DesignModel,
+    K: &DMatrix<f64>,
+    Z: &DMatrix<f64>,
+) -> Result<(Option<f64>, Option<f64>), DesignError> {
+    if Z.nrows() == 0 {
+        return Ok((None, None));
+    }
+    let bound = Z.trace().max(0.0).sqrt();
+    let (a, b, c, _) = model.closed_loop(K);
+    match crate::h2::h2_norm(&a, &b, &c) {
+        Some(n) if n <= bound * (1.0 + 1e-9) => Ok((Some(bound), Some(n))),
+        other => Err(DesignError::H2AboveBound { norm: other.unwrap_or(f64::INFINITY), bound }),
+    }
+}
+
 #[allow(non_snake_case, clippy::too_many_arguments)]
 fn finish(
     model: &DesignModel,
@@ -624,29 +668,8 @@ fn finish(
             backoff: settings.backoff,
         });
     }
-    // K = Y X⁻¹ is computed in floating point: with X ill-conditioned (gains of 1e15) the computed
-    // gain is not the one the LMI certified. The Hamiltonian norm of the closed loop with the
-    // gain as written must be below γ too.
-    let check = |model: &DesignModel, K: &DMatrix<f64>, gamma: f64| -> Result<f64, DesignError> {
-        let (a, b, c, d) = model.closed_loop(K);
-        match crate::analysis::hinf_norm(&a, &b, &c, &d) {
-            Some(h) if h.value <= gamma * (1.0 + 1e-9) => Ok(h.value),
-            other => Err(DesignError::NormAboveGamma { norm: other.map_or(f64::INFINITY, |h| h.value), gamma }),
-        }
-    };
-    check(model, &K, v.gamma)?;
-    // H2: the bound √tr Z the LMIs certify, against the norm of the loop with the gain as written,
-    // by its controllability Gramian (a Lyapunov equation, no LMI, no solver).
-    let (h2_bound, h2_norm) = if v.Z.nrows() > 0 {
-        let bound = v.Z.trace().max(0.0).sqrt();
-        let (a, b, c, _) = model.closed_loop(&K);
-        match crate::h2::h2_norm(&a, &b, &c) {
-            Some(n) if n <= bound * (1.0 + 1e-9) => (Some(bound), Some(n)),
-            other => return Err(DesignError::H2AboveBound { norm: other.unwrap_or(f64::INFINITY), bound }),
-        }
-    } else {
-        (None, None)
-    };
+    verified_norm(model, &K, v.gamma)?;
+    let (h2_bound, h2_norm) = verified_h2(model, &K, &v.Z)?;
     // LPV: the second vertex's gain, and the frozen loops across θ, each verified by the
     // Hamiltonian norm (independent of the LMIs) against the one γ.
     let (K_high, lpv_norms) = match settings.lpv_rho_high {
@@ -669,7 +692,7 @@ fn finish(
                 let mut m = model.clone();
                 m.D[(1, 0)] = theta * model.D[(1, 0)] + (1.0 - theta) * hi;
                 let gamma = theta * v.gamma + (1.0 - theta) * v.gamma2;
-                norms.push(check(&m, &(&K * theta + &K2 * (1.0 - theta)), gamma)?);
+                norms.push(verified_norm(&m, &(&K * theta + &K2 * (1.0 - theta)), gamma)?);
             }
             (Some(K2), norms)
         }

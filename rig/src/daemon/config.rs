@@ -267,20 +267,6 @@ const MAX_FORCE_RANGE_N: (f64, f64) = (100.0, 1e6);
 /// Largest skyhook damping coefficient, N·s/m (40 times the passive damper).
 const MAX_SKYHOOK_NS_PER_M: f64 = 1e6;
 
-/// The sane range of each plausibility bound: wide enough for any vehicle and sensor, narrow
-/// enough that a bound is never effectively off (1e308) nor a bound no real signal meets.
-fn plausibility_range(field: &str) -> (f64, f64) {
-    // The lower ends only refuse zero and denormals: a tight bound is safe (it trips fail-safe),
-    // the tests use one to force an estimator-divergence fault.
-    match field {
-        "supervision.max_body_accel_mps2" | "supervision.max_body_accel_step_mps2" => (1e-9, 50.0),
-        "supervision.max_bogie_accel_mps2" => (1e-9, 200.0),
-        "supervision.max_stroke_m" | "supervision.max_stroke_step_m" => (1e-9, 0.5),
-        "supervision.max_roll_rate_radps" | "supervision.max_state_velocity_mps" => (1e-9, 10.0),
-        _ => (1e-9, 1.0), // displacement and roll-angle states, m and rad
-    }
-}
-
 /// A number for a message: at most 6 significant digits (1e308 is not printed with 309).
 pub fn short(v: f64) -> String {
     if v.is_finite() && v != 0.0 && !(1e-3..1e6).contains(&v.abs()) { format!("{v:.5e}") } else { format!("{v}") }
@@ -474,346 +460,19 @@ impl DaemonConfig {
     pub fn from_toml(text: &str, path: &Path) -> Result<Self, ConfigError> {
         let f: File = toml::from_str(text)
             .map_err(|e| ConfigError::Parse { path: path.into(), message: fileio::toml_error(text, &e) })?;
-        let dir = path.parent().map(Path::to_path_buf).unwrap_or_default();
-        let resolve = |p: &Path| if p.is_absolute() { p.to_path_buf() } else { dir.join(p) };
-        let value = |field: &'static str, v: f64, reason: &str| ConfigError::Value {
-            path: path.into(),
-            field,
-            value: short(v),
-            reason: reason.to_string().into(),
-        };
-        let file_err = |field: &'static str, file: &Path, problem: FileProblem| {
-            ConfigError::File(Box::new(FileFault { path: path.into(), field, file: file.to_path_buf(), problem }))
-        };
-        let c = &f.control;
-        if !(c.rate_hz.is_finite() && (10.0..=10_000.0).contains(&c.rate_hz)) {
-            return Err(value("control.rate_hz", c.rate_hz, "must be 10 … 10000 Hz"));
-        }
-        // On the wall clock a deadline past the period is none: the next cycle's frames are
-        // due before the late command. Above 1 only off real time: a lockstep loop on a slow
-        // (emulated) machine, where a late command delays simulated time instead.
-        let deadline_max = if c.clock == LoopClock::Lockstep { 100.0 } else { 1.0 };
-        if !(c.deadline_fraction.is_finite() && (0.01..=deadline_max).contains(&c.deadline_fraction)) {
-            return Err(value(
-                "control.deadline_fraction",
-                c.deadline_fraction,
-                if c.clock == LoopClock::Lockstep {
-                    "must be in [0.01, 100] periods"
-                } else {
-                    "must be in [0.01, 1] periods on the real-time clock (up to 100 with control.clock = \"lockstep\")"
-                },
-            ));
-        }
-        if let Err(e) = dbc::transport::parse_spec(&f.bus.spec) {
-            return Err(ConfigError::Value {
-                path: path.into(),
-                field: "bus.spec",
-                value: f.bus.spec.clone(),
-                reason: format!("{e} (expected socketcan:IFACE or mem:NAME)").into(),
-            });
-        }
-        let l = &f.limits;
-        // (The current range itself is checked against the DBC's below.)
-        for (field, v) in [
-            ("limits.max_current_step_a", l.max_current_step_a),
-            ("limits.passive_current_a", l.passive_current_a),
-            ("limits.max_force_n", l.max_force_n),
-        ] {
-            if !(v.is_finite() && v >= 0.0) {
-                return Err(value(field, v, "must be finite and >= 0"));
-            }
-        }
-        // The commanded current's range is the DBC's (DamperCommand.current_front_a and
-        // current_rear_a); a limit outside it is refused, citing both.
-        let (dbc_min, dbc_max) = dbc_current_range();
-        for (field, v) in [("limits.min_current_a", l.min_current_a), ("limits.max_current_a", l.max_current_a)] {
-            if !(dbc_min..=dbc_max).contains(&v) {
-                return Err(ConfigError::Value {
-                    path: path.into(),
-                    field,
-                    value: short(v),
-                    reason: format!(
-                        "outside the DBC range of DamperCommand.current_front_a/current_rear_a, [{dbc_min}, {dbc_max}] A"
-                    )
-                    .into(),
-                });
-            }
-        }
-        if l.min_current_a >= l.max_current_a {
-            return Err(value("limits.min_current_a", l.min_current_a, "must be below limits.max_current_a"));
-        }
-        if !(l.min_current_a..=l.max_current_a).contains(&l.passive_current_a) {
-            return Err(value("limits.passive_current_a", l.passive_current_a, "must lie within the current limits"));
-        }
-        // The passive command is the fail-safe state: the damper's softest (its off state at the
-        // lowest current) rides like no passive damper and leaves the yaw and lateral modes
-        // without the damping the passive design has.
-        if l.passive_current_a <= l.min_current_a {
-            return Err(value(
-                "limits.passive_current_a",
-                l.passive_current_a,
-                "must be above limits.min_current_a: the damper's off state is no passive-equivalent (fail-safe) current",
-            ));
-        }
-        // A step as large as the whole range is no rate limit at all; one below the bus's
-        // resolution never moves the command (and 1e-320 is a subnormal, not a current).
-        let step_min = dbc_current_resolution();
-        if !(l.max_current_step_a >= step_min && l.max_current_step_a < l.max_current_a - l.min_current_a) {
-            return Err(value(
-                "limits.max_current_step_a",
-                l.max_current_step_a,
-                &format!(
-                    "must be at least the DBC's current resolution ({step_min} A) and below the current range (limits.max_current_a - limits.min_current_a)"
-                ),
-            ));
-        }
-        if !(MAX_FORCE_RANGE_N.0..=MAX_FORCE_RANGE_N.1).contains(&l.max_force_n) {
-            return Err(value("limits.max_force_n", l.max_force_n, "must be in [100, 1e6] N (the gain-fault bound)"));
-        }
-        let s = f.supervision;
-        for (field, v, hi) in [
-            ("supervision.sensor_timeout_cycles", s.sensor_timeout_cycles, 1000),
-            ("supervision.invalid_cycles_to_failsafe", s.invalid_cycles_to_failsafe, 1000),
-            ("supervision.invalid_per_100_to_failsafe", s.invalid_per_100_to_failsafe, 100),
-            ("supervision.overruns_per_100_to_failsafe", s.overruns_per_100_to_failsafe, 100),
-            ("supervision.recovery_cycles", s.recovery_cycles, 100_000),
-            ("supervision.warmup_cycles", s.warmup_cycles, 100_000),
-        ] {
-            if !(1..=hi).contains(&v) {
-                return Err(ConfigError::Value {
-                    path: path.into(),
-                    field,
-                    value: v.to_string(),
-                    reason: format!("must be in [1, {hi}] cycles (docs/daemon.md, safety envelope)").into(),
-                });
-            }
-        }
-        // The dead-plant guard of a lockstep loop: long enough for a machine that pauses, short
-        // enough that a vanished emulator is noticed.
-        if !(100..=600_000).contains(&s.lockstep_silence_ms) {
-            return Err(ConfigError::Value {
-                path: path.into(),
-                field: "supervision.lockstep_silence_ms",
-                value: s.lockstep_silence_ms.to_string(),
-                reason: "must be in [100, 600000] ms".into(),
-            });
-        }
-        for (field, v) in [
-            ("supervision.max_body_accel_mps2", s.max_body_accel_mps2),
-            ("supervision.max_bogie_accel_mps2", s.max_bogie_accel_mps2),
-            ("supervision.max_stroke_m", s.max_stroke_m),
-            ("supervision.max_roll_rate_radps", s.max_roll_rate_radps),
-            ("supervision.max_body_accel_step_mps2", s.max_body_accel_step_mps2),
-            ("supervision.max_stroke_step_m", s.max_stroke_step_m),
-            ("supervision.max_state_velocity_mps", s.max_state_velocity_mps),
-            ("supervision.max_state_displacement_m", s.max_state_displacement_m),
-            ("supervision.max_state_roll_rad", s.max_state_roll_rad),
-        ] {
-            let (lo, hi) = plausibility_range(field);
-            if !(v.is_finite() && (lo..=hi).contains(&v)) {
-                return Err(ConfigError::Value {
-                    path: path.into(),
-                    field,
-                    value: short(v),
-                    reason: format!("must be in [{lo}, {hi}] (docs/daemon.md, safety envelope)").into(),
-                });
-            }
-        }
-        if f.realtime.sched_fifo_priority > 99 {
-            return Err(value(
-                "realtime.sched_fifo_priority",
-                f64::from(f.realtime.sched_fifo_priority),
-                "must be 0 … 99",
-            ));
-        }
-        if f.publish.enabled {
-            let ok = iceoryx2::prelude::ServiceName::new(&f.publish.service).is_ok();
-            if !ok || f.publish.service.is_empty() {
-                return Err(ConfigError::Value {
-                    path: path.into(),
-                    field: "publish.service",
-                    value: f.publish.service.clone(),
-                    reason: "not a valid iceoryx2 service name".into(),
-                });
-            }
-        }
-
-        let a = &f.actuator;
-        // The command's range is the DBC's (ActuatorCommand.force_front_n and force_rear_n).
-        let (dbc_fmin, dbc_fmax) = dbc_force_range();
-        if !(a.max_force_n > 0.0 && a.max_force_n <= dbc_fmax.min(-dbc_fmin)) {
-            return Err(ConfigError::Value {
-                path: path.into(),
-                field: "actuator.max_force_n",
-                value: short(a.max_force_n),
-                reason: format!(
-                    "must be > 0 and within the DBC range of ActuatorCommand.force_front_n/force_rear_n, [{dbc_fmin}, {dbc_fmax}] N"
-                )
-                .into(),
-            });
-        }
-        if !(a.max_force_step_n > 0.0 && a.max_force_step_n <= a.max_force_n) {
-            return Err(value(
-                "actuator.max_force_step_n",
-                a.max_force_step_n,
-                "must be > 0 and <= actuator.max_force_n",
-            ));
-        }
-        if !(10..=100_000).contains(&a.divergence_window_cycles) {
-            return Err(value(
-                "actuator.divergence_window_cycles",
-                f64::from(a.divergence_window_cycles),
-                "must be 10 … 100000",
-            ));
-        }
-        if !(1..=100).contains(&a.divergence_windows) {
-            return Err(value("actuator.divergence_windows", f64::from(a.divergence_windows), "must be 1 … 100"));
-        }
-
-        // The vehicle: estimator geometry and the fingerprint gain files must carry (the
-        // design parameters of the actuator's setting: which passive damping the model keeps).
-        let vehicle = resolve(&c.vehicle);
-        let params = gains::params::DesignParams::from_vehicle_file_for(&vehicle, a.kind.setting())
-            .map_err(|e| file_err("control.vehicle", &vehicle, e.into()))?;
-        let fingerprint = params.fingerprint();
-        let passive_damping_ns_per_m =
-            gains::params::DesignParams::from_vehicle_file_for(&vehicle, gains::params::Setting::Active)
-                .map_err(|e| file_err("control.vehicle", &vehicle, e.into()))?
-                .c2y;
-
-        let table_path = resolve(&c.damper_table);
-        let table_text = fileio::read_text(&table_path, fileio::TEXT_MAX_BYTES)
-            .map_err(|e| file_err("control.damper_table", &table_path, e.into()))?;
-        let table =
-            DamperTable::from_csv(&table_text).map_err(|e| file_err("control.damper_table", &table_path, e.into()))?;
-
-        let sky = &f.skyhook;
-        for (field, v) in [
-            ("skyhook.c_on_ns_per_m", sky.c_on_ns_per_m),
-            ("skyhook.c_off_ns_per_m", sky.c_off_ns_per_m),
-            ("skyhook.c_sky_ns_per_m", sky.c_sky_ns_per_m),
-            ("skyhook.c_gnd_ns_per_m", sky.c_gnd_ns_per_m),
-        ] {
-            if !(v.is_finite() && (0.0..=MAX_SKYHOOK_NS_PER_M).contains(&v)) {
-                return Err(value(field, v, "must be in [0, 1e6] N s/m"));
-            }
-        }
-        if !(0.0..=1.0).contains(&sky.hybrid_alpha) {
-            return Err(value("skyhook.hybrid_alpha", sky.hybrid_alpha, "must be in [0, 1] (1 skyhook, 0 groundhook)"));
-        }
-        if sky.c_off_ns_per_m > sky.c_on_ns_per_m {
-            return Err(value("skyhook.c_off_ns_per_m", sky.c_off_ns_per_m, "must not exceed skyhook.c_on_ns_per_m"));
-        }
-        let mut gain_fingerprints = Vec::new();
-        let law = match c.controller {
-            ControllerChoice::Passive => Law::Passive { current_a: l.passive_current_a },
-            ControllerChoice::SkyhookOnOff => {
-                Law::SkyhookOnOff { c_on: sky.c_on_ns_per_m, c_off: sky.c_off_ns_per_m, h2_m: params.h2 }
-            }
-            ControllerChoice::SkyhookContinuous => {
-                Law::SkyhookContinuous { c_sky: sky.c_sky_ns_per_m, h2_m: params.h2 }
-            }
-            ControllerChoice::HybridSkyhookGroundhook => Law::HybridSkyhookGroundhook {
-                c_sky: sky.c_sky_ns_per_m,
-                c_gnd: sky.c_gnd_ns_per_m,
-                alpha: sky.hybrid_alpha,
-                h2_m: params.h2,
-            },
-            ControllerChoice::Hinf
-            | ControllerChoice::NonfragileHinf
-            | ControllerChoice::PaperPairing
-            | ControllerChoice::Lq => {
-                let load = |field: &'static str, p: &Option<PathBuf>| {
-                    let p = p.as_ref().map(|p| resolve(p)).ok_or_else(|| ConfigError::Value {
-                        path: path.into(),
-                        field,
-                        value: "(missing)".into(),
-                        reason: "an H-inf or LQ controller needs both gain files".into(),
-                    })?;
-                    // The certificate is re-verified, not trusted: a gain edited after its design
-                    // is refused here, not found by the gain-fault bound at run time.
-                    let g = gains::GainFile::load(&p, Some(&fingerprint)).map_err(|e| file_err(field, &p, e.into()))?;
-                    g.reverify(&p.display().to_string()).map_err(|e| file_err(field, &p, e.into()))?;
-                    Ok(g)
-                };
-                let gy = load("control.gains_yaw", &c.gains_yaw)?;
-                let gl = load("control.gains_lateral", &c.gains_lateral)?;
-                use gains::ControllerKind as K;
-                let (want_yaw, want_lateral) = match c.controller {
-                    ControllerChoice::Hinf | ControllerChoice::Lq => (K::HInf, K::HInf),
-                    ControllerChoice::PaperPairing => (K::HInf, K::NonfragileHInf),
-                    _ => (K::NonfragileHInf, K::NonfragileHInf),
-                };
-                for (field, g, p, want) in [
-                    ("control.gains_yaw", &gy, &c.gains_yaw, want_yaw),
-                    ("control.gains_lateral", &gl, &c.gains_lateral, want_lateral),
-                ] {
-                    if g.kind != want {
-                        return Err(file_err(
-                            field,
-                            &resolve(p.as_deref().unwrap_or(Path::new(""))),
-                            FileProblem::WrongKind { found: g.kind.name(), needed: want.name() },
-                        ));
-                    }
-                }
-                let law_err = |e: crate::daemon::laws::LawError| {
-                    file_err(
-                        "control.gains_lateral",
-                        &resolve(c.gains_lateral.as_deref().unwrap_or(Path::new(""))),
-                        e.into(),
-                    )
-                };
-                let (law, lq) = if c.controller == ControllerChoice::Lq {
-                    let (law, figures) = crate::daemon::laws::Law::lq_from_gains(&gy, &gl).map_err(law_err)?;
-                    (law, Some(figures))
-                } else {
-                    (Law::from_gains(&gy, &gl).map_err(law_err)?, None)
-                };
-                for (k, (name, g, p)) in
-                    [("yaw", &gy, &c.gains_yaw), ("lateral", &gl, &c.gains_lateral)].into_iter().enumerate()
-                {
-                    let p = p.as_deref().map(|p| resolve(p).display().to_string()).unwrap_or_default();
-                    gain_fingerprints.push(match lq {
-                        None => format!("{name}: {p} ({}, gamma {}, vehicle {fingerprint})", g.kind.name(), g.gamma),
-                        Some(f) => format!(
-                            "{name}: LQ on the model of {p} (H2 {:.6}, H-inf {:.6} against the file's gamma {}, vehicle {fingerprint})",
-                            f[k].h2_norm, f[k].hinf_norm, g.gamma
-                        ),
-                    });
-                }
-                law
-            }
-        };
-        let (tmin, tmax) = table.current_range();
-        if l.max_current_a > tmax + 1e-9 || l.min_current_a < tmin - 1e-9 {
-            return Err(value(
-                "limits.max_current_a",
-                l.max_current_a,
-                "current limits must lie within the damper table",
-            ));
-        }
-        // The damper drivers' own range (the vehicle file's [mr_damper]): a limit outside it
-        // is a command the driver clips, so the law would not get what the daemon believes.
-        if a.kind.setting() == gains::params::Setting::SemiActive
-            && let Some((dmin, dmax)) = vehicle_damper_range(&vehicle)
-        {
-            for (field, v) in [("limits.min_current_a", l.min_current_a), ("limits.max_current_a", l.max_current_a)] {
-                if v < dmin - 1e-9 || v > dmax + 1e-9 {
-                    return Err(ConfigError::Value {
-                        path: path.into(),
-                        field,
-                        value: short(v),
-                        reason: format!(
-                            "must lie within the vehicle's damper range [{}, {}] A ([mr_damper] of {})",
-                            short(dmin),
-                            short(dmax),
-                            vehicle.display()
-                        )
-                        .into(),
-                    });
-                }
-            }
-        }
+        let ld = Loader { path, dir: path.parent().map(Path::to_path_buf).unwrap_or_default() };
+        ld.check_control(&f)?;
+        ld.check_limits(&f.limits)?;
+        ld.check_bounds(&f.supervision.bounded())?;
+        ld.check_services(&f)?;
+        ld.check_actuator(&f.actuator)?;
+        ld.check_skyhook(&f.skyhook)?;
+        let vehicle = ld.vehicle(&f.control.vehicle, f.actuator.kind)?;
+        let table = ld.damper_table(&f.control.damper_table)?;
+        let (law, gain_fingerprints) = ld.law(&f, &vehicle)?;
+        ld.check_current_range(&f.limits, &table, &vehicle, f.actuator.kind)?;
+        let (c, l, a, s) = (&f.control, &f.limits, &f.actuator, f.supervision);
+        let (params, passive_damping_ns_per_m) = (&vehicle.params, vehicle.passive_damping_ns_per_m);
         Ok(Self {
             path: path.into(),
             bus: f.bus.spec.clone(),
@@ -845,16 +504,477 @@ impl DaemonConfig {
     }
 }
 
+/// What the checks of one config file share: its path (named in every error) and its folder
+/// (relative paths resolve against it).
+struct Loader<'a> {
+    path: &'a Path,
+    dir: PathBuf,
+}
+
+/// The vehicle file the config names, read once: the design parameters of the actuator's
+/// setting (estimator geometry, the gain files' fingerprint), the passive damping an active
+/// actuator keeps, the damper drivers' current range.
+struct VehicleFile {
+    path: PathBuf,
+    params: gains::params::DesignParams,
+    fingerprint: String,
+    passive_damping_ns_per_m: f64,
+    damper_range: Option<(f64, f64)>,
+}
+
+/// A number a config field holds and the closed range it must lie in; the message's unit and
+/// reference follow the range.
+struct Bound {
+    field: &'static str,
+    value: f64,
+    lo: f64,
+    hi: f64,
+    why: &'static str,
+}
+
+const ENVELOPE: &str = " (docs/daemon.md, safety envelope)";
+const ENVELOPE_CYCLES: &str = " cycles (docs/daemon.md, safety envelope)";
+
+impl Supervision {
+    /// Every threshold with its bounds, the one table of them. The destructuring names every
+    /// field: a field added to the struct does not compile until it is given its bounds here.
+    /// The lower ends of the plausibility limits only refuse zero and denormals: a tight limit
+    /// is safe (it trips fail-safe), the tests use one to force an estimator-divergence fault.
+    fn bounded(&self) -> [Bound; 16] {
+        let Self {
+            sensor_timeout_cycles,
+            invalid_cycles_to_failsafe,
+            invalid_per_100_to_failsafe,
+            overruns_per_100_to_failsafe,
+            recovery_cycles,
+            warmup_cycles,
+            max_body_accel_mps2,
+            max_bogie_accel_mps2,
+            max_stroke_m,
+            max_roll_rate_radps,
+            max_body_accel_step_mps2,
+            max_stroke_step_m,
+            max_state_velocity_mps,
+            max_state_displacement_m,
+            max_state_roll_rad,
+            lockstep_silence_ms,
+        } = *self;
+        let b = |field, value: f64, lo, hi, why| Bound { field, value, lo, hi, why };
+        let cycles = |field, value: u32, hi| b(field, f64::from(value), 1.0, hi, ENVELOPE_CYCLES);
+        [
+            cycles("supervision.sensor_timeout_cycles", sensor_timeout_cycles, 1000.0),
+            cycles("supervision.invalid_cycles_to_failsafe", invalid_cycles_to_failsafe, 1000.0),
+            cycles("supervision.invalid_per_100_to_failsafe", invalid_per_100_to_failsafe, 100.0),
+            cycles("supervision.overruns_per_100_to_failsafe", overruns_per_100_to_failsafe, 100.0),
+            cycles("supervision.recovery_cycles", recovery_cycles, 100_000.0),
+            cycles("supervision.warmup_cycles", warmup_cycles, 100_000.0),
+            // The dead-plant guard of a lockstep loop: long enough for a machine that pauses,
+            // short enough that a vanished emulator is noticed.
+            b("supervision.lockstep_silence_ms", f64::from(lockstep_silence_ms), 100.0, 600_000.0, " ms"),
+            b("supervision.max_body_accel_mps2", max_body_accel_mps2, 1e-9, 50.0, ENVELOPE),
+            b("supervision.max_bogie_accel_mps2", max_bogie_accel_mps2, 1e-9, 200.0, ENVELOPE),
+            b("supervision.max_stroke_m", max_stroke_m, 1e-9, 0.5, ENVELOPE),
+            b("supervision.max_roll_rate_radps", max_roll_rate_radps, 1e-9, 10.0, ENVELOPE),
+            b("supervision.max_body_accel_step_mps2", max_body_accel_step_mps2, 1e-9, 50.0, ENVELOPE),
+            b("supervision.max_stroke_step_m", max_stroke_step_m, 1e-9, 0.5, ENVELOPE),
+            b("supervision.max_state_velocity_mps", max_state_velocity_mps, 1e-9, 10.0, ENVELOPE),
+            b("supervision.max_state_displacement_m", max_state_displacement_m, 1e-9, 1.0, ENVELOPE),
+            b("supervision.max_state_roll_rad", max_state_roll_rad, 1e-9, 1.0, ENVELOPE),
+        ]
+    }
+}
+
+impl Loader<'_> {
+    fn value(&self, field: &'static str, v: f64, reason: &str) -> ConfigError {
+        ConfigError::Value { path: self.path.into(), field, value: short(v), reason: reason.to_string().into() }
+    }
+
+    fn file_err(&self, field: &'static str, file: &Path, problem: FileProblem) -> ConfigError {
+        ConfigError::File(Box::new(FileFault { path: self.path.into(), field, file: file.to_path_buf(), problem }))
+    }
+
+    fn resolve(&self, p: &Path) -> PathBuf {
+        if p.is_absolute() { p.to_path_buf() } else { self.dir.join(p) }
+    }
+
+    /// Every bound of the table, the first value outside its range refused.
+    fn check_bounds(&self, bounds: &[Bound]) -> Result<(), ConfigError> {
+        for &Bound { field, value, lo, hi, why } in bounds {
+            if !(value.is_finite() && (lo..=hi).contains(&value)) {
+                return Err(ConfigError::Value {
+                    path: self.path.into(),
+                    field,
+                    value: short(value),
+                    reason: format!("must be in [{lo}, {hi}]{why}").into(),
+                });
+            }
+        }
+        Ok(())
+    }
+
+    /// `[control]` rate and deadline, `[bus]` spec.
+    fn check_control(&self, f: &File) -> Result<(), ConfigError> {
+        let c = &f.control;
+        if !(c.rate_hz.is_finite() && (10.0..=10_000.0).contains(&c.rate_hz)) {
+            return Err(self.value("control.rate_hz", c.rate_hz, "must be 10 … 10000 Hz"));
+        }
+        // On the wall clock a deadline past the period is none: the next cycle's frames are
+        // due before the late command. Above 1 only off real time: a lockstep loop on a slow
+        // (emulated) machine, where a late command delays simulated time instead.
+        let deadline_max = if c.clock == LoopClock::Lockstep { 100.0 } else { 1.0 };
+        if !(c.deadline_fraction.is_finite() && (0.01..=deadline_max).contains(&c.deadline_fraction)) {
+            return Err(self.value(
+                "control.deadline_fraction",
+                c.deadline_fraction,
+                if c.clock == LoopClock::Lockstep {
+                    "must be in [0.01, 100] periods"
+                } else {
+                    "must be in [0.01, 1] periods on the real-time clock (up to 100 with control.clock = \"lockstep\")"
+                },
+            ));
+        }
+        if let Err(e) = dbc::transport::parse_spec(&f.bus.spec) {
+            return Err(ConfigError::Value {
+                path: self.path.into(),
+                field: "bus.spec",
+                value: f.bus.spec.clone(),
+                reason: format!("{e} (expected socketcan:IFACE or mem:NAME)").into(),
+            });
+        }
+        Ok(())
+    }
+
+    /// `[limits]`: currents within the DBC's range, a passive current above the damper's off
+    /// state, a rate limit that limits, the gain-fault force bound.
+    fn check_limits(&self, l: &LimitsSection) -> Result<(), ConfigError> {
+        // (The current range itself is checked against the DBC's below.)
+        for (field, v) in [
+            ("limits.max_current_step_a", l.max_current_step_a),
+            ("limits.passive_current_a", l.passive_current_a),
+            ("limits.max_force_n", l.max_force_n),
+        ] {
+            if !(v.is_finite() && v >= 0.0) {
+                return Err(self.value(field, v, "must be finite and >= 0"));
+            }
+        }
+        // The commanded current's range is the DBC's (DamperCommand.current_front_a and
+        // current_rear_a); a limit outside it is refused, citing both.
+        let (dbc_min, dbc_max) = dbc_current_range();
+        for (field, v) in [("limits.min_current_a", l.min_current_a), ("limits.max_current_a", l.max_current_a)] {
+            if !(dbc_min..=dbc_max).contains(&v) {
+                return Err(ConfigError::Value {
+                    path: self.path.into(),
+                    field,
+                    value: short(v),
+                    reason: format!(
+                        "outside the DBC range of DamperCommand.current_front_a/current_rear_a, [{dbc_min}, {dbc_max}] A"
+                    )
+                    .into(),
+                });
+            }
+        }
+        if l.min_current_a >= l.max_current_a {
+            return Err(self.value("limits.min_current_a", l.min_current_a, "must be below limits.max_current_a"));
+        }
+        if !(l.min_current_a..=l.max_current_a).contains(&l.passive_current_a) {
+            return Err(self.value(
+                "limits.passive_current_a",
+                l.passive_current_a,
+                "must lie within the current limits",
+            ));
+        }
+        // The passive command is the fail-safe state: the damper's softest (its off state at the
+        // lowest current) rides like no passive damper and leaves the yaw and lateral modes
+        // without the damping the passive design has.
+        if l.passive_current_a <= l.min_current_a {
+            return Err(self.value(
+                "limits.passive_current_a",
+                l.passive_current_a,
+                "must be above limits.min_current_a: the damper's off state is no passive-equivalent (fail-safe) current",
+            ));
+        }
+        // A step as large as the whole range is no rate limit at all; one below the bus's
+        // resolution never moves the command (and 1e-320 is a subnormal, not a current).
+        let step_min = dbc_current_resolution();
+        if !(l.max_current_step_a >= step_min && l.max_current_step_a < l.max_current_a - l.min_current_a) {
+            return Err(self.value(
+                "limits.max_current_step_a",
+                l.max_current_step_a,
+                &format!(
+                    "must be at least the DBC's current resolution ({step_min} A) and below the current range (limits.max_current_a - limits.min_current_a)"
+                ),
+            ));
+        }
+        if !(MAX_FORCE_RANGE_N.0..=MAX_FORCE_RANGE_N.1).contains(&l.max_force_n) {
+            return Err(self.value(
+                "limits.max_force_n",
+                l.max_force_n,
+                "must be in [100, 1e6] N (the gain-fault bound)",
+            ));
+        }
+        Ok(())
+    }
+
+    /// `[realtime]` priority, `[publish]` service name.
+    fn check_services(&self, f: &File) -> Result<(), ConfigError> {
+        if f.realtime.sched_fifo_priority > 99 {
+            return Err(self.value(
+                "realtime.sched_fifo_priority",
+                f64::from(f.realtime.sched_fifo_priority),
+                "must be 0 … 99",
+            ));
+        }
+        if f.publish.enabled {
+            let ok = iceoryx2::prelude::ServiceName::new(&f.publish.service).is_ok();
+            if !ok || f.publish.service.is_empty() {
+                return Err(ConfigError::Value {
+                    path: self.path.into(),
+                    field: "publish.service",
+                    value: f.publish.service.clone(),
+                    reason: "not a valid iceoryx2 service name".into(),
+                });
+            }
+        }
+        Ok(())
+    }
+
+    /// `[actuator]`: a force range within the DBC's, a rate limit within it, the divergence rule.
+    fn check_actuator(&self, a: &ActuatorSection) -> Result<(), ConfigError> {
+        // The command's range is the DBC's (ActuatorCommand.force_front_n and force_rear_n).
+        let (dbc_fmin, dbc_fmax) = dbc_force_range();
+        if !(a.max_force_n > 0.0 && a.max_force_n <= dbc_fmax.min(-dbc_fmin)) {
+            return Err(ConfigError::Value {
+                path: self.path.into(),
+                field: "actuator.max_force_n",
+                value: short(a.max_force_n),
+                reason: format!(
+                    "must be > 0 and within the DBC range of ActuatorCommand.force_front_n/force_rear_n, [{dbc_fmin}, {dbc_fmax}] N"
+                )
+                .into(),
+            });
+        }
+        if !(a.max_force_step_n > 0.0 && a.max_force_step_n <= a.max_force_n) {
+            return Err(self.value(
+                "actuator.max_force_step_n",
+                a.max_force_step_n,
+                "must be > 0 and <= actuator.max_force_n",
+            ));
+        }
+        if !(10..=100_000).contains(&a.divergence_window_cycles) {
+            return Err(self.value(
+                "actuator.divergence_window_cycles",
+                f64::from(a.divergence_window_cycles),
+                "must be 10 … 100000",
+            ));
+        }
+        if !(1..=100).contains(&a.divergence_windows) {
+            return Err(self.value("actuator.divergence_windows", f64::from(a.divergence_windows), "must be 1 … 100"));
+        }
+        Ok(())
+    }
+
+    /// `[skyhook]` damping coefficients and the hybrid's share.
+    fn check_skyhook(&self, sky: &SkyhookSection) -> Result<(), ConfigError> {
+        for (field, v) in [
+            ("skyhook.c_on_ns_per_m", sky.c_on_ns_per_m),
+            ("skyhook.c_off_ns_per_m", sky.c_off_ns_per_m),
+            ("skyhook.c_sky_ns_per_m", sky.c_sky_ns_per_m),
+            ("skyhook.c_gnd_ns_per_m", sky.c_gnd_ns_per_m),
+        ] {
+            if !(v.is_finite() && (0.0..=MAX_SKYHOOK_NS_PER_M).contains(&v)) {
+                return Err(self.value(field, v, "must be in [0, 1e6] N s/m"));
+            }
+        }
+        if !(0.0..=1.0).contains(&sky.hybrid_alpha) {
+            return Err(self.value(
+                "skyhook.hybrid_alpha",
+                sky.hybrid_alpha,
+                "must be in [0, 1] (1 skyhook, 0 groundhook)",
+            ));
+        }
+        if sky.c_off_ns_per_m > sky.c_on_ns_per_m {
+            return Err(self.value(
+                "skyhook.c_off_ns_per_m",
+                sky.c_off_ns_per_m,
+                "must not exceed skyhook.c_on_ns_per_m",
+            ));
+        }
+        Ok(())
+    }
+
+    /// `control.vehicle`, read once: the design parameters of the actuator's setting (which
+    /// passive damping the model keeps) and of the active one, and the drivers' current range.
+    fn vehicle(&self, file: &Path, kind: ActuatorChoice) -> Result<VehicleFile, ConfigError> {
+        let path = self.resolve(file);
+        let bad = |e: gains::DesignError| {
+            let e = match e {
+                gains::DesignError::Vehicle(m) => gains::DesignError::Vehicle(format!("{}: {m}", path.display())),
+                other => other,
+            };
+            self.file_err("control.vehicle", &path, e.into())
+        };
+        let text = fileio::read_text(&path, fileio::TEXT_MAX_BYTES)
+            .map_err(|e| bad(gains::DesignError::Vehicle(e.to_string())))?;
+        let params = gains::params::DesignParams::from_vehicle_toml_for(&text, kind.setting()).map_err(bad)?;
+        let passive_damping_ns_per_m =
+            gains::params::DesignParams::from_vehicle_toml_for(&text, gains::params::Setting::Active).map_err(bad)?.c2y;
+        Ok(VehicleFile {
+            fingerprint: params.fingerprint(),
+            params,
+            passive_damping_ns_per_m,
+            damper_range: damper_range_of(&text),
+            path,
+        })
+    }
+
+    /// `control.damper_table`: the inverse damper model.
+    fn damper_table(&self, file: &Path) -> Result<DamperTable, ConfigError> {
+        let table_path = self.resolve(file);
+        let table_text = fileio::read_text(&table_path, fileio::TEXT_MAX_BYTES)
+            .map_err(|e| self.file_err("control.damper_table", &table_path, e.into()))?;
+        DamperTable::from_csv(&table_text).map_err(|e| self.file_err("control.damper_table", &table_path, e.into()))
+    }
+
+    /// The law of `control.controller`, and for the laws with gain files their fingerprints
+    /// (the files loaded against the vehicle's fingerprint, their certificates re-verified).
+    fn law(&self, f: &File, v: &VehicleFile) -> Result<(Law, Vec<String>), ConfigError> {
+        let (c, sky) = (&f.control, &f.skyhook);
+        let mut gain_fingerprints = Vec::new();
+        let law = match c.controller {
+            ControllerChoice::Passive => Law::Passive { current_a: f.limits.passive_current_a },
+            ControllerChoice::SkyhookOnOff => {
+                Law::SkyhookOnOff { c_on: sky.c_on_ns_per_m, c_off: sky.c_off_ns_per_m, h2_m: v.params.h2 }
+            }
+            ControllerChoice::SkyhookContinuous => {
+                Law::SkyhookContinuous { c_sky: sky.c_sky_ns_per_m, h2_m: v.params.h2 }
+            }
+            ControllerChoice::HybridSkyhookGroundhook => Law::HybridSkyhookGroundhook {
+                c_sky: sky.c_sky_ns_per_m,
+                c_gnd: sky.c_gnd_ns_per_m,
+                alpha: sky.hybrid_alpha,
+                h2_m: v.params.h2,
+            },
+            ControllerChoice::Hinf
+            | ControllerChoice::NonfragileHinf
+            | ControllerChoice::PaperPairing
+            | ControllerChoice::Lq => {
+                let load = |field: &'static str, p: &Option<PathBuf>| {
+                    let p = p.as_ref().map(|p| self.resolve(p)).ok_or_else(|| ConfigError::Value {
+                        path: self.path.into(),
+                        field,
+                        value: "(missing)".into(),
+                        reason: "an H-inf or LQ controller needs both gain files".into(),
+                    })?;
+                    // The certificate is re-verified, not trusted: a gain edited after its design
+                    // is refused here, not found by the gain-fault bound at run time.
+                    let g = gains::GainFile::load(&p, Some(&v.fingerprint))
+                        .map_err(|e| self.file_err(field, &p, e.into()))?;
+                    g.reverify(&p.display().to_string()).map_err(|e| self.file_err(field, &p, e.into()))?;
+                    Ok(g)
+                };
+                let gy = load("control.gains_yaw", &c.gains_yaw)?;
+                let gl = load("control.gains_lateral", &c.gains_lateral)?;
+                use gains::ControllerKind as K;
+                let (want_yaw, want_lateral) = match c.controller {
+                    ControllerChoice::Hinf | ControllerChoice::Lq => (K::HInf, K::HInf),
+                    ControllerChoice::PaperPairing => (K::HInf, K::NonfragileHInf),
+                    _ => (K::NonfragileHInf, K::NonfragileHInf),
+                };
+                for (field, g, p, want) in [
+                    ("control.gains_yaw", &gy, &c.gains_yaw, want_yaw),
+                    ("control.gains_lateral", &gl, &c.gains_lateral, want_lateral),
+                ] {
+                    if g.kind != want {
+                        return Err(self.file_err(
+                            field,
+                            &self.resolve(p.as_deref().unwrap_or(Path::new(""))),
+                            FileProblem::WrongKind { found: g.kind.name(), needed: want.name() },
+                        ));
+                    }
+                }
+                let law_err = |e: crate::daemon::laws::LawError| {
+                    self.file_err(
+                        "control.gains_lateral",
+                        &self.resolve(c.gains_lateral.as_deref().unwrap_or(Path::new(""))),
+                        e.into(),
+                    )
+                };
+                let (law, lq) = if c.controller == ControllerChoice::Lq {
+                    let (law, figures) = crate::daemon::laws::Law::lq_from_gains(&gy, &gl).map_err(law_err)?;
+                    (law, Some(figures))
+                } else {
+                    (Law::from_gains(&gy, &gl).map_err(law_err)?, None)
+                };
+                for (k, (name, g, p)) in
+                    [("yaw", &gy, &c.gains_yaw), ("lateral", &gl, &c.gains_lateral)].into_iter().enumerate()
+                {
+                    let p = p.as_deref().map(|p| self.resolve(p).display().to_string()).unwrap_or_default();
+                    gain_fingerprints.push(match lq {
+                        None => format!("{name}: {p} ({}, gamma {}, vehicle {})", g.kind.name(), g.gamma, v.fingerprint),
+                        Some(f) => format!(
+                            "{name}: LQ on the model of {p} (H2 {:.6}, H-inf {:.6} against the file's gamma {}, vehicle {})",
+                            f[k].h2_norm, f[k].hinf_norm, g.gamma, v.fingerprint
+                        ),
+                    });
+                }
+                law
+            }
+        };
+        Ok((law, gain_fingerprints))
+    }
+
+    /// The current limits within the damper table and, for MR dampers, the drivers' range.
+    fn check_current_range(
+        &self,
+        l: &LimitsSection,
+        table: &DamperTable,
+        vehicle: &VehicleFile,
+        kind: ActuatorChoice,
+    ) -> Result<(), ConfigError> {
+        let (tmin, tmax) = table.current_range();
+        if l.max_current_a > tmax + 1e-9 || l.min_current_a < tmin - 1e-9 {
+            return Err(self.value(
+                "limits.max_current_a",
+                l.max_current_a,
+                "current limits must lie within the damper table",
+            ));
+        }
+        // The damper drivers' own range (the vehicle file's [mr_damper]): a limit outside it
+        // is a command the driver clips, so the law would not get what the daemon believes.
+        if kind.setting() == gains::params::Setting::SemiActive
+            && let Some((dmin, dmax)) = vehicle.damper_range
+        {
+            for (field, v) in [("limits.min_current_a", l.min_current_a), ("limits.max_current_a", l.max_current_a)] {
+                if v < dmin - 1e-9 || v > dmax + 1e-9 {
+                    return Err(ConfigError::Value {
+                        path: self.path.into(),
+                        field,
+                        value: short(v),
+                        reason: format!(
+                            "must lie within the vehicle's damper range [{}, {}] A ([mr_damper] of {})",
+                            short(dmin),
+                            short(dmax),
+                            vehicle.path.display()
+                        )
+                        .into(),
+                    });
+                }
+            }
+        }
+        Ok(())
+    }
+}
+
 /// The range both force signals of `ActuatorCommand` allow, from the generated codec.
 pub fn dbc_force_range() -> (f64, f64) {
     use dbc::messages::ActuatorCommand as C;
     (C::FORCE_FRONT_N_MIN.max(C::FORCE_REAR_N_MIN), C::FORCE_FRONT_N_MAX.min(C::FORCE_REAR_N_MAX))
 }
 
-/// `[mr_damper] min_current_a, max_current_a` of a vehicle file, if it states both (the
+/// `[mr_damper] min_current_a, max_current_a` of a vehicle file's text, if it states both (the
 /// emulator's built-in range applies otherwise, which the DBC range already bounds).
-fn vehicle_damper_range(vehicle: &Path) -> Option<(f64, f64)> {
-    let t: toml::Table = toml::from_str(&fileio::read_text(vehicle, fileio::TEXT_MAX_BYTES).ok()?).ok()?;
+fn damper_range_of(vehicle_text: &str) -> Option<(f64, f64)> {
+    let t: toml::Table = toml::from_str(vehicle_text).ok()?;
     let d = t.get("mr_damper")?;
     let get = |k: &str| d.get(k).and_then(|v| v.as_float().or_else(|| v.as_integer().map(|i| i as f64)));
     Some((get("min_current_a")?, get("max_current_a")?))
@@ -912,6 +1032,39 @@ mod tests {
 
     fn default_toml() -> PathBuf {
         Path::new(env!("CARGO_MANIFEST_DIR")).join("config/default.toml")
+    }
+
+    /// Every bound of the supervision table names a real key of the file: a value just past
+    /// either end of its range, set under that key, is refused naming that key and the range;
+    /// the ends themselves load.
+    #[test]
+    fn every_supervision_bound_is_the_bound_of_its_key() {
+        let bounds = Supervision::default().bounded();
+        for b in &bounds {
+            let integer = b.why == ENVELOPE_CYCLES || b.field == "supervision.lockstep_silence_ms";
+            let v = |x: f64| -> toml::Value { if integer { (x as i64).into() } else { x.into() } };
+            let past = if integer { [b.lo - 1.0, b.hi + 1.0] } else { [b.lo * 0.5, b.hi * 2.0] };
+            for x in past {
+                let e = DaemonConfig::load_with(&default_toml(), &[(b.field, v(x))]);
+                match e {
+                    Err(ConfigError::Value { field, reason, .. }) => {
+                        assert_eq!(field, b.field);
+                        assert!(reason.contains(&format!("[{}, {}]", b.lo, b.hi)), "{field}: {reason}");
+                    }
+                    other => panic!("{} = {x}: {other:?}", b.field),
+                }
+            }
+            for x in [b.lo, b.hi] {
+                // The ends of one bound alone: the others keep their defaults.
+                let r = DaemonConfig::load_with(&default_toml(), &[(b.field, v(x))]);
+                assert!(r.is_ok(), "{} = {x}: {r:?}", b.field);
+            }
+        }
+        // Every field of the struct is in the table once.
+        let mut names: Vec<&str> = bounds.iter().map(|b| b.field).collect();
+        names.sort_unstable();
+        names.dedup();
+        assert_eq!(names.len(), 16);
     }
 
     #[test]
