@@ -111,6 +111,8 @@ part "cargo fmt --check" cargo fmt --all -- --check
 part "cargo clippy -D warnings" cargo clippy --workspace --all-targets --quiet -- -D warnings
 # Sibling modules that use each other can be neither read nor moved alone.
 part "no import cycles between modules" python3 scripts/module-cycles.py
+# A function a reader cannot hold at once is split where it wants a name.
+part "no function over 100 lines" python3 scripts/long-functions.py
 part "cargo test (workspace)" cargo test --workspace
 # The soak, the long closed-loop studies and the slowest design, #[ignore]d so that `cargo test`
 # stays quick (the other ignored tests need a vcan interface: the vcan suite runs them).
