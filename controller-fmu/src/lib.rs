@@ -10,18 +10,10 @@
 use std::path::PathBuf;
 
 use dbc::{ActuatorCommand, DamperCommand, E2eTx, SensorFront, SensorRear, TimedFrame, TypedMessage};
-use fmu::export::{CoSimulation, Logger};
+use fmu::export::{CoSimulation, Logger, Phase};
 use rig::controller_fmu as spec;
 use rig::daemon::config::{ActuatorChoice, DaemonConfig, LoopClock};
 use rig::daemon::core::{Controller, CoreSettings};
-
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-enum Phase {
-    Instantiated,
-    Initialization,
-    Step,
-    Terminated,
-}
 
 /// One instance of the controller.
 pub struct Instance {

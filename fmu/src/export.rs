@@ -12,8 +12,9 @@
 //! the importer calls the C functions, and say `Err` where that order is wrong.
 
 use std::ffi::{CStr, CString, c_char, c_int, c_void};
+use std::io::Write as _;
 use std::panic::{AssertUnwindSafe, catch_unwind};
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 
 /// `fmi3Status`.
 pub type Status = c_int;
@@ -28,6 +29,99 @@ pub const FATAL: Status = 4;
 
 /// `fmi3LogMessageCallback`.
 pub type LogMessage = unsafe extern "C" fn(*mut c_void, Status, *const c_char, *const c_char);
+
+/// Where an instance is in the co-simulation state machine (FMI 3.0, 4.2).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Phase {
+    /// After `fmi3InstantiateCoSimulation` (and `fmi3Reset`): parameters may be set.
+    Instantiated,
+    /// Between `fmi3EnterInitializationMode` and `fmi3ExitInitializationMode`.
+    Initialization,
+    /// Stepping.
+    Step,
+    /// After `fmi3Terminate`.
+    Terminated,
+}
+
+/// Why an FMU archive could not be written.
+#[derive(Debug, thiserror::Error)]
+pub enum PackError {
+    /// The FMU's binary was not found.
+    #[error(
+        "the FMU's binary {file} is not beside {exe} nor named by {env}: build it with `cargo build --release -p {package}`"
+    )]
+    NoLibrary {
+        /// The library's file name.
+        file: &'static str,
+        /// The variable that names it.
+        env: &'static str,
+        /// The crate that builds it.
+        package: &'static str,
+        /// The running executable.
+        exe: String,
+    },
+    /// Reading the binary or writing the FMU failed.
+    #[error("{}: {source}", path.display())]
+    Io {
+        /// The file.
+        path: PathBuf,
+        /// Why.
+        source: std::io::Error,
+    },
+    /// The archive could not be written.
+    #[error("{}: {source}", path.display())]
+    Zip {
+        /// The FMU.
+        path: PathBuf,
+        /// Why.
+        source: zip::result::ZipError,
+    },
+}
+
+/// An FMU's binary: the file `env` names, else `file` beside the running executable (cargo
+/// builds the workspace's libraries and binaries into one folder); `package` builds it.
+pub fn find_library(file: &'static str, env: &'static str, package: &'static str) -> Result<PathBuf, PackError> {
+    if let Some(p) = std::env::var_os(env) {
+        return Ok(PathBuf::from(p));
+    }
+    let exe = std::env::current_exe().map_err(|source| PackError::Io { path: "current executable".into(), source })?;
+    match exe.parent().map(|d| d.join(file)) {
+        Some(p) if p.is_file() => Ok(p),
+        _ => Err(PackError::NoLibrary { file, env, package, exe: exe.display().to_string() }),
+    }
+}
+
+/// Writes an FMU archive to `out`, atomically: `modelDescription.xml`, the binary `library` as
+/// `binaries/x86_64-linux/MODEL_IDENTIFIER.so`, and each `resources/` entry (name, content).
+/// Entries are deflated with a fixed time stamp, so the same inputs give the same bytes.
+pub fn write_archive(
+    out: &Path,
+    model_description: &str,
+    model_identifier: &str,
+    library: &Path,
+    resources: &[(&str, &[u8])],
+) -> Result<(), PackError> {
+    let so = std::fs::read(library).map_err(|source| PackError::Io { path: library.into(), source })?;
+    let mut buf = std::io::Cursor::new(Vec::new());
+    {
+        let zerr = |source| PackError::Zip { path: out.into(), source };
+        let ioerr = |source| PackError::Io { path: out.into(), source };
+        let mut z = zip::ZipWriter::new(&mut buf);
+        let opts = zip::write::SimpleFileOptions::default()
+            .compression_method(zip::CompressionMethod::Deflated)
+            .last_modified_time(zip::DateTime::default());
+        let binary = format!("binaries/x86_64-linux/{model_identifier}.so");
+        let mut entries: Vec<(String, &[u8])> =
+            vec![("modelDescription.xml".into(), model_description.as_bytes()), (binary, &so)];
+        entries.extend(resources.iter().map(|(n, d)| (format!("resources/{n}"), *d)));
+        for (name, data) in entries {
+            z.start_file(name, opts).map_err(zerr)?;
+            z.write_all(data).map_err(ioerr)?;
+        }
+        z.finish().map_err(zerr)?;
+    }
+    fileio::write_atomic(out, buf.into_inner()).map_err(|source| PackError::Io { path: out.into(), source })
+}
 
 /// The importer's logger, as given to `fmi3InstantiateCoSimulation`.
 #[derive(Debug, Clone, Copy)]

@@ -6,7 +6,6 @@
 //! model as the emulator, not a copy. Both sides take the variable table from here, so the
 //! description and the binary cannot disagree.
 
-use std::io::Write;
 use std::path::{Path, PathBuf};
 
 use crate::vehicle::ActuatorKind;
@@ -240,33 +239,7 @@ pub fn sample_outputs(plant: &mut crate::boundary::NativePlant, out: &mut [f64; 
 }
 
 /// Why an export failed.
-#[derive(Debug, thiserror::Error)]
-pub enum ExportError {
-    /// The FMU's binary was not found.
-    #[error(
-        "the FMU's binary {LIBRARY_FILE} is not beside {exe} nor named by RAILRIG_VEHICLE_FMU_LIB: build it with `cargo build --release -p vehicle-fmu`"
-    )]
-    NoLibrary {
-        /// The running executable.
-        exe: String,
-    },
-    /// Reading the binary or writing the FMU failed.
-    #[error("{}: {source}", path.display())]
-    Io {
-        /// The file.
-        path: PathBuf,
-        /// Why.
-        source: std::io::Error,
-    },
-    /// The archive could not be written.
-    #[error("{}: {source}", path.display())]
-    Zip {
-        /// The FMU.
-        path: PathBuf,
-        /// Why.
-        source: zip::result::ZipError,
-    },
-}
+pub use fmu::export::PackError as ExportError;
 
 /// What goes into the FMU.
 #[derive(Debug, Clone)]
@@ -438,42 +411,14 @@ track_shift_4_n = "track_shift_4_n"
 /// The FMU binary: `RAILRIG_VEHICLE_FMU_LIB`, else beside the running executable (cargo puts
 /// the workspace's libraries and binaries in one folder).
 pub fn find_library() -> Result<PathBuf, ExportError> {
-    if let Some(p) = std::env::var_os("RAILRIG_VEHICLE_FMU_LIB") {
-        return Ok(PathBuf::from(p));
-    }
-    let exe = std::env::current_exe().map_err(|e| ExportError::Io { path: "current executable".into(), source: e })?;
-    let beside = exe.parent().map(|d| d.join(LIBRARY_FILE));
-    match beside {
-        Some(p) if p.is_file() => Ok(p),
-        _ => Err(ExportError::NoLibrary { exe: exe.display().to_string() }),
-    }
+    fmu::export::find_library(LIBRARY_FILE, "RAILRIG_VEHICLE_FMU_LIB", "vehicle-fmu")
 }
 
 /// Writes the FMU archive to `out` (atomically: a temporary file renamed into place).
 pub fn write_fmu(spec: &ExportSpec, library: &Path, out: &Path) -> Result<(), ExportError> {
-    let so = std::fs::read(library).map_err(|source| ExportError::Io { path: library.into(), source })?;
-    let md = model_description(spec);
-    let mut buf = std::io::Cursor::new(Vec::new());
-    {
-        let zerr = |source| ExportError::Zip { path: out.into(), source };
-        let mut z = zip::ZipWriter::new(&mut buf);
-        let opts = zip::write::SimpleFileOptions::default()
-            .compression_method(zip::CompressionMethod::Deflated)
-            .last_modified_time(zip::DateTime::default());
-        let entries: [(String, &[u8]); 3] = [
-            ("modelDescription.xml".into(), md.as_bytes()),
-            (format!("binaries/x86_64-linux/{MODEL_IDENTIFIER}.so"), &so),
-            ("resources/vehicle.toml".into(), spec.vehicle_toml.as_bytes()),
-        ];
-        for (name, data) in entries {
-            z.start_file(name, opts).map_err(zerr)?;
-            z.write_all(data).map_err(|source| ExportError::Io { path: out.into(), source })?;
-        }
-        z.start_file("resources/actuator.txt", opts).map_err(zerr)?;
-        z.write_all(spec.actuator.name().as_bytes()).map_err(|source| ExportError::Io { path: out.into(), source })?;
-        z.finish().map_err(zerr)?;
-    }
-    fileio::write_atomic(out, buf.into_inner()).map_err(|source| ExportError::Io { path: out.into(), source })
+    let resources: [(&str, &[u8]); 2] =
+        [("vehicle.toml", spec.vehicle_toml.as_bytes()), ("actuator.txt", spec.actuator.name().as_bytes())];
+    fmu::export::write_archive(out, &model_description(spec), MODEL_IDENTIFIER, library, &resources)
 }
 
 fn xml_escape(s: &str) -> String {

@@ -152,7 +152,6 @@ pub use export::{ExportError, Packed, find_library, pack, write_fmu};
 
 #[cfg(feature = "study")]
 mod export {
-    use std::io::Write;
     use std::path::{Path, PathBuf};
 
     use super::{CONFIG_FILE, Described, LIBRARY_FILE, MODEL_IDENTIFIER, model_description};
@@ -161,14 +160,9 @@ mod export {
     /// Why the controller FMU could not be written.
     #[derive(Debug, thiserror::Error)]
     pub enum ExportError {
-        /// The binary was not found.
-        #[error(
-            "the FMU's binary {LIBRARY_FILE} is not beside {exe} nor named by RAILRIG_CONTROLLER_FMU_LIB: build it with `cargo build --release -p controller-fmu`"
-        )]
-        NoLibrary {
-            /// The running executable.
-            exe: String,
-        },
+        /// Finding the binary, reading it or writing the archive failed.
+        #[error(transparent)]
+        Pack(#[from] fmu::export::PackError),
         /// A file could not be read or written.
         #[error("{}: {source}", path.display())]
         Io {
@@ -181,14 +175,6 @@ mod export {
         /// load as the original did.
         #[error("{0}")]
         Config(String),
-        /// The archive could not be written.
-        #[error("{}: {source}", path.display())]
-        Zip {
-            /// The FMU.
-            path: PathBuf,
-            /// Why.
-            source: zip::result::ZipError,
-        },
     }
 
     /// A configuration with every file it names, ready for `resources/`.
@@ -264,40 +250,13 @@ mod export {
     /// The FMU binary: `RAILRIG_CONTROLLER_FMU_LIB`, else beside the running executable (cargo
     /// puts the workspace's libraries and binaries in one folder).
     pub fn find_library() -> Result<PathBuf, ExportError> {
-        if let Some(p) = std::env::var_os("RAILRIG_CONTROLLER_FMU_LIB") {
-            return Ok(PathBuf::from(p));
-        }
-        let exe =
-            std::env::current_exe().map_err(|e| ExportError::Io { path: "current executable".into(), source: e })?;
-        match exe.parent().map(|d| d.join(LIBRARY_FILE)) {
-            Some(p) if p.is_file() => Ok(p),
-            _ => Err(ExportError::NoLibrary { exe: exe.display().to_string() }),
-        }
+        Ok(fmu::export::find_library(LIBRARY_FILE, "RAILRIG_CONTROLLER_FMU_LIB", "controller-fmu")?)
     }
 
     /// Writes the FMU archive to `out` (atomically).
     pub fn write_fmu(packed: &Packed, library: &Path, out: &Path) -> Result<(), ExportError> {
-        let so = std::fs::read(library).map_err(|source| ExportError::Io { path: library.into(), source })?;
+        let resources: Vec<(&str, &[u8])> = packed.files.iter().map(|(n, d)| (n.as_str(), d.as_slice())).collect();
         let md = model_description(&packed.described);
-        let mut buf = std::io::Cursor::new(Vec::new());
-        {
-            let zerr = |source| ExportError::Zip { path: out.into(), source };
-            let ioerr = |source| ExportError::Io { path: out.into(), source };
-            let mut z = zip::ZipWriter::new(&mut buf);
-            let opts = zip::write::SimpleFileOptions::default()
-                .compression_method(zip::CompressionMethod::Deflated)
-                .last_modified_time(zip::DateTime::default());
-            let mut entries: Vec<(String, &[u8])> = vec![
-                ("modelDescription.xml".into(), md.as_bytes()),
-                (format!("binaries/x86_64-linux/{MODEL_IDENTIFIER}.so"), &so),
-            ];
-            entries.extend(packed.files.iter().map(|(n, d)| (format!("resources/{n}"), d.as_slice())));
-            for (name, data) in entries {
-                z.start_file(name, opts).map_err(zerr)?;
-                z.write_all(data).map_err(ioerr)?;
-            }
-            z.finish().map_err(zerr)?;
-        }
-        fileio::write_atomic(out, buf.into_inner()).map_err(|source| ExportError::Io { path: out.into(), source })
+        Ok(fmu::export::write_archive(out, &md, MODEL_IDENTIFIER, library, &resources)?)
     }
 }

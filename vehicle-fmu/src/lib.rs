@@ -14,7 +14,7 @@
 use std::ffi::{CStr, CString, c_char};
 use std::path::PathBuf;
 
-use fmu::export::{CoSimulation, Logger};
+use fmu::export::{CoSimulation, Logger, Phase};
 use plant_emulator::boundary::{NativePlant, PlantModel};
 use plant_emulator::fmu_export as spec;
 use plant_emulator::track::TrackKind;
@@ -29,14 +29,6 @@ static IS_OUTPUT: std::sync::LazyLock<[bool; 60]> = std::sync::LazyLock::new(|| 
     }
     is
 });
-
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-enum Phase {
-    Instantiated,
-    Initialization,
-    Step,
-    Terminated,
-}
 
 /// One instance of the vehicle.
 pub struct Instance {
