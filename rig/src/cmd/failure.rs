@@ -57,6 +57,44 @@ impl Failure {
 mod tests {
     use super::*;
     use crate::cli::one_line;
+
+    /// The README's exit-code table is the one a user reads: it lists exactly the codes a
+    /// failure can end with, and each once (the tests that provoke each code run `rig` itself:
+    /// 0 to 3 in `tests/exit_codes.rs`, 4 in `tests/hostile.rs`).
+    #[test]
+    fn the_readme_exit_table_lists_every_exit_code() {
+        let readme = std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/../README.md")).unwrap();
+        let table = readme.split("## Exit codes").nth(1).unwrap_or_default();
+        let mut documented: Vec<u8> = table
+            .lines()
+            .skip_while(|l| !l.starts_with("| exit"))
+            .skip(2)
+            .take_while(|l| l.starts_with('|'))
+            .filter_map(|l| l.trim_start_matches('|').split('|').next()?.trim().parse().ok())
+            .collect();
+        documented.sort_unstable();
+        let all = [
+            Failure::BrokenPipe,
+            Failure::Other,
+            Failure::BadInput,
+            Failure::UnstableRunning,
+            Failure::ControllerFailSafe,
+        ];
+        // Exhaustive: a new variant fails to compile here until it is listed.
+        for f in all {
+            match f {
+                Failure::BrokenPipe
+                | Failure::Other
+                | Failure::BadInput
+                | Failure::UnstableRunning
+                | Failure::ControllerFailSafe => {}
+            }
+        }
+        let mut codes: Vec<u8> = all.iter().map(|f| f.exit_code()).collect();
+        codes.sort_unstable();
+        codes.dedup();
+        assert_eq!(documented, codes, "README's exit table against Failure::exit_code");
+    }
     use crate::daemon::config::{ConfigError, FileFault, FileProblem};
 
     fn missing_table() -> ConfigError {
