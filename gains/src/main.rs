@@ -83,9 +83,10 @@ enum Command {
         /// Nonfragile class from a TOML file: H = [[...]] (N) and optionally E = [[...]].
         #[arg(long)]
         class_file: Option<PathBuf>,
-        /// The class's E unless the class file gives one: typical (diag(1/x_typ)) or identity.
-        #[arg(long, default_value = "typical", value_parser = parse_weighting)]
-        e: ClassWeighting,
+        /// Nonfragile class: its E unless the class file gives one: typical (diag(1/x_typ), the
+        /// default) or identity.
+        #[arg(long, value_parser = parse_weighting)]
+        e: Option<ClassWeighting>,
         /// Typical state amplitudes, comma-separated in model order (default: the vehicle file's
         /// [design] section, else built in).
         #[arg(long, value_delimiter = ',')]
@@ -198,6 +199,11 @@ fn parse_subsystem(s: &str) -> Result<Subsystem, String> {
     Subsystem::parse(s).ok_or_else(|| format!("unknown subsystem {s:?} (yaw or lateral)"))
 }
 
+/// An option or a combination of options refused before any work: exit 2.
+#[derive(Debug, thiserror::Error)]
+#[error("{0}")]
+struct Usage(String);
+
 fn main() -> ExitCode {
     pin_blas_core();
     match run(Cli::parse()) {
@@ -207,7 +213,8 @@ fn main() -> ExitCode {
         }
         Err(e) => {
             eprintln!("gains: error: {}", fileio::one_line(e.as_ref()));
-            ExitCode::FAILURE
+            // Options refused before any design ran: 2, as clap's own refusals.
+            if e.is::<Usage>() { ExitCode::from(2) } else { ExitCode::FAILURE }
         }
     }
 }
@@ -290,9 +297,20 @@ fn class_size(
     if kind == ControllerKind::HInf {
         anyhow::ensure!(
             h.is_none() && h_radius.is_none() && h_relative.is_none() && class_file.is_none(),
-            "--h, --h-radius, --h-relative and --class-file size a nonfragile class; a regular (hinf) design has none"
+            Usage(
+                "--h, --h-radius, --h-relative and --class-file size a nonfragile class; a regular (hinf) design has none"
+                    .into()
+            )
         );
     }
+    // Refused here: clap's `requires` on it let it through beside --h or --h-radius.
+    anyhow::ensure!(
+        reference_backoff.is_none() || h_relative.is_some(),
+        Usage(
+            "--reference-backoff is the back-off of --h-relative's reference design; it does nothing without --h-relative"
+                .into()
+        )
+    );
     Ok(match (h, h_radius, class_file) {
         _ if let Some(fraction) = h_relative => {
             ClassSize::Relative { fraction, reference_backoff: reference_backoff.unwrap_or(backoff) }
@@ -335,6 +353,11 @@ fn run(cli: Cli) -> anyhow::Result<String> {
         } => {
             let shaping = shaping_of(comfort, design_speed_kmh, raw_accel_weight, &vehicle)?;
             anyhow::ensure!(rho.is_finite() && rho > 0.0, "--rho must be finite and > 0, got {rho}");
+            anyhow::ensure!(
+                kind == ControllerKind::NonfragileHInf || e.is_none(),
+                Usage("--e weights a nonfragile class; a regular (hinf) design has none".into())
+            );
+            let e = e.unwrap_or_default();
             let class = class_size(kind, h, h_radius, h_relative, reference_backoff, backoff, class_file)?;
             let settings = SynthesisSettings {
                 backoff,
