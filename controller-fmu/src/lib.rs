@@ -85,35 +85,15 @@ impl Instance {
         Ok(())
     }
 
-    fn restart(&mut self) -> Result<(), String> {
-        self.core = core_of(&self.cfg)?;
-        self.tx_front = E2eTx::for_message::<SensorFront>();
-        self.tx_rear = E2eTx::for_message::<SensorRear>();
-        self.k = 0;
-        self.inputs = [0.0; 8];
-        self.inputs_fresh = false;
-        self.cycle_done = false;
-        self.command = initial_command(&self.cfg);
-        self.force_demand_n = [0.0; 2];
-        self.mode = 0;
-        self.faults = 0;
-        Ok(())
-    }
-}
-
-impl CoSimulation for Instance {
-    const INSTANTIATION_TOKEN: &'static str = spec::INSTANTIATION_TOKEN;
-
-    fn instantiate(resources: PathBuf, logger: Logger) -> Result<Self, String> {
-        let path = resources.join(spec::CONFIG_FILE);
-        let cfg = DaemonConfig::load(&path).map_err(|e| e.to_string())?;
-        let core = core_of(&cfg)?;
+    /// An instance of `cfg` at time 0, before initialisation: what instantiation and
+    /// `fmi3Reset` both give.
+    fn new(cfg: DaemonConfig, logger: Logger) -> Result<Self, String> {
         Ok(Instance {
             logger,
+            core: core_of(&cfg)?,
             period_ns: (1e9 / cfg.rate_hz).round() as u64,
             command: initial_command(&cfg),
             cfg,
-            core,
             tx_front: E2eTx::for_message::<SensorFront>(),
             tx_rear: E2eTx::for_message::<SensorRear>(),
             range: dbc::sensors::dbc_ranges(),
@@ -126,6 +106,15 @@ impl CoSimulation for Instance {
             faults: 0,
             phase: Phase::Instantiated,
         })
+    }
+}
+
+impl CoSimulation for Instance {
+    const INSTANTIATION_TOKEN: &'static str = spec::INSTANTIATION_TOKEN;
+
+    fn instantiate(resources: PathBuf, logger: Logger) -> Result<Self, String> {
+        let path = resources.join(spec::CONFIG_FILE);
+        Self::new(DaemonConfig::load(&path).map_err(|e| e.to_string())?, logger)
     }
 
     fn logger(&self) -> &Logger {
@@ -181,8 +170,7 @@ impl CoSimulation for Instance {
     }
 
     fn reset(&mut self) -> Result<(), String> {
-        self.restart()?;
-        self.phase = Phase::Instantiated;
+        *self = Self::new(self.cfg.clone(), self.logger)?;
         Ok(())
     }
 
