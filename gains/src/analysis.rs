@@ -79,6 +79,56 @@ pub fn norm2(m: &DMatrix<f64>) -> f64 {
     m.clone().svd(false, false).singular_values.iter().copied().fold(0.0, f64::max)
 }
 
+/// Condition number κ(V) = σ_max(V)/σ_min(V) of the eigenvector matrix of a real square
+/// matrix, each column of unit length. It bounds how far an eigenvalue moves per unit of
+/// perturbation (Bauer–Fike): a loop whose κ is 1e12 has poles, and so norms, that rounding
+/// alone can move. Each eigenvector is the right singular vector of A − λI for its smallest
+/// singular value, so a defective or nearly defective matrix gives nearly parallel columns and
+/// a large κ. Infinity for a matrix with non-finite entries or a rank-deficient V.
+pub fn eigenvector_condition(a: &DMatrix<f64>) -> f64 {
+    let n = a.nrows();
+    if n == 0 {
+        return 1.0;
+    }
+    if !all_finite(&[a]) {
+        return f64::INFINITY;
+    }
+    let ac = to_c(a);
+    let mut v = DMatrix::<C64>::zeros(n, n);
+    for (j, lambda) in eigenvalues(a).into_iter().enumerate() {
+        let m = &ac - DMatrix::<C64>::identity(n, n) * lambda;
+        let svd = m.svd(false, true);
+        let Some(v_t) = svd.v_t else { return f64::INFINITY };
+        let (smallest, _) = svd
+            .singular_values
+            .iter()
+            .enumerate()
+            .fold((0, f64::INFINITY), |best, (i, &s)| if s < best.1 { (i, s) } else { best });
+        // The rows of Vᴴ are the conjugated right singular vectors.
+        for i in 0..n {
+            v[(i, j)] = v_t[(smallest, i)].conj();
+        }
+    }
+    let s = v.svd(false, false).singular_values;
+    let (lo, hi) = s.iter().fold((f64::INFINITY, 0.0_f64), |(lo, hi), &x| (lo.min(x), hi.max(x)));
+    if lo > 0.0 && hi.is_finite() { hi / lo } else { f64::INFINITY }
+}
+
+/// The relative accuracy rounding leaves to the slowest pole: κ(V)·‖A‖₂ / min|λ|, times
+/// machine ε the bound (Bauer–Fike) on how far a rounding error of A moves an eigenvalue,
+/// relative to the smallest one. A loop whose fast poles are 1e15 times its slow ones, or
+/// whose eigenvectors are nearly parallel, gets a large figure: its slow poles, and every norm
+/// that depends on them, are then not computable from the matrix. Infinity for a singular or
+/// non-finite matrix.
+pub fn pole_condition(a: &DMatrix<f64>) -> f64 {
+    if a.is_empty() {
+        return 1.0;
+    }
+    let slowest = eigenvalues(a).iter().map(|l| l.norm()).fold(f64::INFINITY, f64::min);
+    let c = eigenvector_condition(a) * norm2(a) / slowest;
+    if c.is_nan() { f64::INFINITY } else { c }
+}
+
 /// The H∞ norm and the frequency where it is reached.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct HinfNorm {
@@ -489,8 +539,11 @@ pub struct Fragility {
     pub samples: usize,
     /// Fraction of sampled loops that are stable.
     pub stable_fraction: f64,
-    /// Worst H∞ norm over the stable samples and the search.
+    /// Worst H∞ norm found over the stable samples and both searches: a lower bound on the
+    /// class's worst case, reached at `worst_norm_f`.
     pub worst_norm: f64,
+    /// The F that gave `worst_norm`.
+    pub worst_norm_f: DMatrix<f64>,
     /// Largest pole real part found (samples and worst-case search).
     pub worst_max_real: f64,
     /// The F that gave `worst_max_real`.
@@ -513,17 +566,40 @@ pub fn fragility(
     let figures = |F: &DMatrix<f64>| loop_figures(model, &(K + H * F * E));
     let closed_loop = |F: &DMatrix<f64>| model.closed_loop(&(K + H * F * E));
     let mut stable = 0usize;
-    let mut worst_norm = 0.0f64;
+    let mut worst = (0.0f64, DMatrix::zeros(k, q));
+    let mut by_norm: Vec<(f64, DMatrix<f64>)> = Vec::with_capacity(samples);
     let mut scored: Vec<(f64, DMatrix<f64>)> = Vec::with_capacity(samples);
     for _ in 0..samples {
         let F = rng.in_unit_ball(k, q);
         let f = figures(&F);
         if let Some(h) = f.hinf {
             stable += 1;
-            worst_norm = worst_norm.max(h);
+            by_norm.push((h, F.clone()));
         }
         scored.push((f.max_real, F));
     }
+    // The ball's extreme points along each axis of F join the candidates: a uniform sample of
+    // a ball in several dimensions lies near its sphere but rarely near its axes.
+    for i in 0..k {
+        for j in 0..q {
+            for sign in [-1.0, 1.0] {
+                let F = DMatrix::from_fn(k, q, |r, c| if (r, c) == (i, j) { sign } else { 0.0 });
+                if let Some(h) = figures(&F).hinf {
+                    by_norm.push((h, F));
+                }
+            }
+        }
+    }
+    by_norm.sort_by(|a, b| b.0.total_cmp(&a.0));
+    // The norm's own search, from the five worst candidates: the worst case of the norm need
+    // not be where the poles are worst, nor on the sphere.
+    for (h, start) in by_norm.iter().take(5) {
+        let (h, F) = climb_norm(model, K, H, E, start.clone(), *h, &mut rng);
+        if h > worst.0 {
+            worst = (h, F);
+        }
+    }
+    let mut worst_norm = worst.0;
     scored.sort_by(|a, b| b.0.total_cmp(&a.0));
     let mut best = scored.first().cloned().unwrap_or((f64::NEG_INFINITY, DMatrix::zeros(k, q)));
     // Worst case: the sphere (poles move monotonically with the perturbation size in practice,
@@ -543,8 +619,11 @@ pub fn fragility(
                 let max_real = spectral_abscissa(&a);
                 if max_real > cur {
                     cur = max_real;
-                    if let Some(h) = hinf_norm(&a, &b, &c, &d) {
-                        worst_norm = worst_norm.max(h.value);
+                    if let Some(h) = hinf_norm(&a, &b, &c, &d)
+                        && h.value > worst_norm
+                    {
+                        worst_norm = h.value;
+                        worst.1 = trial.clone();
                     }
                     F = trial;
                     moved = true;
@@ -562,9 +641,67 @@ pub fn fragility(
         samples,
         stable_fraction: stable as f64 / samples.max(1) as f64,
         worst_norm,
+        worst_norm_f: worst.1,
         worst_max_real: best.0,
         worst_f: best.1,
     }
+}
+
+/// Compass search on the H∞ norm of the loop K + H F E over the unit ball ‖F‖_F ≤ 1: a step
+/// along each entry of F in both directions, projected back into the ball, kept when the loop
+/// is stable and its norm larger; a random direction besides, so that ridges across the axes
+/// are climbed too; the step halves when none helps, from 0.25 down to 1e-4 (the norm then
+/// moves by about 1e-4 of itself), at most 1500 norms a start. From `(h, F)`, a member;
+/// returns the largest norm found and its F.
+#[allow(non_snake_case)]
+fn climb_norm(
+    model: &DesignModel,
+    K: &DMatrix<f64>,
+    H: &DMatrix<f64>,
+    E: &DMatrix<f64>,
+    mut F: DMatrix<f64>,
+    mut h: f64,
+    rng: &mut Rng,
+) -> (f64, DMatrix<f64>) {
+    let (k, q) = (H.ncols(), E.nrows());
+    let norm_at = |trial: &DMatrix<f64>| {
+        let (a, b, c, d) = model.closed_loop(&(K + H * trial * E));
+        hinf_norm(&a, &b, &c, &d).map(|n| n.value)
+    };
+    let into_ball = |mut m: DMatrix<f64>| {
+        let n = m.norm();
+        if n > 1.0 {
+            m /= n;
+        }
+        m
+    };
+    let mut step = 0.25;
+    let mut evaluations = 0;
+    while step > 1e-4 && evaluations < 1500 {
+        let mut moved = false;
+        let random = DMatrix::from_fn(k, q, |_, _| rng.normal());
+        let random = &random / random.norm().max(1e-300);
+        let mut directions: Vec<DMatrix<f64>> = vec![random.clone(), -random];
+        for idx in 0..k * q {
+            let unit = DMatrix::from_fn(k, q, |r, c| if r * q + c == idx { 1.0 } else { 0.0 });
+            directions.push(unit.clone());
+            directions.push(-unit);
+        }
+        for dir in directions {
+            evaluations += 1;
+            let trial = into_ball(&F + dir * step);
+            if let Some(t) = norm_at(&trial)
+                && t > h
+            {
+                (h, F) = (t, trial);
+                moved = true;
+            }
+        }
+        if !moved {
+            step *= 0.5;
+        }
+    }
+    (h, F)
 }
 
 /// The loop with the gain scaled, K(1 + δ), for each δ.

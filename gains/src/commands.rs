@@ -405,6 +405,47 @@ fn check_class(
     Ok((hm, e))
 }
 
+/// The vehicle file a gain file records (`vehicle.source`, a path relative to the folder it
+/// was designed in): looked up from the working directory, then from each folder above the
+/// gain file, so that a checked-in file finds its vehicle from anywhere in the repository.
+fn recorded_vehicle(gain_file: &Path, source: &str) -> Option<std::path::PathBuf> {
+    let source = Path::new(source);
+    if source.as_os_str().is_empty() {
+        return None;
+    }
+    if source.is_absolute() {
+        return source.is_file().then(|| source.to_path_buf());
+    }
+    let here = std::env::current_dir().ok();
+    let above = gain_file.canonicalize().ok();
+    here.iter()
+        .map(|d| d.join(source))
+        .chain(above.iter().flat_map(|p| p.ancestors().skip(1).map(|d| d.join(source))))
+        .find(|p| p.is_file())
+}
+
+/// The file loaded against its vehicle (`--vehicle`, or the one it records, see
+/// [`recorded_vehicle`]) in the setting it was designed for: the fingerprint and the stored
+/// model checked. With the vehicle's fingerprint, and the line `gains check` prints about it.
+fn load_against_vehicle(path: &Path, vehicle: Option<&Path>) -> anyhow::Result<(LoadedGains, Option<String>, String)> {
+    let first = GainFile::load(path, None)?.file.vehicle;
+    let setting = Setting::parse(&first.setting).ok_or_else(|| {
+        anyhow::anyhow!("{}: vehicle.setting {:?} is not semi-active or active", path.display(), first.setting)
+    })?;
+    let vehicle = vehicle.map(Path::to_path_buf).or_else(|| recorded_vehicle(path, &first.source));
+    let Some(v) = vehicle else {
+        let line = format!(
+            "  design model          not compared with a vehicle ({:?} not found): pass --vehicle FILE",
+            first.source
+        );
+        return Ok((GainFile::load(path, None)?, None, line));
+    };
+    let params = DesignParams::from_vehicle_file_for(&v, setting)?;
+    let g = GainFile::load_for(path, &params)?;
+    let line = format!("  design model          rebuilt from {} and equal to the stored one", v.display());
+    Ok((g, Some(params.fingerprint()), line))
+}
+
 /// `gains check`: re-verifies a file and prints its figures.
 pub fn run_check(
     path: &Path,
@@ -415,13 +456,7 @@ pub fn run_check(
     class_of: Option<&Path>,
 ) -> anyhow::Result<String> {
     anyhow::ensure!((1..=1_000_000).contains(&samples), "--samples must be in 1..=1000000, got {samples}");
-    // The vehicle's parameters in the setting the file was designed for.
-    let setting = GainFile::load(path, None)?.file.vehicle.setting;
-    let setting = Setting::parse(&setting).ok_or_else(|| {
-        anyhow::anyhow!("{}: vehicle.setting {setting:?} is not semi-active or active", path.display())
-    })?;
-    let fp = vehicle.map(|v| DesignParams::from_vehicle_file_for(v, setting).map(|p| p.fingerprint())).transpose()?;
-    let g = GainFile::load(path, fp.as_deref())?;
+    let (g, fp, model_line) = load_against_vehicle(path, vehicle)?;
     let mut out = String::new();
     let m = &g.model;
     let (a, b, c, d) = m.closed_loop(&g.K);
@@ -446,6 +481,15 @@ pub fn run_check(
     // Gramian against the certified bound, and by integration over frequency.
     let reverified = g.reverify(&path.display().to_string())?;
     writeln!(out, "{}: {} {} — valid", path.display(), g.file.kind, g.file.subsystem)?;
+    writeln!(out, "{model_line}")?;
+    writeln!(
+        out,
+        "  typical force         {:.1} N (bound {:.1} N); pole condition {:.3e} (limit {:.0e})",
+        analysis::norm2(&(&g.K * DMatrix::from_diagonal(&nalgebra::DVector::from_column_slice(&g.model.x_typ)))),
+        g.file.synthesis.max_typical_force_n,
+        g.loop_condition(),
+        crate::gainfile::MAX_POLE_CONDITION
+    )?;
     // A design reproduces on its own BLAS kernel set only; the certificate does not depend on it.
     let here = crate::lmi::blas_config();
     match &g.file.solver.blas {
@@ -497,7 +541,8 @@ pub fn run_check(
     }
     let (hm, e) = check_class(&g, class_of, fp.as_deref(), h)?;
     let f = analysis::fragility(m, &g.K, &hm, &e, samples, seed);
-    write!(out, "{}", fragility_lines(&f, analysis::norm2(&hm)))?;
+    let own_class = class_of.is_none() && h.is_none() && g.H.is_some();
+    write!(out, "{}", fragility_lines(&f, analysis::norm2(&hm), own_class.then_some(g.gamma)))?;
     Ok(out)
 }
 
@@ -512,15 +557,29 @@ fn file_class(g: &LoadedGains) -> (DMatrix<f64>, DMatrix<f64>) {
     }
 }
 
-fn fragility_lines(f: &Fragility, h: f64) -> String {
-    format!(
+/// The fragility figures, and the class's worst-case norm as a bracket: the certified upper
+/// bound where there is one (the LMI's γ, for a nonfragile file in its own class) and the
+/// largest norm the samples and searches found, a lower bound, with the gap between them.
+fn fragility_lines(f: &Fragility, h: f64, certified: Option<f64>) -> String {
+    let mut s = format!(
         "  fragility, dK = H F E with |H| = {h:.1} N, {} samples + worst-case search: stable {:.1} %, unstable {:.1} % of samples, worst pole real part {:+.4}, worst H-inf norm {:.4} (over the stable samples)\n",
         f.samples,
         100.0 * f.stable_fraction,
         100.0 * (1.0 - f.stable_fraction),
         f.worst_max_real,
         f.worst_norm
-    )
+    );
+    let found = f.worst_norm;
+    match certified {
+        Some(gamma) => s.push_str(&format!(
+            "  class worst case      <= {gamma:.4} (upper bound: the LMI's gamma, certified over the class) / >= {found:.4} (lower bound: found by the samples and the norm search); gap {:.1} %\n",
+            100.0 * (gamma / found - 1.0)
+        )),
+        None => s.push_str(&format!(
+            "  class worst case      >= {found:.4} (lower bound: found by the samples and the norm search); no certified upper bound for this class (only a nonfragile file's own class has one)\n"
+        )),
+    }
+    s
 }
 
 /// `gains fragility`: sampled/worst-case class and gain-scaling sweep as a table.
@@ -535,7 +594,8 @@ pub fn run_fragility(path: &Path, samples: usize, seed: u64, h: Option<f64>) -> 
     let mut out = String::new();
     writeln!(out, "{}: {} {}", path.display(), g.file.kind, g.file.subsystem)?;
     let f = analysis::fragility(&g.model, &g.K, &hm, &e, samples, seed);
-    write!(out, "{}", fragility_lines(&f, analysis::norm2(&hm)))?;
+    let own_class = h.is_none() && g.H.is_some();
+    write!(out, "{}", fragility_lines(&f, analysis::norm2(&hm), own_class.then_some(g.gamma)))?;
     writeln!(out, "  gain scaling K(1 + d):")?;
     writeln!(out, "  {:>7} {:>12} {:>12}", "d", "max Re(p)", "H-inf norm")?;
     let deltas = [-0.9, -0.75, -0.5, -0.25, -0.1, 0.0, 0.1, 0.25, 0.5, 1.0, 2.0, 5.0];

@@ -18,6 +18,14 @@ use crate::synth::Design;
 /// Schema version written and read.
 pub const SCHEMA_VERSION: u32 = 1;
 
+/// The largest pole condition κ(V)·‖A‖/min|λ| ([`analysis::pole_condition`]) a loaded closed
+/// loop A + B K may have, in the design's state units (x = diag(x_typ)·x_s). Times machine ε it
+/// bounds the relative error rounding leaves in the slowest pole: 2.2e-7 at the limit, below the
+/// 1e-6 to which the loader compares a recomputed norm with the recorded one. The checked-in
+/// designs measure 3e3 to 1.1e5, their gains × 1000 5e6 to 7e7, × 1e6 5e9 to 7e10, × 1e15
+/// beyond 4e20 (`cargo test -p gains --test forgery -- --ignored --nocapture`).
+pub const MAX_POLE_CONDITION: f64 = 1e9;
+
 /// Why a gain file was refused.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum GainFileError {
@@ -90,6 +98,62 @@ pub enum GainFileError {
         path: String,
         /// What was measured against what the file claims.
         reason: String,
+    },
+    /// The stored design model is not the one the vehicle's parameters give.
+    #[error(
+        "{path}: model mismatch: the stored model's {field}[{row},{col}] is {stored:e}, the vehicle's parameters give {rebuilt:e} (the model was edited after the design, or the file was designed for another vehicle)"
+    )]
+    ModelMismatch {
+        /// File path.
+        path: String,
+        /// Matrix.
+        field: &'static str,
+        /// Row of the first differing entry.
+        row: usize,
+        /// Column of the first differing entry.
+        col: usize,
+        /// The file's entry.
+        stored: f64,
+        /// The entry rebuilt from the vehicle.
+        rebuilt: f64,
+    },
+    /// The gain makes more force at the typical state amplitudes than the design allowed.
+    #[error(
+        "{path}: {gain} makes {force_n:.4e} N at the typical state amplitudes, above the force bound {limit_n:.4e} N the design enforced (synthesis.max_typical_force_n): the gain was edited after the design"
+    )]
+    ForceBound {
+        /// File path.
+        path: String,
+        /// `K` or `lpv.K_high`.
+        gain: &'static str,
+        /// ‖K·diag(x_typ)‖₂, N.
+        force_n: f64,
+        /// The recorded bound, N.
+        limit_n: f64,
+    },
+    /// The closed loop's poles are too sensitive for any figure computed from it to be trusted.
+    #[error(
+        "{path}: ill-conditioned gain: the closed loop's pole condition is {cond:.3e} in the design's state units, above the limit {limit:.0e} (its slow poles, and every norm, cannot be computed from it to a stated accuracy)"
+    )]
+    IllConditioned {
+        /// File path.
+        path: String,
+        /// κ(V)·‖A‖/min|λ| of A + B K in the design's state units.
+        cond: f64,
+        /// [`MAX_POLE_CONDITION`].
+        limit: f64,
+    },
+    /// A figure outside the range a design can produce.
+    #[error("{path}: {field} = {value} is outside {allowed}")]
+    OutOfRange {
+        /// File path.
+        path: String,
+        /// Key.
+        field: &'static str,
+        /// The value.
+        value: String,
+        /// The allowed range and why.
+        allowed: String,
     },
     /// Designed for other vehicle parameters.
     #[error(
@@ -230,6 +294,15 @@ pub struct SynthesisSection {
     pub body_velocity_scale: Option<f64>,
     /// The solver's state units: x = diag(state_scale)·x_s (typical amplitudes).
     pub state_scale: Vec<f64>,
+    /// The bound the design enforced on ‖K·diag(state_scale)‖₂, N (`--max-typical-force`);
+    /// the loader holds the file's gains to it. Files written before it was recorded were
+    /// designed under the default.
+    #[serde(default = "default_force_bound")]
+    pub max_typical_force_n: f64,
+}
+
+fn default_force_bound() -> f64 {
+    crate::DEFAULT_MAX_TYPICAL_FORCE_N
 }
 
 /// `[vehicle]`.
@@ -313,6 +386,29 @@ fn rows(m: &DMatrix<f64>) -> Vec<Vec<f64>> {
     (0..m.nrows()).map(|i| m.row(i).iter().copied().collect()).collect()
 }
 
+/// A figure as a reader wants it: plain in the range designs produce, in exponent form beyond.
+fn shown(v: f64) -> String {
+    if v != 0.0 && !(1e-4..1e6).contains(&v.abs()) { format!("{v:e}") } else { v.to_string() }
+}
+
+/// The pole condition ([`analysis::pole_condition`]) of T⁻¹(A + B K)T, T = diag(x_typ): the
+/// loop in the solver's state units, where states of different units weigh alike.
+pub fn pole_condition(model: &DesignModel, k: &DMatrix<f64>) -> f64 {
+    let t = &model.x_typ;
+    let a = &model.A + &model.B * k;
+    analysis::pole_condition(&DMatrix::from_fn(a.nrows(), a.ncols(), |i, j| a[(i, j)] * t[j] / t[i]))
+}
+
+/// The closed loop A + B K in the design's state units (T⁻¹(A + B K)T, T = diag(x_typ)) has
+/// a pole condition within [`MAX_POLE_CONDITION`].
+fn check_conditioning(path: &str, model: &DesignModel, k: &DMatrix<f64>) -> Result<(), GainFileError> {
+    let cond = pole_condition(model, k);
+    if cond.is_nan() || cond > MAX_POLE_CONDITION {
+        return Err(GainFileError::IllConditioned { path: path.into(), cond, limit: MAX_POLE_CONDITION });
+    }
+    Ok(())
+}
+
 fn matrix(path: &str, field: &'static str, v: &[Vec<f64>], r: usize, c: usize) -> Result<DMatrix<f64>, GainFileError> {
     let got_c = v.first().map_or(0, Vec::len);
     if v.len() != r || v.iter().any(|row| row.len() != c) {
@@ -393,6 +489,71 @@ impl LoadedGains {
             (Some(h), Some(e)) => Some(crate::PerturbationClass { H: h.clone(), E: e.clone() }),
             _ => None,
         }
+    }
+
+    /// The eigenvector condition number of the closed loop in the design's state units (the
+    /// figure held to [`MAX_POLE_CONDITION`] at load).
+    pub fn loop_condition(&self) -> f64 {
+        pole_condition(&self.model, &self.K)
+    }
+
+    /// The stored design model is the one `params` give with the file's ρ, typical amplitudes
+    /// and shaping, entry by entry (relative 1e-9). A fingerprint says only which vehicle the
+    /// file names; this says the matrices are that vehicle's: a gain scaled with its model's B
+    /// and D scaled back (K × 1000, B and D ÷ 1000) keeps every norm and every pole, and only
+    /// the model itself gives it away.
+    pub fn check_model(&self, path: &str, params: &crate::DesignParams) -> Result<(), GainFileError> {
+        let shape_err = |e: crate::DesignError| GainFileError::Shape {
+            path: path.into(),
+            field: "synthesis.state_scale",
+            expected: "amplitudes the design model accepts".into(),
+            got: e.to_string(),
+        };
+        let m = &self.model;
+        let base = DesignModel::new(m.subsystem, params, crate::Weights { rho: self.file.weights.rho })
+            .with_typical_state(&m.x_typ[..m.base_n().min(m.x_typ.len())])
+            .map_err(shape_err)?;
+        let rebuilt = match m.shaping {
+            None => base,
+            Some(s) => base.shaped(s).map_err(shape_err)?,
+        };
+        let typ = |v: &[f64]| DMatrix::from_row_slice(1, v.len(), v);
+        let pairs = [
+            ("model.A", &m.A, &rebuilt.A),
+            ("model.B", &m.B, &rebuilt.B),
+            ("model.B1", &m.B1, &rebuilt.B1),
+            ("model.C", &m.C, &rebuilt.C),
+            ("model.D", &m.D, &rebuilt.D),
+            ("model.D1", &m.D1, &rebuilt.D1),
+            ("synthesis.state_scale", &typ(&m.x_typ), &typ(&rebuilt.x_typ)),
+        ];
+        for (field, stored, want) in pairs {
+            if stored.shape() != want.shape() {
+                return Err(GainFileError::Shape {
+                    path: path.into(),
+                    field,
+                    expected: format!("{}×{}", want.nrows(), want.ncols()),
+                    got: format!("{}×{}", stored.nrows(), stored.ncols()),
+                });
+            }
+            // Entries that are zero in the rebuilt model are held to the matrix's own scale.
+            let floor = 1e-6 * want.amax();
+            for ((i, j), r) in want.iter().enumerate().map(|(k, r)| ((k % want.nrows(), k / want.nrows()), *r)) {
+                let s = stored[(i, j)];
+                let diff = (s - r).abs();
+                if diff.is_nan() || diff > 1e-9 * r.abs().max(floor) {
+                    return Err(GainFileError::ModelMismatch {
+                        path: path.into(),
+                        field,
+                        row: i,
+                        col: j,
+                        stored: s,
+                        rebuilt: r,
+                    });
+                }
+            }
+        }
+        Ok(())
     }
 
     /// The LMI margin stage one (minimum γ) was solved at: `gamma_min_margin`, or the file's
@@ -507,6 +668,7 @@ impl GainFile {
                     .then(|| d.settings.h2_descent.name().into()),
                 body_velocity_scale: d.derate.map(|r| r.reached),
                 state_scale: d.model.x_typ.clone(),
+                max_typical_force_n: d.settings.max_typical_force_n,
             },
             vehicle: VehicleSection {
                 fingerprint: fingerprint.into(),
@@ -551,9 +713,12 @@ impl GainFile {
         ))
     }
 
-    /// Writes the file (only after everything above succeeded: no partial files).
+    /// Writes the file (only after everything above succeeded: no partial files), and only if
+    /// the loader accepts it: a design the daemon would refuse (an ill-conditioned loop, a
+    /// force beyond its bound) is refused here with the loader's reason, not written.
     pub fn save(&self, path: &Path) -> Result<(), GainFileError> {
         let text = self.to_toml()?;
+        Self::parse(&text, &path.display().to_string(), None)?;
         fileio::write_atomic(path, text)
             .map_err(|e| GainFileError::Io { path: path.display().to_string(), message: e.to_string() })
     }
@@ -577,6 +742,15 @@ impl GainFile {
         let text = fileio::read_text(path, fileio::TEXT_MAX_BYTES)
             .map_err(|e| GainFileError::Io { path: shown.clone(), message: e.to_string() })?;
         Self::parse(&text, &shown, expected_fingerprint)
+    }
+
+    /// Reads a file that must have been designed for `params` (the vehicle in the file's
+    /// actuator setting): their fingerprint, and the stored design model rebuilt from them
+    /// entry by entry ([`LoadedGains::check_model`]).
+    pub fn load_for(path: &Path, params: &crate::DesignParams) -> Result<LoadedGains, GainFileError> {
+        let g = Self::load(path, Some(&params.fingerprint()))?;
+        g.check_model(&path.display().to_string(), params)?;
+        Ok(g)
     }
 
     /// The comfort shaping the file records, checked (`None`: an unshaped design).
@@ -688,11 +862,92 @@ impl GainFile {
                 let h = self.h.as_ref().ok_or_else(|| missing("H"))?;
                 let e = self.e.as_ref().ok_or_else(|| missing("E"))?;
                 let k = h.first().map_or(0, Vec::len);
+                // ΔK = H F E has at most n independent directions: a larger class adds nothing
+                // but work (a 1 × 100 000 H would make every fragility figure take minutes).
+                for (field, size) in [("H", k), ("E", e.len())] {
+                    if !(1..=n).contains(&size) {
+                        return Err(GainFileError::Shape {
+                            path: path.into(),
+                            field,
+                            expected: format!("a class of 1 to {n} directions (the state count)"),
+                            got: format!("{size} directions"),
+                        });
+                    }
+                }
                 let H = matrix(path, "H", h, 1, k.max(1))?;
                 let E = matrix(path, "E", e, e.len().max(1), n)?;
                 (Some(H), Some(E))
             }
         })
+    }
+
+    /// γ as a design makes it: finite, at most [`MAX_GAMMA`](crate::MAX_GAMMA), and the
+    /// recorded back-off above γ_min (exactly (1 + back-off)·γ_min; with no back-off, at most
+    /// [`GAMMA_LOSS_TOL`](crate::GAMMA_LOSS_TOL) above it).
+    fn check_gamma(&self, path: &str) -> Result<(), GainFileError> {
+        let out = |field, value: f64, allowed: String| GainFileError::OutOfRange {
+            path: path.into(),
+            field,
+            value: shown(value),
+            allowed,
+        };
+        for (field, v) in [("gamma", self.gamma), ("gamma_min", self.gamma_min)] {
+            if !(v.is_finite() && v > 0.0) {
+                return Err(GainFileError::NonFinite { path: path.into(), field });
+            }
+            if v > crate::MAX_GAMMA {
+                return Err(out(field, v, format!("(0, {:e}]: a larger bound certifies nothing", crate::MAX_GAMMA)));
+            }
+        }
+        let b = self.synthesis.backoff;
+        if !(b.is_finite() && (0.0..=crate::MAX_BACKOFF).contains(&b)) {
+            return Err(out("synthesis.backoff", b, format!("[0, {}]", crate::MAX_BACKOFF)));
+        }
+        let (lo, hi) = if b > 0.0 {
+            let target = self.gamma_min * (1.0 + b);
+            (target * (1.0 - 1e-9), target * (1.0 + 1e-9))
+        } else {
+            (self.gamma_min * (1.0 - 1e-9), self.gamma_min * (1.0 + crate::GAMMA_LOSS_TOL))
+        };
+        if !(lo..=hi).contains(&self.gamma) {
+            return Err(out(
+                "gamma",
+                self.gamma,
+                format!("[{lo}, {hi}]: gamma_min {} with back-off {b}", self.gamma_min),
+            ));
+        }
+        if let Some(l) = &self.lpv
+            && !(l.gamma_high.is_finite() && l.gamma_high > 0.0 && l.gamma_high <= crate::MAX_GAMMA)
+        {
+            return Err(out("lpv.gamma_high", l.gamma_high, format!("(0, {:e}]", crate::MAX_GAMMA)));
+        }
+        Ok(())
+    }
+
+    /// ‖K·diag(x_typ)‖₂ within the bound the design enforced: a gain scaled after the design
+    /// is refused by the physical figure it changes, before any norm is computed.
+    fn check_force(
+        &self,
+        path: &str,
+        gain: &'static str,
+        model: &DesignModel,
+        k: &DMatrix<f64>,
+    ) -> Result<(), GainFileError> {
+        let limit_n = self.synthesis.max_typical_force_n;
+        if !(limit_n.is_finite() && limit_n > 0.0) {
+            return Err(GainFileError::OutOfRange {
+                path: path.into(),
+                field: "synthesis.max_typical_force_n",
+                value: shown(limit_n),
+                allowed: "finite and > 0 N".into(),
+            });
+        }
+        let force_n =
+            analysis::norm2(&(k * DMatrix::from_diagonal(&nalgebra::DVector::from_column_slice(&model.x_typ))));
+        if force_n.is_nan() || force_n > limit_n * (1.0 + 1e-9) {
+            return Err(GainFileError::ForceBound { path: path.into(), gain, force_n, limit_n });
+        }
+        Ok(())
     }
 
     #[allow(non_snake_case)]
@@ -749,12 +1004,13 @@ impl GainFile {
             });
         }
         self.check_synthesis(path, &model)?;
-        for (field, v) in [("gamma", self.gamma), ("gamma_min", self.gamma_min)] {
-            if !(v.is_finite() && v > 0.0) {
-                return Err(GainFileError::NonFinite { path: path.into(), field });
-            }
-        }
+        self.check_gamma(path)?;
         let (H, E) = self.class_matrices(path, kind, n)?;
+        // The force first: it is what an edited gain changes for certain, stable or not.
+        self.check_force(path, "K", &model, &K)?;
+        // Conditioning before stability: on an ill-conditioned loop the poles themselves are
+        // rounding, and "stable" would be a guess.
+        check_conditioning(path, &model, &K)?;
         let max_real = analysis::spectral_abscissa(&(&model.A + &model.B * &K));
         if max_real.is_nan() || max_real >= 0.0 {
             return Err(GainFileError::Unstable { path: path.into(), max_real });
@@ -763,11 +1019,13 @@ impl GainFile {
             None => None,
             Some(l) => {
                 let k2 = matrix(path, "lpv.K_high", &l.k_high, 1, n)?;
+                self.check_force(path, "lpv.K_high", &model, &k2)?;
                 if !(l.rho_high.is_finite() && l.rho_high > self.weights.rho) {
                     return Err(GainFileError::NonFinite { path: path.into(), field: "lpv.rho_high" });
                 }
                 // The vertex and the midpoint must be stable on the stored model too.
                 for k in [k2.clone(), (&K + &k2) * 0.5] {
+                    check_conditioning(path, &model, &k)?;
                     let max_real = analysis::spectral_abscissa(&(&model.A + &model.B * &k));
                     if max_real.is_nan() || max_real >= 0.0 {
                         return Err(GainFileError::Unstable { path: path.into(), max_real });

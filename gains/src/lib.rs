@@ -48,6 +48,24 @@ pub use params::DesignParams;
 #[cfg(feature = "synthesis")]
 pub use synth::{Design, H2Descent, SecondStage, SynthesisSettings, design};
 
+/// The largest back-off: γ up to 101 × γ_min (an H2 design that lets the H∞ bound go far to
+/// approach the LQ optimum; beyond that the H∞ certificate says nothing).
+pub const MAX_BACKOFF: f64 = 100.0;
+
+/// Stage one's γ may rise by at most this fraction when its margin is widened for a certificate
+/// (back-off 0 only: with a back-off, stage one's γ is kept and only stage two is re-solved).
+pub const GAMMA_LOSS_TOL: f64 = 1e-4; // keep in step with the message of DesignError::GammaInflated
+
+/// The largest γ a design or a gain file may certify. The checked-in designs certify 4.5 to 44
+/// ((m/s²) of weighted output per m/s of track velocity); a bound a million times the passive
+/// car's norm says nothing about the loop, so a file claiming more is refused, not trusted.
+pub const MAX_GAMMA: f64 = 1e6;
+
+/// The default bound on ‖K·diag(x_typ)‖₂, N: the force the gain makes at the typical state
+/// amplitudes (`gains design --max-typical-force`). Files written before the bound was recorded
+/// were designed under it.
+pub const DEFAULT_MAX_TYPICAL_FORCE_N: f64 = 1e6;
+
 /// Why a design failed. The CLI prints these and writes no file.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum DesignError {

@@ -213,8 +213,9 @@ fn main() -> ExitCode {
         }
         Err(e) => {
             eprintln!("gains: error: {}", fileio::one_line(e.as_ref()));
-            // Options refused before any design ran: 2, as clap's own refusals.
-            if e.is::<Usage>() { ExitCode::from(2) } else { ExitCode::FAILURE }
+            // Options refused before any design ran, and gain files refused: 2, as clap's own
+            // refusals and as `rig run --check` refusing the same file.
+            if e.is::<Usage>() || e.is::<gains::GainFileError>() { ExitCode::from(2) } else { ExitCode::FAILURE }
         }
     }
 }

@@ -114,7 +114,7 @@ impl Default for SynthesisSettings {
             u_scale: 1e3,
             margin: 1e-7,
             backoff: 0.01,
-            max_typical_force_n: 1e6,
+            max_typical_force_n: crate::DEFAULT_MAX_TYPICAL_FORCE_N,
             form: lmi::LmiForm::Corrected,
             lpv_rho_high: None,
             objective: SecondStage::GainBound,
@@ -124,13 +124,7 @@ impl Default for SynthesisSettings {
     }
 }
 
-/// The largest back-off: γ up to 101 × γ_min (an H2 design that lets the H∞ bound go far to
-/// approach the LQ optimum; beyond that the H∞ certificate says nothing).
-pub const MAX_BACKOFF: f64 = 100.0;
-
-/// Stage one's γ may rise by at most this fraction when its margin is widened for a certificate
-/// (back-off 0 only: with a back-off, stage one's γ is kept and only stage two is re-solved).
-pub const GAMMA_LOSS_TOL: f64 = 1e-4; // keep in step with the message of DesignError::GammaInflated
+pub use crate::{GAMMA_LOSS_TOL, MAX_BACKOFF};
 
 impl SynthesisSettings {
     /// Rejects settings that cannot work, naming the field and its range.

@@ -113,7 +113,7 @@ fn main() {
     let (p50, p99, n) = two_threads(&cfg, 20.0);
     println!("  two threads            p50 {:>7.1} us   p99 {:>7.1} us   over {n} cycles", p50 / 1e3, p99 / 1e3);
 
-    // Issue 19's loop figure: the whole lockstep loop of `rig sim` on one thread, without its
+    // The loop's own figure: the whole lockstep loop of `rig sim` on one thread, without its
     // recording (emulator with the MR-damper plant, codec, E2E, in-process bus, daemon core).
     // Runs of 10 and 20 s: the whole run's rate, and the loop's own from their difference (the
     // set-up — track, integrator matrices, gain-file checks — is the same in both).

@@ -81,7 +81,7 @@ fn a_closed_pipe_ends_decode_quietly() {
     std::fs::remove_file(&log).ok();
 }
 
-/// Issue 16: `rig replay` of a file with nothing recoverable, and `rig record` that got nothing,
+/// Nothing is not success: `rig replay` of a file with nothing recoverable, and `rig record` that got nothing,
 /// exited 0 without a word.
 #[test]
 fn nothing_to_replay_or_recorded_is_said() {
@@ -117,7 +117,7 @@ fn nothing_to_replay_or_recorded_is_said() {
     std::fs::remove_dir_all(&dir).ok();
 }
 
-/// Issue 15: one stop path. `rig record` on a silent bus ends on SIGINT at once (the shutdown
+/// One stop path. `rig record` on a silent bus ends on SIGINT at once (the shutdown
 /// future is selected beside the bus; before, a static flag was seen on the next frame or the
 /// 50 ms tick), writes its summary and exits 0. The time is printed, not asserted beyond "ends".
 #[test]

@@ -549,47 +549,46 @@ fn a_failed_run_is_marked_and_the_others_complete() {
 }
 
 /// A forged pair of gain files: `K × 1000` with the stored model's `B` and `D` ÷ 1000 keeps
-/// every recorded norm, so the loader takes them (it does not rebuild the stored model from the
-/// vehicle file); the daemon's runtime force guard then holds the controller in fail-safe.
-/// `rig sim` says so: the row marked with the cause, report.json's counters, exit 4.
+/// every recorded norm and pole. `rig sim` refuses them before any run (exit 2): by the force
+/// bound the design recorded, and, with that bound raised too, by the stored model, which the
+/// loader rebuilds from the config's vehicle file. (The daemon's runtime force guard behind the
+/// loader is `a_run_whose_controller_went_fail_safe_is_marked_and_exits_non_zero`'s.)
 #[test]
-fn a_forged_gain_file_that_keeps_its_norms_is_marked_fail_safe() {
-    let d = scratch("forged");
-    let gains = d.join("gains");
-    std::fs::create_dir_all(&gains).unwrap();
-    for e in std::fs::read_dir(root().join("gains/default")).unwrap() {
-        let p = e.unwrap().path();
-        std::fs::copy(&p, gains.join(p.file_name().unwrap())).unwrap();
-    }
-    let scale = |m: &mut toml::Value, by: f64| {
-        for row in m.as_array_mut().unwrap() {
-            for x in row.as_array_mut().unwrap() {
-                *x = (x.as_float().unwrap() * by).into();
-            }
+fn a_forged_gain_file_that_keeps_its_norms_is_refused_before_the_study() {
+    for (tag, bound, names) in [("forged", None, "force bound"), ("forged-bound", Some(1e12), "model mismatch")] {
+        let d = scratch(tag);
+        let gains = d.join("gains");
+        std::fs::create_dir_all(&gains).unwrap();
+        for e in std::fs::read_dir(root().join("gains/default")).unwrap() {
+            let p = e.unwrap().path();
+            std::fs::copy(&p, gains.join(p.file_name().unwrap())).unwrap();
         }
-    };
-    // Both files, so that the two stay consistent with each other.
-    for name in ["nonfragile_yaw.toml", "nonfragile_lateral.toml"] {
-        let path = gains.join(name);
-        let mut v: toml::Value = toml::from_str(&std::fs::read_to_string(&path).unwrap()).unwrap();
-        scale(&mut v["K"], 1000.0);
-        scale(&mut v["model"]["B"], 1e-3);
-        scale(&mut v["model"]["D"], 1e-3);
-        std::fs::write(&path, toml::to_string(&v).unwrap()).unwrap();
+        let scale = |m: &mut toml::Value, by: f64| {
+            for row in m.as_array_mut().unwrap() {
+                for x in row.as_array_mut().unwrap() {
+                    *x = (x.as_float().unwrap() * by).into();
+                }
+            }
+        };
+        // Both files, so that the two stay consistent with each other.
+        for name in ["nonfragile_yaw.toml", "nonfragile_lateral.toml"] {
+            let path = gains.join(name);
+            let mut v: toml::Value = toml::from_str(&std::fs::read_to_string(&path).unwrap()).unwrap();
+            scale(&mut v["K"], 1000.0);
+            scale(&mut v["model"]["B"], 1e-3);
+            scale(&mut v["model"]["D"], 1e-3);
+            if let Some(b) = bound {
+                v["synthesis"]["max_typical_force_n"] = b.into();
+            }
+            std::fs::write(&path, toml::to_string(&v).unwrap()).unwrap();
+        }
+        let cfg = config_on_gains(&d, &gains);
+        let (code, out, err) = rig_out(
+            &d,
+            &["sim", "--config", cfg.to_str().unwrap(), "--controllers", "passive,nonfragile_hinf", "--duration", "13"],
+        );
+        assert_eq!(code, 2, "{tag}: {out}\n{err}");
+        assert!(err.contains(names) && err.contains("nonfragile_yaw.toml"), "{tag}: {err}");
+        assert!(!d.join("sim-out/report.json").exists(), "{tag}: no report from refused files");
     }
-    let cfg = config_on_gains(&d, &gains);
-    let (code, out, err) = rig_out(
-        &d,
-        &["sim", "--config", cfg.to_str().unwrap(), "--controllers", "passive,nonfragile_hinf", "--duration", "13"],
-    );
-    assert_eq!(code, 4, "{out}\n{err}");
-    let row = out.lines().find(|l| l.starts_with("| nonfragile_hinf")).unwrap();
-    assert!(row.contains("(FAIL-SAFE ") && row.contains(" cycles: gain)"), "{row}");
-    let change = out.lines().filter(|l| l.starts_with("| nonfragile_hinf")).nth(1).unwrap();
-    assert!(change.contains("(FAIL-SAFE ") && change.contains("+0.00 %"), "the change row is marked too: {change}");
-    let json: serde_json::Value =
-        serde_json::from_str(&std::fs::read_to_string(d.join("sim-out/report.json")).unwrap()).unwrap();
-    let nf = json["runs"].as_array().unwrap().iter().find(|r| r["controller"] == "nonfragile_hinf").unwrap().clone();
-    assert!(nf["daemon_failsafe_cycles"].as_u64().unwrap() > 10_000, "{nf}");
-    assert_eq!(nf["daemon_causes"], "gain");
 }

@@ -231,7 +231,7 @@ fn first_chunk(bytes: &[u8]) -> usize {
     at
 }
 
-/// Issue 16: length fields are corruption-checked before anything is allocated. Each of these
+/// Hostile recordings: length fields are corruption-checked before anything is allocated. Each of these
 /// files aborted the process (`memory allocation of … bytes failed`, SIGABRT in the mcap crate)
 /// or decoded a damaged chunk's bytes as messages before the reader was bounded.
 #[test]

@@ -8,7 +8,8 @@ pub enum Failure {
     /// grep. Exit 0, nothing printed.
     BrokenPipe,
     /// Bad input refused before anything started: a config, or a file it names (gain file,
-    /// damper table, vehicle), a study spec, a command-line value out of its range. Exit 2.
+    /// damper table, vehicle), a gain file refused by its loader, a study spec, a command-line
+    /// value out of its range. Exit 2.
     BadInput,
     /// `rig sim`: a run hunted; its figures and report are written. Exit 3.
     UnstableRunning,
@@ -26,7 +27,10 @@ impl Failure {
             if cause.downcast_ref::<std::io::Error>().is_some_and(|io| io.kind() == std::io::ErrorKind::BrokenPipe) {
                 return Failure::BrokenPipe;
             }
-            if cause.is::<crate::daemon::config::ConfigError>() || cause.is::<crate::cli::BadInput>() {
+            if cause.is::<crate::daemon::config::ConfigError>()
+                || cause.is::<crate::cli::BadInput>()
+                || cause.is::<gains::GainFileError>()
+            {
                 return Failure::BadInput;
             }
             #[cfg(feature = "study")]

@@ -865,10 +865,10 @@ impl Loader<'_> {
                         value: "(missing)".into(),
                         reason: "an H-inf or LQ controller needs both gain files".into(),
                     })?;
-                    // The certificate is re-verified, not trusted: a gain edited after its design
-                    // is refused here, not found by the gain-fault bound at run time.
-                    let g = gains::GainFile::load(&p, Some(&v.fingerprint))
-                        .map_err(|e| self.file_err(field, &p, e.into()))?;
+                    // The certificate is re-verified, not trusted, and the stored model rebuilt
+                    // from the vehicle file: a gain or model edited after its design is refused
+                    // here, not found by the gain-fault bound at run time.
+                    let g = gains::GainFile::load_for(&p, &v.params).map_err(|e| self.file_err(field, &p, e.into()))?;
                     g.reverify(&p.display().to_string()).map_err(|e| self.file_err(field, &p, e.into()))?;
                     Ok(g)
                 };

@@ -590,6 +590,11 @@ pub fn run(o: &SimOptions, progress: impl Fn(usize, u64) + Sync) -> anyhow::Resu
         Some(d) => d.clone(),
         None => gain_dir_for(&o.config, o.actuator)?,
     };
+    // Every law's config, its gain files re-verified against the vehicle, before any run: a
+    // refused file is the command's bad input (exit 2), not one failed run among others.
+    for &c in &o.controllers {
+        run_config(&o.config, c, o.actuator, &gain_dir)?;
+    }
     let nf_files = class_files(&gain_dir)?;
     let fmu = match &o.fmu {
         Some(choice) => Some(choice.open(o.actuator.is_force_commanded(), &o.track)?),
