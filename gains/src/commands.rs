@@ -167,14 +167,17 @@ pub fn run_design(req: &DesignRequest) -> anyhow::Result<(GainFile, String)> {
     let class = class_for(req, &model, &mut out)?;
     let d = match design(&model, req.kind, class.as_ref(), req.settings) {
         Ok(d) => d,
-        Err(
-            e @ (crate::DesignError::Infeasible { .. }
-            | crate::DesignError::SolverFailed { .. }
-            | crate::DesignError::NotCertified { .. }),
-        ) if class.is_some() => {
+        // Only a verified infeasibility of stage one says the class is too large; numerical
+        // trouble says so itself (`DesignError::Numerical`), with every scaling tried.
+        Err(e) if e.is_infeasible() && class.is_some() => {
             let size = class.as_ref().map_or(0.0, PerturbationClass::size_n);
             anyhow::bail!(
-                "no certified nonfragile gain for a class of size |H| = {size:.1} N: the class is too large for this model and rho (try a smaller --h-radius or --h, or a larger --rho); solver: {e}"
+                "infeasible: no gain is certified for a class of size |H| = {size:.1} N with this model and rho (the solver's infeasibility certificate checked); try a smaller --h-radius or --h, or a larger --rho; solver: {e}"
+            )
+        }
+        Err(e) if e.is_infeasible() => {
+            anyhow::bail!(
+                "infeasible: no gain reaches any gamma for this model (the solver's infeasibility certificate checked): {e}"
             )
         }
         Err(e) => return Err(e.into()),
@@ -281,6 +284,13 @@ fn write_design_report(
         "certified: largest LMI eigenvalue {:.3e}, smallest of X {:.3e}: holds with margin {:.1e} (constraint margin {:.0e}); gain makes {:.0} N at x_typ",
         d.lmi_max_eig, d.x_min_eig, d.certified_margin, d.settings.margin, d.typical_force_n
     )?;
+    if d.output_scale != 1.0 {
+        writeln!(
+            out,
+            "solved with the outputs in units of {:e} (z / {:e}, gamma / {:e}): unscaled, the solver stopped without a certified solution",
+            d.output_scale, d.output_scale, d.output_scale
+        )?;
+    }
     writeln!(
         out,
         "verified H-inf norm {:.6} at {:.3} rad/s (Hamiltonian; dense sweep {:.6}); stability radius {:.1} N in E's norm",

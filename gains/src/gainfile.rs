@@ -299,6 +299,11 @@ pub struct SynthesisSection {
     /// designed under the default.
     #[serde(default = "default_force_bound")]
     pub max_typical_force_n: f64,
+    /// The outputs were solved in units of this (`synth::design` retries a numerically hard
+    /// problem with z / s); absent: unscaled. `epsilon` and `[solver]`'s eigenvalues are in
+    /// those units.
+    #[serde(skip_serializing_if = "Option::is_none", default)]
+    pub output_scale: Option<f64>,
 }
 
 fn default_force_bound() -> f64 {
@@ -669,6 +674,7 @@ impl GainFile {
                 body_velocity_scale: d.derate.map(|r| r.reached),
                 state_scale: d.model.x_typ.clone(),
                 max_typical_force_n: d.settings.max_typical_force_n,
+                output_scale: (d.output_scale != 1.0).then_some(d.output_scale),
             },
             vehicle: VehicleSection {
                 fingerprint: fingerprint.into(),
@@ -881,8 +887,8 @@ impl GainFile {
         })
     }
 
-    /// γ as a design makes it: finite, at most [`MAX_GAMMA`](crate::MAX_GAMMA), and the
-    /// recorded back-off above γ_min (exactly (1 + back-off)·γ_min; with no back-off, at most
+    /// γ as a design makes it: finite, at most [`MAX_GAMMA_OVER_NORM`](crate::MAX_GAMMA_OVER_NORM)
+    /// times the loop's recorded norm, and the recorded back-off above γ_min (exactly (1 + back-off)·γ_min; with no back-off, at most
     /// [`GAMMA_LOSS_TOL`](crate::GAMMA_LOSS_TOL) above it).
     fn check_gamma(&self, path: &str) -> Result<(), GainFileError> {
         let out = |field, value: f64, allowed: String| GainFileError::OutOfRange {
@@ -891,24 +897,33 @@ impl GainFile {
             value: shown(value),
             allowed,
         };
-        for (field, v) in [("gamma", self.gamma), ("gamma_min", self.gamma_min)] {
+        let norm = self.verification.hinf_norm;
+        for (field, v) in [("gamma", self.gamma), ("gamma_min", self.gamma_min), ("verification.hinf_norm", norm)] {
             if !(v.is_finite() && v > 0.0) {
                 return Err(GainFileError::NonFinite { path: path.into(), field });
             }
-            if v > crate::MAX_GAMMA {
-                return Err(out(field, v, format!("(0, {:e}]: a larger bound certifies nothing", crate::MAX_GAMMA)));
-            }
+        }
+        // Against the recorded norm, which `reverify` holds to the recomputed one.
+        let cap = crate::MAX_GAMMA_OVER_NORM * norm;
+        if self.gamma > cap {
+            return Err(out(
+                "gamma",
+                self.gamma,
+                format!(
+                    "(0, {}] = {:e} x the loop's H-inf norm {norm}: a larger bound certifies nothing",
+                    shown(cap),
+                    crate::MAX_GAMMA_OVER_NORM
+                ),
+            ));
         }
         let b = self.synthesis.backoff;
         if !(b.is_finite() && (0.0..=crate::MAX_BACKOFF).contains(&b)) {
             return Err(out("synthesis.backoff", b, format!("[0, {}]", crate::MAX_BACKOFF)));
         }
-        let (lo, hi) = if b > 0.0 {
-            let target = self.gamma_min * (1.0 + b);
-            (target * (1.0 - 1e-9), target * (1.0 + 1e-9))
-        } else {
-            (self.gamma_min * (1.0 - 1e-9), self.gamma_min * (1.0 + crate::GAMMA_LOSS_TOL))
-        };
+        // Stage two's γ is the solver's variable held at (1 + back-off)·γ_min by an equality it
+        // meets to its tolerance (2e-6 of γ measured on outputs scaled by 1e4).
+        let slack = if b > 0.0 { 1e-5 } else { crate::GAMMA_LOSS_TOL };
+        let (lo, hi) = (self.gamma_min * (1.0 - 1e-5), self.gamma_min * (1.0 + b) * (1.0 + slack));
         if !(lo..=hi).contains(&self.gamma) {
             return Err(out(
                 "gamma",
@@ -917,9 +932,9 @@ impl GainFile {
             ));
         }
         if let Some(l) = &self.lpv
-            && !(l.gamma_high.is_finite() && l.gamma_high > 0.0 && l.gamma_high <= crate::MAX_GAMMA)
+            && !(l.gamma_high.is_finite() && l.gamma_high > 0.0 && l.gamma_high <= cap)
         {
-            return Err(out("lpv.gamma_high", l.gamma_high, format!("(0, {:e}]", crate::MAX_GAMMA)));
+            return Err(out("lpv.gamma_high", l.gamma_high, format!("(0, {}]", shown(cap))));
         }
         Ok(())
     }

@@ -56,10 +56,11 @@ pub const MAX_BACKOFF: f64 = 100.0;
 /// (back-off 0 only: with a back-off, stage one's γ is kept and only stage two is re-solved).
 pub const GAMMA_LOSS_TOL: f64 = 1e-4; // keep in step with the message of DesignError::GammaInflated
 
-/// The largest γ a design or a gain file may certify. The checked-in designs certify 4.5 to 44
-/// ((m/s²) of weighted output per m/s of track velocity); a bound a million times the passive
-/// car's norm says nothing about the loop, so a file claiming more is refused, not trusted.
-pub const MAX_GAMMA: f64 = 1e6;
+/// The largest γ a gain file may certify, as a multiple of its loop's own verified H∞ norm.
+/// Designs measure 1.0 to 8 (the checked-in set; ρ = 1 with classes of 1 to 10 kN: 1.1 to 2.7),
+/// and the largest back-off (γ = 101·γ_min) stays below it; a bound a thousand times the loop's
+/// norm certifies nothing the nominal figure does not, so a file claiming one is refused.
+pub const MAX_GAMMA_OVER_NORM: f64 = 1e3;
 
 /// The default bound on ‖K·diag(x_typ)‖₂, N: the force the gain makes at the typical state
 /// amplitudes (`gains design --max-typical-force`). Files written before the bound was recorded
@@ -109,6 +110,15 @@ pub enum DesignError {
         stage: &'static str,
         /// Clarabel's status.
         status: String,
+    },
+    /// No output scaling gave the solver a solution: numerical trouble, not a verdict on the
+    /// problem (only a verified infeasibility of stage one is that).
+    #[error(
+        "numerical trouble: no certified solution at any output scaling tried (not proven infeasible: the class or gamma may well be achievable; try another --rho, --backoff or --typical-state): {attempts}"
+    )]
+    Numerical {
+        /// Each scaling and its outcome.
+        attempts: String,
     },
     /// The solver stopped without a solution.
     #[error("solver failed ({stage}): {status}")]
@@ -174,4 +184,28 @@ pub enum DesignError {
         /// Back-off used.
         backoff: f64,
     },
+}
+
+impl DesignError {
+    /// Whether the solver, not the problem, stopped the design: a stop without a solution, a
+    /// solution that is not certified, or an infeasibility of a stage whose γ came from stage
+    /// one's uncertified optimum (a γ_min below the true one makes stage two infeasible at its
+    /// back-off). These a design retries at another output scaling. Stage one's verified
+    /// infeasibility (no γ at all) is the problem's.
+    pub fn is_numerical(&self) -> bool {
+        match self {
+            DesignError::SolverFailed { .. }
+            | DesignError::NotCertified { .. }
+            | DesignError::Uncertified { .. }
+            | DesignError::SingularX => true,
+            DesignError::Infeasible { stage, .. } => *stage != "minimise gamma",
+            _ => false,
+        }
+    }
+
+    /// Whether the problem itself has no solution: stage one infeasible with its certificate
+    /// checked.
+    pub fn is_infeasible(&self) -> bool {
+        matches!(self, DesignError::Infeasible { stage: "minimise gamma", .. })
+    }
 }

@@ -333,6 +333,75 @@ pub struct SolveOutcome {
     pub solve_time_s: f64,
     /// Interior-point iterations.
     pub iterations: u32,
+    /// When Clarabel reports primal infeasibility: its certificate checked here
+    /// ([`check_infeasibility`]), `Ok(residual)` or why it does not hold. `None` otherwise.
+    pub infeasibility: Option<Result<f64, String>>,
+}
+
+/// Checks a claimed primal-infeasibility certificate (Farkas) of `b − A v ∈ cones`
+/// independently of the solver: a y with Aᵀy = 0, bᵀy < 0 and y in the dual cone (each PSD
+/// block's matrix positive semidefinite, by nalgebra's symmetric eigenvalues; the zero cone's
+/// dual is free). Normalised to bᵀy = −1, the certificate holds when ‖Aᵀy‖∞ ≤ 1e-7·‖A‖∞·‖y‖∞
+/// and every PSD block's smallest eigenvalue ≥ −1e-7·its largest. Returns the residual
+/// ‖Aᵀy‖∞ / (‖A‖∞·‖y‖∞), or why the certificate fails.
+pub fn check_infeasibility(
+    a: &CscMatrix<f64>,
+    b: &[f64],
+    cones: &[SupportedConeT<f64>],
+    y: &[f64],
+) -> Result<f64, String> {
+    let by: f64 = b.iter().zip(y).map(|(bi, yi)| bi * yi).sum();
+    if by.is_nan() || by >= 0.0 {
+        return Err(format!("b'y = {by:e} is not negative"));
+    }
+    let y: Vec<f64> = y.iter().map(|v| v / -by).collect();
+    let y_max = y.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+    let a_max = a.nzval.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+    // Aᵀy, column by column of the CSC matrix.
+    let mut residual = 0.0f64;
+    for j in 0..a.n {
+        let col: f64 = (a.colptr[j]..a.colptr[j + 1]).map(|k| a.nzval[k] * y[a.rowval[k]]).sum();
+        residual = residual.max(col.abs());
+    }
+    let relative = residual / (a_max * y_max).max(f64::MIN_POSITIVE);
+    if relative.is_nan() || relative > 1e-7 {
+        return Err(format!("|A'y| = {relative:.1e} of |A||y|: y is not a ray of the constraints"));
+    }
+    let mut row = 0;
+    for cone in cones {
+        match cone {
+            SupportedConeT::ZeroConeT(k) => row += k,
+            SupportedConeT::PSDTriangleConeT(n) => {
+                let len = n * (n + 1) / 2;
+                let block = unsvec(&y[row..row + len], *n);
+                let eig = block.symmetric_eigen().eigenvalues;
+                let (lo, hi) = eig.iter().fold((f64::INFINITY, 0.0f64), |(lo, hi), &e| (lo.min(e), hi.max(e.abs())));
+                if lo.is_nan() || lo < -1e-7 * hi {
+                    return Err(format!(
+                        "a PSD block of y has eigenvalue {lo:e} (largest {hi:e}): y is not in the dual cone"
+                    ));
+                }
+                row += len;
+            }
+            other => return Err(format!("cone {other:?} is not checked here")),
+        }
+    }
+    Ok(relative)
+}
+
+/// The symmetric matrix of a Clarabel triangle vector (inverse of [`svec`]).
+fn unsvec(v: &[f64], n: usize) -> DMatrix<f64> {
+    let mut m = DMatrix::zeros(n, n);
+    let mut k = 0;
+    for j in 0..n {
+        for i in 0..=j {
+            let x = if i == j { v[k] } else { v[k] / std::f64::consts::SQRT_2 };
+            m[(i, j)] = x;
+            m[(j, i)] = x;
+            k += 1;
+        }
+    }
+    m
 }
 
 /// Stage of a design.
@@ -549,15 +618,20 @@ fn solve_with(p: &ScaledProblem, objective: Objective, margin: f64, gain: Option
                 x: vec![0.0; nv],
                 solve_time_s: 0.0,
                 iterations: 0,
+                infeasibility: None,
             };
         }
     };
     solver.solve();
+    let status = solver.solution.status;
+    let infeasibility = matches!(status, SolverStatus::PrimalInfeasible | SolverStatus::AlmostPrimalInfeasible)
+        .then(|| check_infeasibility(&a, &rows_b, &cones, &solver.solution.z));
     SolveOutcome {
-        status: solver.solution.status,
+        status,
         x: solver.solution.x.clone(),
         solve_time_s: solver.solution.solve_time,
         iterations: solver.solution.iterations,
+        infeasibility,
     }
 }
 
@@ -599,6 +673,31 @@ mod tests {
         };
         let out = solve(&p, Objective::MinGamma, 1e-8);
         assert!(!matches!(out.status, SolverStatus::Solved | SolverStatus::AlmostSolved), "{:?}", out.status);
+        // ẋ = x + w with no input: X·1 + 1·X = 2X ≤ −δ contradicts X ≥ δ. Where the solver
+        // says so, its certificate holds when checked.
+        if out.status == SolverStatus::PrimalInfeasible {
+            let residual = out.infeasibility.clone().unwrap().unwrap();
+            assert!(residual < 1e-7, "{residual:e}");
+        }
+    }
+
+    /// A certificate that is not one is refused: the ray of a feasible problem's neighbour, a
+    /// vector off the dual cone, and one with bᵀy ≥ 0.
+    #[test]
+    fn a_false_infeasibility_certificate_is_refused() {
+        // 1 − v ∈ R₊ as a 1×1 PSD block and v = 0 as a zero cone: feasible (v = 0).
+        let a = CscMatrix::new(2, 1, vec![0, 2], vec![0, 1], vec![1.0, 1.0]);
+        let b = vec![1.0, 0.0];
+        let cones = vec![SupportedConeT::PSDTriangleConeT(1), SupportedConeT::ZeroConeT(1)];
+        // y = (−1, 1): Aᵀy = 0 and bᵀy = −1, but the PSD part is negative.
+        assert!(check_infeasibility(&a, &b, &cones, &[-1.0, 1.0]).unwrap_err().contains("dual cone"));
+        // y = (1, −1): in the cone, Aᵀy = 0, but bᵀy = 1.
+        assert!(check_infeasibility(&a, &b, &cones, &[1.0, -1.0]).unwrap_err().contains("not negative"));
+        // y = (0, −1): bᵀy = 0.
+        assert!(check_infeasibility(&a, &b, &cones, &[0.0, -1.0]).is_err());
+        // v ≤ −1 (−1 − v... as 1×1 PSD: −1 − v ≥ 0) and v = 0: infeasible; y = (1, −1) proves it.
+        let b = vec![-1.0, 0.0];
+        assert!(check_infeasibility(&a, &b, &cones, &[1.0, -1.0]).is_ok());
     }
 }
 

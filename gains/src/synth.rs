@@ -237,6 +237,9 @@ pub struct Design {
     pub descent: Option<Descent>,
     /// What the body-velocity derating did (`settings.body_velocity_scale` below 1).
     pub derate: Option<Derate>,
+    /// The outputs were solved in units of this (1: unscaled); ε and the LMI eigenvalues are
+    /// in those units, every γ and norm here in the model's own.
+    pub output_scale: f64,
 }
 
 /// What the body-velocity derating did.
@@ -302,13 +305,25 @@ pub fn scaled(model: &DesignModel, class: Option<&PerturbationClass>, s: &Synthe
     }
 }
 
-fn accept(status: SolverStatus, stage: &'static str) -> Result<(), DesignError> {
-    match status {
-        SolverStatus::Solved | SolverStatus::AlmostSolved => Ok(()),
-        SolverStatus::PrimalInfeasible | SolverStatus::AlmostPrimalInfeasible => {
-            Err(DesignError::Infeasible { stage, status: format!("{status:?}") })
+/// A solve's outcome as the design reads it. Infeasibility is believed only with its
+/// certificate checked ([`lmi::check_infeasibility`]); a claim whose certificate does not hold
+/// is numerical trouble, like any other stop without a solution.
+fn accept(s: &lmi::SolveOutcome, stage: &'static str) -> Result<(), DesignError> {
+    match (s.status, &s.infeasibility) {
+        (SolverStatus::Solved | SolverStatus::AlmostSolved, _) => Ok(()),
+        (SolverStatus::PrimalInfeasible | SolverStatus::AlmostPrimalInfeasible, Some(Ok(residual))) => {
+            Err(DesignError::Infeasible {
+                stage,
+                status: format!("{:?}, certificate verified (|A'y| {residual:.1e})", s.status),
+            })
         }
-        other => Err(DesignError::SolverFailed { stage, status: format!("{other:?}") }),
+        (SolverStatus::PrimalInfeasible | SolverStatus::AlmostPrimalInfeasible, Some(Err(why))) => {
+            Err(DesignError::SolverFailed {
+                stage,
+                status: format!("{:?} claimed, certificate refused: {why}", s.status),
+            })
+        }
+        (other, _) => Err(DesignError::SolverFailed { stage, status: format!("{other:?}") }),
     }
 }
 
@@ -368,6 +383,75 @@ pub fn design(
             "an H2 second stage needs D1 = 0 (no direct path from the track input to z: a comfort-weighted, track-shaped model)".into(),
         ));
     }
+    // The outputs in units of s: ‖T_zw / s‖∞ = γ / s, the same gain. Where the solver stops
+    // without a solution at s = 1 (γ of 1e5 and more, ρ = 1 with a class of 10 kN), γ/s = O(1)
+    // to O(1e3) keeps every block of the LMI within a few decades of the others.
+    let mut tried = Vec::new();
+    for s in OUTPUT_SCALES {
+        match design_at_output_scale(model, kind, class, settings, s) {
+            Ok(d) => return Ok(d),
+            Err(e) if e.is_numerical() => tried.push(format!("outputs / {s:e}: {}", brief(&e))),
+            Err(e) => return Err(e),
+        }
+    }
+    Err(DesignError::Numerical { attempts: tried.join("; ") })
+}
+
+/// One scaling's failure in a few words: stage two's attempts at every margin reduced to the
+/// first, beside the γ_min they started from (which moving from scaling to scaling shows the
+/// solve is not accurate).
+fn brief(e: &DesignError) -> String {
+    match e {
+        DesignError::NotCertified { gamma_min, attempts } => {
+            let first = attempts.split("; ").next().unwrap_or_default();
+            format!("gamma_min {gamma_min:.6e}, stage two certified at no margin (first: {first})")
+        }
+        other => other.to_string(),
+    }
+}
+
+/// The output scalings a design tries, in order: the first that gives a certified design is
+/// taken, so a design that solves unscaled is the one it always was.
+const OUTPUT_SCALES: [f64; 7] = [1.0, 1e1, 1e2, 1e3, 1e4, 1e5, 1e6];
+
+/// [`design_fixed`] on the model with C, D, D1 divided by `s`, and the result in the model's
+/// own units: every γ, norm and H2 bound times `s`, the gain unchanged.
+fn design_at_output_scale(
+    model: &DesignModel,
+    kind: ControllerKind,
+    class: Option<&PerturbationClass>,
+    settings: SynthesisSettings,
+    s: f64,
+) -> Result<Design, DesignError> {
+    if s == 1.0 {
+        return design_fixed(model, kind, class, settings);
+    }
+    let mut m = model.clone();
+    m.C /= s;
+    m.D /= s;
+    m.D1 /= s;
+    let d = design_fixed(&m, kind, class, settings)?;
+    Ok(Design {
+        model: model.clone(),
+        gamma: d.gamma * s,
+        gamma_min: d.gamma_min * s,
+        gamma_high: d.gamma_high.map(|g| g * s),
+        lpv_norms: d.lpv_norms.iter().map(|g| g * s).collect(),
+        h2_bound: d.h2_bound.map(|g| g * s),
+        h2_norm: d.h2_norm.map(|g| g * s),
+        output_scale: s,
+        ..d
+    })
+}
+
+/// One design at the model's own output units: stage one, stage two, certificate.
+#[allow(non_snake_case)]
+fn design_fixed(
+    model: &DesignModel,
+    kind: ControllerKind,
+    class: Option<&PerturbationClass>,
+    settings: SynthesisSettings,
+) -> Result<Design, DesignError> {
     let p = scaled(model, class, &settings);
     let layout = Layout { n: model.n(), m: model.m(), with_eps: class.is_some(), with_kappa: false, lpv: false, h2: 0 };
     let mut time = 0.0;
@@ -404,7 +488,7 @@ pub fn design(
             let s = lmi::solve(&p, Objective::MinGamma, margin);
             time += s.solve_time_s;
             iters += s.iterations;
-            if accept(s.status, "minimise gamma").is_ok() {
+            if accept(&s, "minimise gamma").is_ok() {
                 candidate = Some((layout.unpack(&s.x), s.status, margin));
             }
         }
@@ -469,7 +553,7 @@ fn certified_stage(
         let s = lmi::solve(p, objective, margin);
         *time += s.solve_time_s;
         *iters += s.iterations;
-        match accept(s.status, stage) {
+        match accept(&s, stage) {
             Ok(()) => {
                 let v = layout.unpack(&s.x);
                 match certify(p, &v) {
@@ -501,7 +585,7 @@ fn solve_widening(
         let s = lmi::solve(p, objective, margin);
         *time += s.solve_time_s;
         *iters += s.iterations;
-        match accept(s.status, stage) {
+        match accept(&s, stage) {
             Ok(()) => return Ok((layout.unpack(&s.x), s.status, margin)),
             Err(e @ DesignError::Infeasible { .. }) => return Err(e),
             Err(e) => last = Some(e),
@@ -715,6 +799,7 @@ fn finish(
         iterations: iters,
         descent: None,
         derate: None,
+        output_scale: 1.0,
     })
 }
 
@@ -761,7 +846,7 @@ impl GainFixed<'_> {
         let s = lmi::solve_at_gain(self.p, Objective::MinH2(self.gamma), self.margin, k);
         *time += s.solve_time_s;
         *iters += s.iterations;
-        accept(s.status, what).ok()?;
+        accept(&s, what).ok()?;
         let v = self.layout.unpack(&s.x);
         certify(self.p, &v).ok().map(|c| (v, s.status, c))
     }

@@ -317,7 +317,13 @@ fn bad_arguments_get_one_clear_line() {
         (vec!["--kind", "nonfragile", "--h-radius", "-1"], "--h-radius must be finite and > 0, got -1"),
         (vec!["--kind", "nonfragile", "--h", "0"], "--h must be finite and > 0 N"),
         (vec!["--kind", "hinf", "--h", "100"], "a regular (hinf) design has none"),
-        (vec!["--kind", "nonfragile", "--h", "1e9"], "the class is too large"),
+        // A 1 GN class: stage one's γ_min moves from 9.97e5 to 3.4e8 across the output
+        // scalings and stage two is certified at none, so the solve, not the class, is what
+        // fails as far as anything here proves.
+        (
+            vec!["--kind", "nonfragile", "--h", "1e9"],
+            "numerical trouble: no certified solution at any output scaling tried",
+        ),
     ] {
         let mut args: Vec<&str> = base.to_vec();
         args.extend(extra.iter().copied());

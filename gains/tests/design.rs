@@ -200,13 +200,13 @@ fn stability_radius_is_tight() {
 #[test]
 fn error_paths() {
     let model = DesignModel::new(Subsystem::Yaw, &params(), Weights::default());
-    // A class far too large: infeasible, said so.
+    // A class far too large is refused: infeasible where stage one's infeasibility is proven,
+    // else (stage one reaches some huge, inaccurate γ) numerical trouble at every output
+    // scaling, which does not claim the class is too large.
     let huge = PerturbationClass::scaled_ball(&model, 1e9);
     let e = design(&model, ControllerKind::NonfragileHInf, Some(&huge), SynthesisSettings::default()).unwrap_err();
-    // Refused at stage one, or (when the solver reaches some huge γ there) at every margin of
-    // the second stage, saying the class is too large.
-    let said = matches!(e, DesignError::Infeasible { .. } | DesignError::SolverFailed { .. })
-        || matches!(e, DesignError::NotCertified { .. } if e.to_string().contains("try a smaller perturbation class"));
+    let said = e.is_infeasible()
+        || matches!(&e, DesignError::Numerical { attempts } if attempts.matches("outputs / ").count() == 7);
     assert!(said, "{e}");
     assert_eq!(
         design(&model, ControllerKind::NonfragileHInf, None, SynthesisSettings::default()).unwrap_err(),

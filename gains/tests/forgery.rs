@@ -160,7 +160,9 @@ fn an_oversized_class_is_refused_before_any_figure_is_computed() {
 
 #[test]
 fn a_gamma_no_design_makes_is_refused() {
-    for (tag, gamma, gamma_min) in [("huge", 1e308, None), ("both", 1e308, Some(5e307)), ("off", 16.0, None)] {
+    // γ alone raised; γ and γ_min raised together, consistent with the back-off 4; γ off the
+    // back-off by a little.
+    for (tag, gamma, gamma_min) in [("huge", 1e308, None), ("both", 1e308, Some(2e307)), ("off", 16.0, None)] {
         let p = forged("nonfragile_lateral.toml", tag, |t| {
             t.insert("gamma".into(), toml::Value::Float(gamma));
             if let Some(g) = gamma_min {
@@ -168,7 +170,7 @@ fn a_gamma_no_design_makes_is_refused() {
             }
         });
         let err = GainFile::load(&p, None).unwrap_err();
-        assert!(matches!(err, GainFileError::OutOfRange { field: "gamma" | "gamma_min", .. }), "{tag}: {err}");
+        assert!(matches!(err, GainFileError::OutOfRange { field: "gamma", .. }), "{tag}: {err}");
         let (code, msg) = check(&p);
         assert_eq!(code, Some(2), "{tag}: {msg}");
     }
