@@ -27,6 +27,6 @@ pub fn monitor(a: MonitorArgs) -> anyhow::Result<()> {
         let mut terminal = ratatui::try_init()?;
         let result = crate::views::monitor::run(bus, &mut terminal).await;
         ratatui::try_restore()?;
-        result
+        anyhow::Ok(result?)
     })
 }

@@ -249,11 +249,31 @@ impl std::fmt::Display for Summary {
     }
 }
 
+/// Why the daemon could not start serving (once serving, faults are the supervisor's, not
+/// errors).
+#[derive(Debug, thiserror::Error)]
+pub enum ServeError {
+    /// The control core refused the config's law, table or limits.
+    #[error(transparent)]
+    Core(#[from] core::CoreError),
+    /// The bus could not be opened.
+    #[error("bus {spec}: {source}")]
+    Bus {
+        /// The config's bus spec.
+        spec: String,
+        /// Why.
+        source: dbc::transport::BusError,
+    },
+    /// The termination signals could not be installed.
+    #[error("signal handlers: {0}")]
+    Signals(#[from] std::io::Error),
+}
+
 /// `rig run`: everything after the config was validated. Returns the summary.
-pub async fn serve(cfg: &DaemonConfig) -> anyhow::Result<Summary> {
+pub async fn serve(cfg: &DaemonConfig) -> Result<Summary, ServeError> {
     let rt = apply_realtime(&cfg.realtime);
     let mut core = controller(cfg)?;
-    let mut bus = dbc::open(&cfg.bus).map_err(|e| anyhow::anyhow!("bus {}: {e}", cfg.bus))?;
+    let mut bus = dbc::open(&cfg.bus).map_err(|source| ServeError::Bus { spec: cfg.bus.clone(), source })?;
     let mut sink: Box<dyn StateSink> = match &cfg.publish {
         Some(service) => match StatePublisher::new(service) {
             Ok(p) => Box::new(p),

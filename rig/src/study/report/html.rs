@@ -11,10 +11,22 @@ table{border-collapse:collapse;margin:1em 0;font-size:0.9em}th,td{border:1px sol
 th{background:#f3f3f3}tr:nth-child(even) td{background:#fafafa}code{background:#f3f3f3;padding:0 0.2em}\
 figure{margin:1em 0}figure svg{max-width:100%;height:auto}figcaption{font-size:0.85em;color:#555}";
 
+/// A figure the page links that cannot be inlined.
+#[derive(Debug, thiserror::Error)]
+#[error("{dir}: figure {file}: {source}")]
+pub struct FigureError {
+    /// The report's folder.
+    pub dir: String,
+    /// The figure's file name, as linked.
+    pub file: String,
+    /// Why it could not be read.
+    pub source: std::io::Error,
+}
+
 /// Renders `markdown` to a page; an image link to a local `.svg` in `dir` becomes that SVG
 /// inline in a `<figure>` (its alt text the caption). A figure whose file cannot be read is an
 /// error, not a broken image.
-pub fn render(markdown: &str, dir: &Path, title: &str) -> anyhow::Result<String> {
+pub fn render(markdown: &str, dir: &Path, title: &str) -> Result<String, FigureError> {
     let parser = Parser::new_ext(markdown, Options::ENABLE_TABLES);
     let mut events: Vec<Event<'_>> = Vec::new();
     // Inside an image: its alt text is collected, the link's own events dropped.
@@ -27,8 +39,11 @@ pub fn render(markdown: &str, dir: &Path, title: &str) -> anyhow::Result<String>
             (Some((_, alt)), Event::Text(t) | Event::Code(t) | Event::InlineHtml(t)) => alt.push_str(&t),
             (Some(_), Event::End(TagEnd::Image)) => {
                 let (file, alt) = image.take().unwrap_or_default();
-                let svg = std::fs::read_to_string(dir.join(&file))
-                    .map_err(|e| anyhow::anyhow!("{}: figure {file}: {e}", dir.display()))?;
+                let svg = std::fs::read_to_string(dir.join(&file)).map_err(|source| FigureError {
+                    dir: dir.display().to_string(),
+                    file: file.clone(),
+                    source,
+                })?;
                 let svg = svg.trim_start_matches("<?xml version=\"1.0\" encoding=\"UTF-8\"?>").trim();
                 events.push(Event::Html(CowStr::from(format!(
                     "<figure data-figure=\"{}\">{svg}<figcaption>{}</figcaption></figure>",

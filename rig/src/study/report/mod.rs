@@ -124,7 +124,7 @@ fn read_run(f: &Path) -> anyhow::Result<(Run, Vec<PlantSample>)> {
     anyhow::ensure!(!c.plant.is_empty(), "{}: no /plant/body channel (a `rig sim` run is needed)", f.display());
     let meta = c.metadata.iter().find(|(n, _)| n == "railrig.sim").map(|(_, m)| m.clone()).unwrap_or_default();
     let samples: Vec<PlantSample> = c.plant.iter().map(|(_, s)| *s).collect();
-    run_of(f, &meta, samples)
+    Ok(run_of(f, &meta, samples)?)
 }
 
 /// Reads the runs and computes every figure.

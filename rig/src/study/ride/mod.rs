@@ -121,6 +121,16 @@ pub fn motions(p: &[PlantSample]) -> Vec<Motion> {
     vec![motion("lateral", "m/s^2", &lat), motion("yaw", "rad/s^2", &yaw), motion("roll", "rad/s^2", &roll)]
 }
 
+/// A run too short to evaluate: the settling time and ten seconds of ride are needed.
+#[derive(Debug, thiserror::Error)]
+#[error("{file}: shorter than 13 s ({samples} samples)")]
+pub struct TooShort {
+    /// The run's file.
+    pub file: String,
+    /// Its samples.
+    pub samples: usize,
+}
+
 /// One run's figures and its samples after the settling time, from the run's `railrig.sim`
 /// metadata and every tick's sample (what its MCAP file holds): `rig sim` evaluates its runs
 /// from memory with it, without writing and reading back 60 000 samples a minute of run.
@@ -128,10 +138,12 @@ pub fn run_of(
     f: &Path,
     meta: &std::collections::BTreeMap<String, String>,
     mut samples: Vec<PlantSample>,
-) -> anyhow::Result<(Run, Vec<PlantSample>)> {
+) -> Result<(Run, Vec<PlantSample>), TooShort> {
     let get = |k: &str| meta.get(k).cloned().unwrap_or_default();
     let skip = (SETTLE_S * FS) as usize;
-    anyhow::ensure!(samples.len() >= skip + (10.0 * FS) as usize, "{}: shorter than 13 s", f.display());
+    if samples.len() < skip + (10.0 * FS) as usize {
+        return Err(TooShort { file: f.display().to_string(), samples: samples.len() });
+    }
     // The run's own samples, the settle time dropped in place (no second copy of the run).
     samples.drain(..skip);
     let name = meta

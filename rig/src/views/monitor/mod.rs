@@ -24,7 +24,7 @@ const REDRAW_PERIOD: Duration = Duration::from_millis(100);
 const BUS_RETRY: Duration = Duration::from_millis(500);
 
 /// Runs the monitor on `bus` in `terminal` until `q`, Ctrl-C, SIGINT or SIGTERM.
-pub async fn run(mut bus: AnyBus, terminal: &mut ratatui::DefaultTerminal) -> anyhow::Result<()> {
+pub async fn run(mut bus: AnyBus, terminal: &mut ratatui::DefaultTerminal) -> std::io::Result<()> {
     let spec = bus.spec().to_string();
     let mut live = BusTable::new();
     let mut ui = Ui::default();
