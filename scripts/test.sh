@@ -127,3 +127,4 @@ part "interop (cantools, python-can)" interop
 part "fuzz (libFuzzer, every target)" fuzz_all
 part "vcan suite (kernel CAN, VM)" tests/vcan/run.sh
 part "deployment (systemd, VM)" tests/deploy/run.sh
+part "Slurm cluster (array job, faults)" tests/slurm/run.sh

@@ -10,7 +10,7 @@ spec:
       restartPolicy: Never
       containers:
         - name: merge
-          image: railrig:latest
+          image: railrig:0.1.0
           command: ["/opt/railrig/deploy/study/merge.sh", "/results"]
           volumeMounts:
             - { name: results, mountPath: /results }

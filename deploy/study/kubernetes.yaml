@@ -1,6 +1,6 @@
 # A study on Kubernetes: an Indexed Job, one pod per shard (JOB_COMPLETION_INDEX), results on a
 # shared volume; then the merge Job below. The image holds `rig` on PATH and this repository's
-# deploy/study/ and rig/config + gains (e.g. built from the README's release build); the spec
+# deploy/study/ and rig/config + gains (deploy/study/Containerfile builds it); the spec
 # comes from a ConfigMap:
 #
 #   kubectl create configmap railrig-study-spec --from-file=study.toml=deploy/study/example.toml
@@ -23,7 +23,7 @@ spec:
       restartPolicy: Never
       containers:
         - name: shard
-          image: railrig:latest
+          image: railrig:0.1.0
           command: ["/opt/railrig/deploy/study/shard.sh", "/spec/study.toml", "/results"]
           env:
             - name: SHARDS

@@ -174,32 +174,42 @@ pub fn execute(
     let gain_dir = crate::study::sim::gain_dir_for(&study.config, study.actuator)?;
     let class = crate::study::sim::class_files(&gain_dir)?;
     let finished = AtomicUsize::new(0);
+    // Each run's file is written as soon as the run ends, not after the shard: a task killed or
+    // preempted mid-shard keeps every run it finished, and its restart skips them.
     let results = crate::study::jobs::on_cores(&todo, jobs, |key| {
-        let r = one(study, key, &gain_dir, &class);
+        let r = record(out, key, one(study, key, &gain_dir, &class));
         progress(finished.fetch_add(1, Ordering::Relaxed) + 1, todo.len());
         r
     });
     let mut failed = Vec::new();
     for (key, r) in todo.iter().zip(results) {
-        let failed_path = failed_file(out, key);
-        match r {
-            // Written whole or not at all: a study killed mid-write leaves no half file.
-            Ok(s) => {
-                let path = run_file(out, key);
-                fileio::write_atomic(&path, s.seal().to_file_text())
-                    .map_err(|e| anyhow::anyhow!("{}: {e}", path.display()))?;
-                let _ = std::fs::remove_file(&failed_path);
-            }
-            // The run's own failure (its inputs, its plant): recorded, the others go on.
-            Err(e) => {
-                let why = crate::cli::one_line(&e);
-                fileio::write_atomic(&failed_path, format!("{why}\n"))
-                    .map_err(|e| anyhow::anyhow!("{}: {e}", failed_path.display()))?;
-                failed.push((key.id(), why));
-            }
+        if let Some(why) = r? {
+            failed.push((key.id(), why));
         }
     }
     Ok(Executed { in_shard: mine.len(), skipped: mine.len() - todo.len(), ran: todo.len(), rerun, failed })
+}
+
+/// Writes one run's outcome: its file (whole or not at all: a study killed mid-write leaves no
+/// half file), or, for the run's own failure (its inputs, its plant), `ID.failed` with the reason,
+/// returned so the others go on. Err only when the file cannot be written.
+fn record(out: &Path, key: &RunKey, r: anyhow::Result<RunSummary>) -> anyhow::Result<Option<String>> {
+    let failed_path = failed_file(out, key);
+    match r {
+        Ok(s) => {
+            let path = run_file(out, key);
+            fileio::write_atomic(&path, s.seal().to_file_text())
+                .map_err(|e| anyhow::anyhow!("{}: {e}", path.display()))?;
+            let _ = std::fs::remove_file(&failed_path);
+            Ok(None)
+        }
+        Err(e) => {
+            let why = crate::cli::one_line(&e);
+            fileio::write_atomic(&failed_path, format!("{why}\n"))
+                .map_err(|e| anyhow::anyhow!("{}: {e}", failed_path.display()))?;
+            Ok(Some(why))
+        }
+    }
 }
 
 type Files = (gains::gainfile::LoadedGains, gains::gainfile::LoadedGains);
