@@ -139,6 +139,7 @@ wait_until() { # wait_until SECONDS WHAT COMMAND...
 running_with_runs() { [ "$(state_of "$1")" = RUNNING ] && [ "$(runs_in "$2")" -ge 2 ]; }
 all_done() { [ -z "$(squeue -h -j "$1" 2>/dev/null)" ]; }
 
+T_SUBMIT=$SECONDS
 JID=$(submit "0-$((SHARDS - 1))")
 say "submitted array job $JID (shards 0..$((SHARDS - 1)))"
 
@@ -176,6 +177,7 @@ wait_until 600 "the array job" all_done "$JID"
 # The cancelled shard, resubmitted alone: the same SHARDS, so the same slice.
 JID1=$(submit 1)
 wait_until 600 "the resubmitted shard 1" all_done "$JID1"
+WALL=$((SECONDS - T_SUBMIT))
 for i in $(seq 0 $((SHARDS - 1))); do
   n=$(runs_in "$i")
   [ "$n" -gt 0 ] || fail "shard $i wrote no runs"
@@ -199,7 +201,9 @@ RATE=$(awk -v a="$t0" -v b="$t1" -v c="$CPUS" 'BEGIN {printf "%.0f", 80 / ((b - 
 say "one machine: 80 runs of 60 s in $(awk -v a="$t0" -v b="$t1" 'BEGIN {printf "%.1f", b - a}') s on $CPUS cores: $RATE runs per core-hour"
 TOTAL=$(find "$OUT"/shard-*/runs -name '*.json' | wc -l)
 UNIQUE=$(find "$OUT"/shard-*/runs -name '*.json' -printf '%f\n' | sort -u | wc -l)
-[ "$TOTAL" = 80 ] && [ "$UNIQUE" = 80 ] || fail "$TOTAL run files, $UNIQUE distinct, in the shards (80 runs)"
+DUPLICATED=$((TOTAL - UNIQUE))
+MISSING=$((80 - UNIQUE))
+[ "$DUPLICATED" = 0 ] && [ "$MISSING" = 0 ] || fail "$TOTAL run files, $UNIQUE distinct, in the shards (80 runs)"
 for f in study.json study.md study_sperling.svg; do
   cmp "$OUT/merged/$f" "$W/single/$f" || fail "merged $f differs from one machine's"
 done
@@ -214,4 +218,5 @@ if "$RIG" study merge "$OUT"/shard-* --out "$W/merged-damaged" 2> "$W/damaged.er
 fi
 grep -q "$(basename "$victim")" "$W/damaged.err" || fail "the merge did not name the damaged file: $(cat "$W/damaged.err")"
 say "a truncated run file is refused: $(head -c 200 "$W/damaged.err")"
+say "figures: tasks $((SHARDS + 1)) (array of $SHARDS, shard 1 resubmitted) + 1 requeue, runs 80, wall ${WALL} s from submission to the last task; faults: cancel (shard 1), SIGKILL + requeue (shard 2), drain + resume; runs duplicated = $DUPLICATED, missing = $MISSING, merge equal = true"
 say "ok"

@@ -50,7 +50,9 @@ fn lock(out: &Path) -> anyhow::Result<fileio::FolderLock> {
         .map_err(|e| anyhow::anyhow!("{}: {e}; wait for it, or use another --out", out.display()))
 }
 
-fn save(study: &Study, name: &str, out: &Path) -> anyhow::Result<()> {
+/// Writes the study's spec beside its runs (`study-spec.json`, paths absolute, with the
+/// fingerprint), or checks that the one there is this study's: a folder holds one study.
+pub fn save(study: &Study, name: &str, out: &Path) -> anyhow::Result<()> {
     std::fs::create_dir_all(out).map_err(|e| anyhow::anyhow!("{}: {e}", out.display()))?;
     let path = out.join(SPEC_FILE);
     if let Ok(text) = std::fs::read_to_string(&path) {
