@@ -492,6 +492,10 @@ pub fn run_check(
     let reverified = g.reverify(&path.display().to_string())?;
     writeln!(out, "{}: {} {} — valid", path.display(), g.file.kind, g.file.subsystem)?;
     writeln!(out, "{model_line}")?;
+    match &g.file.recipe {
+        Some(r) => writeln!(out, "  designed by           {} (railrig {})", r.command, r.version)?,
+        None => writeln!(out, "  designed by           (not recorded: the file predates [recipe])")?,
+    }
     writeln!(
         out,
         "  typical force         {:.1} N (bound {:.1} N); pole condition {:.3e} (limit {:.0e})",
@@ -785,7 +789,12 @@ pub fn run_regenerate(vehicle: &Path, out_dir: &Path, setting: Setting) -> anyho
             setting,
             shaping,
         };
-        let (file, summary) = run_design(&req)?;
+        let (mut file, summary) = run_design(&req)?;
+        // The checked-in sets say how to make them again; the folder is the caller's.
+        file.recipe = Some(crate::gainfile::RecipeSection::of_command(
+            ["gains", "regenerate", "--vehicle", &vehicle.display().to_string(), "--setting", setting.name()]
+                .map(String::from),
+        ));
         writeln!(out, "{name}:\n{summary}")?;
         files.push((out_dir.join(name), file));
     }

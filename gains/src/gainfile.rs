@@ -219,6 +219,45 @@ pub struct GainFile {
     pub solver: SolverSection,
     /// Independent verification figures.
     pub verification: VerificationSection,
+    /// What designed the file: the command and the railrig version (absent in files written
+    /// before it was recorded).
+    #[serde(skip_serializing_if = "Option::is_none", default)]
+    pub recipe: Option<RecipeSection>,
+}
+
+/// `[recipe]`: the command line that designed the file, so that it can be designed again.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RecipeSection {
+    /// The command as typed (`gains design …`, or `gains regenerate …` for the checked-in sets),
+    /// each argument quoted where the shell needs it.
+    pub command: String,
+    /// The railrig version that ran it.
+    pub version: String,
+}
+
+impl RecipeSection {
+    /// The recipe of a command line (`args` from the program name on).
+    pub fn of_command(args: impl IntoIterator<Item = String>) -> Self {
+        let quoted: Vec<String> = args
+            .into_iter()
+            .enumerate()
+            .map(|(i, a)| {
+                // The program as the user would type it, not the path it ran from.
+                let a = if i == 0 {
+                    Path::new(&a).file_name().map_or(a.clone(), |n| n.to_string_lossy().into_owned())
+                } else {
+                    a
+                };
+                if !a.is_empty() && a.chars().all(|c| c.is_ascii_alphanumeric() || "-_./=:,+@%".contains(c)) {
+                    a
+                } else {
+                    format!("'{}'", a.replace('\'', "'\\''"))
+                }
+            })
+            .collect();
+        Self { command: quoted.join(" "), version: env!("CARGO_PKG_VERSION").into() }
+    }
 }
 
 /// `[weights]`.
@@ -705,6 +744,7 @@ impl GainFile {
                 stability_radius_n: radius,
                 h2_norm: d.h2_norm,
             },
+            recipe: None,
         }
     }
 

@@ -382,7 +382,8 @@ fn run(cli: Cli) -> anyhow::Result<String> {
                 setting,
                 shaping,
             };
-            let (file, mut text) = commands::run_design(&req)?;
+            let (mut file, mut text) = commands::run_design(&req)?;
+            file.recipe = Some(gains::gainfile::RecipeSection::of_command(std::env::args()));
             file.save(&out)?;
             text.push_str(&format!("wrote {}\n", out.display()));
             Ok(text)

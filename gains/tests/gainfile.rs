@@ -109,6 +109,15 @@ fn checked_in_set_is_valid_and_reproducible(setting: gains::params::Setting, fol
             let r = checked_in.reverify(&path.display().to_string()).unwrap_or_else(|e| panic!("{e}"));
             assert!(r.hinf_norm <= checked_in.gamma && r.sweep_norm <= r.hinf_norm * (1.0 + 1e-6), "{name}: {r:?}");
             assert_eq!(checked_in.file.vehicle.setting, setting.name());
+            // Both say how they are made: the regenerate command of their setting.
+            for g in [&checked_in.file, &GainFile::load(&dir.join(name), Some(&fp)).unwrap().file] {
+                let command = &g.recipe.as_ref().unwrap().command;
+                assert!(
+                    command.starts_with("gains regenerate --vehicle ")
+                        && command.ends_with(&format!("--setting {}", setting.name())),
+                    "{command}"
+                );
+            }
             let fresh = GainFile::load(&dir.join(name), Some(&fp)).unwrap();
             // The file names the BLAS it was designed under, kernel set included.
             let blas = fresh.file.solver.blas.clone().unwrap_or_default();

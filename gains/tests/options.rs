@@ -65,3 +65,31 @@ fn the_class_options_act_for_a_nonfragile_design() {
     let (code, err) = design(&["--kind", "nonfragile", "--e", "identity", "--h", "1000"]);
     assert_eq!(code, Some(0), "{err}");
 }
+
+/// A designed file records the command that designed it and the version that ran it, and
+/// `gains check` prints them.
+#[test]
+fn a_design_records_its_command() {
+    let out = std::env::temp_dir().join(format!("railrig-recipe-{}.toml", std::process::id()));
+    let vehicle = concat!(env!("CARGO_MANIFEST_DIR"), "/../plant-emulator/vehicles/default.toml");
+    let args = ["design", "--vehicle", vehicle, "--subsystem", "yaw", "--kind", "hinf", "--rho", "3e-4", "--out"];
+    let r = Command::new(env!("CARGO_BIN_EXE_gains")).args(args).arg(&out).output().unwrap();
+    assert!(r.status.success(), "{}", String::from_utf8_lossy(&r.stderr));
+    let g = gains::GainFile::load(&out, None).unwrap();
+    let recipe = g.file.recipe.clone().unwrap();
+    assert_eq!(recipe.command, format!("gains {} {}", args.join(" "), out.display()));
+    assert_eq!(recipe.version, env!("CARGO_PKG_VERSION"));
+    let check =
+        Command::new(env!("CARGO_BIN_EXE_gains")).args(["check", "--samples", "10"]).arg(&out).output().unwrap();
+    let text = String::from_utf8_lossy(&check.stdout);
+    assert!(text.contains(&format!("designed by           {} (railrig {})", recipe.command, recipe.version)), "{text}");
+    let _ = std::fs::remove_file(out);
+}
+
+#[test]
+fn a_recipe_quotes_what_the_shell_would_split() {
+    let r = gains::gainfile::RecipeSection::of_command(
+        ["/usr/local/bin/gains", "design", "--vehicle", "my car.toml", "--h", "it's"].map(String::from),
+    );
+    assert_eq!(r.command, "gains design --vehicle 'my car.toml' --h 'it'\\''s'");
+}
