@@ -24,10 +24,18 @@ struct Cli {
     command: Command,
 }
 
+/// Which options apply to which design; any other combination is refused with exit 2
+/// (`gains/tests/options.rs` walks every option with every kind).
+const DESIGN_OPTIONS_BY_KIND: &str = "Options by kind:
+  both kinds:        --rho --backoff --max-typical-force --x-typ --setting --comfort --lpv-rho-high
+  --kind nonfragile: --h | --h-radius | --h-relative [--reference-backoff] | --class-file, and --e
+  with --comfort:    --objective h2, --design-speed-kmh, --raw-accel-weight
+  with --objective h2: --h2-descent, --body-velocity-scale";
+
 #[derive(Subcommand)]
 enum Command {
     /// Design one controller and write its gain file.
-    #[command(allow_negative_numbers = true)]
+    #[command(allow_negative_numbers = true, after_help = DESIGN_OPTIONS_BY_KIND)]
     Design {
         /// Vehicle file.
         #[arg(long)]
@@ -213,9 +221,16 @@ fn main() -> ExitCode {
         }
         Err(e) => {
             eprintln!("gains: error: {}", fileio::one_line(e.as_ref()));
-            // Options refused before any design ran, and gain files refused: 2, as clap's own
-            // refusals and as `rig run --check` refusing the same file.
-            if e.is::<Usage>() || e.is::<gains::GainFileError>() { ExitCode::from(2) } else { ExitCode::FAILURE }
+            // Options refused before any design ran (a combination the design cannot take
+            // included), and gain files refused: 2, as clap's own refusals and as `rig run
+            // --check` refusing the same file.
+            let bad_settings =
+                matches!(e.downcast_ref::<gains::DesignError>(), Some(gains::DesignError::BadSettings(_)));
+            if e.is::<Usage>() || e.is::<gains::GainFileError>() || bad_settings {
+                ExitCode::from(2)
+            } else {
+                ExitCode::FAILURE
+            }
         }
     }
 }
