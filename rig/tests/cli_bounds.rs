@@ -23,7 +23,10 @@ fn out_of_range_values_are_one_line_errors() {
         (&["watch", "--for=-1"], "--for must be in"),
         (&["sim", "--duration", "inf"], "--duration must be in [13, 3600] s"),
         (&["sim", "--duration", "1e9"], "--duration must be in [13, 3600] s"),
-        (&["sim", "--duration", "10"], "--duration must be in [13, 3600] s"),
+        (
+            &["sim", "--duration", "10"],
+            "--duration must be in [13, 3600] s (the report drops a 3 s settle and needs 10 s after it), got 10",
+        ),
         (&["sim", "--perturb=nan"], "--perturb NaN: the gain factor d of K(1 + d) must be in [-1, 10]"),
         (&["sim", "--perturb=class:18446744073709551615"], "the number of draws must be in [1, 10000]"),
         (&["sim", "--track", "bump:1,nan@0"], "must be in"),

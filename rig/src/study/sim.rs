@@ -360,8 +360,8 @@ impl SimOptions {
         }
         anyhow::ensure!(
             self.duration_s.is_finite() && (MIN_DURATION_S..=MAX_DURATION_S).contains(&self.duration_s),
-            "--duration must be in [{MIN_DURATION_S}, {MAX_DURATION_S}] s (the report drops a 3 s settle and needs 10 s after it), got {:.6e}",
-            self.duration_s
+            "--duration must be in [{MIN_DURATION_S}, {MAX_DURATION_S}] s (the report drops a 3 s settle and needs 10 s after it), got {}",
+            crate::daemon::config::short(self.duration_s)
         );
         match self.perturbation {
             Some(Perturbation::Scale(d)) => anyhow::ensure!(
