@@ -456,6 +456,14 @@ fn load_against_vehicle(path: &Path, vehicle: Option<&Path>) -> anyhow::Result<(
     Ok((g, Some(params.fingerprint()), line))
 }
 
+/// What designed the file, as `gains check` prints it.
+fn recipe_line(g: &LoadedGains) -> String {
+    match &g.file.recipe {
+        Some(r) => format!("  designed by           {} (railrig {})", r.command, r.version),
+        None => "  designed by           (not recorded: the file predates [recipe])".into(),
+    }
+}
+
 /// `gains check`: re-verifies a file and prints its figures.
 pub fn run_check(
     path: &Path,
@@ -491,11 +499,7 @@ pub fn run_check(
     // Gramian against the certified bound, and by integration over frequency.
     let reverified = g.reverify(&path.display().to_string())?;
     writeln!(out, "{}: {} {} — valid", path.display(), g.file.kind, g.file.subsystem)?;
-    writeln!(out, "{model_line}")?;
-    match &g.file.recipe {
-        Some(r) => writeln!(out, "  designed by           {} (railrig {})", r.command, r.version)?,
-        None => writeln!(out, "  designed by           (not recorded: the file predates [recipe])")?,
-    }
+    writeln!(out, "{model_line}\n{}", recipe_line(&g))?;
     writeln!(
         out,
         "  typical force         {:.1} N (bound {:.1} N); pole condition {:.3e} (limit {:.0e})",
