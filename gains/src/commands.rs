@@ -438,20 +438,20 @@ fn recorded_vehicle(gain_file: &Path, source: &str) -> Option<std::path::PathBuf
 /// [`recorded_vehicle`]) in the setting it was designed for: the fingerprint and the stored
 /// model checked. With the vehicle's fingerprint, and the line `gains check` prints about it.
 fn load_against_vehicle(path: &Path, vehicle: Option<&Path>) -> anyhow::Result<(LoadedGains, Option<String>, String)> {
-    let first = GainFile::load(path, None)?.file.vehicle;
-    let setting = Setting::parse(&first.setting).ok_or_else(|| {
-        anyhow::anyhow!("{}: vehicle.setting {:?} is not semi-active or active", path.display(), first.setting)
+    let g = GainFile::load(path, None)?;
+    let setting = Setting::parse(&g.file.vehicle.setting).ok_or_else(|| {
+        anyhow::anyhow!("{}: vehicle.setting {:?} is not semi-active or active", path.display(), g.file.vehicle.setting)
     })?;
-    let vehicle = vehicle.map(Path::to_path_buf).or_else(|| recorded_vehicle(path, &first.source));
+    let vehicle = vehicle.map(Path::to_path_buf).or_else(|| recorded_vehicle(path, &g.file.vehicle.source));
     let Some(v) = vehicle else {
         let line = format!(
             "  design model          not compared with a vehicle ({:?} not found): pass --vehicle FILE",
-            first.source
+            g.file.vehicle.source
         );
-        return Ok((GainFile::load(path, None)?, None, line));
+        return Ok((g, None, line));
     };
     let params = DesignParams::from_vehicle_file_for(&v, setting)?;
-    let g = GainFile::load_for(path, &params)?;
+    g.check_vehicle(&path.display().to_string(), &params)?;
     let line = format!("  design model          rebuilt from {} and equal to the stored one", v.display());
     Ok((g, Some(params.fingerprint()), line))
 }

@@ -541,6 +541,20 @@ impl LoadedGains {
         pole_condition(&self.model, &self.K)
     }
 
+    /// The file was designed for `params`: their fingerprint, and the stored model
+    /// ([`LoadedGains::check_model`]).
+    pub fn check_vehicle(&self, path: &str, params: &crate::DesignParams) -> Result<(), GainFileError> {
+        let expected = params.fingerprint();
+        if expected != self.file.vehicle.fingerprint {
+            return Err(GainFileError::Fingerprint {
+                path: path.into(),
+                expected,
+                found: self.file.vehicle.fingerprint.clone(),
+            });
+        }
+        self.check_model(path, params)
+    }
+
     /// The stored design model is the one `params` give with the file's ρ, typical amplitudes
     /// and shaping, entry by entry (relative 1e-9). A fingerprint says only which vehicle the
     /// file names; this says the matrices are that vehicle's: a gain scaled with its model's B
@@ -794,8 +808,8 @@ impl GainFile {
     /// actuator setting): their fingerprint, and the stored design model rebuilt from them
     /// entry by entry ([`LoadedGains::check_model`]).
     pub fn load_for(path: &Path, params: &crate::DesignParams) -> Result<LoadedGains, GainFileError> {
-        let g = Self::load(path, Some(&params.fingerprint()))?;
-        g.check_model(&path.display().to_string(), params)?;
+        let g = Self::load(path, None)?;
+        g.check_vehicle(&path.display().to_string(), params)?;
         Ok(g)
     }
 
