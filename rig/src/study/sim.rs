@@ -592,9 +592,11 @@ pub fn run(o: &SimOptions, progress: impl Fn(usize, u64) + Sync) -> anyhow::Resu
     };
     // Every law's config, its gain files re-verified against the vehicle, before any run: a
     // refused file is the command's bad input (exit 2), not one failed run among others.
-    for &c in &o.controllers {
-        run_config(&o.config, c, o.actuator, &gain_dir)?;
-    }
+    let configs: Vec<DaemonConfig> = o
+        .controllers
+        .iter()
+        .map(|&c| run_config(&o.config, c, o.actuator, &gain_dir))
+        .collect::<anyhow::Result<_>>()?;
     let nf_files = class_files(&gain_dir)?;
     let fmu = match &o.fmu {
         Some(choice) => Some(choice.open(o.actuator.is_force_commanded(), &o.track)?),
@@ -605,7 +607,7 @@ pub fn run(o: &SimOptions, progress: impl Fn(usize, u64) + Sync) -> anyhow::Resu
     // any file, so the cores stay busy to the end (five runs on two cores: 3 + 2 whole runs
     // before; now the files fill the gap).
     let simulate = |&(k, c): &(usize, ControllerChoice)| -> anyhow::Result<Simulated> {
-        let cfg = run_config(&o.config, c, o.actuator, &gain_dir)?;
+        let cfg = &configs[k];
         let plant = o.plant()?;
         let speed_kmh = plant.vehicle.operation.speed_m_per_s * 3.6;
         let integrator = plant.effective_integrator().to_string();
@@ -613,14 +615,22 @@ pub fn run(o: &SimOptions, progress: impl Fn(usize, u64) + Sync) -> anyhow::Resu
         let mut p = |cycle: u64| progress(k, cycle);
         let mut sink = Collect { states: Vec::with_capacity((o.duration_s * 1000.0) as usize + 2), progress: &mut p };
         let outcome = match &fmu {
-            Some(f) => closed_loop_fmu(&cfg, law.clone(), plant, f, &mut sink)?,
-            None => closed_loop(&cfg, law.clone(), plant, &mut sink)?,
+            Some(f) => closed_loop_fmu(cfg, law.clone(), plant, f, &mut sink)?,
+            None => closed_loop(cfg, law.clone(), plant, &mut sink)?,
         };
         if let Some(fault) = &outcome.plant_fault {
             anyhow::bail!("{}: {fault}", controller_name(c));
         }
         let states = sink.states;
-        Ok(Simulated { c, speed_kmh, integrator, law, gain_fingerprints: cfg.gain_fingerprints, outcome, states })
+        Ok(Simulated {
+            c,
+            speed_kmh,
+            integrator,
+            law,
+            gain_fingerprints: cfg.gain_fingerprints.clone(),
+            outcome,
+            states,
+        })
     };
     let write = |simulated: anyhow::Result<Simulated>| -> anyhow::Result<SimRun> {
         let simulated = simulated?;
