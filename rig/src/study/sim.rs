@@ -632,49 +632,57 @@ pub fn run(o: &SimOptions, progress: impl Fn(usize, u64) + Sync) -> anyhow::Resu
             states,
         })
     };
-    let write = |simulated: anyhow::Result<Simulated>| -> anyhow::Result<SimRun> {
-        let simulated = simulated?;
-        let meta = run_metadata(o, &simulated);
-        let Simulated { c, outcome, states, .. } = simulated;
-        let path = o.out.join(format!("{}.mcap", controller_name(c)));
-        // Uncompressed chunks, not synced: the same command makes the file again
-        // (`FileUse::Simulation`).
-        let mut m = McapOut::create_whole(&path, FileUse::Simulation)?;
-        m.metadata("railrig.sim", meta.clone())?;
-        let samples: Vec<PlantSample> = outcome
-            .records
-            .iter()
-            .map(|r| PlantSample {
-                lateral_mps2: r.body.lateral_mps2,
-                front_mps2: r.body.front_mps2,
-                rear_mps2: r.body.rear_mps2,
-                yaw_radps2: r.body.yaw_radps2,
-                roll_radps2: r.body.roll_radps2,
-                current_front_a: r.currents_a[0],
-                current_rear_a: r.currents_a[1],
-                failsafe: r.failsafe,
-            })
-            .collect();
-        for (tick, p) in samples.iter().enumerate() {
-            m.plant(tick as u64 * 1_000_000, p)?;
-        }
-        for s in &states {
-            m.state(s.cycle * 1_000_000, s)?;
-        }
-        m.finish()?;
-        let evaluated = crate::study::ride::run_of(&path, &meta, samples)?;
-        Ok(SimRun {
-            controller: c,
-            mcap: path,
-            emulator: outcome.emulator,
-            failsafe_entries: outcome.failsafe_entries.saturating_sub(1),
-            stability: outcome.stability,
-            evaluated,
-        })
-    };
+    let write = |simulated: anyhow::Result<Simulated>| write_run(o, simulated?);
     // Every run is made before any failure is reported: one plant that fails does not stop the
     // others, and the message names each failed run.
     let results = crate::study::jobs::on_cores_staged(&jobs, o.jobs, simulate, write);
+    all_or_reasons(results)
+}
+
+/// A run's MCAP file (its plant samples and daemon states) and its evaluation.
+fn write_run(o: &SimOptions, simulated: Simulated) -> anyhow::Result<SimRun> {
+    let meta = run_metadata(o, &simulated);
+    let Simulated { c, outcome, states, .. } = simulated;
+    let path = o.out.join(format!("{}.mcap", controller_name(c)));
+    // Uncompressed chunks, not synced: the same command makes the file again
+    // (`FileUse::Simulation`).
+    let mut m = McapOut::create_whole(&path, FileUse::Simulation)?;
+    m.metadata("railrig.sim", meta.clone())?;
+    let samples: Vec<PlantSample> = outcome
+        .records
+        .iter()
+        .map(|r| PlantSample {
+            lateral_mps2: r.body.lateral_mps2,
+            front_mps2: r.body.front_mps2,
+            rear_mps2: r.body.rear_mps2,
+            yaw_radps2: r.body.yaw_radps2,
+            roll_radps2: r.body.roll_radps2,
+            current_front_a: r.currents_a[0],
+            current_rear_a: r.currents_a[1],
+            failsafe: r.failsafe,
+        })
+        .collect();
+    for (tick, p) in samples.iter().enumerate() {
+        m.plant(tick as u64 * 1_000_000, p)?;
+    }
+    for s in &states {
+        m.state(s.cycle * 1_000_000, s)?;
+    }
+    m.finish()?;
+    let evaluated = crate::study::ride::run_of(&path, &meta, samples)?;
+    Ok(SimRun {
+        controller: c,
+        mcap: path,
+        emulator: outcome.emulator,
+        failsafe_entries: outcome.failsafe_entries.saturating_sub(1),
+        stability: outcome.stability,
+        evaluated,
+    })
+}
+
+/// The runs, or one error: a refused input (the same for every run) or all runs failed give the
+/// first error as it is; otherwise the message names each failed run.
+fn all_or_reasons(results: Vec<anyhow::Result<SimRun>>) -> anyhow::Result<Vec<SimRun>> {
     let total = results.len();
     let (ok, failed): (Vec<_>, Vec<_>) = results.into_iter().partition(Result::is_ok);
     if !failed.is_empty() {
