@@ -128,3 +128,6 @@ part "fuzz (libFuzzer, every target)" fuzz_all
 part "vcan suite (kernel CAN, VM)" tests/vcan/run.sh
 part "deployment (systemd, VM)" tests/deploy/run.sh
 part "Slurm cluster (array job, faults)" tests/slurm/run.sh
+# The README's examples from another folder, each with the exit code the README gives it (after
+# the Slurm case, whose release build they reuse).
+part "README examples from /tmp" scripts/readme-examples.sh

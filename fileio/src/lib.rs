@@ -99,6 +99,18 @@ pub fn read_bytes(path: &Path, max_bytes: u64) -> io::Result<Vec<u8>> {
     Ok(out)
 }
 
+/// A file's content fingerprint, `fnv1a64:` and 16 hex digits (FNV-1a over the bytes): names
+/// which version of a config, vehicle or gain file a run used, in reports and `rig run --check`.
+/// It identifies, it does not protect: the checks that a file is what it claims are its loader's.
+pub fn fingerprint(bytes: &[u8]) -> String {
+    let mut h: u64 = 0xcbf2_9ce4_8422_2325;
+    for &b in bytes {
+        h ^= u64::from(b);
+        h = h.wrapping_mul(0x0000_0100_0000_01B3);
+    }
+    format!("fnv1a64:{h:016x}")
+}
+
 /// `e` and its causes on one line (`a: b: c`), a cause whose text is already in the line
 /// left out: the one-line error every railrig command prints.
 pub fn one_line(e: &(dyn std::error::Error + 'static)) -> String {

@@ -748,13 +748,15 @@ pub fn vehicle_speed_mps(vehicle: &Path) -> anyhow::Result<f64> {
     }
 }
 
-/// `gains regenerate`: designs the checked-in set of a setting and writes it (all four, or none).
-/// Both settings: comfort-weighted (Sperling) designs with the track shaping at the vehicle's run
-/// speed (the paper's unweighted active models are `gains design --setting active` without
-/// `--comfort`; docs/gains.md has why they are not the checked-in set).
-pub fn run_regenerate(vehicle: &Path, out_dir: &Path, setting: Setting) -> anyhow::Result<String> {
-    let mut out = String::new();
-    let mut files = Vec::new();
+/// The design request of one file of a setting's checked-in set, as `gains regenerate` makes it
+/// (and `gains design --recipe`): the recipe's ρ, class, back-off, second stage and descent, and
+/// the comfort shaping at the vehicle's run speed.
+pub fn recipe_request(
+    vehicle: &Path,
+    kind: ControllerKind,
+    subsystem: Subsystem,
+    setting: Setting,
+) -> anyhow::Result<DesignRequest> {
     let recipe = Recipe::of(setting);
     let shaping = Some(crate::model::Shaping {
         raw_accel_weight: recipe.raw_accel_weight,
@@ -763,36 +765,46 @@ pub fn run_regenerate(vehicle: &Path, out_dir: &Path, setting: Setting) -> anyho
             crate::weighting::TrackShaping::at_speed(vehicle_speed_mps(vehicle)?),
         )
     });
+    let backoff = match kind {
+        ControllerKind::HInf => recipe.backoff_regular,
+        ControllerKind::NonfragileHInf => recipe.backoff_nonfragile,
+    };
+    Ok(DesignRequest {
+        vehicle: vehicle.to_path_buf(),
+        kind,
+        subsystem,
+        weights: Weights { rho: recipe.rho_of(subsystem) },
+        settings: SynthesisSettings {
+            backoff,
+            objective: recipe.objective,
+            h2_descent: match kind {
+                ControllerKind::NonfragileHInf => recipe.h2_descent_nonfragile,
+                ControllerKind::HInf => crate::synth::H2Descent::Off,
+            },
+            ..SynthesisSettings::default()
+        },
+        class: match recipe.class_of(subsystem) {
+            RecipeClass::RadiusFactor(f) => ClassSize::RadiusFactor(f),
+            RecipeClass::Relative(fraction) => {
+                ClassSize::Relative { fraction, reference_backoff: recipe.backoff_regular }
+            }
+        },
+        weighting: ClassWeighting::Typical,
+        x_typ: None,
+        setting,
+        shaping,
+    })
+}
+
+/// `gains regenerate`: designs the checked-in set of a setting and writes it (all four, or none).
+/// Both settings: comfort-weighted (Sperling) designs with the track shaping at the vehicle's run
+/// speed (the paper's unweighted active models are `gains design --setting active` without
+/// `--comfort`; docs/gains.md has why they are not the checked-in set).
+pub fn run_regenerate(vehicle: &Path, out_dir: &Path, setting: Setting) -> anyhow::Result<String> {
+    let mut out = String::new();
+    let mut files = Vec::new();
     for (name, kind, subsystem) in DEFAULT_SET {
-        let backoff = match kind {
-            ControllerKind::HInf => recipe.backoff_regular,
-            ControllerKind::NonfragileHInf => recipe.backoff_nonfragile,
-        };
-        let req = DesignRequest {
-            vehicle: vehicle.to_path_buf(),
-            kind,
-            subsystem,
-            weights: Weights { rho: recipe.rho_of(subsystem) },
-            settings: SynthesisSettings {
-                backoff,
-                objective: recipe.objective,
-                h2_descent: match kind {
-                    ControllerKind::NonfragileHInf => recipe.h2_descent_nonfragile,
-                    ControllerKind::HInf => crate::synth::H2Descent::Off,
-                },
-                ..SynthesisSettings::default()
-            },
-            class: match recipe.class_of(subsystem) {
-                RecipeClass::RadiusFactor(f) => ClassSize::RadiusFactor(f),
-                RecipeClass::Relative(fraction) => {
-                    ClassSize::Relative { fraction, reference_backoff: recipe.backoff_regular }
-                }
-            },
-            weighting: ClassWeighting::Typical,
-            x_typ: None,
-            setting,
-            shaping,
-        };
+        let req = recipe_request(vehicle, kind, subsystem, setting)?;
         let (mut file, summary) = run_design(&req)?;
         // The checked-in sets say how to make them again; the folder is the caller's.
         file.recipe = Some(crate::gainfile::RecipeSection::of_command(

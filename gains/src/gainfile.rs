@@ -512,6 +512,9 @@ pub struct LoadedGains {
     pub E: Option<DMatrix<f64>>,
     /// The file as stored.
     pub file: GainFile,
+    /// The file text's fingerprint ([`fileio::fingerprint`]): which version of the file was
+    /// loaded, for reports and `rig run --check`.
+    pub text_fingerprint: String,
 }
 
 /// What [`LoadedGains::reverify`] measured.
@@ -793,7 +796,9 @@ impl GainFile {
         }
         let f: GainFile = toml::from_str(text)
             .map_err(|e| GainFileError::Parse { path: path.into(), message: fileio::toml_error(text, &e) })?;
-        f.validate(path, expected_fingerprint)
+        let mut g = f.validate(path, expected_fingerprint)?;
+        g.text_fingerprint = fileio::fingerprint(text.as_bytes());
+        Ok(g)
     }
 
     /// Reads and validates a gain file.
@@ -1112,6 +1117,6 @@ impl GainFile {
                 found: self.vehicle.fingerprint.clone(),
             });
         }
-        Ok(LoadedGains { kind, model, K, gamma: self.gamma, K_high, H, E, file: self })
+        Ok(LoadedGains { kind, model, K, gamma: self.gamma, K_high, H, E, file: self, text_fingerprint: String::new() })
     }
 }

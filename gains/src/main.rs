@@ -30,7 +30,10 @@ const DESIGN_OPTIONS_BY_KIND: &str = "Options by kind:
   both kinds:        --rho --backoff --max-typical-force --x-typ --setting --comfort --lpv-rho-high
   --kind nonfragile: --h | --h-radius | --h-relative [--reference-backoff] | --class-file, and --e
   with --comfort:    --objective h2, --design-speed-kmh, --raw-accel-weight
-  with --objective h2: --h2-descent, --body-velocity-scale";
+  with --objective h2: --h2-descent, --body-velocity-scale
+  --recipe:          the checked-in set's design of --kind, --subsystem and --setting (`gains
+                     regenerate`'s recipe); refuses every design option above. The defaults
+                     without it are the paper's unweighted design, not the checked-in set's.";
 
 #[derive(Subcommand)]
 enum Command {
@@ -121,6 +124,13 @@ enum Command {
         /// performance output beside the comfort-weighted one (0: none; docs/gains.md).
         #[arg(long, default_value_t = 0.0, requires = "comfort")]
         raw_accel_weight: f64,
+        /// Design exactly as the checked-in set of --setting is designed (`gains regenerate`'s
+        /// recipe for this kind and subsystem: its rho, class, back-off, second stage, descent and
+        /// comfort shaping at the vehicle's run speed); the design options above are refused with it.
+        #[arg(long, conflicts_with_all = ["rho", "backoff", "objective", "h2_descent", "body_velocity_scale",
+            "h", "h_radius", "h_relative", "reference_backoff", "class_file", "e", "x_typ", "comfort",
+            "lpv_rho_high", "design_speed_kmh", "raw_accel_weight", "max_typical_force"])]
+        recipe: bool,
         /// Output gain file.
         #[arg(long)]
         out: PathBuf,
@@ -365,8 +375,17 @@ fn run(cli: Cli) -> anyhow::Result<String> {
             lpv_rho_high,
             design_speed_kmh,
             raw_accel_weight,
+            recipe,
             out,
         } => {
+            if recipe {
+                let req = commands::recipe_request(&vehicle, kind, subsystem, setting)?;
+                let (mut file, mut text) = commands::run_design(&req)?;
+                file.recipe = Some(gains::gainfile::RecipeSection::of_command(std::env::args()));
+                file.save(&out)?;
+                text.push_str(&format!("wrote {}\n", out.display()));
+                return Ok(text);
+            }
             let shaping = shaping_of(comfort, design_speed_kmh, raw_accel_weight, &vehicle)?;
             anyhow::ensure!(rho.is_finite() && rho > 0.0, "--rho must be finite and > 0, got {rho}");
             anyhow::ensure!(

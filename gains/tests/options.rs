@@ -147,6 +147,10 @@ fn every_option_acts_or_is_refused_with_every_kind() {
         (&[], vec!["--lpv-rho-high", "2e-3"]),
         (comfort, vec!["--design-speed-kmh", "250"]),
         (comfort, vec!["--raw-accel-weight", "0.5"]),
+        (&[], vec!["--recipe"]),
+        // A design option beside the recipe that fixes them all: refused.
+        (&["--recipe"], vec!["--rho", "3e-4"]),
+        (&["--recipe"], vec!["--h-radius", "0.3"]),
         // The same options without what they need: refused, not ignored.
         (&[], vec!["--objective", "h2"]),
         (&[], vec!["--h2-descent", "segment"]),

@@ -208,12 +208,14 @@ impl StabilityRecorder {
 /// running (the report is still written).
 pub const EXIT_UNSTABLE: u8 = 3;
 
-/// railrig's own hunting criterion beside the standard's: a wheelset in flange contact for at
-/// least half of a 100 m window — on the flange more than off it, a flange-to-flange limit cycle
-/// rather than a transient (a single irregularity touches the rail for milliseconds). It is
-/// needed because a vehicle of low conicity hunts at 2–3 Hz, where even a flange-to-flange motion
-/// stays below the standard's acceleration and force limits (set for hunting at higher
-/// frequencies).
+/// railrig's own hunting indicator beside the standard's criteria: a wheelset in flange contact
+/// for at least half of a 100 m window — on the flange more than off it, a flange-to-flange limit
+/// cycle rather than a transient (a single irregularity touches the rail for milliseconds). It
+/// is a warning, not part of the verdict: a vehicle of low conicity hunts at 2–3 Hz, where even a
+/// flange-to-flange motion stays below the standard's acceleration and force limits (set for
+/// hunting at higher frequencies), so the indicator says what the standard does not; but on
+/// rough track it also counts contact the track forces, which no standard calls instability
+/// (docs/plant.md, "Running stability verdict").
 pub const SUSTAINED_FLANGE_CONTACT: f64 = 0.5;
 
 /// The running-stability verdict of a run.
@@ -238,11 +240,20 @@ pub struct StabilityReport {
     pub finite: bool,
 }
 
+/// The worst of a set of assessments (largest ratio to its limit) and its index.
+fn worst(xs: &[Option<Assessment>]) -> Option<(usize, Assessment)> {
+    xs.iter()
+        .enumerate()
+        .filter_map(|(i, a)| a.map(|a| (i, a)))
+        .max_by(|x, y| (x.1.max_rms / x.1.limit).total_cmp(&(y.1.max_rms / y.1.limit)))
+}
+
 impl StabilityReport {
-    /// Unstable running: either EN 14363 criterion exceeded anywhere, or sustained flange
-    /// contact (see [`SUSTAINED_FLANGE_CONTACT`]), or a non-finite motion.
+    /// Unstable running as EN 14363 defines it: either of its criteria exceeded anywhere, or a
+    /// motion that became non-finite. Sustained flange contact is a warning
+    /// ([`Self::flange_warning`]), not instability.
     pub fn unstable(&self) -> bool {
-        !self.finite || self.en14363_exceeded() || self.flange_window_fraction >= SUSTAINED_FLANGE_CONTACT
+        !self.finite || self.en14363_exceeded()
     }
 
     /// Whether either of the standard's criteria is exceeded anywhere.
@@ -250,57 +261,83 @@ impl StabilityReport {
         self.bogie.iter().chain(&self.track_shift).flatten().any(Assessment::unstable)
     }
 
+    /// railrig's sustained-flange-contact indicator ([`SUSTAINED_FLANGE_CONTACT`]) reached.
+    pub fn flange_warning(&self) -> bool {
+        self.flange_window_fraction >= SUSTAINED_FLANGE_CONTACT
+    }
+
     /// The worst ratio of sliding r.m.s. to limit over all criteria.
     pub fn worst_ratio(&self) -> f64 {
         self.bogie.iter().chain(&self.track_shift).flatten().map(|a| a.max_rms / a.limit).fold(0.0, f64::max)
+    }
+
+    /// The worst wheelset's track-shift force assessment (normal method) and its wheelset (0-based).
+    pub fn worst_track_shift(&self) -> Option<(usize, Assessment)> {
+        worst(&self.track_shift)
+    }
+
+    /// The worst bogie's frame-acceleration assessment (simplified method) and its bogie (0-based).
+    pub fn worst_bogie(&self) -> Option<(usize, Assessment)> {
+        worst(&self.bogie)
+    }
+
+    /// The one-word verdict: `stable`, `unstable` (EN 14363 exceeded) or `non-finite`.
+    pub fn verdict(&self) -> &'static str {
+        if !self.finite {
+            "non-finite"
+        } else if self.en14363_exceeded() {
+            "unstable"
+        } else {
+            "stable"
+        }
     }
 }
 
 impl std::fmt::Display for StabilityReport {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        let worst = |xs: &[Option<Assessment>]| {
-            xs.iter()
-                .enumerate()
-                .filter_map(|(i, a)| a.map(|a| (i, a)))
-                .max_by(|x, y| (x.1.max_rms / x.1.limit).total_cmp(&(y.1.max_rms / y.1.limit)))
-        };
+        let kmh = self.speed_m_per_s * 3.6;
         if !self.finite {
-            return write!(
-                f,
-                "running stability: the motion became non-finite at {:.0} km/h",
-                self.speed_m_per_s * 3.6
-            );
+            return write!(f, "running stability: the motion became non-finite at {kmh:.0} km/h: UNSTABLE");
         }
-        match (worst(&self.track_shift), worst(&self.bogie)) {
+        let mark = |a: &Assessment| if a.unstable() { "EXCEEDED" } else { "within" };
+        match (self.worst_track_shift(), self.worst_bogie()) {
             (Some((j, y)), Some((i, b))) => {
+                writeln!(f, "running stability, EN 14363 (100 m sliding r.m.s. at f0 +- 2 Hz):")?;
                 writeln!(
                     f,
-                    "running stability (EN 14363, 100 m sliding r.m.s. at f0 +- 2 Hz): track-shift force, wheelset {}: {:.1} kN at {:.2} Hz (limit {:.1} kN); bogie {} frame accel.: {:.2} m/s^2 at {:.2} Hz (limit {:.2} m/s^2)",
+                    "  track-shift force, wheelset {}: {:.1} kN at {:.2} Hz, limit {:.1} kN: {}",
                     j + 1,
                     y.max_rms / 1e3,
                     y.f0_hz,
                     y.limit / 1e3,
+                    mark(&y)
+                )?;
+                writeln!(
+                    f,
+                    "  bogie {} frame lateral accel.: {:.2} m/s^2 at {:.2} Hz, limit {:.2} m/s^2: {}",
                     i + 1,
                     b.max_rms,
                     b.f0_hz,
-                    b.limit
+                    b.limit,
+                    mark(&b)
+                )?;
+                writeln!(
+                    f,
+                    "  verdict: {}",
+                    if self.unstable() { format!("UNSTABLE RUNNING at {kmh:.0} km/h") } else { "stable".to_string() }
                 )?;
             }
-            _ => writeln!(f, "running stability: run shorter than the criteria's 100 m window")?,
+            _ => writeln!(f, "running stability: run shorter than the criteria's 100 m window (no verdict)")?,
         }
         write!(
             f,
-            "wheelsets relative to the track: max {:.2} mm (flange clearance {:.1} mm), flange contact {:.1} % of the time, at most {:.0} % of a 100 m window (limit {:.0} %): {}",
+            "flange contact (railrig's indicator, a warning): wheelsets max {:.2} mm from the track centre (clearance {:.1} mm), on the flange {:.1} % of the time, at most {:.1} % of a 100 m window (warning at {:.0} %): {}",
             self.max_offset_m * 1e3,
             self.clearance_m * 1e3,
             100.0 * self.flange_fraction,
             100.0 * self.flange_window_fraction,
             100.0 * SUSTAINED_FLANGE_CONTACT,
-            if self.unstable() {
-                format!("UNSTABLE RUNNING at {:.0} km/h", self.speed_m_per_s * 3.6)
-            } else {
-                "stable".to_string()
-            }
+            if self.flange_warning() { "WARNING, sustained flange contact" } else { "ok" }
         )
     }
 }

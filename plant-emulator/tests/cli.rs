@@ -40,15 +40,22 @@ fn a_missing_vehicle_file_is_said_once() {
     assert_eq!(err.trim(), "plant-emulator: error: no/such/vehicle.toml: No such file or directory (os error 2)");
 }
 
-/// 350 km/h is above the default vehicle's nonlinear critical speed (332 km/h, docs/plant.md):
-/// the report says so with its figures and exits 3; 250 km/h is stable, exit 0.
+/// Exit 3 is EN 14363's verdict: the car on worn wheels (conicity 0.15) hunts at 4 Hz at
+/// 300 km/h past both of the standard's limits. The default car at 350 km/h, above its nonlinear
+/// critical speed (332 km/h, docs/plant.md), rides a 2–3 Hz flange-to-flange cycle below them:
+/// railrig's flange-contact warning, exit 0. At 250 km/h neither.
 #[test]
-fn unstable_running_is_a_verdict_with_exit_code_3() {
-    let (code, out, err) = emu(&["passive-report", "--speed-kmh", "350", "--duration", "30"]);
+fn unstable_running_is_the_standards_verdict_with_exit_code_3() {
+    let worn = concat!(env!("CARGO_MANIFEST_DIR"), "/vehicles/worn-wheels.toml");
+    let (code, out, err) = emu(&["passive-report", "--vehicle", worn, "--speed-kmh", "300", "--duration", "20"]);
     assert_eq!(code, 3, "{out}{err}");
-    assert!(out.contains("UNSTABLE RUNNING at 350 km/h") && !out.contains("NaN"), "{out}");
-    assert!(err.contains("unstable running"), "{err}");
+    assert!(out.contains("verdict: UNSTABLE RUNNING at 300 km/h") && out.contains("EXCEEDED"), "{out}");
+    assert!(err.contains("unstable running") && !out.contains("NaN"), "{err}");
+    let (code, out, err) = emu(&["passive-report", "--speed-kmh", "350", "--duration", "30"]);
+    assert_eq!(code, 0, "{out}{err}");
+    assert!(out.contains("verdict: stable") && out.contains("WARNING, sustained flange contact"), "{out}");
     let (code, out, err) = emu(&["passive-report", "--speed-kmh", "250", "--duration", "30"]);
     assert_eq!(code, 0, "{out}{err}");
-    assert!(out.contains(": stable") && !out.contains("NaN"), "{out}");
+    assert!(out.contains("verdict: stable") && out.contains("100 m window (warning at 50 %): ok"), "{out}");
+    assert!(!out.contains("NaN"), "{out}");
 }

@@ -34,8 +34,8 @@ fn two_for_input_refused_before_anything_ran() {
     assert!(err.contains("/nonexistent-railrig.toml"), "{err}");
 }
 
-/// 350 km/h on the high track is above the default vehicle's critical speed (docs/plant.md):
-/// the passive car hunts, and `rig sim` writes its report and exits 3.
+/// The car on worn wheels (conicity 0.15) hunts at 300 km/h past EN 14363's limits
+/// (docs/plant.md): `rig sim` writes its report and exits 3.
 #[test]
 fn three_when_a_run_hunted() {
     let out = std::env::temp_dir().join(format!("railrig-exit3-{}", std::process::id()));
@@ -43,10 +43,10 @@ fn three_when_a_run_hunted() {
         "sim",
         "--controllers",
         "passive",
+        "--vehicle",
+        &root("plant-emulator/vehicles/worn-wheels.toml"),
         "--speed",
-        "350",
-        "--track",
-        "high",
+        "300",
         "--duration",
         "13",
         "--config",

@@ -103,6 +103,7 @@ fn distribution_and_changes_on_synthetic_data() {
 
     let run = |name: &str, scale: f64| rig::study::ride::Run {
         controller: name.into(),
+        label: name.into(),
         file: String::new(),
         track: String::new(),
         seed: String::new(),
@@ -113,6 +114,8 @@ fn distribution_and_changes_on_synthetic_data() {
         daemon_failsafe_cycles: 0,
         daemon_degraded_cycles: 0,
         daemon_causes: "none".into(),
+        provenance: None,
+        verdict: None,
         motions: rig::study::ride::motions(
             &(0..20_000)
                 .map(|k| {

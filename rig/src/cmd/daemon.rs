@@ -45,6 +45,9 @@ pub fn run(a: RunArgs) -> anyhow::Result<()> {
             cfg.actuator.setting().name(),
             cfg.clock.name()
         );
+        for source in &cfg.sources {
+            println!("  {source}");
+        }
         return Ok(());
     }
     let summary = super::block_on(crate::daemon::serve(&cfg))?;

@@ -11,7 +11,7 @@ pub enum Failure {
     /// damper table, vehicle), a gain file refused by its loader, a study spec, a command-line
     /// value out of its range. Exit 2.
     BadInput,
-    /// `rig sim`: a run hunted; its figures and report are written. Exit 3.
+    /// `rig sim`: a run was unstable by EN 14363; its figures and report are written. Exit 3.
     UnstableRunning,
     /// `rig sim`: the daemon went fail-safe in a run, so that its row is not its law's
     /// figures; the report is written and marks the row. Exit 4.

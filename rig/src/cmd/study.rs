@@ -32,11 +32,12 @@ pub struct SimArgs {
     /// class), reported as fractions broken and improvement kept (fragility.md, report.json).
     #[arg(long)]
     pub perturb: Option<String>,
-    /// Daemon config the runs start from.
-    /// Relative to the working directory; its control.gains_yaw's folder holds the gain files.
+    /// Daemon config the runs start from (relative to the working directory): the config's own
+    /// law runs with its gain files and every run with its vehicle, as `rig run --config` would;
+    /// the other H-inf laws take their files from the folder of its control.gains_yaw.
     #[arg(long, default_value = "rig/config/default.toml")]
     pub config: std::path::PathBuf,
-    /// Vehicle file (default: plant-emulator/vehicles/default.toml).
+    /// Vehicle file (default: the config's control.vehicle).
     #[arg(long)]
     pub vehicle: Option<std::path::PathBuf>,
     /// Output folder: one MCAP per run, report.md, report.json, SVGs.
@@ -236,18 +237,21 @@ fn simulate_with_progress(o: &crate::study::sim::SimOptions) -> anyhow::Result<(
     Ok((runs, sim_s))
 }
 
-/// The runs' verdicts after the table: unstable running (exit 3), then a controller that went
-/// fail-safe (its rows are not the law's figures).
+/// The runs' verdicts after the table: unstable running by EN 14363 (exit 3), railrig's
+/// flange-contact warning (printed, exit unchanged), then a controller that went fail-safe (its
+/// rows are not the law's figures).
 fn verdicts(runs: &[crate::study::sim::SimRun]) -> anyhow::Result<()> {
     let mut unstable = Vec::new();
     for r in runs {
-        let name = crate::study::sim::controller_name(r.controller);
-        if r.stability.unstable() {
+        let name = &r.evaluated.0.controller;
+        if r.stability.unstable() || r.stability.flange_warning() {
             println!("{name}:");
             for line in r.stability.to_string().lines() {
                 println!("  {line}");
             }
-            unstable.push(name);
+        }
+        if r.stability.unstable() {
+            unstable.push(name.as_str());
         }
     }
     if !unstable.is_empty() {
@@ -307,7 +311,7 @@ pub fn report(a: ReportArgs) -> anyhow::Result<()> {
     Ok(())
 }
 
-/// `rig sim`: runs whose vehicle hunted (EN 14363 criteria or sustained flange contact).
+/// `rig sim`: runs whose vehicle ran unstably by EN 14363 (or whose motion became non-finite).
 #[derive(Debug, thiserror::Error)]
 #[error("unstable running in the runs of {0} (report written; see the running-stability lines above)")]
 pub struct UnstableRunning(pub String);

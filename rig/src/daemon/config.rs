@@ -421,8 +421,35 @@ pub struct DaemonConfig {
     pub realtime: Realtime,
     /// Fingerprints of the gain files in use (for the logger's metadata), empty for other laws.
     pub gain_fingerprints: Vec<String>,
+    /// Every file the config loaded (itself, the vehicle, the damper table, the gain files),
+    /// with its fingerprint: what `rig run --check` prints and `rig sim` records as provenance.
+    pub sources: Vec<SourceFile>,
     /// The config file's text (for the logger's metadata).
     pub text: String,
+}
+
+/// One file a config loaded.
+#[derive(Debug, Clone, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+pub struct SourceFile {
+    /// Its field in the config (`config` for the file itself, `control.vehicle`, …).
+    pub role: String,
+    /// Its path as resolved (absolute where the config's was).
+    pub path: PathBuf,
+    /// The content's fingerprint ([`fileio::fingerprint`]).
+    pub fingerprint: String,
+    /// What the loader read from it: a vehicle's design-parameter fingerprint, a gain file's
+    /// kind, γ and the vehicle it was designed for.
+    pub detail: String,
+}
+
+impl std::fmt::Display for SourceFile {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(f, "{}: {} ({}", self.role, self.path.display(), self.fingerprint)?;
+        if !self.detail.is_empty() {
+            write!(f, "; {}", self.detail)?;
+        }
+        write!(f, ")")
+    }
 }
 
 impl DaemonConfig {
@@ -431,6 +458,11 @@ impl DaemonConfig {
         let text = fileio::read_text(path, fileio::TEXT_MAX_BYTES)
             .map_err(|error| ConfigError::Read { path: path.into(), error })?;
         Self::from_toml(&text, path)
+    }
+
+    /// The file a loaded field named (`control.vehicle`, `control.gains_yaw`, …), if any.
+    pub fn source(&self, role: &str) -> Option<&SourceFile> {
+        self.sources.iter().find(|s| s.role == role)
     }
 
     /// Reads a config file, overrides fields (`("section.field", value)`, sections created as
@@ -452,8 +484,17 @@ impl DaemonConfig {
             };
             tab.insert(field.to_string(), v.clone());
         }
-        let text = toml::to_string(&t).map_err(|e| parse(e.to_string()))?;
-        Self::from_toml(&text, path)
+        let edited = toml::to_string(&t).map_err(|e| parse(e.to_string()))?;
+        let mut cfg = Self::from_toml(&edited, path)?;
+        // The file's own fingerprint, and which of its fields the caller replaced.
+        if let Some(c) = cfg.sources.iter_mut().find(|s| s.role == "config") {
+            c.fingerprint = fileio::fingerprint(text.as_bytes());
+            let keys: Vec<&str> = edits.iter().map(|(k, _)| k.as_ref()).collect();
+            if !keys.is_empty() {
+                c.detail = format!("overridden: {}", keys.join(", "));
+            }
+        }
+        Ok(cfg)
     }
 
     /// Validates a config given as text; `path` names it in errors and anchors relative paths.
@@ -468,8 +509,30 @@ impl DaemonConfig {
         ld.check_actuator(&f.actuator)?;
         ld.check_skyhook(&f.skyhook)?;
         let vehicle = ld.vehicle(&f.control.vehicle, f.actuator.kind)?;
-        let table = ld.damper_table(&f.control.damper_table)?;
-        let (law, gain_fingerprints) = ld.law(&f, &vehicle)?;
+        let (table, table_source) = ld.damper_table(&f.control.damper_table)?;
+        let (law, gain_fingerprints, gain_sources) = ld.law(&f, &vehicle)?;
+        let mut sources = vec![
+            SourceFile {
+                role: "config".into(),
+                path: path.into(),
+                fingerprint: fileio::fingerprint(text.as_bytes()),
+                detail: String::new(),
+            },
+            SourceFile {
+                role: "control.vehicle".into(),
+                path: vehicle.path.clone(),
+                fingerprint: vehicle.text_fingerprint.clone(),
+                detail: format!("design parameters {}", vehicle.fingerprint),
+            },
+            table_source,
+        ];
+        sources.extend(gain_sources);
+        // Absolute and without `..`, so that two loaders' records compare as paths.
+        for s in &mut sources {
+            if let Ok(p) = std::fs::canonicalize(&s.path) {
+                s.path = p;
+            }
+        }
         ld.check_current_range(&f.limits, &table, &vehicle, f.actuator.kind)?;
         let (c, l, a, s) = (&f.control, &f.limits, &f.actuator, f.supervision);
         let (params, passive_damping_ns_per_m) = (&vehicle.params, vehicle.passive_damping_ns_per_m);
@@ -499,6 +562,7 @@ impl DaemonConfig {
             publish: f.publish.enabled.then(|| f.publish.service.clone()),
             realtime: f.realtime,
             gain_fingerprints,
+            sources,
             text: text.to_string(),
         })
     }
@@ -518,6 +582,7 @@ struct VehicleFile {
     path: PathBuf,
     params: gains::params::DesignParams,
     fingerprint: String,
+    text_fingerprint: String,
     passive_damping_ns_per_m: f64,
     damper_range: Option<(f64, f64)>,
 }
@@ -820,6 +885,7 @@ impl Loader<'_> {
             gains::params::DesignParams::from_vehicle_toml_for(&text, gains::params::Setting::Active).map_err(bad)?.c2y;
         Ok(VehicleFile {
             fingerprint: params.fingerprint(),
+            text_fingerprint: fileio::fingerprint(text.as_bytes()),
             params,
             passive_damping_ns_per_m,
             damper_range: damper_range_of(&text),
@@ -827,19 +893,28 @@ impl Loader<'_> {
         })
     }
 
-    /// `control.damper_table`: the inverse damper model.
-    fn damper_table(&self, file: &Path) -> Result<DamperTable, ConfigError> {
+    /// `control.damper_table`: the inverse damper model, and the file it came from.
+    fn damper_table(&self, file: &Path) -> Result<(DamperTable, SourceFile), ConfigError> {
         let table_path = self.resolve(file);
         let table_text = fileio::read_text(&table_path, fileio::TEXT_MAX_BYTES)
             .map_err(|e| self.file_err("control.damper_table", &table_path, e.into()))?;
-        DamperTable::from_csv(&table_text).map_err(|e| self.file_err("control.damper_table", &table_path, e.into()))
+        let table = DamperTable::from_csv(&table_text)
+            .map_err(|e| self.file_err("control.damper_table", &table_path, e.into()))?;
+        let source = SourceFile {
+            role: "control.damper_table".into(),
+            fingerprint: fileio::fingerprint(table_text.as_bytes()),
+            path: table_path,
+            detail: String::new(),
+        };
+        Ok((table, source))
     }
 
     /// The law of `control.controller`, and for the laws with gain files their fingerprints
     /// (the files loaded against the vehicle's fingerprint, their certificates re-verified).
-    fn law(&self, f: &File, v: &VehicleFile) -> Result<(Law, Vec<String>), ConfigError> {
+    fn law(&self, f: &File, v: &VehicleFile) -> Result<(Law, Vec<String>, Vec<SourceFile>), ConfigError> {
         let (c, sky) = (&f.control, &f.skyhook);
         let mut gain_fingerprints = Vec::new();
+        let mut gain_sources = Vec::new();
         let law = match c.controller {
             ControllerChoice::Passive => Law::Passive { current_a: f.limits.passive_current_a },
             ControllerChoice::SkyhookOnOff => {
@@ -908,7 +983,14 @@ impl Loader<'_> {
                 for (k, (name, g, p)) in
                     [("yaw", &gy, &c.gains_yaw), ("lateral", &gl, &c.gains_lateral)].into_iter().enumerate()
                 {
-                    let p = p.as_deref().map(|p| self.resolve(p).display().to_string()).unwrap_or_default();
+                    let resolved = p.as_deref().map(|p| self.resolve(p)).unwrap_or_default();
+                    gain_sources.push(SourceFile {
+                        role: format!("control.gains_{name}"),
+                        path: resolved.clone(),
+                        fingerprint: g.text_fingerprint.clone(),
+                        detail: format!("{}, gamma {}, vehicle {}", g.kind.name(), g.gamma, g.file.vehicle.fingerprint),
+                    });
+                    let p = resolved.display().to_string();
                     gain_fingerprints.push(match lq {
                         None => format!("{name}: {p} ({}, gamma {}, vehicle {})", g.kind.name(), g.gamma, v.fingerprint),
                         Some(f) => format!(
@@ -920,7 +1002,7 @@ impl Loader<'_> {
                 law
             }
         };
-        Ok((law, gain_fingerprints))
+        Ok((law, gain_fingerprints, gain_sources))
     }
 
     /// The current limits within the damper table and, for MR dampers, the drivers' range.

@@ -303,7 +303,7 @@ pub struct SimOptions {
     pub config: PathBuf,
     /// Controllers, one run each.
     pub controllers: Vec<ControllerChoice>,
-    /// Vehicle file (default: the config's).
+    /// Vehicle file (default: the config's `control.vehicle`, [`vehicle_of`]).
     pub vehicle: Option<PathBuf>,
     /// Speed, km/h (default: the vehicle file's).
     pub speed_kmh: Option<f64>,
@@ -381,7 +381,7 @@ impl SimOptions {
     pub fn plant(&self) -> anyhow::Result<PlantConfig> {
         let mut vehicle = match &self.vehicle {
             Some(p) => Vehicle::from_file(p)?,
-            None => Vehicle::default_vehicle(),
+            None => Vehicle::from_file(&vehicle_of(&self.config)?)?,
         };
         if let Some(v) = self.speed_kmh {
             check_speed_kmh(v).map_err(|e| anyhow::anyhow!("--speed {e}"))?;
@@ -425,23 +425,72 @@ pub struct SimRun {
 
 pub use crate::daemon::config::{controller_name, parse_controller};
 
-/// The gain-file folder a study uses: the folder of the config's `control.gains_yaw` (resolved
-/// next to the config, as the daemon resolves it), so an installed binary never points into the
-/// tree it was built in.
-pub fn gain_dir_of(config: &Path) -> anyhow::Result<PathBuf> {
+/// A config's `[section] field` as text, read without validating the rest (`None`: not set).
+fn config_field(config: &Path, section: &str, field: &str) -> anyhow::Result<Option<String>> {
     let text =
         fileio::read_text(config, fileio::TEXT_MAX_BYTES).map_err(|e| anyhow::anyhow!("{}: {e}", config.display()))?;
     let v: toml::Value = toml::from_str(&text)
         .map_err(|e| anyhow::anyhow!("{}: {}", config.display(), fileio::toml_error(&text, &e)))?;
-    let yaw = v.get("control").and_then(|c| c.get("gains_yaw")).and_then(toml::Value::as_str).ok_or_else(|| {
+    Ok(v.get(section).and_then(|c| c.get(field)).and_then(toml::Value::as_str).map(str::to_string))
+}
+
+/// A path the config names, resolved next to the config (as the daemon resolves it).
+fn next_to(config: &Path, p: &str) -> PathBuf {
+    config.parent().unwrap_or(Path::new(".")).join(p)
+}
+
+/// The vehicle file a config names (`control.vehicle`, resolved next to the config): the
+/// vehicle `rig run --config` estimates with is the one `rig sim --config` plays.
+pub fn vehicle_of(config: &Path) -> anyhow::Result<PathBuf> {
+    let v = config_field(config, "control", "vehicle")?
+        .ok_or_else(|| anyhow::anyhow!("{}: control.vehicle is not set", config.display()))?;
+    Ok(next_to(config, &v))
+}
+
+/// The gain-file folder a study uses: the folder of the config's `control.gains_yaw` (resolved
+/// next to the config, as the daemon resolves it), so an installed binary never points into the
+/// tree it was built in.
+pub fn gain_dir_of(config: &Path) -> anyhow::Result<PathBuf> {
+    let yaw = config_field(config, "control", "gains_yaw")?.ok_or_else(|| {
         anyhow::anyhow!(
             "{}: control.gains_yaw is not set: the study takes its gain files from its folder",
             config.display()
         )
     })?;
+    let path = next_to(config, &yaw);
     let dir = config.parent().unwrap_or(Path::new("."));
-    let path = dir.join(yaw);
     Ok(path.parent().map_or_else(|| dir.to_path_buf(), Path::to_path_buf))
+}
+
+/// Whether a run of `c` on `actuator` is the config's own law: the config's controller on its
+/// actuator. That run uses the config's gain files as named, as `rig run --config` does.
+pub fn is_config_law(config: &Path, c: ControllerChoice, actuator: ActuatorKind) -> anyhow::Result<bool> {
+    let controller = config_field(config, "control", "controller")?;
+    let kind = config_field(config, "actuator", "kind")?.unwrap_or_else(|| "semi_active".into());
+    let wanted = if actuator.is_force_commanded() { "active" } else { "semi_active" };
+    Ok(controller.as_deref() == Some(controller_name(c)) && kind == wanted)
+}
+
+/// The daemon config of one `rig sim` run: the config's own law with the config's gain files
+/// (exactly what `rig run --config` loads), every other H∞ law with the files of the gain folder
+/// (`--gains`, else [`gain_dir_for`]); `--gains` given replaces the config's files too.
+pub fn sim_config(
+    base: &Path,
+    c: ControllerChoice,
+    actuator: ActuatorKind,
+    gains: Option<&Path>,
+) -> anyhow::Result<DaemonConfig> {
+    if gains.is_none() && is_config_law(base, c, actuator)? {
+        let mut edits: Vec<(&str, toml::Value)> =
+            vec![("bus.spec", "mem:sim".into()), ("publish.enabled", false.into())];
+        edits.extend(lockstep_edits());
+        return Ok(DaemonConfig::load_with(base, &edits)?);
+    }
+    let dir = match gains {
+        Some(d) => d.to_path_buf(),
+        None => gain_dir_for(base, actuator)?,
+    };
+    run_config(base, c, actuator, &dir)
 }
 
 /// The gain files of an actuator: the config's folder for the MR damper (semi-active designs),
@@ -595,7 +644,7 @@ pub fn run(o: &SimOptions, progress: impl Fn(usize, u64) + Sync) -> anyhow::Resu
     let configs: Vec<DaemonConfig> = o
         .controllers
         .iter()
-        .map(|&c| run_config(&o.config, c, o.actuator, &gain_dir))
+        .map(|&c| sim_config(&o.config, c, o.actuator, o.gains.as_deref()))
         .collect::<anyhow::Result<_>>()?;
     let nf_files = class_files(&gain_dir)?;
     let fmu = match &o.fmu {
@@ -622,12 +671,14 @@ pub fn run(o: &SimOptions, progress: impl Fn(usize, u64) + Sync) -> anyhow::Resu
             anyhow::bail!("{}: {fault}", controller_name(c));
         }
         let states = sink.states;
+        let provenance = run_provenance(o, c, cfg, &integrator)?;
         Ok(Simulated {
             c,
             speed_kmh,
             integrator,
             law,
             gain_fingerprints: cfg.gain_fingerprints.clone(),
+            provenance,
             outcome,
             states,
         })
@@ -700,10 +751,21 @@ fn all_or_reasons(results: Vec<anyhow::Result<SimRun>>) -> anyhow::Result<Vec<Si
     Ok(ok.into_iter().filter_map(Result::ok).collect())
 }
 
+/// A run's name in tables and plots: the controller, and the perturbation of its gain where it
+/// has one (`hinf x1.3`, `nonfragile_hinf class #17`; laws without gain files are not perturbed).
+pub fn run_label(c: ControllerChoice, p: Option<Perturbation>) -> String {
+    let name = controller_name(c);
+    match p {
+        Some(Perturbation::Scale(d)) if is_hinf(c) => format!("{name} x{}", crate::daemon::config::short(1.0 + d)),
+        Some(Perturbation::Class(seed)) if is_hinf(c) => format!("{name} class #{seed}"),
+        _ => name.to_string(),
+    }
+}
+
 /// The `railrig.sim` metadata of a run's MCAP file: what was run (controller, track, seeds,
 /// speed, plant, law, integrator, gain files) and how the daemon fared.
 fn run_metadata(o: &SimOptions, s: &Simulated) -> std::collections::BTreeMap<String, String> {
-    let Simulated { c, speed_kmh, integrator, law, gain_fingerprints, outcome, states } = s;
+    let Simulated { c, speed_kmh, integrator, law, gain_fingerprints, provenance, outcome, states } = s;
     let mut meta = std::collections::BTreeMap::from([
         ("controller".to_string(), controller_name(*c).to_string()),
         ("track".to_string(), o.track.clone()),
@@ -714,18 +776,15 @@ fn run_metadata(o: &SimOptions, s: &Simulated) -> std::collections::BTreeMap<Str
         ("time_base".to_string(), "simulated time, ns from the start of the run".to_string()),
         ("perturbation".to_string(), format!("{:?}", o.perturbation)),
         ("actuator".to_string(), o.actuator.name().to_string()),
-        (
-            "plant".to_string(),
-            match (&o.fmu, o.body) {
-                (Some(f), _) => format!("fmu:{}", f.fmu.display()),
-                (None, plant_emulator::BodyModel::Full) => "17-DOF".to_string(),
-                (None, plant_emulator::BodyModel::DesignModels) => "design models".to_string(),
-            },
-        ),
+        ("plant".to_string(), plant_name(o)),
         ("law".to_string(), format!("{law:?}")),
         ("integrator".to_string(), integrator.clone()),
         ("emulator".to_string(), outcome.emulator.to_string()),
     ]);
+    meta.insert("label".to_string(), run_label(*c, o.perturbation));
+    meta.insert("provenance".to_string(), serde_json::to_string(provenance).unwrap_or_default());
+    let verdict = crate::study::ride::verdict::Verdict::of(&outcome.stability);
+    meta.insert("verdict".to_string(), serde_json::to_string(&verdict).unwrap_or_default());
     let modes = DaemonModes::of(states);
     meta.insert("daemon_failsafe_cycles".to_string(), modes.failsafe_cycles.to_string());
     meta.insert("daemon_degraded_cycles".to_string(), modes.degraded_cycles.to_string());
@@ -743,8 +802,83 @@ struct Simulated {
     integrator: String,
     law: Law,
     gain_fingerprints: Vec<String>,
+    provenance: crate::study::provenance::RunProvenance,
     outcome: LoopOutcome,
     states: Vec<RigState>,
+}
+
+/// The vehicle a run plays, as a source file: the config's (`control.vehicle`, as its loader
+/// recorded it) or `--vehicle`'s, with the design-parameter fingerprint gain files are checked
+/// against.
+fn vehicle_source(o: &SimOptions, cfg: &DaemonConfig) -> anyhow::Result<(crate::daemon::config::SourceFile, String)> {
+    let Some(p) = &o.vehicle else {
+        let v = cfg.source("control.vehicle").cloned().ok_or_else(|| anyhow::anyhow!("config without a vehicle"))?;
+        return Ok((v, "config".into()));
+    };
+    let text = fileio::read_text(p, fileio::TEXT_MAX_BYTES).map_err(|e| anyhow::anyhow!("{}: {e}", p.display()))?;
+    let setting = if o.actuator.is_force_commanded() {
+        gains::params::Setting::Active
+    } else {
+        gains::params::Setting::SemiActive
+    };
+    let detail = gains::params::DesignParams::from_vehicle_toml_for(&text, setting)
+        .map(|d| format!("design parameters {}", d.fingerprint()))
+        .unwrap_or_default();
+    let path = std::fs::canonicalize(p).unwrap_or_else(|_| p.clone());
+    let source = crate::daemon::config::SourceFile {
+        role: "vehicle".into(),
+        path,
+        fingerprint: fileio::fingerprint(text.as_bytes()),
+        detail,
+    };
+    Ok((source, "--vehicle".into()))
+}
+
+/// A run's provenance ([`crate::study::provenance::RunProvenance`]).
+fn run_provenance(
+    o: &SimOptions,
+    c: ControllerChoice,
+    cfg: &DaemonConfig,
+    integrator: &str,
+) -> anyhow::Result<crate::study::provenance::RunProvenance> {
+    let (vehicle, vehicle_from) = vehicle_source(o, cfg)?;
+    let gains_from = match (&o.gains, is_hinf(c)) {
+        (_, false) => "none".to_string(),
+        (Some(d), true) => format!("--gains {}", d.display()),
+        (None, true) if is_config_law(&o.config, c, o.actuator)? => "config".to_string(),
+        (None, true) => {
+            let dir = gain_dir_for(&o.config, o.actuator)?;
+            format!("gain folder {}", std::fs::canonicalize(&dir).unwrap_or(dir).display())
+        }
+    };
+    let perturbation = match o.perturbation {
+        Some(Perturbation::Scale(d)) if is_hinf(c) => format!("x{}", crate::daemon::config::short(1.0 + d)),
+        Some(Perturbation::Class(seed)) if is_hinf(c) => format!("class #{seed}"),
+        _ => "none".into(),
+    };
+    Ok(crate::study::provenance::RunProvenance {
+        railrig_version: crate::study::provenance::VERSION.into(),
+        git_commit: crate::study::provenance::GIT_COMMIT.into(),
+        command: crate::study::provenance::command_line(),
+        config: std::fs::canonicalize(&o.config).unwrap_or_else(|_| o.config.clone()),
+        vehicle,
+        vehicle_from,
+        gains_from,
+        actuator: o.actuator.name().into(),
+        plant: plant_name(o),
+        integrator: integrator.into(),
+        perturbation,
+        sources: cfg.sources.clone(),
+    })
+}
+
+/// The plant of a run by name (`17-DOF`, `design models`, `fmu:PATH`).
+fn plant_name(o: &SimOptions) -> String {
+    match (&o.fmu, o.body) {
+        (Some(f), _) => format!("fmu:{}", f.fmu.display()),
+        (None, plant_emulator::BodyModel::Full) => "17-DOF".to_string(),
+        (None, plant_emulator::BodyModel::DesignModels) => "design models".to_string(),
+    }
 }
 
 #[cfg(test)]

@@ -16,7 +16,7 @@ use crate::recording::mcapfile::{self, PlantSample};
 use crate::study::ride::{FS, Run, SETTLE_S, metrics, run_of, svg};
 
 /// Version of the JSON layout (pinned by a golden test).
-pub const SCHEMA: &str = "railrig.report/3";
+pub const SCHEMA: &str = "railrig.report/4";
 
 /// A row of the comparison against passive.
 #[derive(Debug, Clone, Serialize, PartialEq)]
@@ -51,6 +51,9 @@ pub struct PoleZero {
 pub struct Report {
     /// [`SCHEMA`].
     pub schema: String,
+    /// What the runs came from (absent for files written without it).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub provenance: Option<crate::study::provenance::Provenance>,
     /// Seconds dropped at the start.
     pub settle_s: f64,
     /// Runs.
@@ -82,7 +85,7 @@ pub fn changes(runs: &[Run]) -> Vec<Change> {
     for r in runs.iter().filter(|r| r.controller != "passive") {
         for (m, b) in r.motions.iter().zip(&base.motions) {
             out.push(Change {
-                controller: r.controller.clone(),
+                controller: r.label.clone(),
                 motion: m.motion.clone(),
                 max_pct: metrics::change(b.max_abs, m.max_abs),
                 rms_pct: metrics::change(b.rms, m.rms),
@@ -91,6 +94,42 @@ pub fn changes(runs: &[Run]) -> Vec<Change> {
         }
     }
     out
+}
+
+/// The report's provenance from its runs' (`None` if no run has any: files written before
+/// provenance was recorded).
+pub fn provenance_of(runs: &[Run]) -> Option<crate::study::provenance::Provenance> {
+    let first = runs.iter().find_map(|r| r.provenance.as_ref().map(|p| (r, p)))?;
+    let (run, p) = first;
+    let config_source = p.sources.iter().find(|s| s.role == "config");
+    let laws = runs
+        .iter()
+        .filter_map(|r| {
+            r.provenance.as_ref().map(|q| crate::study::provenance::LawFiles {
+                run: r.label.clone(),
+                gains_from: q.gains_from.clone(),
+                gain_files: q.sources.iter().filter(|s| s.role.starts_with("control.gains_")).cloned().collect(),
+            })
+        })
+        .collect();
+    Some(crate::study::provenance::Provenance {
+        railrig_version: p.railrig_version.clone(),
+        git_commit: p.git_commit.clone(),
+        command: p.command.clone(),
+        config: p.config.clone(),
+        config_fingerprint: config_source.map(|s| s.fingerprint.clone()).unwrap_or_default(),
+        vehicle: p.vehicle.clone(),
+        vehicle_from: p.vehicle_from.clone(),
+        damper_table: p.sources.iter().find(|s| s.role == "control.damper_table").cloned(),
+        actuator: p.actuator.clone(),
+        plant: p.plant.clone(),
+        integrator: p.integrator.clone(),
+        track: run.track.clone(),
+        seed: run.seed.clone(),
+        noise_seed: run.noise_seed.clone(),
+        speed_kmh: run.speed_kmh.clone(),
+        laws,
+    })
 }
 
 /// Tables 4–6: poles and w→acceleration zeros of the design-model loops of the checked-in gain
@@ -150,6 +189,7 @@ pub fn build_from(read: Vec<(Run, Vec<PlantSample>)>, gain_dir: &Path, delta: f6
     let changes = changes(&runs);
     let report = Report {
         schema: SCHEMA.into(),
+        provenance: provenance_of(&runs),
         settle_s: SETTLE_S,
         runs,
         changes,
@@ -175,7 +215,7 @@ pub fn table(r: &Report) -> String {
     let mut s = String::new();
     let _ = writeln!(
         s,
-        "| controller | lat. max m/s² | lat. r.m.s. m/s² | Sperling | EN 12299 N_y | yaw max rad/s² | yaw r.m.s. | roll max rad/s² | roll r.m.s. |"
+        "| controller | lat. max m/s² | lat. r.m.s. m/s² | Sperling | EN 12299 N_y | yaw max rad/s² | yaw r.m.s. rad/s² | roll max rad/s² | roll r.m.s. rad/s² |"
     );
     let _ = writeln!(s, "|---|---|---|---|---|---|---|---|---|");
     for run in &r.runs {
@@ -183,7 +223,7 @@ pub fn table(r: &Report) -> String {
         let _ = writeln!(
             s,
             "| {}{} | {:.4} | {:.4} | {:.3} | {:.3} ({}) | {:.4} | {:.4} | {:.4} | {:.4} |",
-            run.controller,
+            run.label,
             failsafe_mark(run),
             l.max_abs,
             l.rms,
@@ -204,8 +244,7 @@ pub fn table(r: &Report) -> String {
         );
         let _ = writeln!(s, "|---|---|---|---|---|---|---|---|");
         for c in r.changes.chunks(3) {
-            let mark =
-                r.runs.iter().find(|run| run.controller == c[0].controller).map(failsafe_mark).unwrap_or_default();
+            let mark = r.runs.iter().find(|run| run.label == c[0].controller).map(failsafe_mark).unwrap_or_default();
             let _ = writeln!(
                 s,
                 "| {}{mark} | {:+.2} % | {:+.2} % | {:+.2} % | {:+.2} % | {:+.2} % | {:+.2} % | {:+.2} % |",
@@ -245,7 +284,7 @@ pub fn octave_table(r: &Report) -> String {
                 _ => format!("{v:.4}"),
             })
             .collect();
-        let _ = writeln!(s, "| {} | {} |", run.controller, cells.join(" | "));
+        let _ = writeln!(s, "| {} | {} |", run.label, cells.join(" | "));
     }
     s.push('\n');
     s
@@ -275,15 +314,14 @@ pub fn write(l: &Loaded, dir: &Path, command: &str) -> anyhow::Result<String> {
     Ok(md)
 }
 
-/// The report's SVG plots: time series, PSD, distribution, the nonfragile loops' poles.
-fn write_plots(l: &Loaded, dir: &Path) -> anyhow::Result<()> {
-    let r = &l.report;
-    let names: Vec<&str> = r.runs.iter().map(|x| x.controller.as_str()).collect();
+/// The time series (a 10 s zoom, named as one) and the lateral PSD (log frequency, the comfort
+/// band shaded).
+fn time_and_psd_plots(l: &Loaded, dir: &Path, names: &[&str]) -> anyhow::Result<()> {
     // Time series: 10 s after the settle time, every 5th sample.
     let ts = |f: fn(&PlantSample) -> f64| -> Vec<svg::Series<'_>> {
         l.series
             .iter()
-            .zip(&names)
+            .zip(names)
             .map(|(p, n)| svg::Series {
                 name: n,
                 points: p
@@ -296,34 +334,59 @@ fn write_plots(l: &Loaded, dir: &Path) -> anyhow::Result<()> {
             })
             .collect()
     };
+    // The window is a zoom, and says so: 10 s from the end of the settle time, of the whole run.
+    let run_s = SETTLE_S + l.series.iter().map(Vec::len).max().unwrap_or(0) as f64 / FS;
+    let zoom = |what: &str| {
+        format!("Car-body {what} acceleration, zoom: {SETTLE_S}–{} s of the {run_s:.0} s run", SETTLE_S + 10.0)
+    };
     put(
         dir.join("lateral_time.svg"),
-        svg::plot("Car-body lateral acceleration", "t (s)", "m/s²", &ts(|s| s.lateral_mps2), false, false),
+        svg::plot(&zoom("lateral"), "t (s)", "lateral acceleration (m/s²)", &ts(|s| s.lateral_mps2), false, false),
     )?;
     put(
         dir.join("yaw_time.svg"),
-        svg::plot("Car-body yaw acceleration", "t (s)", "rad/s²", &ts(|s| s.yaw_radps2), false, false),
+        svg::plot(&zoom("yaw"), "t (s)", "yaw acceleration (rad/s²)", &ts(|s| s.yaw_radps2), false, false),
     )?;
     put(
         dir.join("roll_time.svg"),
-        svg::plot("Car-body roll acceleration", "t (s)", "rad/s²", &ts(|s| s.roll_radps2), false, false),
+        svg::plot(&zoom("roll"), "t (s)", "roll acceleration (rad/s²)", &ts(|s| s.roll_radps2), false, false),
     )?;
     let psd: Vec<svg::Series<'_>> = l
         .series
         .iter()
-        .zip(&names)
+        .zip(names)
         .map(|(p, n)| {
             let x: Vec<f64> = p.iter().map(|s| s.lateral_mps2).collect();
             svg::Series {
                 name: n,
-                points: metrics::psd_hz(&x, FS).into_iter().filter(|(f, _)| (0.2..=20.0).contains(f)).collect(),
+                points: metrics::psd_hz(&x, FS).into_iter().filter(|(f, _)| (0.1..=50.0).contains(f)).collect(),
             }
         })
         .collect();
+    let psd_axes = svg::Axes {
+        log_x: true,
+        log_y: true,
+        shade: Some((0.5, 10.0, "0.5–10 Hz: Sperling / EN 12299 comfort band")),
+        ..Default::default()
+    };
     put(
         dir.join("lateral_psd.svg"),
-        svg::plot("PSD of the lateral acceleration (Welch)", "f (Hz)", "(m/s²)²/Hz", &psd, true, false),
+        svg::plot_with(
+            "PSD of the car-body lateral acceleration (Welch)",
+            "f (Hz, log)",
+            "PSD ((m/s²)²/Hz)",
+            &psd,
+            &psd_axes,
+        ),
     )?;
+    Ok(())
+}
+
+/// The report's SVG plots: time series, PSD, distribution, the nonfragile loops' poles.
+fn write_plots(l: &Loaded, dir: &Path) -> anyhow::Result<()> {
+    let r = &l.report;
+    let names: Vec<&str> = r.runs.iter().map(|x| x.label.as_str()).collect();
+    time_and_psd_plots(l, dir, &names)?;
     let hist: Vec<svg::Series<'_>> = r
         .runs
         .iter()
@@ -332,7 +395,7 @@ fn write_plots(l: &Loaded, dir: &Path) -> anyhow::Result<()> {
             let total = d.counts.iter().sum::<u64>().max(1) as f64;
             let w = d.edges.get(1).zip(d.edges.first()).map_or(1.0, |(a, b)| a - b);
             svg::Series {
-                name: &run.controller,
+                name: &run.label,
                 points: d
                     .counts
                     .iter()
@@ -344,7 +407,14 @@ fn write_plots(l: &Loaded, dir: &Path) -> anyhow::Result<()> {
         .collect();
     put(
         dir.join("lateral_hist.svg"),
-        svg::plot("Distribution of the lateral acceleration", "m/s²", "density", &hist, false, false),
+        svg::plot(
+            "Distribution of the lateral acceleration",
+            "lateral acceleration (m/s²)",
+            "density (1/(m/s²))",
+            &hist,
+            false,
+            false,
+        ),
     )?;
     for sub in ["yaw", "lateral"] {
         let mut series = Vec::new();
@@ -364,13 +434,12 @@ fn write_plots(l: &Loaded, dir: &Path) -> anyhow::Result<()> {
         }
         put(
             dir.join(format!("poles_{sub}.svg")),
-            svg::plot(
-                &format!("Nonfragile H∞ {sub} loop poles, K and K(1+δ)"),
-                "Re (1/s)",
-                "Im (rad/s)",
+            svg::plot_with(
+                &format!("Nonfragile H∞ {sub} loop poles (×), K and K(1+δ)"),
+                "Re s (1/s)",
+                "Im s (rad/s)",
                 &series,
-                false,
-                true,
+                &svg::Axes { scatter: true, crosses: true, origin: true, ..Default::default() },
             ),
         )?;
     }
@@ -395,6 +464,7 @@ fn markdown(r: &Report, command: &str) -> String {
         );
     }
     md.push_str(&table(r));
+    md.push_str(&verdict_table(r));
     let _ = writeln!(
         md,
         "\n![lateral](lateral_time.svg)\n\n![yaw](yaw_time.svg)\n\n![roll](roll_time.svg)\n\n![psd](lateral_psd.svg)\n\n![hist](lateral_hist.svg)\n"
@@ -402,6 +472,10 @@ fn markdown(r: &Report, command: &str) -> String {
     md.push_str(&octave_table(r));
     md.push_str(&spectra_table(r));
     md.push_str(&poles_table(r));
+    if let Some(p) = &r.provenance {
+        md.push('\n');
+        md.push_str(&p.markdown());
+    }
     if let Some(t) = &r.paper_conditions {
         let _ = writeln!(md, "\n## Paper conditions (Table 1)\n");
         md.push_str(&crate::study::paper::table(t));
@@ -410,6 +484,43 @@ fn markdown(r: &Report, command: &str) -> String {
         let _ = writeln!(md, "\n## Fragility in the closed loop\n");
         md.push_str(&crate::study::fragility::table(f));
         let _ = writeln!(md, "\n![Sperling index per class draw](fragility_sperling.svg)");
+    }
+    md
+}
+
+/// Each run's running-stability verdict, criterion by criterion (figure against limit).
+fn verdict_table(r: &Report) -> String {
+    let mut md = String::new();
+    if r.runs.iter().all(|run| run.verdict.is_none()) {
+        return md;
+    }
+    let _ = writeln!(
+        md,
+        "\nRunning stability, EN 14363 (100 m sliding r.m.s. at f0 ± 2 Hz, worst wheelset and bogie) and railrig's flange-contact indicator (a warning):\n"
+    );
+    let _ = writeln!(
+        md,
+        "| controller | verdict | track-shift force kN (limit) | bogie-frame accel. m/s² (limit) | flange contact, share of 100 m (warning at) |\n|---|---|---|---|---|"
+    );
+    for run in &r.runs {
+        let Some(v) = &run.verdict else { continue };
+        let cell = |name: &str, digits: usize| {
+            v.criteria.iter().find(|c| c.name == name).map_or("-".to_string(), |c| {
+                let f0 = c.f0_hz.map(|f| format!(" at {f:.2} Hz")).unwrap_or_default();
+                let mark = if c.exceeded { " **over**" } else { "" };
+                format!("{:.digits$} ({:.digits$}){f0}, {}{mark}", c.figure, c.limit, c.at)
+            })
+        };
+        let warn = if v.warnings.is_empty() { "" } else { " (warning)" };
+        let _ = writeln!(
+            md,
+            "| {} | {}{warn} | {} | {} | {} |",
+            run.label,
+            v.running_stability,
+            cell("track_shift_force", 1),
+            cell("bogie_frame_acceleration", 2),
+            cell("sustained_flange_contact", 3)
+        );
     }
     md
 }
@@ -429,7 +540,7 @@ fn spectra_table(r: &Report) -> String {
         let _ = writeln!(
             md,
             "| {} | {:.4} @ {:.2} | {:.3e} @ {:.2} | {:.4} | {:.1e} | {:.2e} | {:.4} | {:.3} | {:.3} | {:.1} |",
-            run.controller,
+            run.label,
             m.fft_max[0],
             m.fft_max[1],
             m.psd_max[0],

@@ -5,6 +5,7 @@
 
 pub mod metrics;
 pub mod svg;
+pub mod verdict;
 
 use std::path::Path;
 
@@ -56,6 +57,9 @@ pub struct Motion {
 pub struct Run {
     /// Controller (from the file's metadata, else the file stem).
     pub controller: String,
+    /// The run's name in tables and plots: the controller and, for a perturbed gain, its
+    /// perturbation (`hinf x1.3`, `nonfragile_hinf class #17`).
+    pub label: String,
     /// The MCAP file.
     pub file: String,
     /// Track, seed, speed and duration from the metadata (empty if absent).
@@ -79,6 +83,12 @@ pub struct Run {
     pub daemon_degraded_cycles: u64,
     /// The faults behind those cycles, by name (`none`).
     pub daemon_causes: String,
+    /// What the run came from (`rig sim`'s metadata; absent in files without it).
+    #[serde(skip)]
+    pub provenance: Option<crate::study::provenance::RunProvenance>,
+    /// The running-stability verdict (`rig sim`'s metadata; absent in files without it).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub verdict: Option<verdict::Verdict>,
     /// Motions.
     pub motions: Vec<Motion>,
 }
@@ -150,8 +160,10 @@ pub fn run_of(
         .get("controller")
         .cloned()
         .unwrap_or_else(|| f.file_stem().map(|s| s.to_string_lossy().to_string()).unwrap_or_default());
+    let label = meta.get("label").cloned().unwrap_or_else(|| name.clone());
     let run = Run {
         controller: name,
+        label,
         file: f.display().to_string(),
         track: get("track"),
         seed: get("seed"),
@@ -162,6 +174,8 @@ pub fn run_of(
         daemon_failsafe_cycles: get("daemon_failsafe_cycles").parse().unwrap_or(0),
         daemon_degraded_cycles: get("daemon_degraded_cycles").parse().unwrap_or(0),
         daemon_causes: meta.get("daemon_causes").cloned().unwrap_or_else(|| "none".into()),
+        provenance: meta.get("provenance").and_then(|v| serde_json::from_str(v).ok()),
+        verdict: meta.get("verdict").and_then(|v| serde_json::from_str(v).ok()),
         motions: motions(&samples),
     };
     Ok((run, samples))

@@ -41,7 +41,7 @@ pub struct Cell {
     pub runs: usize,
     /// Runs the loop did not survive.
     pub broken: usize,
-    /// Runs in which the vehicle hunted.
+    /// Runs unstable by EN 14363.
     pub hunting: usize,
     /// Lateral r.m.s., m/s².
     pub lateral_rms_mps2: Spread,

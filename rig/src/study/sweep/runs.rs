@@ -38,7 +38,7 @@ pub struct RunSummary {
     pub failsafe_entries: u32,
     /// Fault bits seen (shutdown excluded).
     pub faults: u16,
-    /// The vehicle hunted (running-stability verdict after the start-up).
+    /// Unstable running by EN 14363 (the verdict after the start-up; flange-contact warnings aside).
     pub hunting: bool,
     /// The daemon config's gain fingerprints (vehicle parameters each gain file was designed for).
     pub gains: Vec<String>,
