@@ -574,3 +574,66 @@ fn an_uncompressed_chunk_overrun_is_damage_not_a_panic() {
         Some("damaged chunk at byte 101: record 0: length 32 beyond the 22 bytes left in the chunk")
     );
 }
+
+/// `rig decode` of a candump log: values at each signal's resolution (0.3 m/s², not
+/// 0.30000000000000004), and the E2E column of each protected frame: in sequence, a counter
+/// jump, a corrupted CRC. A `rig sim` file, which holds no bus frames, is refused (exit 2) with
+/// why.
+#[test]
+fn decode_prints_resolution_and_e2e_and_refuses_a_sim_file() {
+    let dir = std::env::temp_dir().join(format!("railrig-decode-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let mut tx = dbc::E2eTx::for_message::<dbc::SensorFront>();
+    let m = dbc::SensorFront {
+        body_accel_front_mps2: 0.3,
+        bogie_accel_front_mps2: -1.2,
+        lat_stroke_front_m: 0.0042,
+        roll_stroke_front_m: 0.0,
+    };
+    let frames: Vec<dbc::CanFrame> = (0..4).map(|_| tx.encode(&m).unwrap()).collect();
+    let mut bad = frames[3];
+    bad.data_mut()[1] ^= 0x01; // a payload bit flipped: the CRC no longer matches
+    let mut log = String::new();
+    // Frames 0 and 1 in sequence, 2 dropped (a counter jump at 3), then 3 corrupted.
+    for (k, f) in [frames[0], frames[1], frames[3], bad].iter().enumerate() {
+        dbc::candump::format_line(&mut log, 1_000_000 * (k as u64 + 1), "vcan0", f).unwrap();
+        log.push('\n');
+    }
+    let path = dir.join("front.log");
+    std::fs::write(&path, log).unwrap();
+    let out = std::process::Command::new(env!("CARGO_BIN_EXE_rig")).arg("decode").arg(&path).output().unwrap();
+    assert!(out.status.success());
+    let text = String::from_utf8_lossy(&out.stdout);
+    let lines: Vec<&str> = text.lines().collect();
+    assert_eq!(lines.len(), 4, "{text}");
+    // Each value to its signal's scale (0.001 m/s^2, 0.00001 m), nothing beyond it.
+    assert!(
+        lines[0].contains(":: SensorFront(") && lines[0].contains("body_accel_front_mps2: 0.300 m/s^2"),
+        "{}",
+        lines[0]
+    );
+    assert!(lines[0].contains("lat_stroke_front_m: 0.00420 m,"), "{}", lines[0]);
+    assert!(!text.contains("0000001") && !text.contains("9999999"), "float noise: {text}");
+    assert!(lines[0].ends_with("| e2e ok") && lines[1].ends_with("| e2e ok"), "{text}");
+    assert!(lines[2].ends_with("| e2e counter jump (1 lost)"), "{}", lines[2]);
+    assert!(lines[3].ends_with("| e2e CRC mismatch"), "{}", lines[3]);
+    // A `rig sim` run's file.
+    let sim = dir.join("sim");
+    let s = std::process::Command::new(env!("CARGO_BIN_EXE_rig"))
+        .args(["sim", "--controllers", "passive", "--duration", "13", "--config"])
+        .arg(std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("config/default.toml"))
+        .arg("--out")
+        .arg(&sim)
+        .output()
+        .unwrap();
+    assert!(s.status.success(), "{}", String::from_utf8_lossy(&s.stderr));
+    let out = std::process::Command::new(env!("CARGO_BIN_EXE_rig"))
+        .arg("decode")
+        .arg(sim.join("passive.mcap"))
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(2), "{err}");
+    assert!(err.contains("no bus frames to decode: a `rig sim` run") && err.trim().lines().count() == 1, "{err}");
+    let _ = std::fs::remove_dir_all(dir);
+}
