@@ -130,7 +130,10 @@ pub fn sim(a: SimArgs) -> anyhow::Result<()> {
         fmu,
     };
     o.validate().map_err(|e| crate::cli::BadInput::from_error(&e))?;
+    let t_all = std::time::Instant::now();
     let (mut runs, sim_s) = simulate_with_progress(&o)?;
+    // What the wall time went on: the main runs, then each experiment's own runs.
+    let mut spent = vec![format!("{} runs of {} s simulated in {sim_s:.2} s wall", runs.len(), o.duration_s)];
     for r in &runs {
         anyhow::ensure!(
             r.emulator.commands_rejected == 0,
@@ -152,23 +155,7 @@ pub fn sim(a: SimArgs) -> anyhow::Result<()> {
     // The samples are handed over, not copied: `runs` keeps only what is printed below.
     let evaluated = runs.iter_mut().map(|r| (r.evaluated.0.clone(), std::mem::take(&mut r.evaluated.1))).collect();
     let mut loaded = crate::study::report::build_from(evaluated, &gain_dir, delta)?;
-    if let Some(crate::study::sim::Perturbation::ClassDraws(n)) = perturbation {
-        let bar = indicatif::ProgressBar::new(0);
-        bar.set_style(
-            indicatif::ProgressStyle::with_template("fragility, {pos}/{len} runs [{bar:40}] eta {eta}")
-                .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar())
-                .progress_chars("=> "),
-        );
-        let study = crate::study::fragility::run(&o, n, |done, total| {
-            bar.set_length(total);
-            bar.set_position(done);
-        })?;
-        bar.finish_and_clear();
-        loaded.report.fragility = Some(study);
-    }
-    if paper_conditions {
-        loaded.report.paper_conditions = Some(crate::study::paper::run(&o)?);
-    }
+    experiments(&o, perturbation, paper_conditions, &mut loaded, &mut spent)?;
     crate::study::report::write(&loaded, &out, &rerun_command())?;
     println!("{}", crate::study::report::table(&loaded.report));
     if let Some(t) = &loaded.report.paper_conditions {
@@ -177,15 +164,54 @@ pub fn sim(a: SimArgs) -> anyhow::Result<()> {
     if let Some(f) = &loaded.report.fragility {
         println!("\nFragility in the closed loop:\n\n{}", crate::study::fragility::table(f));
     }
+    if spent.len() > 1 {
+        spent.push(format!("{:.2} s wall in all", t_all.elapsed().as_secs_f64()));
+    }
     println!(
-        "{} runs of {} s simulated in {:.2} s wall; report: {}, figures: {}",
-        runs.len(),
-        o.duration_s,
-        sim_s,
+        "{}; report: {}, figures: {}",
+        spent.join("; "),
         out.join("report.md").display(),
         out.join("report.json").display()
     );
     verdicts(&runs)
+}
+
+/// The experiments beside the runs (`--perturb class:N`, `--paper-conditions`), into the report,
+/// each one's runs and wall time added to `spent`.
+fn experiments(
+    o: &crate::study::sim::SimOptions,
+    perturbation: Option<crate::study::sim::Perturbation>,
+    paper_conditions: bool,
+    loaded: &mut crate::study::report::Loaded,
+    spent: &mut Vec<String>,
+) -> anyhow::Result<()> {
+    if let Some(crate::study::sim::Perturbation::ClassDraws(n)) = perturbation {
+        let bar = indicatif::ProgressBar::new(0);
+        bar.set_style(
+            indicatif::ProgressStyle::with_template("fragility, {pos}/{len} runs [{bar:40}] eta {eta}")
+                .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar())
+                .progress_chars("=> "),
+        );
+        let t = std::time::Instant::now();
+        let study = crate::study::fragility::run(o, n, |done, total| {
+            bar.set_length(total);
+            bar.set_position(done);
+        })?;
+        bar.finish_and_clear();
+        spent.push(format!("fragility {} runs in {:.2} s", bar.length().unwrap_or(0), t.elapsed().as_secs_f64()));
+        loaded.report.fragility = Some(study);
+    }
+    if paper_conditions {
+        let t = std::time::Instant::now();
+        let table = crate::study::paper::run(o)?;
+        spent.push(format!(
+            "paper conditions {} runs in {:.2} s",
+            crate::study::paper::RUNS,
+            t.elapsed().as_secs_f64()
+        ));
+        loaded.report.paper_conditions = Some(table);
+    }
+    Ok(())
 }
 
 /// `--plant` and `--fmu-map` together: the native model's body, or the FMU and its map (in a

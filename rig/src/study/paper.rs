@@ -52,6 +52,9 @@ pub struct PaperTable {
     pub rows: Vec<Row>,
 }
 
+/// Runs of the table: a passive run and one per law in each setting.
+pub const RUNS: usize = SETTINGS.len() * (1 + LAWS.len());
+
 /// The settings, from the paper's own to the rig's.
 pub const SETTINGS: [(ActuatorKind, BodyModel, &str); 4] = [
     (ActuatorKind::Ideal, BodyModel::DesignModels, "ideal force, design models (the paper's)"),
