@@ -82,9 +82,11 @@ def rig_sim(tmp, out, *extra):
 
 
 def without_files(report):
+    """The report without its file names and its provenance (which names the plant and the
+    command line, and so differs between a native and an FMU run by design)."""
     def strip(x):
         if isinstance(x, dict):
-            return {k: strip(v) for k, v in x.items() if k != "file"}
+            return {k: strip(v) for k, v in x.items() if k not in ("file", "provenance")}
         if isinstance(x, list):
             return [strip(v) for v in x]
         return x
@@ -102,6 +104,11 @@ def test_rig_sim_on_the_vehicle_fmu_equals_the_native_plant(exported, tmp_path):
     ra = json.loads((tmp_path / "native" / "report.json").read_text())
     rb = json.loads((tmp_path / "fmu" / "report.json").read_text())
     assert without_files(ra) == without_files(rb)
+    # The provenance says which plant played the vehicle, and only that differs in the runs' setup.
+    pa, pb = ra["provenance"], rb["provenance"]
+    assert pa["plant"] == "17-DOF" and pb["plant"] == f"fmu:{fmu}", (pa["plant"], pb["plant"])
+    same = lambda p: {k: v for k, v in p.items() if k not in ("plant", "command")}
+    assert same(pa) == same(pb)
     # The same table, line for line, but for the wall-time line.
     table = lambda out: [l for l in out.splitlines() if l.startswith("|")]
     assert table(a.stdout) == table(b.stdout) and len(table(a.stdout)) >= 8
