@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# The running-stability verdict against run length (docs/plant.md, "Verdict and run length"):
+# The running-stability verdict against run length (docs/stability.md, "Verdict and run length"):
 # the five default laws on {low, high} track x {200, 300} km/h x durations 20-120 s, track seed 1,
 # one `rig sim` per case, and a table of each law's EN 14363 figures (track-shift force,
 # bogie-frame acceleration: the largest 100 m sliding r.m.s.), railrig's flange-contact share

@@ -215,7 +215,7 @@ pub const EXIT_UNSTABLE: u8 = 3;
 /// flange-to-flange motion stays below the standard's acceleration and force limits (set for
 /// hunting at higher frequencies), so the indicator says what the standard does not; but on
 /// rough track it also counts contact the track forces, which no standard calls instability
-/// (docs/plant.md, "Running stability verdict").
+/// (docs/stability.md).
 pub const SUSTAINED_FLANGE_CONTACT: f64 = 0.5;
 
 /// The running-stability verdict of a run.

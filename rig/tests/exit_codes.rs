@@ -35,7 +35,7 @@ fn two_for_input_refused_before_anything_ran() {
 }
 
 /// The car on worn wheels (conicity 0.15) hunts at 300 km/h past EN 14363's limits
-/// (docs/plant.md): `rig sim` writes its report and exits 3.
+/// (docs/stability.md): `rig sim` writes its report and exits 3.
 #[test]
 fn three_when_a_run_hunted() {
     let out = std::env::temp_dir().join(format!("railrig-exit3-{}", std::process::id()));
