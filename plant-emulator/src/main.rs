@@ -96,6 +96,10 @@ struct RunArgs {
     fmu_step_limit_s: Option<f64>,
 }
 
+/// The run-down `critical-speed` and `passive-report` use: from 500 km/h down to 50 in 25 km/h
+/// steps of 8 s each, every wheelset displaced 8 mm at the start (near the 9.1 mm flange).
+const RUN_DOWN: (f64, f64, f64, f64, f64) = (500.0, 50.0, 25.0, 8.0, 0.008);
+
 #[derive(Subcommand)]
 enum Command {
     /// Play the vehicle on a bus: sensor frames out, damper commands in.
@@ -114,19 +118,19 @@ enum Command {
         #[arg(long, default_value = "plant-emulator/vehicles/default.toml")]
         vehicle: PathBuf,
         /// Start of the run-down, km/h.
-        #[arg(long, default_value_t = 500.0)]
+        #[arg(long, default_value_t = RUN_DOWN.0)]
         from_kmh: f64,
         /// Lowest speed tried, km/h.
-        #[arg(long, default_value_t = 50.0)]
+        #[arg(long, default_value_t = RUN_DOWN.1)]
         to_kmh: f64,
         /// Speed step, km/h.
-        #[arg(long, default_value_t = 25.0)]
+        #[arg(long, default_value_t = RUN_DOWN.2)]
         step_kmh: f64,
         /// Simulated time per step, s.
-        #[arg(long, default_value_t = 8.0)]
+        #[arg(long, default_value_t = RUN_DOWN.3)]
         settle_s: f64,
         /// Initial lateral displacement of every wheelset, m.
-        #[arg(long, default_value_t = 0.008)]
+        #[arg(long, default_value_t = RUN_DOWN.4)]
         start_m: f64,
     },
     /// Step an FMI co-simulation FMU alone, with no inputs, and print every numeric output at
@@ -502,9 +506,25 @@ fn passive_report(common: &Common) -> anyhow::Result<()> {
             comfort::sperling_class(w)
         );
     }
+    // Both critical speeds, the one that bounds running first: above the nonlinear one the car
+    // hunts after a large disturbance; the linear one is stability to small disturbances only.
+    let (from, to, step, settle, start) = RUN_DOWN;
+    let rd = hunting::run_down(&v, from / 3.6, to / 3.6, step / 3.6, settle, start, 4);
+    match (rd.critical_speed_m_per_s, rd.hunting_at_bottom) {
+        (Some(vc), _) => println!(
+            "  critical speed, nonlinear (run-down from {from} km/h, wheelsets {:.0} mm off): {:.0} km/h: above it the car can hunt after a large disturbance",
+            start * 1e3,
+            vc * 3.6
+        ),
+        (None, true) => println!("  critical speed, nonlinear (run-down): below {to} km/h (still hunting there)"),
+        (None, false) => println!("  critical speed, nonlinear (run-down): above {from} km/h (no limit cycle formed)"),
+    }
     match critical_speed(&v, 10.0, 400.0) {
-        Some(vc) => println!("  linear model hunting critical speed: {:.1} m/s = {:.0} km/h", vc, vc * 3.6),
-        None => println!("  linear model hunting critical speed: above 1440 km/h"),
+        Some(vc) => println!(
+            "  critical speed, linear model (eigenvalues): {:.0} km/h: stability to small disturbances only",
+            vc * 3.6
+        ),
+        None => println!("  critical speed, linear model (eigenvalues): above 1440 km/h"),
     }
     let report = stab.report(&v, fs, skip);
     for line in report.to_string().lines() {
