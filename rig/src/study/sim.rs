@@ -751,14 +751,22 @@ fn all_or_reasons(results: Vec<anyhow::Result<SimRun>>) -> anyhow::Result<Vec<Si
     Ok(ok.into_iter().filter_map(Result::ok).collect())
 }
 
-/// A run's name in tables and plots: the controller, and the perturbation of its gain where it
-/// has one (`hinf x1.3`, `nonfragile_hinf class #17`; laws without gain files are not perturbed).
-pub fn run_label(c: ControllerChoice, p: Option<Perturbation>) -> String {
-    let name = controller_name(c);
+/// The perturbation of a run's gain as text (`x1.3`, `class #17`), `None` where it has none
+/// (laws without gain files are not perturbed).
+fn perturbation_text(c: ControllerChoice, p: Option<Perturbation>) -> Option<String> {
     match p {
-        Some(Perturbation::Scale(d)) if is_hinf(c) => format!("{name} x{}", crate::daemon::config::short(1.0 + d)),
-        Some(Perturbation::Class(seed)) if is_hinf(c) => format!("{name} class #{seed}"),
-        _ => name.to_string(),
+        Some(Perturbation::Scale(d)) if is_hinf(c) => Some(format!("x{}", crate::daemon::config::short(1.0 + d))),
+        Some(Perturbation::Class(seed)) if is_hinf(c) => Some(format!("class #{seed}")),
+        _ => None,
+    }
+}
+
+/// A run's name in tables and plots: the controller, and the perturbation of its gain where it
+/// has one (`hinf x1.3`, `nonfragile_hinf class #17`).
+pub fn run_label(c: ControllerChoice, p: Option<Perturbation>) -> String {
+    match perturbation_text(c, p) {
+        Some(t) => format!("{} {t}", controller_name(c)),
+        None => controller_name(c).to_string(),
     }
 }
 
@@ -851,11 +859,7 @@ fn run_provenance(
             format!("gain folder {}", std::fs::canonicalize(&dir).unwrap_or(dir).display())
         }
     };
-    let perturbation = match o.perturbation {
-        Some(Perturbation::Scale(d)) if is_hinf(c) => format!("x{}", crate::daemon::config::short(1.0 + d)),
-        Some(Perturbation::Class(seed)) if is_hinf(c) => format!("class #{seed}"),
-        _ => "none".into(),
-    };
+    let perturbation = perturbation_text(c, o.perturbation).unwrap_or_else(|| "none".into());
     Ok(crate::study::provenance::RunProvenance {
         railrig_version: crate::study::provenance::VERSION.into(),
         git_commit: crate::study::provenance::GIT_COMMIT.into(),
